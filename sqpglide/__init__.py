@@ -1,0 +1,12 @@
+"""sqpglide: range-maximizing trajectory optimization of a subsonic unpowered
+gliding vehicle (SUGV) by SQP, control vector parameterization and collocation."""
+from .vehicle import (Airframe, Scenario, get_airframe, get_scenario, load_airframe,
+                      load_scenario, shipped_airframes)
+from .simulate import Trajectory, simulate, simulate_batch
+from .errors import InputError
+
+__version__ = "0.1.0"
+
+__all__ = ["Airframe", "Scenario", "get_airframe", "get_scenario", "load_airframe",
+           "load_scenario", "shipped_airframes", "Trajectory", "simulate", "simulate_batch",
+           "InputError", "__version__"]

@@ -1,0 +1,110 @@
+"""Command-line interface: ``sqpglide simulate|airframe|reproduce``.
+
+Bad input prints one line on stderr naming the problem and exits with status 2.
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import sys
+
+from .errors import InputError
+
+DEG = math.pi / 180.0
+
+
+class _Parser(argparse.ArgumentParser):
+    def error(self, message):
+        raise InputError(message)
+
+
+def _cmd_simulate(args) -> int:
+    from .simulate import simulate
+    from .vehicle import get_airframe, get_scenario
+    af = get_airframe(args.airframe)
+    sc = get_scenario(args.scenario)
+    de = args.elevator_deg * DEG
+    lo, hi = sc.de_bounds
+    if not math.isfinite(args.elevator_deg) or not (lo - 1e-12 <= de <= hi + 1e-12):
+        raise InputError(f"--elevator-deg: {args.elevator_deg} is outside the scenario bounds "
+                         f"[{lo / DEG:g}, {hi / DEG:g}] deg")
+    tr = simulate(af, de, sc, dt=args.dt)
+    s = tr.summary()
+    s.update(airframe=af.name, dt=args.dt)
+    if args.json:
+        print(json.dumps(s))
+    else:
+        print(f"airframe {af.name}, elevator held at {args.elevator_deg:g} deg, dt {args.dt:g} s")
+        print(f"  stop: {s['stop_reason']} at t_s = {s['t_s']:.3f} s")
+        print(f"  R_g = {s['R_g_km']:.3f} km   R_h = {s['R_h_km']:.3f} km")
+        print(f"  alpha_max = {s['alpha_max_deg']:.4f} deg   Q in [{s['Q_min_deg_s']:.4f}, "
+              f"{s['Q_max_deg_s']:.4f}] deg/s   LF_max = {s['LF_max']:.4f}")
+    return 0
+
+
+def _cmd_airframe(args) -> int:
+    from .vehicle import get_airframe
+    af = get_airframe(args.airframe)
+    d = af.to_dict()
+    if args.json:
+        print(json.dumps(d))
+    else:
+        print(f"airframe {af.name}: {af.description}")
+        for k, v in d.items():
+            print(f"  {k:9s} {v: .8g}")
+    return 0
+
+
+def _cmd_reproduce(args) -> int:
+    from .reproduce import run_reproduce
+    return run_reproduce(args)
+
+
+def build_parser() -> argparse.ArgumentParser:
+    ap = _Parser(prog="sqpglide", description="SUGV range maximization: simulate, optimize, reproduce the thesis tables")
+    sub = ap.add_subparsers(dest="command", required=True, parser_class=_Parser)
+
+    s = sub.add_parser("simulate", help="uncontrolled flight with the elevator held constant")
+    s.add_argument("--elevator-deg", type=float, default=6.0, help="elevator deflection (deg), default 6")
+    s.add_argument("--airframe", default="reference", help="shipped airframe name or TOML file")
+    s.add_argument("--scenario", default="thesis", help="shipped scenario name or TOML file")
+    s.add_argument("--dt", type=float, default=0.1, help="RK4 step (s), default 0.1")
+    s.add_argument("--json", action="store_true", help="print one JSON object")
+    s.set_defaults(func=_cmd_simulate)
+
+    a = sub.add_parser("airframe", help="print an airframe (SI units, per radian)")
+    a.add_argument("--airframe", default="reference", help="shipped airframe name or TOML file")
+    a.add_argument("--json", action="store_true", help="print one JSON object")
+    a.set_defaults(func=_cmd_airframe)
+
+    r = sub.add_parser("reproduce", help="regenerate the thesis tables and figures")
+    r.add_argument("--only", default=None, help="comma-separated run names (default: all)")
+    r.add_argument("--out", default="results", help="output directory (default: results/)")
+    r.add_argument("--airframe", default="reference", help="shipped airframe name or TOML file")
+    r.add_argument("--scenario", default="thesis", help="shipped scenario name or TOML file")
+    r.add_argument("--nlp-solver", default="sqpglide", choices=["sqpglide", "slsqp"],
+                   help="NLP solver for the optimization runs (default: sqpglide)")
+    r.add_argument("--qp-solver", default="osqp", help="QP backend of the SQP (default: osqp)")
+    r.add_argument("--no-figures", action="store_true", help="skip the PNG figures")
+    r.add_argument("--quiet", action="store_true", help="no progress output")
+    r.set_defaults(func=_cmd_reproduce)
+    return ap
+
+
+def main(argv=None) -> int:
+    try:
+        args = build_parser().parse_args(argv)
+        if hasattr(args, "dt") and not (math.isfinite(args.dt) and args.dt > 0):
+            raise InputError(f"--dt: must be a positive number, got {args.dt}")
+        return args.func(args)
+    except InputError as exc:
+        print(f"sqpglide: error: {exc}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        print("sqpglide: interrupted", file=sys.stderr)
+        return 130
+
+
+if __name__ == "__main__":
+    sys.exit(main())

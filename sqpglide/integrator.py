@@ -1,0 +1,153 @@
+"""Batched fixed-step RK4 integrator with the stopping event h = 0 (4.31)-(4.34).
+
+The kernel is compiled with numba and runs the trajectories of a batch in
+parallel.  Each trajectory b has its own start time t0[b], step dt[b] and step
+count nsteps[b]; the elevator is given as samples on the half-step grid
+u[b, j] = de(t0[b] + j dt[b]/2), j = 0..2 nsteps[b] (what RK4 evaluates), so the
+integrator is independent of how the control is parameterized.
+
+With ``stop=True`` a trajectory ends at the first crossing of h = 0 (Eq. 4.33):
+the crossing step is shortened to the root of h(tau), found by safeguarded
+Newton iterations on the RK4 step length itself (controls interpolated
+quadratically inside the step), so the stop is consistent with the integrator
+to ~1e-9 m in altitude and is a smooth function of the inputs.
+"""
+from __future__ import annotations
+
+import numpy as np
+from numba import njit, prange
+
+from .model.longitudinal import derivatives
+
+REASON_END = 0      # reached the end of the horizon (t_m)
+REASON_GROUND = 1   # crossed h = 0
+
+
+@njit(cache=True)
+def _f(x, de, p, out):
+    d = derivatives(x[0], x[1], x[2], x[3], x[5], de, p)
+    for i in range(7):
+        out[i] = d[i]
+
+
+@njit(cache=True)
+def _rk4_step(x, h, u0, um, u1, p, k1, k2, k3, k4, tmp, out):
+    _f(x, u0, p, k1)
+    for i in range(7):
+        tmp[i] = x[i] + 0.5 * h * k1[i]
+    _f(tmp, um, p, k2)
+    for i in range(7):
+        tmp[i] = x[i] + 0.5 * h * k2[i]
+    _f(tmp, um, p, k3)
+    for i in range(7):
+        tmp[i] = x[i] + h * k3[i]
+    _f(tmp, u1, p, k4)
+    for i in range(7):
+        out[i] = x[i] + h / 6.0 * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i])
+
+
+@njit(cache=True)
+def _quad(u0, um, u1, s):
+    # quadratic through (0, u0), (1/2, um), (1, u1)
+    return (2.0 * (s - 0.5) * (s - 1.0) * u0 - 4.0 * s * (s - 1.0) * um
+            + 2.0 * s * (s - 0.5) * u1)
+
+
+@njit(cache=True, parallel=True)
+def integrate_kernel(x0, t0, dt, nsteps, u, p, stop, store, X, x_end, t_end, u_end, n_out, reason):
+    """Integrate B trajectories; see the module docstring.
+
+    Outputs: ``X[b, j]`` the state after j steps (rows 0..n_out[b]; the last
+    row is the stopping state when reason[b] == REASON_GROUND) if ``store``;
+    ``x_end``, ``t_end``, ``u_end`` the final state, time and control.
+    """
+    B = x0.shape[0]
+    for b in prange(B):
+        k1 = np.empty(7)
+        k2 = np.empty(7)
+        k3 = np.empty(7)
+        k4 = np.empty(7)
+        tmp = np.empty(7)
+        x = x0[b].copy()
+        xn = np.empty(7)
+        xt = np.empty(7)
+        h = dt[b]
+        n = nsteps[b]
+        if store:
+            for i in range(7):
+                X[b, 0, i] = x[i]
+        reason[b] = REASON_END
+        n_out[b] = n
+        t_end[b] = t0[b] + n * h
+        u_end[b] = u[b, 2 * n]
+        for k in range(n):
+            u0 = u[b, 2 * k]
+            um = u[b, 2 * k + 1]
+            u1 = u[b, 2 * k + 2]
+            _rk4_step(x, h, u0, um, u1, p, k1, k2, k3, k4, tmp, xn)
+            if stop and xn[5] < 0.0 and x[5] >= 0.0:
+                lo = 0.0
+                hi = h
+                tau = h * x[5] / (x[5] - xn[5])
+                ue = u1
+                for it in range(50):
+                    s = tau / h
+                    ue = _quad(u0, um, u1, s)
+                    _rk4_step(x, tau, u0, _quad(u0, um, u1, 0.5 * s), ue, p, k1, k2, k3, k4, tmp, xt)
+                    ht = xt[5]
+                    if ht > 0.0:
+                        lo = tau
+                    else:
+                        hi = tau
+                    if abs(ht) < 1e-10 or hi - lo < 1e-13:
+                        break
+                    hdot = xt[0] * np.sin(xt[3] - xt[1])
+                    tn = tau - ht / hdot if hdot < 0.0 else 0.5 * (lo + hi)
+                    if not (lo < tn < hi):
+                        tn = 0.5 * (lo + hi)
+                    tau = tn
+                for i in range(7):
+                    x[i] = xt[i]
+                reason[b] = REASON_GROUND
+                n_out[b] = k + 1
+                t_end[b] = t0[b] + k * h + tau
+                u_end[b] = ue
+                if store:
+                    for i in range(7):
+                        X[b, k + 1, i] = x[i]
+                break
+            for i in range(7):
+                x[i] = xn[i]
+            if store:
+                for i in range(7):
+                    X[b, k + 1, i] = x[i]
+        for i in range(7):
+            x_end[b, i] = x[i]
+
+
+def integrate(x0, t0, dt, nsteps, u, p, stop=True, store=True):
+    """Python entry to :func:`integrate_kernel`; allocates and returns the outputs.
+
+    Shapes: x0 (B, 7), t0/dt/nsteps (B,), u (B, >= 2 max(nsteps) + 1).
+    Returns a dict with ``X`` (B, max(nsteps)+1, 7) or None, ``x_end``,
+    ``t_end``, ``u_end``, ``n_out``, ``reason``.
+    """
+    x0 = np.ascontiguousarray(np.atleast_2d(x0), dtype=np.float64)
+    B = x0.shape[0]
+    t0 = np.ascontiguousarray(np.broadcast_to(np.asarray(t0, dtype=np.float64), (B,)))
+    dt = np.ascontiguousarray(np.broadcast_to(np.asarray(dt, dtype=np.float64), (B,)))
+    nsteps = np.ascontiguousarray(np.broadcast_to(np.asarray(nsteps, dtype=np.int64), (B,)))
+    u = np.ascontiguousarray(np.atleast_2d(u), dtype=np.float64)
+    if u.shape[0] != B or u.shape[1] < 2 * nsteps.max() + 1:
+        raise ValueError("u: need shape (B, 2*max(nsteps)+1) of half-step control samples")
+    nmax = int(nsteps.max())
+    X = np.empty((B, nmax + 1, 7)) if store else np.empty((1, 1, 7))
+    x_end = np.empty((B, 7))
+    t_end = np.empty(B)
+    u_end = np.empty(B)
+    n_out = np.empty(B, dtype=np.int64)
+    reason = np.empty(B, dtype=np.int64)
+    integrate_kernel(x0, t0, dt, nsteps, u, np.ascontiguousarray(p, dtype=np.float64),
+                     bool(stop), bool(store), X, x_end, t_end, u_end, n_out, reason)
+    return {"X": X if store else None, "x_end": x_end, "t_end": t_end, "u_end": u_end,
+            "n_out": n_out, "reason": reason}

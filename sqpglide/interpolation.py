@@ -1,0 +1,103 @@
+"""Control interpolation on nodal values: PCHIP (4.52)-(4.57), linear, constant.
+
+Pure, batched functions: nodal values ``U`` have shape (B, N) (or (N,)) over
+shared node times ``t_nodes`` (N,).  Evaluation clamps ``t`` to the node range.
+"""
+from __future__ import annotations
+
+import numpy as np
+
+KINDS = ("pchip", "linear", "constant")
+
+
+def pchip_slopes(t_nodes: np.ndarray, U: np.ndarray) -> np.ndarray:
+    """Nodal derivatives D_j of the shape-preserving PCHIP (Fritsch-Carlson).
+
+    Interior: weighted harmonic mean of the neighbouring secants, zero at local
+    extrema; ends: the three-point shape-preserving formula (as MATLAB's
+    ``pchip`` and scipy's ``PchipInterpolator``).  These are the D_j of (4.52).
+    """
+    t = np.asarray(t_nodes, dtype=float)
+    U = np.atleast_2d(np.asarray(U, dtype=float))
+    h = np.diff(t)
+    delta = np.diff(U, axis=1) / h
+    D = np.zeros_like(U)
+    n = t.size
+    if n == 2:
+        D[:, 0] = D[:, 1] = delta[:, 0]
+        return D
+    w1 = 2.0 * h[1:] + h[:-1]
+    w2 = h[1:] + 2.0 * h[:-1]
+    dl, dr = delta[:, :-1], delta[:, 1:]
+    same = (dl * dr) > 0.0
+    with np.errstate(divide="ignore", invalid="ignore"):
+        hm = (w1 + w2) / (w1 / dl + w2 / dr)
+    D[:, 1:-1] = np.where(same, hm, 0.0)
+
+    def end(h0, h1, d0, d1):
+        d = ((2.0 * h0 + h1) * d0 - h0 * d1) / (h0 + h1)
+        d = np.where(np.sign(d) != np.sign(d0), 0.0, d)
+        return np.where((np.sign(d0) != np.sign(d1)) & (np.abs(d) > 3.0 * np.abs(d0)), 3.0 * d0, d)
+
+    D[:, 0] = end(h[0], h[1], delta[:, 0], delta[:, 1])
+    D[:, -1] = end(h[-1], h[-2], delta[:, -1], delta[:, -2])
+    return D
+
+
+def hermite_basis(lam: np.ndarray):
+    """Cubic Hermite basis (4.54)-(4.57) at local coordinate lam in [0, 1]."""
+    b0 = (1.0 + 2.0 * lam) * (1.0 - lam) ** 2     # (4.54)
+    b1 = (3.0 - 2.0 * lam) * lam ** 2             # (4.55)
+    bt0 = lam * (1.0 - lam) ** 2                  # (4.56)
+    bt1 = lam ** 2 * (lam - 1.0)                  # (4.57)
+    return b0, b1, bt0, bt1
+
+
+def interpolate(t_nodes, U, t, kind: str = "pchip") -> np.ndarray:
+    """Evaluate the control through nodal values ``U`` at times ``t``.
+
+    ``kind="pchip"`` is Eq. (4.52): u = b0 u_j + b1 u_j+1 + nabla (bt0 D_j + bt1 D_j+1)
+    with nabla = t_j+1 - t_j (4.53).  It stays inside [min U, max U] on every
+    interval, so nodal values inside a box give a control inside the box.
+    Returns shape (B, len(t)) for 2-D ``U`` and (len(t),) for 1-D ``U``.
+    """
+    t_nodes = np.asarray(t_nodes, dtype=float)
+    U_in = np.asarray(U, dtype=float)
+    U2 = np.atleast_2d(U_in)
+    t = np.clip(np.asarray(t, dtype=float), t_nodes[0], t_nodes[-1])
+    if kind not in KINDS:
+        raise ValueError(f"kind: unknown interpolation '{kind}' (choose from {', '.join(KINDS)})")
+    j = np.clip(np.searchsorted(t_nodes, t, side="right") - 1, 0, t_nodes.size - 2)
+    if kind == "constant":
+        jj = np.where(t >= t_nodes[-1], t_nodes.size - 1, j)
+        out = U2[:, jj]
+    else:
+        nab = t_nodes[j + 1] - t_nodes[j]
+        lam = (t - t_nodes[j]) / nab
+        if kind == "linear":
+            out = U2[:, j] * (1.0 - lam) + U2[:, j + 1] * lam
+        else:
+            D = pchip_slopes(t_nodes, U2)
+            b0, b1, bt0, bt1 = hermite_basis(lam)
+            out = b0 * U2[:, j] + b1 * U2[:, j + 1] + nab * (bt0 * D[:, j] + bt1 * D[:, j + 1])
+    return out[0] if U_in.ndim == 1 else out
+
+
+class NodalControl:
+    """A control history given by nodal values on a time grid (callable in t)."""
+
+    def __init__(self, t_nodes, values, kind: str = "pchip"):
+        self.t_nodes = np.asarray(t_nodes, dtype=float)
+        self.values = np.asarray(values, dtype=float)
+        if self.t_nodes.ndim != 1 or self.t_nodes.size < 2:
+            raise ValueError("t_nodes: need at least two node times")
+        if np.any(np.diff(self.t_nodes) <= 0):
+            raise ValueError("t_nodes: node times must be strictly increasing")
+        if self.values.shape[-1] != self.t_nodes.size:
+            raise ValueError("values: last dimension must match the number of nodes")
+        if kind not in KINDS:
+            raise ValueError(f"kind: unknown interpolation '{kind}' (choose from {', '.join(KINDS)})")
+        self.kind = kind
+
+    def __call__(self, t):
+        return interpolate(self.t_nodes, self.values, t, self.kind)

@@ -1,0 +1,80 @@
+"""The command line: JSON contracts and one-line errors with exit status 2."""
+import json
+import subprocess
+import sys
+
+import pytest
+
+from sqpglide.calibration import thesis_targets
+from sqpglide.cli import main
+
+SIM_KEYS = {"t_s", "R_g_km", "R_h_km", "alpha_max_deg", "Q_min_deg_s", "Q_max_deg_s", "LF_max",
+            "de_max_deg", "stop_reason"}
+AF_KEYS = {"mass", "Iy", "S", "cbar", "CL_alpha", "CL_Q", "CL_de", "CD_de", "k", "CD0",
+           "CM_alpha", "CM_Q", "CM_de"}
+
+
+def run(capsys, *argv):
+    rc = main(list(argv))
+    out = capsys.readouterr()
+    return rc, out.out, out.err
+
+
+@pytest.mark.parametrize("airframe", ["reference", "thesis_polar_k0089", "thesis_polar_k0006"])
+def test_simulate_reproduces_max_de_column(capsys, airframe):
+    rc, out, err = run(capsys, "simulate", "--elevator-deg", "6", "--airframe", airframe, "--json")
+    assert rc == 0 and err == ""
+    s = json.loads(out)
+    assert SIM_KEYS <= set(s)
+    tgt = thesis_targets()
+    for key in ("t_s", "R_g_km", "R_h_km"):
+        assert s[key] == pytest.approx(tgt[key], rel=1e-3)
+    for key in ("alpha_max_deg", "Q_min_deg_s", "Q_max_deg_s", "LF_max"):
+        assert s[key] == pytest.approx(tgt[key], rel=5e-3)
+    assert s["stop_reason"] == "ground"
+
+
+def test_airframe_json(capsys, tmp_path):
+    rc, out, _ = run(capsys, "airframe", "--json")
+    d = json.loads(out)
+    assert rc == 0 and set(d) == AF_KEYS
+    # a file path gives the same model back
+    from sqpglide.vehicle import _data_dir
+    rc, out2, _ = run(capsys, "airframe", "--airframe", str(_data_dir("airframes") / "reference.toml"), "--json")
+    assert json.loads(out2) == d
+
+
+def test_human_readable_output(capsys):
+    rc, out, _ = run(capsys, "simulate")
+    assert rc == 0 and "t_s" in out and "R_h" in out
+    rc, out, _ = run(capsys, "airframe")
+    assert rc == 0 and "CM_alpha" in out
+
+
+@pytest.mark.parametrize("argv, msg", [
+    (["simulate", "--elevator-deg", "7"], "outside the scenario bounds"),
+    (["simulate", "--elevator-deg", "-1"], "outside the scenario bounds"),
+    (["simulate", "--elevator-deg", "nan"], "outside the scenario bounds"),
+    (["simulate", "--airframe", "/no/such.toml"], "no such file"),
+    (["simulate", "--scenario", "/no/such.toml"], "no such file"),
+    (["simulate", "--dt", "0"], "--dt"),
+    (["simulate", "--elevator-deg", "abc"], "invalid float"),
+    (["airframe", "--airframe", "nonexistent"], "neither a file nor a shipped airframe"),
+    (["frobnicate"], "invalid choice"),
+])
+def test_cli_errors_one_line_exit_2(capsys, argv, msg):
+    rc, out, err = run(capsys, *argv)
+    assert rc == 2
+    assert msg in err
+    assert len(err.strip().splitlines()) == 1
+    assert "Traceback" not in err
+
+
+def test_malformed_file_via_subprocess(tmp_path):
+    bad = tmp_path / "bad.toml"
+    bad.write_text("[airframe]\nmass = -3\n")
+    r = subprocess.run([sys.executable, "-m", "sqpglide.cli", "simulate", "--airframe", str(bad)],
+                       capture_output=True, text=True)
+    assert r.returncode == 2
+    assert r.stderr.startswith("sqpglide: error:") and "Traceback" not in r.stderr
+    assert len(r.stderr.strip().splitlines()) == 1
