@@ -4,9 +4,10 @@ from .vehicle import (Airframe, Scenario, get_airframe, get_scenario, load_airfr
                       load_scenario, shipped_airframes)
 from .simulate import Trajectory, simulate, simulate_batch
 from .errors import InputError
+from .sqp import minimize
 
 __version__ = "0.1.0"
 
 __all__ = ["Airframe", "Scenario", "get_airframe", "get_scenario", "load_airframe",
            "load_scenario", "shipped_airframes", "Trajectory", "simulate", "simulate_batch",
-           "InputError", "__version__"]
+           "InputError", "minimize", "__version__"]

@@ -1,0 +1,9 @@
+"""QP layer: one adapter over qpsolvers for every backend, with answers checked.
+
+``solve_qp(QPProblem(...), backend)`` -> :class:`QPSolution`.
+"""
+from .backends import BACKENDS, available
+from .problem import QPProblem, QPSolution
+from .solve import check, solve_qp
+
+__all__ = ["QPProblem", "QPSolution", "solve_qp", "check", "available", "BACKENDS"]

@@ -1,0 +1,55 @@
+"""Per-backend settings for qpsolvers: adding a backend is one entry here.
+
+Each entry gives the keyword settings passed through ``qpsolvers.solve_problem``
+for a "tight" solve (what SQP needs), an optional retry setting used when our
+residual check fails, and whether the backend wants sparse matrices and takes
+a primal warm start.  Any other backend in ``qpsolvers.available_solvers``
+works with its own defaults.
+"""
+from __future__ import annotations
+
+import osqp
+import qpsolvers
+
+_OSQP_POLISH = "polishing" if int(osqp.__version__.split(".")[0]) >= 1 else "polish"
+
+BACKENDS: dict[str, dict] = {
+    # OSQP's defaults (eps 1e-3) are far too loose for a converging SQP; polishing gives
+    # active-set accuracy but can report success with a large dual residual (osqp #790),
+    # hence the unpolished, tighter retry.
+    "osqp": {"sparse": True, "warm_start": True,
+             "settings": {"eps_abs": 1e-10, "eps_rel": 1e-10, "eps_prim_inf": 1e-9,
+                          "eps_dual_inf": 1e-9, "max_iter": 50000, _OSQP_POLISH: True,
+                          "polish_refine_iter": 10},
+             "retry": {"eps_abs": 1e-12, "eps_rel": 1e-12, "max_iter": 200000, _OSQP_POLISH: False,
+                       "adaptive_rho_interval": 25}},
+    "clarabel": {"sparse": True, "warm_start": False,
+                 "settings": {"tol_gap_abs": 1e-10, "tol_gap_rel": 1e-10, "tol_feas": 1e-10,
+                              "tol_ktratio": 1e-8}},
+    "proxqp": {"sparse": False, "warm_start": True,
+               # without the duality-gap test ProxQP stops with complementarity ~1e-6
+               "settings": {"eps_abs": 1e-10, "eps_rel": 0.0, "check_duality_gap": True,
+                            "eps_duality_gap_abs": 1e-10, "eps_duality_gap_rel": 0.0}},
+    "daqp": {"sparse": False, "warm_start": False, "settings": {}},
+    "quadprog": {"sparse": False, "warm_start": False, "settings": {}},
+    "highs": {"sparse": True, "warm_start": False, "settings": {"output_flag": False}},
+    "scs": {"sparse": True, "warm_start": True, "settings": {"eps_abs": 1e-9, "eps_rel": 1e-9,
+                                                          "max_iters": 100000}},
+}
+
+#: tried in order when the requested backend fails our check twice
+FALLBACKS = ("clarabel", "proxqp", "daqp", "osqp")
+
+
+def available() -> list[str]:
+    """Backends qpsolvers can run on this machine."""
+    return list(qpsolvers.available_solvers)
+
+
+def spec(name: str) -> dict:
+    """Settings entry for a backend (defaults for unknown-but-available ones)."""
+    if name not in qpsolvers.available_solvers:
+        raise ValueError(f"qp_solver: '{name}' is not available "
+                         f"(installed: {', '.join(qpsolvers.available_solvers)})")
+    return BACKENDS.get(name, {"sparse": name in qpsolvers.sparse_solvers,
+                               "warm_start": False, "settings": {}})

@@ -1,0 +1,133 @@
+"""One entry point for every QP backend: :func:`solve_qp`, with our own answer check."""
+from __future__ import annotations
+
+import contextlib
+import os
+import sys
+import time
+import warnings
+
+import numpy as np
+import qpsolvers
+import scipy.sparse as sp
+
+from .backends import FALLBACKS, spec
+from .problem import QPProblem, QPSolution
+
+#: scaled residual a QP answer must meet before the SQP uses it
+CHECK_TOL = 1e-7
+
+
+@contextlib.contextmanager
+def _silenced_stdout():
+    """Silence C-level prints of backends (OSQP's polishing notes, HiGHS' banner)."""
+    try:
+        sys.stdout.flush()
+        saved = os.dup(1)
+    except (OSError, ValueError, AttributeError):
+        yield
+        return
+    devnull = os.open(os.devnull, os.O_WRONLY)
+    os.dup2(devnull, 1)
+    try:
+        yield
+    finally:
+        os.dup2(saved, 1)
+        os.close(saved)
+        os.close(devnull)
+
+
+def _attempt(problem: QPProblem, backend: str, settings: dict, initvals):
+    s = spec(backend)
+    P, G, A = problem.P, problem.G, problem.A
+    if s["sparse"]:
+        P = sp.csc_matrix(P)
+        G = None if G is None else sp.csc_matrix(G)
+        A = None if A is None else sp.csc_matrix(A)
+    qp = qpsolvers.Problem(P, problem.q, G, problem.h, A, problem.b, problem.lb, problem.ub)
+    t0 = time.perf_counter()
+    with warnings.catch_warnings(), _silenced_stdout():
+        warnings.simplefilter("ignore")
+        try:
+            sol = qpsolvers.solve_problem(qp, solver=backend, initvals=initvals if s["warm_start"] else None,
+                                          **settings)
+        except Exception as exc:  # a backend error is a failed attempt, not a crash
+            return None, time.perf_counter() - t0, str(exc)
+    return sol, time.perf_counter() - t0, None
+
+
+def _iterations(sol) -> int | None:
+    info = (sol.extras or {}).get("info") if sol is not None else None
+    for attr in ("iter", "iterations"):
+        if info is not None and hasattr(info, attr):
+            return int(getattr(info, attr))
+    for key in ("iterations", "iter"):
+        if sol is not None and key in (sol.extras or {}):
+            try:
+                return int(sol.extras[key])
+            except (TypeError, ValueError):
+                pass
+    return None
+
+
+def check(problem: QPProblem, sol, tol: float = CHECK_TOL) -> tuple[bool, dict]:
+    """Our own KKT check of a backend answer (primal feasibility, stationarity, signs)."""
+    if sol is None or sol.x is None or not np.all(np.isfinite(sol.x)):
+        return False, {}
+    n = problem.n
+    mi = 0 if problem.G is None else problem.G.shape[0]
+    me = 0 if problem.A is None else problem.A.shape[0]
+    y = sol.y if sol.y is not None and np.size(sol.y) == me else np.zeros(me)
+    z = sol.z if sol.z is not None and np.size(sol.z) == mi else np.zeros(mi)
+    zb = sol.z_box if sol.z_box is not None and np.size(sol.z_box) == n else np.zeros(n)
+    if (me and (sol.y is None or np.size(sol.y) != me)) or (mi and (sol.z is None or np.size(sol.z) != mi)):
+        return False, {}
+    r = problem.residuals(sol.x, y, z, zb)
+    ok = (r["primal_scaled"] <= tol and r["dual_scaled"] <= tol and r["dual_sign_scaled"] <= tol
+          and r["complementarity_scaled"] <= tol)
+    return ok, r
+
+
+def solve_qp(problem: QPProblem, backend: str = "osqp", *, initvals=None, settings: dict | None = None,
+             tol: float = CHECK_TOL, fallback: bool = True) -> QPSolution:
+    """Solve ``problem`` with ``backend`` through qpsolvers and check the answer.
+
+    On a failed check: retry the same backend with its retry settings (for OSQP:
+    unpolished, tighter), then the fallback backends.  Every attempt is
+    recorded in ``solution.attempts``.  The returned solution has ``ok=False``
+    only when every attempt failed; it then carries the best answer found.
+    """
+    s = spec(backend)
+    plan = [(backend, "tight", {**s["settings"], **(settings or {})})]
+    if "retry" in s:
+        plan.append((backend, "retry", {**s["settings"], **s["retry"]}))
+    if fallback:
+        import qpsolvers as _q
+        plan += [(fb, "fallback", spec(fb)["settings"]) for fb in FALLBACKS
+                 if fb != backend and fb in _q.available_solvers]
+    attempts, total, best = [], 0.0, None
+    for name, label, sett in plan:
+        sol, dt, err = _attempt(problem, name, sett, initvals)
+        total += dt
+        found = bool(sol is not None and sol.found)
+        ok, res = check(problem, sol, tol) if sol is not None else (False, {})
+        attempts.append({"backend": name, "settings": label, "found": found, "ok": ok,
+                         "time": dt, "error": err, "residuals": res})
+        if sol is not None and sol.x is not None and res:
+            score = max(res["primal_scaled"], res["dual_scaled"])
+            if best is None or score < best[0]:
+                best = (score, name, sol, res, found, ok)
+        if ok:
+            break
+    if best is None:
+        n = problem.n
+        return QPSolution(None, np.zeros(0), np.zeros(0), np.zeros(n), False, False, backend, {},
+                          None, total, attempts)
+    _, name, sol, res, found, ok = best
+    me = 0 if problem.A is None else problem.A.shape[0]
+    mi = 0 if problem.G is None else problem.G.shape[0]
+    y = np.asarray(sol.y) if sol.y is not None and np.size(sol.y) == me else np.zeros(me)
+    z = np.asarray(sol.z) if sol.z is not None and np.size(sol.z) == mi else np.zeros(mi)
+    zb = np.asarray(sol.z_box) if sol.z_box is not None and np.size(sol.z_box) == problem.n else np.zeros(problem.n)
+    return QPSolution(np.asarray(sol.x, dtype=float), y, z, zb, found, ok, name, res,
+                      _iterations(sol), total, attempts)

@@ -1,0 +1,32 @@
+"""Damped BFGS update of the Lagrangian Hessian (Powell 1978)."""
+from __future__ import annotations
+
+import numpy as np
+
+
+def damped_bfgs(B: np.ndarray, s: np.ndarray, y: np.ndarray, threshold: float = 0.2):
+    """Return (B_new, theta): the Powell-damped BFGS update, which stays positive definite.
+
+    With sBs = s'Bs, the gradient difference is replaced by
+    r = theta y + (1 - theta) B s, theta = 1 if s'y >= threshold s'Bs, else
+    theta = (1 - threshold) s'Bs / (s'Bs - s'y); then
+    B+ = B - Bs s'B / s'Bs + r r' / s'r.  theta = 1 is the plain BFGS update.
+    """
+    Bs = B @ s
+    sBs = float(s @ Bs)
+    if not np.isfinite(sBs) or sBs <= 1e-300:
+        return B, 1.0
+    sy = float(s @ y)
+    theta = 1.0 if sy >= threshold * sBs else (1.0 - threshold) * sBs / (sBs - sy)
+    r = theta * y + (1.0 - theta) * Bs
+    sr = float(s @ r)
+    if not np.isfinite(sr) or sr <= 1e-300:
+        return B, theta
+    Bn = B - np.outer(Bs, Bs) / sBs + np.outer(r, r) / sr
+    return 0.5 * (Bn + Bn.T), theta
+
+
+def initial_scaling(s: np.ndarray, y: np.ndarray) -> float:
+    """y'y / s'y, the scaling of the identity before the first update (Nocedal & Wright 6.20)."""
+    sy = float(s @ y)
+    return float(y @ y) / sy if sy > 0 else 1.0

@@ -1,0 +1,62 @@
+"""The QP layer: every backend, our own residual check, retries and fallbacks."""
+import numpy as np
+import pytest
+
+from sqpglide.qp import QPProblem, available, check, solve_qp
+from sqpglide.qp import solve as qp_solve
+
+
+def small_qp():
+    P = np.array([[4.0, 1.0], [1.0, 2.0]])
+    return QPProblem(P, np.array([1.0, 1.0]), G=np.array([[-1.0, -1.0]]), h=np.array([-1.0]),
+                     A=np.array([[1.0, -1.0]]), b=np.array([-0.4]), lb=np.zeros(2), ub=np.full(2, 0.7))
+
+
+@pytest.mark.parametrize("backend", available())
+def test_every_backend_solves_and_passes_the_check(backend):
+    qp = small_qp()
+    sol = solve_qp(qp, backend, fallback=False)
+    assert sol.ok, sol.attempts
+    # analytic optimum: x1 - x2 = -0.4 with x1 + x2 >= 1 active -> (0.3, 0.7)
+    np.testing.assert_allclose(sol.x, [0.3, 0.7], atol=1e-6)
+    r = qp.residuals(sol.x, sol.y, sol.z, sol.z_box)
+    assert r["dual_scaled"] < 1e-6 and r["primal_scaled"] < 1e-7
+
+
+def test_check_rejects_a_wrong_answer():
+    qp = small_qp()
+    sol = solve_qp(qp, "osqp")
+
+    class Fake:
+        x, y, z, z_box, found = sol.x, sol.y, sol.z * 0.5, sol.z_box, True
+    ok, res = check(qp, Fake)
+    assert not ok and res["dual"] > 1e-3
+
+
+def test_failed_check_triggers_retry_and_is_recorded(monkeypatch):
+    qp = small_qp()
+    real = qp_solve._attempt
+    calls = []
+
+    def corrupt_first(problem, backend, settings, initvals):
+        sol, dt, err = real(problem, backend, settings, initvals)
+        calls.append(backend)
+        if len(calls) == 1:
+            sol.z = sol.z * 0.0 + 10.0          # "solved" with a wrong dual (cf. osqp issue 790)
+        return sol, dt, err
+
+    monkeypatch.setattr(qp_solve, "_attempt", corrupt_first)
+    sol = solve_qp(qp, "osqp")
+    assert sol.ok and sol.status == "solved_after_retry"
+    assert len(sol.attempts) >= 2 and not sol.attempts[0]["ok"] and sol.attempts[0]["found"]
+
+
+def test_infeasible_qp_is_not_ok():
+    qp = QPProblem(np.eye(1), np.zeros(1), G=np.array([[1.0], [-1.0]]), h=np.array([-1.0, -1.0]))
+    sol = solve_qp(qp, "osqp")
+    assert not sol.ok
+
+
+def test_unavailable_backend():
+    with pytest.raises(ValueError, match="not available"):
+        solve_qp(small_qp(), "nonexistent")

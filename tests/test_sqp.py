@@ -1,0 +1,182 @@
+"""The SQP: known optima, backends, derivatives, history, and every error path."""
+import math
+
+import numpy as np
+import pytest
+from scipy.optimize import Bounds
+
+import sqpglide as sg
+from sqpglide.problems import PROBLEMS, get, tank
+
+
+def solved(p, r, ftol=1e-5):
+    return r.success and r.maxcv < 1e-5 and abs(r.fun - p.f_opt) <= ftol * max(1.0, abs(p.f_opt))
+
+
+@pytest.mark.parametrize("volume", [0.5, 1.0, 10.0])
+def test_tank_analytic_optimum(volume):
+    p = tank(volume)
+    r = sg.minimize(**p.kwargs())
+    R = (volume / (2 * math.pi)) ** (1 / 3)
+    assert r.success
+    assert r.x[0] == pytest.approx(R, rel=1e-5)               # R* = (V/2pi)^(1/3)
+    assert r.x[1] == pytest.approx((4 * volume / math.pi) ** (1 / 3), rel=1e-5)   # H* = (4V/pi)^(1/3)
+    assert r.fun == pytest.approx(6 * math.pi * R * R, rel=1e-6)   # within feas_tol
+    # thesis Lagrangian L = A + lambda (pi R^2 H - V): lambda* = -2/R*; ours: grad f = J' l_eq
+    assert -r.multipliers["eq"][0] == pytest.approx(-2 / R, rel=1e-4)
+
+
+@pytest.mark.parametrize("p", PROBLEMS, ids=lambda p: p.name)
+def test_known_optimum(p):
+    r = sg.minimize(**p.kwargs())
+    assert solved(p, r), (r.message, r.fun, p.f_opt)
+    if p.x_opt is not None:
+        np.testing.assert_allclose(r.x, p.x_opt, atol=2e-3 * max(1.0, np.max(np.abs(p.x_opt))))
+
+
+@pytest.mark.parametrize("name", ["hs071", "hs043", "hs035", "hs014", "tank"])
+@pytest.mark.parametrize("backend", ["osqp", "clarabel", "daqp", "proxqp", "quadprog"])
+def test_same_optimum_from_every_backend(name, backend):
+    p = get(name)
+    r = sg.minimize(**p.kwargs(), qp_solver=backend, options={"qp_fallback": False})
+    assert solved(p, r), (backend, r.message)
+    ref = sg.minimize(**p.kwargs(), qp_solver="osqp")
+    np.testing.assert_allclose(r.x, ref.x, atol=1e-4)
+
+
+def _rosen(x):
+    return float(np.sum(100 * (x[1:] - x[:-1] ** 2) ** 2 + (1 - x[:-1]) ** 2))
+
+
+def _rosen_grad(x):
+    g = np.zeros_like(x)
+    g[:-1] += -400 * x[:-1] * (x[1:] - x[:-1] ** 2) - 2 * (1 - x[:-1])
+    g[1:] += 200 * (x[1:] - x[:-1] ** 2)
+    return g
+
+
+def test_finite_differences_match_analytic_gradients():
+    from sqpglide.sqp.nlp import build_nlp
+    cons = [{"type": "ineq", "fun": lambda x: np.array([1 - x @ x, x[0] - x[1] ** 3])}]
+    x = np.array([0.3, -0.2, 0.5, 0.1])
+    for fd, tol in (("forward", 1e-6), ("central", 1e-9)):
+        nlp, _ = build_nlp(_rosen, x, None, None, cons, (), {"fd": fd})
+        g, Je, Ji = nlp.derivatives(x)
+        np.testing.assert_allclose(g, _rosen_grad(x), rtol=tol * 100, atol=tol * 100)
+        Jexact = np.array([-2 * x, [1, -3 * x[1] ** 2, 0, 0]])
+        np.testing.assert_allclose(Ji, Jexact, atol=tol * 10)
+        assert Je.shape == (0, 4)
+
+
+def test_analytic_and_fd_runs_agree():
+    cons = [{"type": "ineq", "fun": lambda x: 1.5 - x @ x, "jac": lambda x: -2 * x}]
+    x0 = np.full(5, -0.5)
+    ra = sg.minimize(_rosen, x0, jac=_rosen_grad, constraints=cons)
+    rf = sg.minimize(_rosen, x0, constraints=cons)
+    rt = sg.minimize(lambda x: (_rosen(x), _rosen_grad(x)), x0, jac=True, constraints=cons)
+    assert ra.success and rf.success and rt.success
+    np.testing.assert_allclose(ra.x, rf.x, atol=1e-5)
+    np.testing.assert_allclose(ra.x, rt.x, atol=1e-8)
+    assert rf.nfev > ra.nfev
+
+
+def test_batched_evaluator_is_used_and_agrees():
+    calls = []
+    c1 = lambda x: x[0] * x[1] - 1.0
+    def batch(X):
+        calls.append(X.shape)
+        F = np.array([_rosen(x) for x in X])
+        return F, np.zeros((len(X), 0)), np.array([[c1(x)] for x in X])
+    x0 = np.array([2.0, 2.0, 1.0])
+    cons = [{"type": "ineq", "fun": c1}]
+    rb = sg.minimize(_rosen, x0, constraints=cons, options={"batch": batch})
+    rs = sg.minimize(_rosen, x0, constraints=cons)
+    assert rb.success and rs.success
+    assert calls and all(shape == (3, 3) for shape in calls)       # n perturbed points per call
+    np.testing.assert_allclose(rb.x, rs.x, atol=1e-6)
+
+
+def test_history_records_and_display(capsys):
+    p = get("hs071")
+    r = sg.minimize(**p.kwargs(), options={"disp": True})
+    out = capsys.readouterr().out
+    assert "merit" in out and "Optimization terminated successfully" in out
+    h = r.history
+    assert len(h) >= r.nit
+    keys = {"f", "cv", "stationarity", "complementarity", "step", "merit", "penalty", "d_norm",
+            "active", "damping", "qp_status", "qp_time", "qp_backend"}
+    assert keys <= set(h[0])
+    assert h[-1]["f"] == pytest.approx(r.fun)
+    assert h[-1]["kkt"] <= 1e-6 and h[0]["kkt"] > 1e-3
+    assert all(0 < rec["damping"] <= 1 for rec in h)
+    assert r.kkt["stationarity"] <= 1e-6
+
+
+def test_elastic_qp_on_inconsistent_linearization():
+    # at x0 = 0 the linearization of x^2 - 1 = 0 reads -1 = 0: inconsistent
+    con = {"type": "eq", "fun": lambda x: x[0] ** 2 - 1, "jac": lambda x: np.array([[2 * x[0]]])}
+    r = sg.minimize(lambda x: x[0], [0.0], constraints=[con])
+    assert r.history[0]["elastic"]
+    assert r.success and r.x[0] == pytest.approx(-1.0, abs=1e-6)
+
+
+def test_infeasible_problem_is_reported():
+    r = sg.minimize(lambda x: x[0] ** 2, [1.0], constraints=[{"type": "eq", "fun": lambda x: x[0] ** 2 + 1}],
+                    options={"maxiter": 50})
+    assert not r.success
+    assert r.maxcv >= 1.0 - 1e-9
+
+
+def test_iteration_limit():
+    r = sg.minimize(_rosen, np.full(6, -1.0), options={"maxiter": 3})
+    assert not r.success and r.status == 1 and "Iteration limit" in r.message
+
+
+def test_callback_and_stop():
+    seen = []
+    r = sg.minimize(_rosen, np.zeros(3), callback=lambda xk: seen.append(xk.copy()))
+    assert r.success and len(seen) == r.nit
+    r2 = sg.minimize(_rosen, np.zeros(3), callback=lambda xk: True)
+    assert r2.status == 6 and not r2.success
+    got = []
+    sg.minimize(_rosen, np.zeros(3), callback=lambda intermediate_result: got.append(intermediate_result.fun))
+    assert got and got[-1] < got[0]
+
+
+def test_bounds_conventions():
+    f = lambda x: (x[0] - 3) ** 2 + (x[1] + 1) ** 2
+    r1 = sg.minimize(f, [0.0, 0.0], bounds=[(None, 1.0), (0.0, None)])
+    r2 = sg.minimize(f, [0.0, 0.0], bounds=Bounds([-np.inf, 0.0], [1.0, np.inf]))
+    for r in (r1, r2):
+        assert r.success
+        np.testing.assert_allclose(r.x, [1.0, 0.0], atol=1e-8)
+        assert r.multipliers["upper"][0] == pytest.approx(4.0, rel=1e-6)   # df/dx0 = -4 at x0 = 1
+        assert r.multipliers["lower"][1] == pytest.approx(2.0, rel=1e-6)
+    r3 = sg.minimize(f, [5.0, -5.0], bounds=[(None, 1.0), (0.0, None)])   # x0 outside: projected
+    assert r3.success and r3.x[0] == pytest.approx(1.0)
+
+
+@pytest.mark.parametrize("kwargs, msg", [
+    (dict(constraints=[{"type": "bogus", "fun": lambda x: x[0]}]), "unknown constraint type"),
+    (dict(constraints=[{"type": "eq"}]), "'fun' must be callable"),
+    (dict(constraints=[{"type": "eq", "fun": lambda x: x[0], "hess": None}]), "unknown key"),
+    (dict(constraints=[{"type": "eq", "fun": lambda x: np.nan}]), "non-finite value at x0"),
+    (dict(constraints=["x >= 0"]), "expected a dict"),
+    (dict(bounds=[(0, 1)]), "got 1 pairs for 2 variables"),
+    (dict(bounds=[(0, 1), (2, 1)]), "lower bound 2.0 above upper bound"),
+    (dict(bounds=[(0, 1), 5]), "expected a \\(lo, hi\\) pair"),
+    (dict(x0=[np.nan, 0.0]), "x0: contains non-finite"),
+    (dict(x0=np.zeros((2, 2))), "x0: must be one-dimensional"),
+    (dict(fun=lambda x: np.inf), "fun: non-finite value at x0"),
+    (dict(fun=lambda x: x), "fun: must return a scalar"),
+    (dict(jac=lambda x: np.zeros(3)), "jac: must return shape"),
+    (dict(jac="exact"), "jac: expected"),
+    (dict(options={"maxiters": 3}), "unknown option"),
+    (dict(qp_solver="no_such_qp"), "is not available"),
+    (dict(fun="f"), "fun: must be callable"),
+])
+def test_invalid_inputs_raise_value_error(kwargs, msg):
+    args = dict(fun=lambda x: float(x @ x), x0=np.array([1.0, 2.0]))
+    args.update(kwargs)
+    with pytest.raises(ValueError, match=msg):
+        sg.minimize(**args)
