@@ -85,7 +85,9 @@ def build_parser() -> argparse.ArgumentParser:
     r.add_argument("--scenario", default="thesis", help="shipped scenario name or TOML file")
     r.add_argument("--nlp-solver", default="sqpglide", choices=["sqpglide", "slsqp"],
                    help="NLP solver for the optimization runs (default: sqpglide)")
-    r.add_argument("--qp-solver", default="osqp", help="QP backend of the SQP (default: osqp)")
+    r.add_argument("--qp-solver", default="clarabel",
+                   help="QP backend of the SQP (default: clarabel; see docs/reproduction.md for why not osqp here)")
+    r.add_argument("--maxiter", type=int, default=150, help="SQP iteration limit per run (default 150)")
     r.add_argument("--no-figures", action="store_true", help="skip the PNG figures")
     r.add_argument("--quiet", action="store_true", help="no progress output")
     r.set_defaults(func=_cmd_reproduce)

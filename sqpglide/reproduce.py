@@ -1,13 +1,26 @@
 """``sqpglide reproduce``: regenerate the thesis tables (CSV/JSON), print them, plot.
 
-Runs (by name): ``max_de`` (uncontrolled flight, elevator held at its upper
-bound).  Every run is verified on a dense grid (dt = 0.02 s) before it is
+Runs (by name):
+
+* ``max_de``: the uncontrolled flight, elevator held at its upper bound;
+* ``uniform_N10``, ``uniform_N15``, ``uniform_N20``: CVP on uniform grids (4.46-4.47);
+* ``nonuniform_N10``, ``nonuniform_N15``, ``nonuniform_N20``: CVP on exponential
+  grids (4.48-4.51) with the spacing factors of Table 4.1;
+* ``nonuniform_N20_chi400`` (beyond the thesis): the exponential grid with
+  chi = 400, whose 0.8 s first interval can shape the release transient.
+
+CVP runs: PCHIP controls, multiple shooting, our SQP (or SLSQP with
+``--nlp-solver slsqp``) on the identical NLP; initial guess: the elevator held
+at 4 deg at every node with consistent shooting states; no continuation or
+multi-start.  Every run is verified on a dense grid (dt = 0.02 s) before it is
 reported.
 """
 from __future__ import annotations
 
 import json
 import math
+
+import numpy as np
 import sys
 import time
 from pathlib import Path
@@ -21,7 +34,7 @@ DEG = math.pi / 180.0
 DENSE_DT = 0.02
 
 
-def run_max_de(af, sc, **_) -> dict:
+def run_max_de(af, sc, **_) -> tuple[dict, object]:
     """The uncontrolled flight with the elevator held at its upper bound (Table 4.4/4.5 column 1)."""
     t0 = time.perf_counter()
     tr = simulate(af, sc.de_bounds[1], sc, dt=DENSE_DT)
@@ -31,7 +44,50 @@ def run_max_de(af, sc, **_) -> dict:
     return s, tr
 
 
-RUNS = {"max_de": run_max_de}
+def _cvp_runner(grid: str, N: int, chi: float | None = None):
+    def run(af, sc, args=None, progress=None) -> tuple[dict, object]:
+        from .cvp import make_grid
+        from .cvp.solve import solve_cvp
+        from .range_problem import range_ocp
+        from .simulate import simulate
+        ocp = range_ocp(af, sc)
+        nodes = make_grid(grid, 0.0, sc.t_max, N, chi)
+        opts = {"maxiter": getattr(args, "maxiter", 150)}
+        count = [0]
+
+        def cb(xk):
+            count[0] += 1
+            if progress is not None and count[0] % 25 == 0:
+                progress(f"      iteration {count[0]}")
+        t0 = time.perf_counter()
+        u0 = np.full(N, min(max(4.0 * DEG, sc.de_bounds[0]), sc.de_bounds[1]))
+        solver = getattr(args, "nlp_solver", "sqpglide")
+        res = solve_cvp(ocp, nodes, u_guess=u0, nlp_solver=solver, qp_solver=getattr(args, "qp_solver", "clarabel"),
+                        options=opts, callback=cb)
+        wall = time.perf_counter() - t0
+        tr = simulate(af, res.control, sc, dt=DENSE_DT)
+        s = tr.summary()
+        ver = res.verification
+        viol = {k: v["max_violation"] for k, v in ver["violations"].items()}
+        rel = {k: v["relative"] for k, v in ver["violations"].items()}
+        feasible = all(r <= 1e-3 for k, r in rel.items() if k != "LF") and viol.get("LF", 0.0) <= 1e-3
+        s.update(name=f"{'uniform' if grid == 'uniform' else 'nonuniform'}_N{N}" + ("" if chi is None else f"_chi{chi:g}"),
+                 grid=grid, N=N, chi=chi, nodes=nodes.tolist(), de_nodes_deg=(res.U[:, 0] / DEG).tolist(),
+                 converged=bool(res.nlp.success), message=str(res.nlp.message),
+                 kkt=getattr(res.nlp, "kkt", None), nlp_max_constraint_violation=float(getattr(res.nlp, "maxcv", np.nan)),
+                 max_violation=viol, max_violation_relative=rel, feasible_dense=bool(feasible),
+                 iterations=int(getattr(res.nlp, "nit", 0)), nfev=int(res.nlp.nfev), wall_time_s=wall,
+                 t_s_nlp=res.t_s, nlp_solver=solver)
+        return s, tr
+    return run
+
+
+RUNS = {"max_de": run_max_de,
+        "uniform_N10": _cvp_runner("uniform", 10), "uniform_N15": _cvp_runner("uniform", 15),
+        "uniform_N20": _cvp_runner("uniform", 20),
+        "nonuniform_N10": _cvp_runner("exponential", 10), "nonuniform_N15": _cvp_runner("exponential", 15),
+        "nonuniform_N20": _cvp_runner("exponential", 20),
+        "nonuniform_N20_chi400": _cvp_runner("exponential", 20, 400.0)}
 
 
 def _progress(quiet: bool, msg: str):
@@ -47,16 +103,25 @@ def run_reproduce(args) -> int:
     if unknown or not names:
         raise InputError(f"--only: unknown run name(s) {', '.join(unknown) or '(none given)'} "
                          f"(choose from {', '.join(RUNS)})")
+    if args.maxiter < 1:
+        raise InputError(f"--maxiter: must be at least 1, got {args.maxiter}")
+    import qpsolvers
+    if args.qp_solver not in qpsolvers.available_solvers:
+        raise InputError(f"--qp-solver: '{args.qp_solver}' is not available "
+                         f"(installed: {', '.join(qpsolvers.available_solvers)})")
     out = Path(args.out)
     if out.exists() and not out.is_dir():
         raise InputError(f"--out: {out} exists and is not a directory")
     runs, trajs = [], {}
     for i, name in enumerate(names, 1):
         _progress(args.quiet, f"[{i}/{len(names)}] {name} ...")
-        summary, tr = RUNS[name](af, sc, args=args)
+        summary, tr = RUNS[name](af, sc, args=args, progress=lambda m: _progress(args.quiet, m))
         runs.append(summary)
         trajs[name] = tr
-        _progress(args.quiet, f"      done in {summary['wall_time_s']:.1f} s: R_h = {summary['R_h_km']:.3f} km")
+        flag = "" if name == "max_de" else (
+            f", {'converged' if summary['converged'] else 'NOT converged'}, "
+            f"{'feasible' if summary['feasible_dense'] else 'INFEASIBLE'} on the dense grid")
+        _progress(args.quiet, f"      done in {summary['wall_time_s']:.1f} s: R_h = {summary['R_h_km']:.3f} km{flag}")
     thesis = thesis_tables()
     out.mkdir(parents=True, exist_ok=True)
     t44 = comparison_table(runs, thesis["table_4_4_constraint_maxima"], T44_ROWS)

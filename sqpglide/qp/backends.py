@@ -19,9 +19,9 @@ BACKENDS: dict[str, dict] = {
     # hence the unpolished, tighter retry.
     "osqp": {"sparse": True, "warm_start": True,
              "settings": {"eps_abs": 1e-10, "eps_rel": 1e-10, "eps_prim_inf": 1e-9,
-                          "eps_dual_inf": 1e-9, "max_iter": 50000, _OSQP_POLISH: True,
+                          "eps_dual_inf": 1e-9, "max_iter": 20000, _OSQP_POLISH: True,
                           "polish_refine_iter": 10},
-             "retry": {"eps_abs": 1e-12, "eps_rel": 1e-12, "max_iter": 200000, _OSQP_POLISH: False,
+             "retry": {"eps_abs": 1e-12, "eps_rel": 1e-12, "max_iter": 40000, _OSQP_POLISH: False,
                        "adaptive_rho_interval": 25}},
     "clarabel": {"sparse": True, "warm_start": False,
                  "settings": {"tol_gap_abs": 1e-10, "tol_gap_rel": 1e-10, "tol_feas": 1e-10,

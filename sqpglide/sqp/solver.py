@@ -47,7 +47,7 @@ DEFAULTS = {
     "qp_settings": None,     # extra backend settings for the QP solves
     "qp_fallback": True,     # on a failed QP check, retry and try other backends
     "qp_tol": 1e-7,          # scaled residual a QP answer must meet
-    "elastic_penalty": None, # weight of the elastic slacks (default max(100, 10 mu))
+    "elastic_penalty": None, # initial weight of the elastic slacks (default 100 max(1, |grad f|))
 }
 
 STATUS = {0: "Optimization terminated successfully (KKT conditions satisfied)",
@@ -65,16 +65,27 @@ def _qp(B, g, ce, Je, ci, Ji, lo, hi) -> QPProblem:
                      lb=lo if np.any(np.isfinite(lo)) else None, ub=hi if np.any(np.isfinite(hi)) else None)
 
 
-def _elastic_qp(B, g, ce, Je, ci, Ji, lo, hi, rho) -> QPProblem:
-    """Relaxed QP: c_E + J_E d = v - w, c_I + J_I d + s >= 0, v, w, s >= 0, penalty rho."""
+def _elastic_qp(B, g, ce, Je, ci, Ji, lo, hi, rho, relax=None) -> QPProblem:
+    """Relaxed QP: c_E + J_E d = v - w, c_I + J_I d + s >= 0 (rows in ``relax``), v, w, s >= 0.
+
+    ``relax`` (a boolean mask over the inequalities; default all) limits the
+    slacks to the rows that need them, which keeps large QPs small.
+    """
     n, me, mi = g.size, ce.size, ci.size
-    N = n + 2 * me + mi
+    relax = np.ones(mi, dtype=bool) if relax is None else np.asarray(relax, dtype=bool)
+    ms = int(relax.sum())
+    N = n + 2 * me + ms
     P = np.zeros((N, N))
     P[:n, :n] = B
     P[n:, n:] = 1e-8 * np.eye(N - n)
     q = np.concatenate([g, np.full(N - n, rho)])
-    A = np.hstack([Je, -np.eye(me), np.eye(me), np.zeros((me, mi))]) if me else None
-    G = np.hstack([-Ji, np.zeros((mi, 2 * me)), -np.eye(mi)]) if mi else None
+    A = np.hstack([Je, -np.eye(me), np.eye(me), np.zeros((me, ms))]) if me else None
+    if mi:
+        S = np.zeros((mi, ms))
+        S[np.flatnonzero(relax), np.arange(ms)] = -1.0
+        G = np.hstack([-Ji, np.zeros((mi, 2 * me)), S])
+    else:
+        G = None
     lb = np.concatenate([lo, np.zeros(N - n)])
     ub = np.concatenate([hi, np.full(N - n, np.inf)])
     return QPProblem(P=P, q=q, G=G, h=ci if mi else None, A=A, b=-ce if me else None, lb=lb, ub=ub)
@@ -131,6 +142,7 @@ def minimize(fun, x0, jac=None, bounds=None, constraints=(), qp_solver: str = "o
 
     B = np.eye(n)
     scaled_once = False
+    rho_el = opts["elastic_penalty"] or 100.0 * max(1.0, float(np.max(np.abs(g), initial=0.0)))
     mu = None
     history: list[IterationRecord] = []
     d_prev = None
@@ -150,10 +162,27 @@ def minimize(fun, x0, jac=None, bounds=None, constraints=(), qp_solver: str = "o
         qp_time, qp_status, qp_backend, qp_iter = sol.time, sol.status, sol.backend, sol.iterations
         elastic = False
         if not sol.ok:
-            rho = opts["elastic_penalty"] or max(100.0, 10.0 * float(np.max(mu, initial=0.0)) if mu is not None else 100.0)
-            sol = solve_qp(_elastic_qp(B, g, ce, Je, ci, Ji, lo, hi, rho), qp_solver,
-                           settings=opts["qp_settings"], tol=opts["qp_tol"], fallback=opts["qp_fallback"])
-            qp_time += sol.time
+            # elastic QP; its weight rho_el is independent of mu and grows only when
+            # the relaxed step predicts an increase of the constraint violation
+            viol_now = l1_violation(ce, ci)
+            # slacks first only on the inequalities that are violated or nearly so
+            near = ci < max(1.0, 10.0 * float(np.max(-ci, initial=0.0))) if mi else None
+            for _ in range(4):
+                sol = solve_qp(_elastic_qp(B, g, ce, Je, ci, Ji, lo, hi, rho_el, near), qp_solver,
+                               settings=opts["qp_settings"], tol=opts["qp_tol"], fallback=opts["qp_fallback"])
+                qp_time += sol.time
+                if not sol.ok and near is not None and not near.all():
+                    near = None
+                    sol = solve_qp(_elastic_qp(B, g, ce, Je, ci, Ji, lo, hi, rho_el), qp_solver,
+                                   settings=opts["qp_settings"], tol=opts["qp_tol"], fallback=opts["qp_fallback"])
+                    qp_time += sol.time
+                if sol.x is None:
+                    break
+                dd = sol.x[:n]
+                lin = l1_violation(ce + Je @ dd, ci + Ji @ dd)
+                if lin <= viol_now * (1.0 + 1e-9) or lin <= opts["feas_tol"] or rho_el >= 1e8:
+                    break
+                rho_el *= 10.0
             qp_status, qp_backend = "elastic:" + sol.status, sol.backend
             elastic = True
             if sol.x is None:

@@ -1,0 +1,436 @@
+"""Control vector parameterization by multiple shooting, with the stopping manifold.
+
+Decision variables (scaled): the nodal controls U (N x n_u) on the CVP grid and,
+for multiple shooting, the dynamic states at the interior shooting nodes.
+Shooting intervals run between CVP nodes over the whole horizon [0, t_m].
+
+The stop (Eqs. 4.31-4.34): t_s is the first crossing of Delta(x) = 0 along
+the composed trajectory -- an implicit function of the variables.  It is found
+inside the crossing step by the cubic Hermite interpolant of the RK4 states,
+so t_s and the stopping state are smooth functions of the variables.
+
+Intervals after the stop: the model is continued smoothly below the manifold
+(for the SUGV: the density's tangent line below ground), so every interval is
+integrated over its full length, its continuity constraints stay smooth and
+are satisfied as usual, and nothing changes discontinuously as t_s moves
+across a node.  Path constraints are sampled at fixed step points; a sample
+later than t_s takes the stopping state instead (clipping), so each path
+constraint row is continuous in t_s and the post-stop flight is never
+constrained.  Quadrature states (R, aleph) are not shot: their interval
+increments are summed.  A constraint Delta(x(t_m)) <= 0 asks for the stop
+within the horizon.
+
+Sensitivities: forward differences, each perturbed variable re-integrating
+only the intervals it acts on (its shooting interval; for a nodal control,
+the intervals its interpolant reaches), all perturbed intervals of one
+Jacobian in a single batched integrator call.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..interpolation import KINDS, interpolate
+from ..ocp import OCP
+
+
+def _hermite(x0, x1, f0, f1, dt, tau):
+    t = tau[:, None]
+    b0 = (1 + 2 * t) * (1 - t) ** 2
+    b1 = (3 - 2 * t) * t ** 2
+    bt0 = t * (1 - t) ** 2
+    bt1 = t ** 2 * (t - 1)
+    return b0 * x0 + b1 * x1 + dt[:, None] * (bt0 * f0 + bt1 * f1)
+
+
+def _quad_u(u0, um, u1, s):
+    s = s[:, None]
+    return 2 * (s - 0.5) * (s - 1) * u0 - 4 * s * (s - 1) * um + 2 * s * (s - 0.5) * u1
+
+
+@dataclass
+class _Interval:
+    j: int
+    T0: float
+    T1: float
+    n: int
+    dt: float
+    deps: np.ndarray       # control nodes its interpolant depends on
+    samples: np.ndarray    # step indices of its path samples
+    t_half: np.ndarray     # half-step times
+
+
+class CVPTranscription:
+    """The NLP of a CVP transcription of ``ocp`` on the node grid ``nodes``.
+
+    ``shooting``: ``"multiple"`` (a shooting node at every CVP node), ``"single"``,
+    or an integer k (a shooting node every k CVP nodes).  ``dt_max``: RK4 step
+    bound; path constraints are sampled at every RK4 step during the first
+    ``dense_window`` seconds (where the short period of the release transient
+    lives: sparser samples alias it) and every ``sample_dt`` seconds after.
+    """
+
+    def __init__(self, ocp: OCP, nodes, kind: str = "pchip", shooting="multiple",
+                 dt_max: float = 0.1, sample_dt: float = 1.0, dense_window: float = 20.0,
+                 fd_step: float = 1e-7):
+        if kind not in KINDS:
+            raise ValueError(f"kind: unknown interpolation '{kind}' (choose from {', '.join(KINDS)})")
+        self.ocp = ocp
+        self.nodes = np.asarray(nodes, dtype=float)
+        N = self.nodes.size
+        if N < 2 or np.any(np.diff(self.nodes) <= 0):
+            raise ValueError("nodes: need at least two strictly increasing node times")
+        if not (math.isclose(self.nodes[0], 0.0, abs_tol=1e-12) and math.isclose(self.nodes[-1], ocp.t_max)):
+            raise ValueError("nodes: the grid must span [0, t_max]")
+        self.kind = kind
+        if shooting == "multiple":
+            bidx = np.arange(N)
+        elif shooting == "single":
+            bidx = np.array([0, N - 1])
+        elif isinstance(shooting, (int, np.integer)) and shooting >= 1:
+            bidx = np.unique(np.r_[np.arange(0, N, shooting), N - 1])
+        else:
+            raise ValueError(f"shooting: 'multiple', 'single' or a positive integer, got {shooting!r}")
+        self.shooting = shooting
+        self.bidx = bidx
+        self.dyn = ocp.dynamic_states
+        self.quad = np.array(ocp.quadrature, dtype=int)
+        self.fd_step = fd_step
+        self.intervals: list[_Interval] = []
+        for j in range(bidx.size - 1):
+            T0, T1 = self.nodes[bidx[j]], self.nodes[bidx[j + 1]]
+            n = max(1, int(math.ceil((T1 - T0) / dt_max - 1e-9)))
+            dt = (T1 - T0) / n
+            every = max(1, int(round(sample_dt / dt)))
+            steps = np.arange(1, n + 1)
+            t_steps = T0 + steps * dt
+            ks = steps[(t_steps <= dense_window + 1e-9) | (steps % every == 0) | (steps == n)]
+            if j == 0:
+                ks = np.r_[0, ks]
+            deps = np.arange(max(0, bidx[j] - 1), min(N, bidx[j + 1] + 2))
+            self.intervals.append(_Interval(j, T0, T1, n, dt, deps, ks,
+                                            T0 + 0.5 * dt * np.arange(2 * n + 1)))
+        self.M = len(self.intervals)
+        self.n_u_vars = N * ocp.n_u
+        self.n_var = self.n_u_vars + self.dyn.size * (self.M - 1)
+        self._rows_per_sample = [(k, lohi) for k, pc in enumerate(ocp.path)
+                                 for lohi in ("lo", "hi") if np.isfinite(pc.lower if lohi == "lo" else pc.upper)]
+        self.m_eq = self.dyn.size * (self.M - 1)
+        self.m_ineq = (sum(iv.samples.size for iv in self.intervals) * len(self._rows_per_sample)
+                       + (1 if ocp.stop is not None else 0))
+        self._cache_eval = None
+        self._cache_jac = None
+        self.n_integrations = 0
+
+    # -- variables -----------------------------------------------------------
+    def split(self, z):
+        """(U (N, n_u) in physical units, S (M-1, n_dyn) physical) from scaled z."""
+        z = np.asarray(z, dtype=float)
+        N, nu = self.nodes.size, self.ocp.n_u
+        U = z[:self.n_u_vars].reshape(N, nu) * self.ocp.u_scale
+        S = z[self.n_u_vars:].reshape(self.M - 1, self.dyn.size) * self.ocp.x_scale[self.dyn]
+        return U, S
+
+    def join(self, U, S=None) -> np.ndarray:
+        U = np.asarray(U, dtype=float).reshape(self.nodes.size, self.ocp.n_u)
+        zu = (U / self.ocp.u_scale).ravel()
+        if self.M == 1:
+            return zu
+        return np.r_[zu, (np.asarray(S) / self.ocp.x_scale[self.dyn]).ravel()]
+
+    def bounds(self) -> list:
+        lo = np.tile(self.ocp.u_lower / self.ocp.u_scale, self.nodes.size)
+        hi = np.tile(self.ocp.u_upper / self.ocp.u_scale, self.nodes.size)
+        return [(float(a), float(b)) for a, b in zip(lo, hi)] + [(None, None)] * (self.n_var - self.n_u_vars)
+
+    def initial_guess(self, U) -> np.ndarray:
+        """Scaled variables for nodal controls ``U`` with consistent shooting states (one forward pass)."""
+        U = np.asarray(U, dtype=float).reshape(self.nodes.size, self.ocp.n_u)
+        x = self.ocp.x0.copy()
+        S = []
+        for iv in self.intervals[:-1]:
+            Xs, _ = self._integrate([iv], x[None], U[None])
+            x = Xs[0][0, iv.n].copy()
+            x[self.quad] = 0.0
+            S.append(x[self.dyn])
+        return self.join(U, np.array(S) if S else None)
+
+    # -- integration -----------------------------------------------------------
+    def _controls(self, iv: _Interval, U):
+        """Half-step control samples (B, 2n+1, n_u) for nodal values U (B, N, n_u)."""
+        B, N, nu = U.shape
+        out = np.empty((B, iv.t_half.size, nu))
+        for c in range(nu):
+            out[:, :, c] = interpolate(self.nodes, U[:, :, c], iv.t_half, self.kind)
+        return out
+
+    def _integrate(self, ivs, x_start, U):
+        """Integrate one item per (interval, start state, nodal controls); returns list of X."""
+        B = len(ivs)
+        nmax = max(iv.n for iv in ivs)
+        u = np.zeros((B, 2 * nmax + 1, self.ocp.n_u))
+        for b, iv in enumerate(ivs):
+            u[b, :2 * iv.n + 1] = self._controls(iv, U[b:b + 1])[0]
+            u[b, 2 * iv.n + 1:] = u[b, 2 * iv.n]
+        X = self.ocp.integrate(np.asarray(x_start, dtype=float), np.array([iv.T0 for iv in ivs]),
+                               np.array([iv.dt for iv in ivs]), np.array([iv.n for iv in ivs]), u)
+        self.n_integrations += B
+        return [X[b:b + 1, :ivs[b].n + 1] for b in range(B)], [u[b:b + 1, :2 * ivs[b].n + 1] for b in range(B)]
+
+    def _integrate_groups(self, groups):
+        """groups: list of (interval, x_start (k, nx), U (k, N, nu)); one kernel call for all."""
+        ivs, xs, Us, owner = [], [], [], []
+        for g, (iv, x_start, U) in enumerate(groups):
+            for b in range(x_start.shape[0]):
+                ivs.append(iv)
+                xs.append(x_start[b])
+                Us.append(U[b])
+                owner.append(g)
+        if not ivs:
+            return []
+        Xs, us = self._integrate(ivs, np.array(xs), np.array(Us))
+        out = []
+        owner = np.array(owner)
+        for g, (iv, _, _) in enumerate(groups):
+            idx = np.flatnonzero(owner == g)
+            out.append((np.concatenate([Xs[i] for i in idx]), np.concatenate([us[i] for i in idx])))
+        return out
+
+    # -- per-interval quantities ---------------------------------------------
+    def _crossing(self, iv, X, u, require=False):
+        """Stop inside interval ``iv`` for each item: (found, tau-step, t_s, x_f, u_f)."""
+        ocp = self.ocp
+        D = ocp.stop(X)                                    # (B, n+1)
+        B = X.shape[0]
+        cross = (D[:, :-1] >= 0) & (D[:, 1:] < 0)
+        found = cross.any(axis=1)
+        k = np.where(found, np.argmax(cross, axis=1), np.where(D[:, -1] >= 0, iv.n - 1, 0))
+        if not require and not found.any():
+            return found, None
+        rows = np.arange(B)
+        x0, x1 = X[rows, k], X[rows, k + 1]
+        t0 = iv.T0 + k * iv.dt
+        u0, um, u1 = u[rows, 2 * k], u[rows, 2 * k + 1], u[rows, 2 * k + 2]
+        f0 = ocp.dynamics(x0, u0, t0)
+        f1 = ocp.dynamics(x1, u1, t0 + iv.dt)
+        dtv = np.full(B, iv.dt)
+        d0, d1 = D[rows, k], D[rows, k + 1]
+        tau = np.where(np.abs(d0 - d1) > 0, d0 / np.where(d0 != d1, d0 - d1, 1.0), 0.5)
+        for _ in range(30):
+            g = ocp.stop(_hermite(x0, x1, f0, f1, dtv, tau))
+            eps = 1e-6
+            gp = (ocp.stop(_hermite(x0, x1, f0, f1, dtv, tau + eps)) - ocp.stop(_hermite(x0, x1, f0, f1, dtv, tau - eps))) / (2 * eps)
+            step = np.where(gp != 0, g / np.where(gp != 0, gp, 1.0), 0.0)
+            tau = tau - step
+            if np.all(np.abs(step) < 1e-13):
+                break
+        xf = _hermite(x0, x1, f0, f1, dtv, tau)
+        uf = _quad_u(u0, um, u1, tau)
+        return found, (tau, t0 + tau * iv.dt, xf, uf)
+
+    def _sample_values(self, iv, X, u, clip=None, offset=None):
+        """Path-constraint rows (scaled, >= 0 feasible) of interval ``iv`` for each item."""
+        ocp = self.ocp
+        ks = iv.samples
+        xs = X[:, ks].copy()
+        us = u[:, 2 * ks].copy()
+        ts = iv.T0 + ks * iv.dt
+        if offset is not None and self.quad.size:
+            xs[:, :, self.quad] += offset[:, None, :]
+        if clip is not None:
+            t_s, xf, uf = clip
+            late = ts[None, :] > t_s[:, None]
+            xs = np.where(late[:, :, None], xf[:, None, :], xs)
+            us = np.where(late[:, :, None], uf[:, None, :], us)
+        rows = []
+        vals = {}
+        for k, lohi in self._rows_per_sample:
+            pc = ocp.path[k]
+            if k not in vals:
+                vals[k] = pc.fun(xs, us, np.broadcast_to(ts, xs.shape[:2]))
+            v = vals[k]
+            rows.append(((v - pc.lower) if lohi == "lo" else (pc.upper - v)) / pc.scale)
+        if not rows:
+            return np.zeros((X.shape[0], 0))
+        return np.stack(rows, axis=2).reshape(X.shape[0], -1)     # sample-major
+
+    # -- evaluation ------------------------------------------------------------
+    def evaluate(self, z) -> dict:
+        """Objective, constraints and the stop at scaled variables z (cached)."""
+        z = np.asarray(z, dtype=float)
+        if self._cache_eval is not None and np.array_equal(self._cache_eval[0], z):
+            return self._cache_eval[1]
+        ocp = self.ocp
+        U, S = self.split(z)
+        starts = [ocp.x0.copy()]
+        for j in range(self.M - 1):
+            x = np.zeros(ocp.n_x)
+            x[self.dyn] = S[j]
+            starts.append(x)
+        res = self._integrate_groups([(iv, starts[j][None], U[None]) for j, iv in enumerate(self.intervals)])
+        Xs = [r[0] for r in res]
+        us = [r[1] for r in res]
+        out = self._assemble(U, S, Xs, us)
+        out["X"], out["u"] = Xs, us
+        self._cache_eval = (z.copy(), out)
+        return out
+
+    def _assemble(self, U, S, Xs, us, j_star=None):
+        ocp = self.ocp
+        M = self.M
+        quad_inc = np.array([X[0, -1, self.quad] for X in Xs]) if self.quad.size else np.zeros((M, 0))
+        offsets = np.vstack([np.zeros((1, self.quad.size)), np.cumsum(quad_inc, axis=0)])
+        # first crossing along the composed trajectory
+        crossing = None
+        if ocp.stop is not None:
+            for j, iv in enumerate(self.intervals):
+                found, data = self._crossing(iv, Xs[j], us[j])
+                if found[0]:
+                    crossing = (j, data)
+                    break
+        if crossing is None:
+            j_s = M - 1
+            xf = Xs[-1][:, -1].copy()
+            t_s = np.array([ocp.t_max])
+            uf = us[-1][:, -1].copy()
+            stopped = False
+        else:
+            j_s, (tau, t_s, xf, uf) = crossing
+            stopped = True
+        xf_full = xf.copy()
+        if self.quad.size:
+            xf_full[:, self.quad] += offsets[j_s]
+        f = ocp.objective(xf_full[0], float(t_s[0])) / ocp.objective_scale
+        clip = (t_s, xf_full, uf)
+        cin = [self._sample_values(iv, Xs[j], us[j], clip, offsets[j][None]) for j, iv in enumerate(self.intervals)]
+        if ocp.stop is not None:
+            cin.append(np.array([[-float(ocp.stop(Xs[-1][0, -1])) / ocp.stop_scale]]))
+        ceq = np.concatenate([(S[j] - Xs[j][0, -1, self.dyn]) / ocp.x_scale[self.dyn] for j in range(M - 1)]) \
+            if M > 1 else np.zeros(0)
+        return {"f": f, "ceq": ceq, "cin": np.concatenate([c.ravel() for c in cin]), "t_s": float(t_s[0]),
+                "x_f": xf_full[0], "u_f": uf[0], "stopped": stopped, "j_s": j_s, "offsets": offsets,
+                "quad_inc": quad_inc}
+
+    # -- Jacobian ---------------------------------------------------------------
+    def jacobian(self, z) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """(grad f, J_eq, J_ineq) by structured forward differences (cached)."""
+        z = np.asarray(z, dtype=float)
+        if self._cache_jac is not None and np.array_equal(self._cache_jac[0], z):
+            return self._cache_jac[1]
+        ocp = self.ocp
+        base = self.evaluate(z)
+        U, S = self.split(z)
+        N, nu, nd, M = self.nodes.size, ocp.n_u, self.dyn.size, self.M
+        h = self.fd_step * np.maximum(1.0, np.abs(z))
+        # which (variable, interval) pairs to integrate
+        per_interval = {j: [] for j in range(M)}
+        for v in range(self.n_u_vars):
+            node = v // nu
+            for j, iv in enumerate(self.intervals):
+                if node in iv.deps:
+                    per_interval[j].append(v)
+        for j in range(1, M):
+            for c in range(nd):
+                per_interval[j].append(self.n_u_vars + (j - 1) * nd + c)
+        groups = []
+        for j, iv in enumerate(self.intervals):
+            vs = per_interval[j]
+            xst = np.empty((len(vs), ocp.n_x))
+            Uv = np.repeat(U[None], len(vs), axis=0)
+            for b, v in enumerate(vs):
+                zp = z.copy()
+                zp[v] += h[v]
+                Up, Sp = self.split(zp)
+                Uv[b] = Up
+                if j == 0:
+                    xst[b] = ocp.x0
+                else:
+                    xst[b] = 0.0
+                    xst[b, self.dyn] = Sp[j - 1]
+            groups.append((iv, xst, Uv))
+        results = self._integrate_groups(groups)
+        g = np.zeros(self.n_var)
+        Je = np.zeros((self.m_eq, self.n_var))
+        Ji = np.zeros((self.m_ineq, self.n_var))
+        # analytic part: d(continuity_j)/d(S_{j+1}) = I (scaled)
+        for j in range(M - 1):
+            for c in range(nd):
+                Je[j * nd + c, self.n_u_vars + j * nd + c] = 1.0
+        row_start = np.cumsum([0] + [iv.samples.size * len(self._rows_per_sample) for iv in self.intervals])
+        j_s = base["j_s"]
+        cin0 = base["cin"]
+        offsets = base["offsets"]
+        for j, iv in enumerate(self.intervals):
+            vs = per_interval[j]
+            if not vs:
+                continue
+            X, u = results[j]
+            hv = h[vs]
+            # continuity row j
+            if j < M - 1:
+                dend = (X[:, -1][:, self.dyn] - base["X"][j][0, -1, self.dyn]) / ocp.x_scale[self.dyn]
+                Je[j * nd:(j + 1) * nd, vs] -= (dend / hv[:, None]).T
+            # objective and the stopping state
+            if j == j_s and base["stopped"]:
+                _, (tau, t_s, xf, uf) = self._crossing(iv, X, u, require=True)
+                xf_full = xf.copy()
+                if self.quad.size:
+                    xf_full[:, self.quad] += offsets[j][None]
+                fv = np.array([ocp.objective(xf_full[b], float(t_s[b])) for b in range(len(vs))]) / ocp.objective_scale
+                g[vs] += (fv - base["f"]) / hv
+                clip = (t_s, xf_full, uf)
+            elif j == j_s:          # no stop: the final state of the last interval
+                xf_full = X[:, -1].copy()
+                if self.quad.size:
+                    xf_full[:, self.quad] += offsets[j][None]
+                fv = np.array([ocp.objective(xf_full[b], ocp.t_max) for b in range(len(vs))]) / ocp.objective_scale
+                g[vs] += (fv - base["f"]) / hv
+                clip = None
+            else:
+                clip = (np.full(len(vs), base["t_s"]), np.repeat(base["x_f"][None], len(vs), 0),
+                        np.repeat(base["u_f"][None], len(vs), 0))
+                if j < j_s and self.quad.size:
+                    dq = X[:, -1][:, self.quad] - base["quad_inc"][j][None]
+                    xfp = np.repeat(base["x_f"][None], len(vs), 0)
+                    xfp[:, self.quad] += dq
+                    fv = np.array([ocp.objective(xfp[b], base["t_s"]) for b in range(len(vs))]) / ocp.objective_scale
+                    g[vs] += (fv - base["f"]) / hv
+            vals = self._sample_values(iv, X, u, clip, np.repeat(offsets[j][None], len(vs), 0))
+            Ji[row_start[j]:row_start[j + 1], vs] = ((vals - cin0[row_start[j]:row_start[j + 1]][None]) / hv[:, None]).T
+            # clipped rows of later intervals follow the stopping state of interval j_s
+            if j == j_s and base["stopped"]:
+                for jj in range(j + 1, M):
+                    ivj = self.intervals[jj]
+                    vals_j = self._sample_values(ivj, np.repeat(base["X"][jj], len(vs), 0),
+                                                 np.repeat(base["u"][jj], len(vs), 0), clip,
+                                                 np.repeat(offsets[jj][None], len(vs), 0))
+                    Ji[row_start[jj]:row_start[jj + 1], vs] = ((vals_j - cin0[row_start[jj]:row_start[jj + 1]][None]) / hv[:, None]).T
+            if j == M - 1 and ocp.stop is not None:
+                dv = -ocp.stop(X[:, -1]) / ocp.stop_scale
+                Ji[-1, vs] = (dv - cin0[-1]) / hv
+        out = (g, Je, Ji)
+        self._cache_jac = (z.copy(), out)
+        return out
+
+    # -- NLP in scipy's convention ------------------------------------------------
+    def nlp(self) -> dict:
+        """``fun, jac, bounds, constraints`` for sqpglide.minimize or scipy SLSQP (same inputs)."""
+        cons = []
+        if self.m_eq:
+            cons.append({"type": "eq", "fun": lambda z: self.evaluate(z)["ceq"],
+                         "jac": lambda z: self.jacobian(z)[1]})
+        if self.m_ineq:
+            cons.append({"type": "ineq", "fun": lambda z: self.evaluate(z)["cin"],
+                         "jac": lambda z: self.jacobian(z)[2]})
+        return {"fun": lambda z: self.evaluate(z)["f"], "jac": lambda z: self.jacobian(z)[0],
+                "bounds": self.bounds(), "constraints": cons}
+
+    def control(self, z):
+        """The control history u(t) (callable) of scaled variables z."""
+        U, _ = self.split(z)
+        nodes, kind = self.nodes, self.kind
+        if self.ocp.n_u == 1:
+            return lambda t: interpolate(nodes, U[:, 0], t, kind)
+        return lambda t: np.stack([interpolate(nodes, U[:, c], t, kind) for c in range(U.shape[1])], axis=-1)

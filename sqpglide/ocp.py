@@ -1,0 +1,120 @@
+"""A generic optimal control problem, described once and handed to any transcription.
+
+    minimize   phi(x(t_f), t_f)                                  (Mayer, 4.4 / 4.40)
+    subject to dx/dt = f(x, u, t),  x(0) = x0                    (4.13, 4.29-4.30)
+               u_lo <= u(t) <= u_hi                              (4.37, 4.44)
+               lo_k <= g_k(x, u, t) <= hi_k                      (path, 4.36, 4.41-4.43)
+    with either t_f = t_max fixed, or a stopping manifold Delta(x) = 0 (4.31):
+               t_f = t_s = first crossing of Delta = 0 from above, t_s <= t_max  (4.32-4.34)
+
+A Lagrange objective is written through an augmented state (as aleph in
+4.39): add a state with derivative equal to the integrand, list it in
+``quadrature`` (it does not feed back into f) and read it in ``objective``.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Callable, Sequence
+
+import numpy as np
+
+
+@dataclass
+class PathConstraint:
+    """lower <= fun(x, u, t) <= upper along the trajectory; ``scale`` is a typical size."""
+    name: str
+    fun: Callable[[np.ndarray, np.ndarray, np.ndarray], np.ndarray]
+    lower: float = -np.inf
+    upper: float = np.inf
+    scale: float = 1.0
+    #: convert to user units (e.g. degrees) when reporting, and the unit's name
+    report: Callable[[np.ndarray], np.ndarray] = field(default=lambda v: v)
+    unit: str = ""
+
+
+@dataclass
+class OCP:
+    """An optimal control problem; see the module docstring.
+
+    ``dynamics(x, u, t)`` is vectorized: x (..., n_x), u (..., n_u), t (...).
+    ``integrator``, if given, replaces the generic RK4 (same signature as
+    :func:`rk4_batch` without the dynamics argument) -- the SUGV problem passes
+    its compiled kernel.
+    """
+    dynamics: Callable
+    x0: np.ndarray
+    t_max: float
+    u_lower: np.ndarray
+    u_upper: np.ndarray
+    objective: Callable[[np.ndarray, float], float]
+    path: Sequence[PathConstraint] = ()
+    stop: Callable[[np.ndarray], np.ndarray] | None = None
+    stop_scale: float = 1.0
+    quadrature: tuple = ()
+    x_scale: np.ndarray | None = None
+    u_scale: np.ndarray | None = None
+    objective_scale: float = 1.0
+    integrator: Callable | None = None
+    state_names: tuple = ()
+    name: str = "ocp"
+
+    def __post_init__(self):
+        self.x0 = np.asarray(self.x0, dtype=float)
+        self.u_lower = np.atleast_1d(np.asarray(self.u_lower, dtype=float))
+        self.u_upper = np.atleast_1d(np.asarray(self.u_upper, dtype=float))
+        if self.x_scale is None:
+            self.x_scale = np.ones(self.n_x)
+        if self.u_scale is None:
+            self.u_scale = np.ones(self.n_u)
+        self.x_scale = np.asarray(self.x_scale, dtype=float)
+        self.u_scale = np.atleast_1d(np.asarray(self.u_scale, dtype=float))
+        if np.any(self.u_lower > self.u_upper):
+            raise ValueError("u_lower/u_upper: lower bound above upper bound")
+        if not self.t_max > 0:
+            raise ValueError("t_max: must be positive")
+
+    @property
+    def n_x(self) -> int:
+        return self.x0.size
+
+    @property
+    def n_u(self) -> int:
+        return self.u_lower.size
+
+    @property
+    def dynamic_states(self) -> np.ndarray:
+        """Indices of the states that feed back (the ones shooting nodes carry)."""
+        return np.array([i for i in range(self.n_x) if i not in self.quadrature], dtype=int)
+
+    def integrate(self, x0, t0, dt, nsteps, u):
+        """Batched fixed-step RK4: x0 (B, n_x), t0/dt/nsteps (B,), u (B, 2 max(n) + 1, n_u) -> X (B, max(n)+1, n_x)."""
+        if self.integrator is not None:
+            return self.integrator(x0, t0, dt, nsteps, u)
+        return rk4_batch(self.dynamics, x0, t0, dt, nsteps, u)
+
+
+def rk4_batch(dynamics, x0, t0, dt, nsteps, u) -> np.ndarray:
+    """Generic vectorized RK4 over a batch; controls given on the half-step grid.
+
+    Trajectories with fewer steps than the longest are held at their last state.
+    """
+    x = np.array(x0, dtype=float)
+    B = x.shape[0]
+    t0 = np.broadcast_to(np.asarray(t0, dtype=float), (B,))
+    dt = np.broadcast_to(np.asarray(dt, dtype=float), (B,))
+    nsteps = np.broadcast_to(np.asarray(nsteps), (B,))
+    nmax = int(nsteps.max())
+    X = np.empty((B, nmax + 1, x.shape[1]))
+    X[:, 0] = x
+    h = dt[:, None]
+    for k in range(nmax):
+        active = (k < nsteps)[:, None]
+        t = t0 + k * dt
+        u0, um, u1 = u[:, 2 * k], u[:, 2 * k + 1], u[:, 2 * k + 2]
+        k1 = dynamics(x, u0, t)
+        k2 = dynamics(x + 0.5 * h * k1, um, t + 0.5 * dt)
+        k3 = dynamics(x + 0.5 * h * k2, um, t + 0.5 * dt)
+        k4 = dynamics(x + h * k3, u1, t + dt)
+        x = np.where(active, x + h / 6.0 * (k1 + 2 * k2 + 2 * k3 + k4), x)
+        X[:, k + 1] = x
+    return X

@@ -1,0 +1,83 @@
+"""Verification of an optimum: re-simulation on a dense grid and the worst violation of every constraint.
+
+Every optimum the project reports goes through :func:`dense_verify`: the
+optimal control is integrated again from x0 with a fine fixed step (default
+0.02 s), the stop is located on that trajectory (first crossing of the
+stopping manifold, Eq. 4.33), and each path constraint is checked at every
+step point up to the stop.
+"""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from .ocp import OCP
+
+DENSE_DT = 0.02
+
+
+def _hermite(x0, x1, f0, f1, h, tau):
+    b0 = (1 + 2 * tau) * (1 - tau) ** 2
+    b1 = (3 - 2 * tau) * tau ** 2
+    bt0 = tau * (1 - tau) ** 2
+    bt1 = tau ** 2 * (tau - 1)
+    return b0 * x0 + b1 * x1 + h * (bt0 * f0 + bt1 * f1)
+
+
+def dense_verify(ocp: OCP, control, dt: float = DENSE_DT) -> dict:
+    """Re-simulate ``control`` (callable of t -> (..., n_u) or (...,) for n_u = 1) densely.
+
+    Returns ``t, X, u`` up to the stop, ``t_s``, ``x_f``, ``stopped`` and
+    ``violations``: per path constraint the worst violation in reporting units
+    (e.g. degrees), relative to the bound's size, and the extreme values.
+    """
+    n = max(1, int(math.ceil(ocp.t_max / dt - 1e-9)))
+    h = ocp.t_max / n
+    th = 0.5 * h * np.arange(2 * n + 1)
+    u = np.asarray(control(th), dtype=float).reshape(2 * n + 1, ocp.n_u)
+    X = ocp.integrate(ocp.x0[None], np.zeros(1), np.array([h]), np.array([n]), u[None])[0]
+    t = h * np.arange(n + 1)
+    us = u[::2]
+    stopped = False
+    if ocp.stop is not None:
+        D = ocp.stop(X)
+        cross = np.flatnonzero((D[:-1] >= 0) & (D[1:] < 0))
+        if cross.size:
+            k = int(cross[0])
+            f0 = ocp.dynamics(X[k], us[k], t[k])
+            f1 = ocp.dynamics(X[k + 1], us[k + 1], t[k + 1])
+            tau = D[k] / (D[k] - D[k + 1])
+            for _ in range(50):
+                g = ocp.stop(_hermite(X[k], X[k + 1], f0, f1, h, tau))
+                gp = (ocp.stop(_hermite(X[k], X[k + 1], f0, f1, h, tau + 1e-7))
+                      - ocp.stop(_hermite(X[k], X[k + 1], f0, f1, h, tau - 1e-7))) / 2e-7
+                step = g / gp if gp != 0 else 0.0
+                tau -= step
+                if abs(step) < 1e-14:
+                    break
+            xf = _hermite(X[k], X[k + 1], f0, f1, h, tau)
+            uf = (1 - tau) * us[k] + tau * us[k + 1]
+            X = np.vstack([X[:k + 1], xf])
+            us = np.vstack([us[:k + 1], uf])
+            t = np.r_[t[:k + 1], t[k] + tau * h]
+            stopped = True
+    viol = {}
+    for pc in ocp.path:
+        v = pc.fun(X, us, t)
+        rep = np.asarray(pc.report(v), dtype=float)
+        lo = float(pc.report(np.array(pc.lower))) if np.isfinite(pc.lower) else -np.inf
+        hi = float(pc.report(np.array(pc.upper))) if np.isfinite(pc.upper) else np.inf
+        worst = float(max(np.max(lo - rep, initial=0.0), np.max(rep - hi, initial=0.0), 0.0))
+        size = max(abs(b) for b in (lo, hi) if np.isfinite(b)) if (np.isfinite(lo) or np.isfinite(hi)) else 1.0
+        i = int(np.argmax(np.maximum(lo - rep, rep - hi)))
+        viol[pc.name] = {"max_violation": worst, "relative": worst / max(size, 1e-300), "unit": pc.unit,
+                         "min": float(rep.min()), "max": float(rep.max()), "at_t": float(t[i]),
+                         "bounds": [lo, hi]}
+    return {"t": t, "X": X, "u": us, "t_s": float(t[-1]), "x_f": X[-1], "stopped": stopped,
+            "dt": h, "violations": viol}
+
+
+def worst_violation(report: dict) -> float:
+    """Largest relative violation over all path constraints of a :func:`dense_verify` report."""
+    return max((v["relative"] for v in report["violations"].values()), default=0.0)

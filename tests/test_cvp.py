@@ -1,0 +1,98 @@
+"""CVP multiple shooting: consistency with the simulator, sensitivities, and known optima."""
+import numpy as np
+import pytest
+
+import sqpglide as sg
+from sqpglide.cvp import CVPTranscription, make_grid, uniform_grid
+from sqpglide.cvp.solve import solve_cvp
+from sqpglide.problems import cstr_ocp
+from sqpglide.range_problem import range_ocp
+
+DEG = np.pi / 180
+
+
+@pytest.fixture(scope="module")
+def ocp():
+    return range_ocp("reference", "thesis")
+
+
+@pytest.mark.parametrize("shooting", ["multiple", "single", 3])
+def test_transcription_reproduces_the_simulator(ocp, shooting):
+    nodes = make_grid("exponential", 0, 850, 10)
+    tr = CVPTranscription(ocp, nodes, shooting=shooting)
+    U = np.deg2rad(np.linspace(5.5, 3.5, 10))
+    z = tr.initial_guess(U)
+    e = tr.evaluate(z)
+    sim = sg.simulate("reference", tr.control(z), dt=0.02)
+    assert e["stopped"]
+    assert e["t_s"] == pytest.approx(sim.t_s, abs=2e-3)
+    assert -e["f"] * ocp.objective_scale == pytest.approx(sim.R_g, abs=1.0)
+    assert np.max(np.abs(e["ceq"]), initial=0.0) < 1e-12       # consistent shooting states
+
+
+def test_structured_jacobian_matches_central_differences(ocp):
+    nodes = make_grid("exponential", 0, 850, 8, 60.0)
+    tr = CVPTranscription(ocp, nodes, sample_dt=5.0, dense_window=5.0)
+    z = tr.initial_guess(np.deg2rad(np.linspace(4.5, 5.0, 8)))
+    rng = np.random.default_rng(0)
+    z = z + 0.01 * rng.standard_normal(z.size)          # off the consistent point: defects nonzero
+    g, Je, Ji = tr.jacobian(z)
+    for v in [0, 2, 5, 7, 8, 12, 20, tr.n_var - 1]:
+        h = 1e-5
+        zp, zm = z.copy(), z.copy()
+        zp[v] += h
+        zm[v] -= h
+        ep, em = tr.evaluate(zp), tr.evaluate(zm)
+        assert g[v] == pytest.approx((ep["f"] - em["f"]) / (2 * h), rel=1e-3, abs=1e-7)
+        np.testing.assert_allclose(Je[:, v], (ep["ceq"] - em["ceq"]) / (2 * h), atol=1e-4)
+        np.testing.assert_allclose(Ji[:, v], (ep["cin"] - em["cin"]) / (2 * h), atol=1e-3)
+
+
+def test_objective_is_continuous_when_the_stop_crosses_a_node(ocp):
+    # move the stop through the node at t = 755.6 s of the uniform N=10 grid
+    nodes = uniform_grid(0, 850, 10)
+    tr = CVPTranscription(ocp, nodes, sample_dt=5.0)
+    ts, fs = [], []
+    for d in np.linspace(4.6, 4.9, 13):
+        e = tr.evaluate(tr.initial_guess(np.full(10, d * DEG)))
+        ts.append(e["t_s"])
+        fs.append(e["f"])
+    assert min(ts) < nodes[-2] < max(ts)
+    df = np.abs(np.diff(fs))
+    assert df.max() < 5 * np.median(df)          # no jump where t_s passes the node
+
+
+def test_cstr_sqp_and_slsqp_agree_and_shooting_variants_agree():
+    ocp = cstr_ocp()
+    grid = uniform_grid(0, 0.8, 11)
+    res = {}
+    for shooting in ("multiple", "single"):
+        for solver in ("sqpglide", "slsqp"):
+            r = solve_cvp(ocp, grid, kind="linear", shooting=shooting, nlp_solver=solver, qp_solver="osqp",
+                          dt_max=0.01, sample_dt=0.01)
+            assert r.nlp.success
+            res[shooting, solver] = r.nlp.fun * ocp.objective_scale
+    vals = np.array(list(res.values()))
+    assert np.ptp(vals) < 1e-7 * vals.mean() + 1e-10
+    assert 0.026 < vals.mean() < 0.0275          # Kirk's CSTR: J* ~ 0.027 on t in [0, 0.8]
+
+
+def test_dense_verification_reports_violations(ocp):
+    from sqpglide.verify import dense_verify
+    rep = dense_verify(ocp, lambda t: np.full(np.shape(t), 6 * DEG))
+    v = rep["violations"]
+    assert rep["stopped"] and rep["t_s"] == pytest.approx(839.351, abs=0.01)
+    assert v["alpha"]["max"] == pytest.approx(4.6652, abs=2e-3)          # the max_de column
+    assert v["alpha"]["max_violation"] == pytest.approx(4.6652 - 2.65, abs=2e-3)
+    assert v["LF"]["max"] == pytest.approx(1.7466, abs=1e-3)
+
+
+def test_transcription_input_errors(ocp):
+    with pytest.raises(ValueError, match="span"):
+        CVPTranscription(ocp, np.linspace(0, 800, 5))
+    with pytest.raises(ValueError, match="shooting"):
+        CVPTranscription(ocp, uniform_grid(0, 850, 5), shooting="double")
+    with pytest.raises(ValueError, match="kind"):
+        CVPTranscription(ocp, uniform_grid(0, 850, 5), kind="spline")
+    with pytest.raises(ValueError, match="nlp_solver"):
+        solve_cvp(ocp, uniform_grid(0, 850, 5), nlp_solver="ipopt")
