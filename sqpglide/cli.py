@@ -87,7 +87,9 @@ def build_parser() -> argparse.ArgumentParser:
                    help="NLP solver for the optimization runs (default: sqpglide)")
     r.add_argument("--qp-solver", default="clarabel",
                    help="QP backend of the SQP (default: clarabel; see docs/reproduction.md for why not osqp here)")
-    r.add_argument("--maxiter", type=int, default=150, help="SQP iteration limit per run (default 150)")
+    r.add_argument("--maxiter", type=int, default=600, help="SQP iteration limit per run (default 600)")
+    r.add_argument("--interp", default="pchip", choices=["pchip", "pchip_smooth", "linear", "constant"],
+                   help="control interpolation of the CVP runs (default: pchip, Eqs. 4.52-4.57)")
     r.add_argument("--no-figures", action="store_true", help="skip the PNG figures")
     r.add_argument("--quiet", action="store_true", help="no progress output")
     r.set_defaults(func=_cmd_reproduce)

@@ -7,7 +7,7 @@ from __future__ import annotations
 
 import numpy as np
 
-KINDS = ("pchip", "linear", "constant")
+KINDS = ("pchip", "pchip_smooth", "linear", "constant")
 
 
 def pchip_slopes(t_nodes: np.ndarray, U: np.ndarray) -> np.ndarray:
@@ -44,6 +44,38 @@ def pchip_slopes(t_nodes: np.ndarray, U: np.ndarray) -> np.ndarray:
     return D
 
 
+def smooth_pchip_slopes(t_nodes: np.ndarray, U: np.ndarray, eps: float) -> np.ndarray:
+    """PCHIP slopes made smooth in the nodal values (for gradient-based optimization).
+
+    Exact PCHIP switches its slope to zero where neighbouring secants change
+    sign, so the control is only a piecewise-smooth function of the nodal
+    values and an SQP can stall on the switch.  Here the harmonic mean
+    (w1 + w2) dl dr / (w1 dr + w2 dl) is written with regularized sign tests,
+    s+ = (s + sqrt(s^2 + eps^4))/2 for s = dl dr, |x| ~ sqrt(x^2 + eps^2); the
+    end slopes are the end secants.  Away from |secant| ~ eps it equals PCHIP's
+    interior slopes; the interpolant stays inside the box of the nodal values
+    up to O(eps) overshoot.  ``eps`` is in units of control per time.
+    """
+    t = np.asarray(t_nodes, dtype=float)
+    U = np.atleast_2d(np.asarray(U, dtype=float))
+    h = np.diff(t)
+    delta = np.diff(U, axis=1) / h
+    D = np.empty_like(U)
+    D[:, 0] = delta[:, 0]
+    D[:, -1] = delta[:, -1]
+    if t.size > 2:
+        w1 = 2.0 * h[1:] + h[:-1]
+        w2 = h[1:] + 2.0 * h[:-1]
+        dl, dr = delta[:, :-1], delta[:, 1:]
+        s = dl * dr
+        s_plus = 0.5 * (s + np.sqrt(s * s + eps ** 4))
+        absl, absr = np.sqrt(dl * dl + eps * eps), np.sqrt(dr * dr + eps * eps)
+        ssum = dl + dr
+        sgn = ssum / np.sqrt(ssum * ssum + eps * eps)
+        D[:, 1:-1] = (w1 + w2) * s_plus * sgn / (w1 * absr + w2 * absl)
+    return D
+
+
 def hermite_basis(lam: np.ndarray):
     """Cubic Hermite basis (4.54)-(4.57) at local coordinate lam in [0, 1]."""
     b0 = (1.0 + 2.0 * lam) * (1.0 - lam) ** 2     # (4.54)
@@ -53,13 +85,14 @@ def hermite_basis(lam: np.ndarray):
     return b0, b1, bt0, bt1
 
 
-def interpolate(t_nodes, U, t, kind: str = "pchip") -> np.ndarray:
+def interpolate(t_nodes, U, t, kind: str = "pchip", eps: float | None = None) -> np.ndarray:
     """Evaluate the control through nodal values ``U`` at times ``t``.
 
     ``kind="pchip"`` is Eq. (4.52): u = b0 u_j + b1 u_j+1 + nabla (bt0 D_j + bt1 D_j+1)
     with nabla = t_j+1 - t_j (4.53).  It stays inside [min U, max U] on every
     interval, so nodal values inside a box give a control inside the box.
-    Returns shape (B, len(t)) for 2-D ``U`` and (len(t),) for 1-D ``U``.
+    ``kind="pchip_smooth"`` uses :func:`smooth_pchip_slopes` with ``eps``
+    (default 1e-3 of the mean secant scale max|U|/span).  Returns shape (B, len(t)) for 2-D ``U`` and (len(t),) for 1-D ``U``.
     """
     t_nodes = np.asarray(t_nodes, dtype=float)
     U_in = np.asarray(U, dtype=float)
@@ -77,7 +110,12 @@ def interpolate(t_nodes, U, t, kind: str = "pchip") -> np.ndarray:
         if kind == "linear":
             out = U2[:, j] * (1.0 - lam) + U2[:, j + 1] * lam
         else:
-            D = pchip_slopes(t_nodes, U2)
+            if kind == "pchip":
+                D = pchip_slopes(t_nodes, U2)
+            else:
+                if eps is None:
+                    eps = 1e-3 * max(float(np.max(np.abs(U2))), 1e-12) / (t_nodes[-1] - t_nodes[0])
+                D = smooth_pchip_slopes(t_nodes, U2, eps)
             b0, b1, bt0, bt1 = hermite_basis(lam)
             out = b0 * U2[:, j] + b1 * U2[:, j + 1] + nab * (bt0 * D[:, j] + bt1 * D[:, j + 1])
     return out[0] if U_in.ndim == 1 else out
@@ -86,7 +124,7 @@ def interpolate(t_nodes, U, t, kind: str = "pchip") -> np.ndarray:
 class NodalControl:
     """A control history given by nodal values on a time grid (callable in t)."""
 
-    def __init__(self, t_nodes, values, kind: str = "pchip"):
+    def __init__(self, t_nodes, values, kind: str = "pchip", eps: float | None = None):
         self.t_nodes = np.asarray(t_nodes, dtype=float)
         self.values = np.asarray(values, dtype=float)
         if self.t_nodes.ndim != 1 or self.t_nodes.size < 2:
@@ -98,6 +136,7 @@ class NodalControl:
         if kind not in KINDS:
             raise ValueError(f"kind: unknown interpolation '{kind}' (choose from {', '.join(KINDS)})")
         self.kind = kind
+        self.eps = eps
 
     def __call__(self, t):
-        return interpolate(self.t_nodes, self.values, t, self.kind)
+        return interpolate(self.t_nodes, self.values, t, self.kind, self.eps)

@@ -9,10 +9,14 @@ Runs (by name):
 * ``nonuniform_N20_chi400`` (beyond the thesis): the exponential grid with
   chi = 400, whose 0.8 s first interval can shape the release transient.
 
-CVP runs: PCHIP controls, multiple shooting, our SQP (or SLSQP with
-``--nlp-solver slsqp``) on the identical NLP; initial guess: the elevator held
-at 4 deg at every node with consistent shooting states; no continuation or
-multi-start.  Every run is verified on a dense grid (dt = 0.02 s) before it is
+CVP runs: PCHIP controls (``--interp``), multiple shooting, our SQP (or SLSQP
+with ``--nlp-solver slsqp``) on the identical NLP; initial guess: the elevator
+held at 4 deg at every node with consistent shooting states; no continuation
+or multi-start.  The thesis-grid runs impose the path constraints at the CVP
+nodes (our reading of the thesis setup; with dense sampling these grids are
+infeasible for the reconstructed airframe, see docs/reproduction.md); the
+chi = 400 run imposes them densely (every 0.1 s in the first 20 s, every 1 s
+after).  Every run is verified on a dense grid (dt = 0.02 s) before it is
 reported.
 """
 from __future__ import annotations
@@ -44,7 +48,7 @@ def run_max_de(af, sc, **_) -> tuple[dict, object]:
     return s, tr
 
 
-def _cvp_runner(grid: str, N: int, chi: float | None = None):
+def _cvp_runner(grid: str, N: int, chi: float | None = None, samples: str = "nodes"):
     def run(af, sc, args=None, progress=None) -> tuple[dict, object]:
         from .cvp import make_grid
         from .cvp.solve import solve_cvp
@@ -52,18 +56,18 @@ def _cvp_runner(grid: str, N: int, chi: float | None = None):
         from .simulate import simulate
         ocp = range_ocp(af, sc)
         nodes = make_grid(grid, 0.0, sc.t_max, N, chi)
-        opts = {"maxiter": getattr(args, "maxiter", 150)}
+        opts = {"maxiter": getattr(args, "maxiter", 600)}
         count = [0]
 
         def cb(xk):
             count[0] += 1
-            if progress is not None and count[0] % 25 == 0:
+            if progress is not None and count[0] % 100 == 0:
                 progress(f"      iteration {count[0]}")
         t0 = time.perf_counter()
         u0 = np.full(N, min(max(4.0 * DEG, sc.de_bounds[0]), sc.de_bounds[1]))
         solver = getattr(args, "nlp_solver", "sqpglide")
         res = solve_cvp(ocp, nodes, u_guess=u0, nlp_solver=solver, qp_solver=getattr(args, "qp_solver", "clarabel"),
-                        options=opts, callback=cb)
+                        kind=getattr(args, "interp", "pchip"), samples=samples, options=opts, callback=cb)
         wall = time.perf_counter() - t0
         tr = simulate(af, res.control, sc, dt=DENSE_DT)
         s = tr.summary()
@@ -77,7 +81,8 @@ def _cvp_runner(grid: str, N: int, chi: float | None = None):
                  kkt=getattr(res.nlp, "kkt", None), nlp_max_constraint_violation=float(getattr(res.nlp, "maxcv", np.nan)),
                  max_violation=viol, max_violation_relative=rel, feasible_dense=bool(feasible),
                  iterations=int(getattr(res.nlp, "nit", 0)), nfev=int(res.nlp.nfev), wall_time_s=wall,
-                 t_s_nlp=res.t_s, nlp_solver=solver)
+                 t_s_nlp=res.t_s, nlp_solver=solver, constraint_samples=samples,
+                 n_constraint_rows=res.transcription.m_ineq, interpolation=res.transcription.kind)
         return s, tr
     return run
 
@@ -87,7 +92,7 @@ RUNS = {"max_de": run_max_de,
         "uniform_N20": _cvp_runner("uniform", 20),
         "nonuniform_N10": _cvp_runner("exponential", 10), "nonuniform_N15": _cvp_runner("exponential", 15),
         "nonuniform_N20": _cvp_runner("exponential", 20),
-        "nonuniform_N20_chi400": _cvp_runner("exponential", 20, 400.0)}
+        "nonuniform_N20_chi400": _cvp_runner("exponential", 20, 400.0, samples="dense")}
 
 
 def _progress(quiet: bool, msg: str):

@@ -78,3 +78,28 @@ def test_malformed_file_via_subprocess(tmp_path):
     assert r.returncode == 2
     assert r.stderr.startswith("sqpglide: error:") and "Traceback" not in r.stderr
     assert len(r.stderr.strip().splitlines()) == 1
+
+
+def test_reproduce_uncontrolled_row(capsys, tmp_path):
+    rc, out, err = run(capsys, "reproduce", "--only", "max_de", "--out", str(tmp_path), "--no-figures", "--quiet")
+    assert rc == 0
+    data = json.loads((tmp_path / "reproduce.json").read_text())
+    (row,) = data["runs"]
+    for key in ("name", "t_s", "R_g_km", "R_h_km", "alpha_max_deg", "Q_min_deg_s", "Q_max_deg_s", "LF_max",
+                "de_max_deg", "converged", "kkt", "max_violation", "iterations", "nfev", "wall_time_s"):
+        assert key in row
+    assert row["name"] == "max_de" and row["t_s"] == pytest.approx(839.351, abs=0.05)
+    assert (tmp_path / "table_4_4.csv").read_text().startswith("quantity,max_de_thesis,max_de_ours")
+    assert "Table 4.5" in out and "thesis" in out
+
+
+@pytest.mark.parametrize("argv, msg", [
+    (["reproduce", "--only", "bogus"], "unknown run name"),
+    (["reproduce", "--maxiter", "0"], "--maxiter"),
+    (["reproduce", "--qp-solver", "nope", "--only", "max_de"], "not available"),
+    (["reproduce", "--airframe", "nonexistent"], "neither a file nor a shipped airframe"),
+])
+def test_reproduce_errors(capsys, tmp_path, argv, msg):
+    rc, out, err = run(capsys, *argv, "--out", str(tmp_path / "o"))
+    assert rc == 2 and msg in err and len(err.strip().splitlines()) == 1
+    assert not (tmp_path / "o").exists()          # nothing written half-way

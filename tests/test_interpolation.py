@@ -47,3 +47,33 @@ def test_nodal_control_validation():
         NodalControl([0.0, 1.0], [1, 2, 3])
     with pytest.raises(ValueError, match="kind"):
         NodalControl([0.0, 1.0], [1, 2], kind="spline")
+
+
+def test_smooth_pchip_is_pchip_away_from_flat_data_and_smooth_everywhere():
+    from sqpglide.interpolation import smooth_pchip_slopes
+    t = np.array([0.0, 1.0, 2.5, 4.0, 6.0])
+    u = np.array([0.0, 1.0, 3.0, 3.5, 6.0])            # strictly monotone data
+    D = pchip_slopes(t, u)[0]
+    Ds = smooth_pchip_slopes(t, u, 1e-6)[0]
+    assert np.allclose(Ds[1:-1], D[1:-1], rtol=1e-6)   # interior slopes agree
+    # through a flat spot, exact PCHIP's slope has a kink in the data, the smooth one does not
+    def slope(v, f):
+        return f(t, np.array([0.0, 1.0, 1.0 + v, 3.0, 6.0]))[0, 1]
+    h = 1e-4
+    for f, smooth in ((pchip_slopes, False), (lambda a, b: smooth_pchip_slopes(a, b, 0.05), True)):
+        left = (slope(0.0, f) - slope(-h, f)) / h
+        right = (slope(h, f) - slope(0.0, f)) / h
+        assert (abs(left - right) < 0.05 * (abs(left) + abs(right) + 1e-12)) == smooth
+
+
+def test_smooth_pchip_nearly_preserves_the_box():
+    rng = np.random.default_rng(3)
+    t = np.sort(rng.uniform(0, 850, 12))
+    t[0], t[-1] = 0, 850
+    u = rng.uniform(0, 6, 12)
+    tq = np.linspace(0, 850, 4001)
+    v = interpolate(t, u, tq, "pchip_smooth")
+    eps = 1e-3 * 6 / 850
+    assert v.min() >= -1e-3 and v.max() <= 6 + 1e-3
+    assert np.allclose(interpolate(t, u, t, "pchip_smooth"), u)      # interpolates the nodes
+    assert eps > 0

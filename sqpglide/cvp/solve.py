@@ -39,7 +39,7 @@ class CVPResult:
 def solve_cvp(ocp: OCP, nodes, *, kind: str = "pchip", shooting="multiple", u_guess=None, z0=None,
               nlp_solver: str = "sqpglide", qp_solver: str = "clarabel", options: dict | None = None,
               callback=None,
-              sample_dt: float = 1.0, dense_window: float = 20.0, dt_max: float = 0.1,
+              sample_dt: float = 1.0, dense_window: float = 20.0, samples: str = "dense", dt_max: float = 0.1,
               dense_dt: float = DENSE_DT) -> CVPResult:
     """Transcribe ``ocp`` on ``nodes`` by CVP, solve, and re-simulate densely.
 
@@ -51,7 +51,7 @@ def solve_cvp(ocp: OCP, nodes, *, kind: str = "pchip", shooting="multiple", u_gu
     if nlp_solver not in NLP_SOLVERS:
         raise ValueError(f"nlp_solver: choose from {', '.join(NLP_SOLVERS)}, got {nlp_solver!r}")
     tr = CVPTranscription(ocp, nodes, kind=kind, shooting=shooting, dt_max=dt_max, sample_dt=sample_dt,
-                          dense_window=dense_window)
+                          dense_window=dense_window, samples=samples)
     if z0 is None:
         if u_guess is None:
             u_guess = np.tile(0.5 * (ocp.u_lower + ocp.u_upper), (tr.nodes.size, 1))

@@ -69,12 +69,17 @@ class CVPTranscription:
     or an integer k (a shooting node every k CVP nodes).  ``dt_max``: RK4 step
     bound; path constraints are sampled at every RK4 step during the first
     ``dense_window`` seconds (where the short period of the release transient
-    lives: sparser samples alias it) and every ``sample_dt`` seconds after.
+    lives: sparser samples alias it) and every ``sample_dt`` seconds after;
+    ``samples="nodes"`` checks them at the CVP nodes only (a coarse reading of
+    the thesis setup: what happens between nodes shows in the dense check).
     """
 
     def __init__(self, ocp: OCP, nodes, kind: str = "pchip", shooting="multiple",
                  dt_max: float = 0.1, sample_dt: float = 1.0, dense_window: float = 20.0,
-                 fd_step: float = 1e-7):
+                 samples: str = "dense", fd_step: float = 1e-7):
+        if samples not in ("dense", "nodes"):
+            raise ValueError(f"samples: 'dense' or 'nodes', got {samples!r}")
+        self.samples = samples
         if kind not in KINDS:
             raise ValueError(f"kind: unknown interpolation '{kind}' (choose from {', '.join(KINDS)})")
         self.ocp = ocp
@@ -85,6 +90,8 @@ class CVPTranscription:
         if not (math.isclose(self.nodes[0], 0.0, abs_tol=1e-12) and math.isclose(self.nodes[-1], ocp.t_max)):
             raise ValueError("nodes: the grid must span [0, t_max]")
         self.kind = kind
+        # smoothing of "pchip_smooth": 1e-3 of a typical secant (control scale over a mean interval)
+        self.eps = 1e-3 * float(np.max(ocp.u_scale)) / (ocp.t_max / (N - 1))
         if shooting == "multiple":
             bidx = np.arange(N)
         elif shooting == "single":
@@ -106,7 +113,11 @@ class CVPTranscription:
             every = max(1, int(round(sample_dt / dt)))
             steps = np.arange(1, n + 1)
             t_steps = T0 + steps * dt
-            ks = steps[(t_steps <= dense_window + 1e-9) | (steps % every == 0) | (steps == n)]
+            if samples == "dense":
+                ks = steps[(t_steps <= dense_window + 1e-9) | (steps % every == 0) | (steps == n)]
+            else:   # the CVP nodes inside (T0, T1] only
+                inner = self.nodes[(self.nodes > T0 + 1e-12) & (self.nodes <= T1 + 1e-12)]
+                ks = np.unique(np.clip(np.round((inner - T0) / dt).astype(int), 1, n))
             if j == 0:
                 ks = np.r_[0, ks]
             deps = np.arange(max(0, bidx[j] - 1), min(N, bidx[j + 1] + 2))
@@ -163,7 +174,7 @@ class CVPTranscription:
         B, N, nu = U.shape
         out = np.empty((B, iv.t_half.size, nu))
         for c in range(nu):
-            out[:, :, c] = interpolate(self.nodes, U[:, :, c], iv.t_half, self.kind)
+            out[:, :, c] = interpolate(self.nodes, U[:, :, c], iv.t_half, self.kind, self.eps)
         return out
 
     def _integrate(self, ivs, x_start, U):
@@ -430,7 +441,7 @@ class CVPTranscription:
     def control(self, z):
         """The control history u(t) (callable) of scaled variables z."""
         U, _ = self.split(z)
-        nodes, kind = self.nodes, self.kind
+        nodes, kind, eps = self.nodes, self.kind, self.eps
         if self.ocp.n_u == 1:
-            return lambda t: interpolate(nodes, U[:, 0], t, kind)
-        return lambda t: np.stack([interpolate(nodes, U[:, c], t, kind) for c in range(U.shape[1])], axis=-1)
+            return lambda t: interpolate(nodes, U[:, 0], t, kind, eps)
+        return lambda t: np.stack([interpolate(nodes, U[:, c], t, kind, eps) for c in range(U.shape[1])], axis=-1)

@@ -166,7 +166,7 @@ def minimize(fun, x0, jac=None, bounds=None, constraints=(), qp_solver: str = "o
             # the relaxed step predicts an increase of the constraint violation
             viol_now = l1_violation(ce, ci)
             # slacks first only on the inequalities that are violated or nearly so
-            near = ci < max(1.0, 10.0 * float(np.max(-ci, initial=0.0))) if mi else None
+            near = ci < 1.0 if mi else None
             for _ in range(4):
                 sol = solve_qp(_elastic_qp(B, g, ce, Je, ci, Ji, lo, hi, rho_el, near), qp_solver,
                                settings=opts["qp_settings"], tol=opts["qp_tol"], fallback=opts["qp_fallback"])
@@ -204,6 +204,9 @@ def minimize(fun, x0, jac=None, bounds=None, constraints=(), qp_solver: str = "o
                      and not elastic)
         tiny_step = d_norm <= 1e-14 * (1.0 + float(np.max(np.abs(x)))) and cv <= opts["feas_tol"]
         mu = update_penalty(mu, np.concatenate([y, z]))
+        if elastic:
+            # the L1 merit must be the elastic QP's own penalty function for its step to descend
+            mu = np.maximum(mu, rho_el)
         phi0 = merit(f, ce, ci, mu)
         rec = dict(iter=k, f=f, cv=cv, stationarity=stat, feasibility=cv, complementarity=comp,
                    kkt=max(stat, cv, comp), merit=phi0, penalty=float(np.max(mu, initial=0.0)), step=0.0, d_norm=d_norm,

@@ -1,0 +1,54 @@
+"""Non-uniform CVP N = 20 solved by sqpglide's SQP and by scipy SLSQP on the identical NLP.
+
+    python studies/bench_cvp.py [--chi 53.1] [--maxiter 150] [--qp-solver clarabel]
+
+Prints objective (glide range), iterations, function evaluations, wall time and
+the dense-grid check for both.  Target (benchmark, not test): the same optimum
+within 1e-4 relative, our wall time no more than SLSQP's.
+"""
+import argparse
+import time
+
+import numpy as np
+
+from sqpglide.cvp import make_grid
+from sqpglide.cvp.solve import solve_cvp
+from sqpglide.range_problem import range_ocp
+from sqpglide.verify import worst_violation
+
+DEG = np.pi / 180
+
+
+def main():
+    ap = argparse.ArgumentParser()
+    ap.add_argument("--N", type=int, default=20)
+    ap.add_argument("--chi", type=float, default=None, help="spacing factor (default: Table 4.1)")
+    ap.add_argument("--maxiter", type=int, default=150)
+    ap.add_argument("--qp-solver", default="clarabel")
+    ap.add_argument("--airframe", default="reference")
+    args = ap.parse_args()
+    ocp = range_ocp(args.airframe)
+    nodes = make_grid("exponential", 0, ocp.t_max, args.N, args.chi)
+    u0 = np.full(args.N, 4.0 * DEG)
+    rows = []
+    for solver in ("sqpglide", "slsqp"):
+        t0 = time.perf_counter()
+        r = solve_cvp(ocp, nodes, u_guess=u0, nlp_solver=solver, qp_solver=args.qp_solver,
+                      options={"maxiter": args.maxiter})
+        wall = time.perf_counter() - t0
+        rows.append((solver, -r.nlp.fun * ocp.objective_scale / 1e3, r.nlp.nit, r.nlp.nfev, wall,
+                     bool(r.nlp.success), float(getattr(r.nlp, "maxcv", np.nan)), worst_violation(r.verification),
+                     r.t_s))
+    print(f"non-uniform CVP N={args.N}, chi={nodes[1] and (args.chi or 'Table 4.1')}, airframe {args.airframe}, "
+          f"maxiter {args.maxiter}, QP backend {args.qp_solver}")
+    print(f"{'solver':10s} {'R_g (km)':>10s} {'t_s (s)':>9s} {'nit':>5s} {'nfev':>6s} {'wall (s)':>9s} "
+          f"{'success':>8s} {'NLP maxcv':>10s} {'dense viol (rel)':>17s}")
+    for s, f, nit, nfev, wall, ok, cv, dv, ts in rows:
+        print(f"{s:10s} {f:10.4f} {ts:9.3f} {nit:5d} {nfev:6d} {wall:9.1f} {ok!s:>8s} {cv:10.2e} {dv:17.2e}")
+    a, b = rows
+    print(f"relative objective difference {abs(a[1] - b[1]) / abs(b[1]):.2e} (target <= 1e-4); "
+          f"wall-time ratio sqpglide/slsqp {a[4] / b[4]:.2f} (target <= 1)")
+
+
+if __name__ == "__main__":
+    main()
