@@ -17,6 +17,7 @@ DEG = math.pi / 180.0
 def plot_runs(trajs: dict, scenario, out: Path, prefix: str = "fig") -> list[Path]:
     """One PNG per quantity with every run overlaid; bounds dashed.  Returns the paths."""
     out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
     panels = [
         ("trajectory", "R (km)", "h (km)", lambda tr: (tr.x[:, P.R] / 1e3, tr.x[:, P.H] / 1e3), None),
         ("range", "t (s)", "aleph = glide range (km)", lambda tr: (tr.t, tr.x[:, P.ALEPH] / 1e3), None),

@@ -1,0 +1,38 @@
+# %% [markdown]
+# # Range maximization end to end
+#
+# The SUGV range problem (Eqs. 4.38-4.45, Table 4.3 bounds) with the reconstructed reference
+# airframe, solved by non-uniform CVP (multiple shooting, our SQP), then checked on a dense
+# re-simulation. The full tables come from `sqpglide reproduce` (see docs/reproduction.md).
+
+# %%
+import os
+import numpy as np
+import matplotlib
+matplotlib.use("Agg")
+import sqpglide as sg
+from sqpglide.cvp import make_grid
+from sqpglide.cvp.solve import solve_cvp
+from sqpglide.range_problem import range_ocp
+from sqpglide.plotting import plot_runs
+
+FAST = os.environ.get("SQPGLIDE_FAST") == "1"
+ocp = range_ocp("reference", "thesis")
+N = 10
+nodes = make_grid("exponential", 0.0, 850.0, N)          # chi = 108 (Table 4.1)
+res = solve_cvp(ocp, nodes, u_guess=np.full(N, np.deg2rad(4.0)), samples="nodes",
+                options={"maxiter": 60 if FAST else 600})
+print(res.nlp.message, "| iterations", res.nlp.nit)
+print(f"t_s = {res.t_s:.2f} s, glide range {-res.nlp.fun * ocp.objective_scale / 1e3:.3f} km")
+
+# %% [markdown]
+# The dense re-simulation (dt = 0.02 s) and the worst violation of each path constraint. With
+# constraints imposed only at the nodes, the release transient violates them between nodes.
+
+# %%
+for name, v in res.verification["violations"].items():
+    print(f"{name:6s} range [{v['min']:.4f}, {v['max']:.4f}] {v['unit']}, worst violation {v['max_violation']:.4f}")
+traj = sg.simulate("reference", res.control, dt=0.02)
+uncontrolled = sg.simulate("reference", np.deg2rad(6.0), dt=0.02)
+paths = plot_runs({"max_de": uncontrolled, "nonuniform_N10": traj}, sg.get_scenario(), "nb_out")
+paths
