@@ -56,6 +56,26 @@ def _cmd_airframe(args) -> int:
     return 0
 
 
+def _cmd_guidance(args) -> int:
+    from .guidance import simulate_guidance
+    from .vehicle import get_airframe, get_scenario
+    if not (math.isfinite(args.range_km) and args.range_km > 0):
+        raise InputError(f"--range-km: must be a positive number, got {args.range_km}")
+    af, sc = get_airframe(args.airframe), get_scenario(args.scenario)
+    if args.range_km * 1e3 <= sc.x0[4]:
+        raise InputError(f"--range-km: must exceed the release range {sc.x0[4] / 1e3:g} km")
+    r = simulate_guidance(args.range_km * 1e3, args.controller, af, sc)
+    s = r.summary()
+    s["airframe"] = af.name
+    if args.json:
+        print(json.dumps(s))
+    else:
+        print(f"{args.controller} to {args.range_km:g} km, airframe {af.name}")
+        print(f"  R_h = {s['R_h_km']:.3f} km at t_s = {s['t_s']:.2f} s, terminal error {s['terminal_error_m']:.2f} m")
+        print(f"  RMSE {s['RMSE']:.4f} deg, ISV {s['ISV']:.1f} deg^2 s, saturated {100 * s['saturated_fraction']:.1f} % of the time")
+    return 0
+
+
 def _cmd_reproduce(args) -> int:
     from .reproduce import run_reproduce
     return run_reproduce(args)
@@ -77,6 +97,14 @@ def build_parser() -> argparse.ArgumentParser:
     a.add_argument("--airframe", default="reference", help="shipped airframe name or TOML file")
     a.add_argument("--json", action="store_true", help="print one JSON object")
     a.set_defaults(func=_cmd_airframe)
+
+    g = sub.add_parser("guidance", help="closed-loop range guidance with a sliding-mode controller (Ch. 5)")
+    g.add_argument("--range-km", type=float, required=True, help="intended horizontal range (km)")
+    g.add_argument("--controller", default="ia-smc", choices=["ia-smc", "pid-smc"])
+    g.add_argument("--airframe", default="reference", help="shipped airframe name or TOML file")
+    g.add_argument("--scenario", default="thesis", help="shipped scenario name or TOML file")
+    g.add_argument("--json", action="store_true", help="print one JSON object")
+    g.set_defaults(func=_cmd_guidance)
 
     r = sub.add_parser("reproduce", help="regenerate the thesis tables and figures")
     r.add_argument("--only", default=None, help="comma-separated run names (default: all)")

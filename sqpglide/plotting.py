@@ -31,16 +31,24 @@ def plot_runs(trajs: dict, scenario, out: Path, prefix: str = "fig") -> list[Pat
     ]
     paths = []
     for key, xl, yl, get, bounds in panels:
-        fig, ax = plt.subplots(figsize=(7, 4))
-        for name, tr in trajs.items():
-            x, y = get(tr)
-            ax.plot(x, y, label=name, lw=1.2)
-        for b in bounds or []:
-            ax.axhline(b, color="k", ls="--", lw=0.8)
-        ax.set_xlabel(xl)
-        ax.set_ylabel(yl)
-        ax.grid(alpha=0.3)
-        ax.legend(fontsize=8)
+        zoom = key not in ("trajectory", "range")
+        fig, axes = plt.subplots(1, 2 if zoom else 1, figsize=(12 if zoom else 7, 4), squeeze=False,
+                                 gridspec_kw={"width_ratios": [1, 2]} if zoom else None)
+        for ax, window in zip(axes[0], ((0.0, 30.0), None) if zoom else (None,)):
+            for name, tr in trajs.items():
+                x, y = get(tr)
+                if window is not None:
+                    m = tr.t <= window[1]
+                    x, y = x[m], y[m]
+                ax.plot(x, y, label=name, lw=1.2)
+            for b in bounds or []:
+                ax.axhline(b, color="k", ls="--", lw=0.8)
+            ax.set_xlabel(xl)
+            ax.set_ylabel(yl)
+            ax.grid(alpha=0.3)
+            if window is not None:
+                ax.set_title("release transient (first 30 s)", fontsize=9)
+        axes[0, -1].legend(fontsize=8)
         fig.tight_layout()
         path = out / f"{prefix}_{key}.png"
         fig.savefig(path, dpi=110)

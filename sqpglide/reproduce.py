@@ -103,11 +103,13 @@ def _progress(quiet: bool, msg: str):
 def run_reproduce(args) -> int:
     af = get_airframe(args.airframe)
     sc = get_scenario(args.scenario)
-    names = list(RUNS) if not args.only else [n.strip() for n in args.only.split(",") if n.strip()]
-    unknown = [n for n in names if n not in RUNS]
+    names = list(RUNS) + ["guidance"] if not args.only else [n.strip() for n in args.only.split(",") if n.strip()]
+    unknown = [n for n in names if n not in RUNS and n != "guidance"]
     if unknown or not names:
         raise InputError(f"--only: unknown run name(s) {', '.join(unknown) or '(none given)'} "
-                         f"(choose from {', '.join(RUNS)})")
+                         f"(choose from {', '.join(list(RUNS) + ['guidance'])})")
+    with_guidance = "guidance" in names
+    names = [n for n in names if n != "guidance"]
     if args.maxiter < 1:
         raise InputError(f"--maxiter: must be at least 1, got {args.maxiter}")
     import qpsolvers
@@ -118,6 +120,7 @@ def run_reproduce(args) -> int:
     if out.exists() and not out.is_dir():
         raise InputError(f"--out: {out} exists and is not a directory")
     runs, trajs = [], {}
+    out.mkdir(parents=True, exist_ok=True)
     for i, name in enumerate(names, 1):
         _progress(args.quiet, f"[{i}/{len(names)}] {name} ...")
         summary, tr = RUNS[name](af, sc, args=args, progress=lambda m: _progress(args.quiet, m))
@@ -128,7 +131,15 @@ def run_reproduce(args) -> int:
             f"{'feasible' if summary['feasible_dense'] else 'INFEASIBLE'} on the dense grid")
         _progress(args.quiet, f"      done in {summary['wall_time_s']:.1f} s: R_h = {summary['R_h_km']:.3f} km{flag}")
     thesis = thesis_tables()
-    out.mkdir(parents=True, exist_ok=True)
+    if with_guidance:
+        from .guidance.report import format_guidance, run_guidance
+        _progress(args.quiet, "guidance: IA-SMC and PID-SMC, cases A (120 km) and B (125 km), reachable bands ...")
+        g = run_guidance(af, sc, out, figures=not args.no_figures)
+        print(format_guidance(g))
+        print()
+    if not names:
+        _progress(args.quiet, f"wrote {out / 'table_5_3.csv'}, {out / 'table_5_4.csv'}, {out / 'guidance.json'}")
+        return 0
     t44 = comparison_table(runs, thesis["table_4_4_constraint_maxima"], T44_ROWS)
     t45 = comparison_table(runs, thesis["table_4_5_stopping_values"], T45_ROWS)
     write_csv(out / "table_4_4.csv", *t44)

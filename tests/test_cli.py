@@ -103,3 +103,22 @@ def test_reproduce_errors(capsys, tmp_path, argv, msg):
     rc, out, err = run(capsys, *argv, "--out", str(tmp_path / "o"))
     assert rc == 2 and msg in err and len(err.strip().splitlines()) == 1
     assert not (tmp_path / "o").exists()          # nothing written half-way
+
+
+def test_guidance_cli_json(capsys):
+    rc, out, err = run(capsys, "guidance", "--range-km", "110", "--controller", "pid-smc", "--json")
+    assert rc == 0
+    s = json.loads(out)
+    for key in ("terminal_error_m", "R_h_km", "t_s", "ISV", "RMSE", "saturated_fraction"):
+        assert key in s
+    assert s["terminal_error_m"] < 100
+
+
+@pytest.mark.parametrize("argv, msg", [
+    (["guidance", "--range-km", "-5"], "--range-km"),
+    (["guidance", "--range-km", "120", "--controller", "lqr"], "invalid choice"),
+    (["guidance"], "required"),
+])
+def test_guidance_cli_errors(capsys, argv, msg):
+    rc, out, err = run(capsys, *argv)
+    assert rc == 2 and msg in err and "Traceback" not in err

@@ -270,9 +270,10 @@ def minimize(fun, x0, jac=None, bounds=None, constraints=(), qp_solver: str = "o
             if alpha * d_norm < 1e-14 * (1.0 + float(np.max(np.abs(x)))):
                 break
         if not accepted:
-            if abs(D) <= 1e-10 * (1.0 + abs(phi0)) and cv <= opts["feas_tol"]:
+            if abs(D) <= 1e-10 * (1.0 + abs(phi0)) and cv <= opts["feas_tol"] and stat <= 100.0 * opts["tol"]:
                 # the predicted decrease is below the working precision of f (and of
-                # finite-difference gradients): x is optimal to the precision available
+                # finite-difference gradients) and the KKT residuals are within 100 tol:
+                # x is optimal to the precision available
                 status, precision_limit = 0, True
                 history.append(IterationRecord(**rec))
                 break

@@ -1,0 +1,90 @@
+"""Tables 5.3-5.4 and Figs. 5.9-5.24 like figures for ``sqpglide reproduce``."""
+from __future__ import annotations
+
+import json
+import math
+from pathlib import Path
+
+from ..reporting import thesis_tables, write_csv
+from .closed_loop import simulate_guidance
+from .reachable import reachable_band
+
+DEG = math.pi / 180.0
+CASES = {"case_A_120km": 120e3, "case_B_125km": 125e3}
+CONTROLLERS = {"IA_SMC": "ia-smc", "PID_SMC": "pid-smc"}
+
+
+def run_guidance(airframe, scenario, out: Path, figures: bool = True, progress=None) -> dict:
+    results, rows = {}, []
+    for case, R in CASES.items():
+        for label, ctrl in CONTROLLERS.items():
+            r = simulate_guidance(R, ctrl, airframe, scenario)
+            results[(case, label)] = r
+            rows.append({"case": case, "controller": label, **r.summary()})
+    bands = {label: reachable_band(ctrl, airframe, scenario) for label, ctrl in CONTROLLERS.items()}
+    th = thesis_tables()
+    t53, t54 = th["table_5_3_terminal_error_m"], th["table_5_4_quantitative"]
+    h53 = ["controller"] + [f"{c}_{s}" for c in t53["columns"] for s in ("thesis", "ours")]
+    b53 = [[label] + [v for i, c in enumerate(t53["columns"])
+                      for v in (t53[label][i], results[(c, label)].terminal_error_m)] for label in CONTROLLERS]
+    write_csv(out / "table_5_3.csv", h53, b53)
+    h54 = ["controller"] + [f"{c}_{s}" for c in t54["columns"] for s in ("thesis", "ours")]
+    b54 = []
+    for label in CONTROLLERS:
+        line = [label]
+        for i, col in enumerate(t54["columns"]):
+            case = "case_A_120km" if col.startswith("case_A") else "case_B_125km"
+            r = results[(case, label)]
+            ours = r.isv_deg2_s if col.endswith("ISV") else r.rmse_deg
+            line += [t54[label][i], ours]
+        b54.append(line)
+    write_csv(out / "table_5_4.csv", h54, b54)
+    data = {"runs": rows, "reachable_band_km": bands, "units": {"ISV": "deg^2 s", "RMSE": "deg"}}
+    (out / "guidance.json").write_text(json.dumps(data, indent=2))
+    if figures:
+        _plots(results, out)
+    return {"rows": rows, "bands": bands, "table_5_3": (h53, b53), "table_5_4": (h54, b54)}
+
+
+def format_guidance(g: dict) -> str:
+    lines = ["Table 5.3 (terminal error, m)", f"{'controller':10s} {'case A thesis':>14s} {'ours':>10s} {'case B thesis':>14s} {'ours':>10s}"]
+    for line in g["table_5_3"][1]:
+        lines.append(f"{line[0]:10s} {line[1]:14.2f} {line[2]:10.2f} {line[3]:14.2f} {line[4]:10.2f}")
+    lines += ["", "Table 5.4 (ISV in deg^2 s, RMSE in deg)",
+              f"{'controller':10s} {'A ISV th.':>10s} {'ours':>10s} {'A RMSE th.':>11s} {'ours':>8s} "
+              f"{'B ISV th.':>10s} {'ours':>10s} {'B RMSE th.':>11s} {'ours':>8s}"]
+    for line in g["table_5_4"][1]:
+        lines.append(f"{line[0]:10s} {line[1]:10.1f} {line[2]:10.1f} {line[3]:11.4f} {line[4]:8.4f} "
+                     f"{line[5]:10.1f} {line[6]:10.1f} {line[7]:11.4f} {line[8]:8.4f}")
+    lines.append("")
+    for label, b in g["bands"].items():
+        band = b["band_km"]
+        lines.append(f"reachable intended ranges ({label}, terminal error <= {b['tol_m']:g} m): "
+                     + (f"{band[0]:g}-{band[1]:g} km" if band else "none in the scanned band"))
+    return "\n".join(lines)
+
+
+def _plots(results, out: Path):
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    for case in CASES:
+        fig, ax = plt.subplots(2, 3, figsize=(15, 7))
+        for label in CONTROLLERS:
+            r = results[(case, label)]
+            ax[0, 0].plot(r.x[:, 4] / 1e3, r.x[:, 5] / 1e3, label=label)
+            ax[0, 1].plot(r.t, r.x[:, 1] / DEG, label=label)
+            ax[0, 2].plot(r.t, r.x[:, 2] / DEG, label=label)
+            ax[1, 0].plot(r.t, (r.x[:, 3] - r.x[:, 1]) / DEG, label=label)
+            ax[1, 1].plot(r.t, r.de / DEG, label=label)
+            ax[1, 2].plot(r.t, r.surface, label=label)
+        titles = ["trajectory: h (km) vs R (km)", "alpha (deg)", "Q (deg/s)", "flight-path angle gamma (deg)",
+                  "elevator (deg)", "sliding surface"]
+        for a, title in zip(ax.flat, titles):
+            a.set_title(title, fontsize=10)
+            a.grid(alpha=0.3)
+            a.legend(fontsize=8)
+        fig.suptitle(f"range guidance, {case}")
+        fig.tight_layout()
+        fig.savefig(out / f"fig_guidance_{case}.png", dpi=100)
+        plt.close(fig)
