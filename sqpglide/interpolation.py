@@ -121,6 +121,18 @@ def interpolate(t_nodes, U, t, kind: str = "pchip", eps: float | None = None) ->
     return out[0] if U_in.ndim == 1 else out
 
 
+def hermite_state(x0, x1, f0, f1, h, tau):
+    """Cubic Hermite interpolation of a state between two steps from values and derivatives.
+
+    x0, x1 (..., n) states, f0, f1 their time derivatives, h the step (broadcastable to
+    x0[..., 0]) and tau in [0, 1] the local coordinate (broadcastable likewise).
+    """
+    tau = np.asarray(tau, dtype=float)[..., None]
+    h = np.asarray(h, dtype=float)[..., None]
+    b0, b1, bt0, bt1 = hermite_basis(tau)
+    return b0 * x0 + b1 * x1 + h * (bt0 * f0 + bt1 * f1)
+
+
 class NodalControl:
     """A control history given by nodal values on a time grid (callable in t)."""
 

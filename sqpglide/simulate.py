@@ -14,6 +14,7 @@ import numpy as np
 
 from .errors import InputError
 from .integrator import REASON_GROUND, integrate
+from .interpolation import hermite_state
 from .model import params as P
 from .model.aero import load_factor_squared
 from .model.longitudinal import state_derivative
@@ -68,15 +69,10 @@ class Trajectory:
         tq = np.clip(np.asarray(t_query, dtype=float), self.t[0], self.t[-1])
         j = np.clip(np.searchsorted(self.t, tq, side="right") - 1, 0, self.t.size - 2)
         h = self.t[j + 1] - self.t[j]
-        lam = ((tq - self.t[j]) / h)[:, None]
+        lam = (tq - self.t[j]) / h
         f = self.derivative()
-        b0 = (1 + 2 * lam) * (1 - lam) ** 2
-        b1 = (3 - 2 * lam) * lam ** 2
-        bt0 = lam * (1 - lam) ** 2
-        bt1 = lam ** 2 * (lam - 1)
-        hh = h[:, None]
-        x = b0 * self.x[j] + b1 * self.x[j + 1] + hh * (bt0 * f[j] + bt1 * f[j + 1])
-        de = self.de[j] * (1 - lam[:, 0]) + self.de[j + 1] * lam[:, 0]
+        x = hermite_state(self.x[j], self.x[j + 1], f[j], f[j + 1], h, lam)
+        de = self.de[j] * (1 - lam) + self.de[j + 1] * lam
         return x, de
 
     def extremum(self, values_of, kind: str = "max", refine: int = 16) -> float:

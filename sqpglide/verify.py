@@ -12,17 +12,10 @@ import math
 
 import numpy as np
 
+from .interpolation import hermite_state
 from .ocp import OCP
 
 DENSE_DT = 0.02
-
-
-def _hermite(x0, x1, f0, f1, h, tau):
-    b0 = (1 + 2 * tau) * (1 - tau) ** 2
-    b1 = (3 - 2 * tau) * tau ** 2
-    bt0 = tau * (1 - tau) ** 2
-    bt1 = tau ** 2 * (tau - 1)
-    return b0 * x0 + b1 * x1 + h * (bt0 * f0 + bt1 * f1)
 
 
 def dense_verify(ocp: OCP, control, dt: float = DENSE_DT) -> dict:
@@ -49,14 +42,14 @@ def dense_verify(ocp: OCP, control, dt: float = DENSE_DT) -> dict:
             f1 = ocp.dynamics(X[k + 1], us[k + 1], t[k + 1])
             tau = D[k] / (D[k] - D[k + 1])
             for _ in range(50):
-                g = ocp.stop(_hermite(X[k], X[k + 1], f0, f1, h, tau))
-                gp = (ocp.stop(_hermite(X[k], X[k + 1], f0, f1, h, tau + 1e-7))
-                      - ocp.stop(_hermite(X[k], X[k + 1], f0, f1, h, tau - 1e-7))) / 2e-7
+                g = ocp.stop(hermite_state(X[k], X[k + 1], f0, f1, h, tau))
+                gp = (ocp.stop(hermite_state(X[k], X[k + 1], f0, f1, h, tau + 1e-7))
+                      - ocp.stop(hermite_state(X[k], X[k + 1], f0, f1, h, tau - 1e-7))) / 2e-7
                 step = g / gp if gp != 0 else 0.0
                 tau -= step
                 if abs(step) < 1e-14:
                     break
-            xf = _hermite(X[k], X[k + 1], f0, f1, h, tau)
+            xf = hermite_state(X[k], X[k + 1], f0, f1, h, tau)
             uf = (1 - tau) * us[k] + tau * us[k + 1]
             X = np.vstack([X[:k + 1], xf])
             us = np.vstack([us[:k + 1], uf])

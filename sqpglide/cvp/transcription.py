@@ -32,17 +32,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..interpolation import KINDS, interpolate
+from ..interpolation import KINDS, hermite_state as _hermite, interpolate
 from ..ocp import OCP
-
-
-def _hermite(x0, x1, f0, f1, dt, tau):
-    t = tau[:, None]
-    b0 = (1 + 2 * t) * (1 - t) ** 2
-    b1 = (3 - 2 * t) * t ** 2
-    bt0 = t * (1 - t) ** 2
-    bt1 = t ** 2 * (t - 1)
-    return b0 * x0 + b1 * x1 + dt[:, None] * (bt0 * f0 + bt1 * f1)
 
 
 def _quad_u(u0, um, u1, s):

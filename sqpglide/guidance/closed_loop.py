@@ -26,6 +26,7 @@ from dataclasses import dataclass, field
 import numpy as np
 from numba import njit
 
+from ..model.atmosphere import density
 from ..model.longitudinal import derivatives
 from ..vehicle import Airframe, Scenario, get_airframe, get_scenario
 
@@ -75,9 +76,7 @@ def _law(kind, x, vth, omega, de_prev, gamma_c, p, gains, lo, hi):
         e = theta_c - theta                         # (5.33)
         e_dot = alpha_dot - Q
         ref_ddot = 0.0
-    rho = 1.222 - 1.15e-4 * min(max(h, 0.0), 18081.76) + 3.18e-9 * min(max(h, 0.0), 18081.76) ** 2 \
-        - 1.15e-4 * min(h, 0.0)
-    qSc = 0.5 * rho * V * V * p[2] * p[3]
+    qSc = 0.5 * density(h) * V * V * p[2] * p[3]
     a00 = qSc * p[12] / p[1]
     a11 = qSc * (p[10] * alpha + p[11] * Q * p[3] / (2.0 * V)) / p[1]
     # degrees for the surface and the reaching law
