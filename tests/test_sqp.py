@@ -104,11 +104,12 @@ def test_history_records_and_display(capsys):
     h = r.history
     assert len(h) >= r.nit
     keys = {"f", "cv", "stationarity", "complementarity", "step", "merit", "penalty", "d_norm",
-            "active", "damping", "qp_status", "qp_time", "qp_backend"}
+            "active", "damping", "qp_status", "qp_time", "qp_backend", "qp_iterations", "qp_residual"}
     assert keys <= set(h[0])
     assert h[-1]["f"] == pytest.approx(r.fun)
     assert h[-1]["kkt"] <= 1e-6 and h[0]["kkt"] > 1e-3
     assert all(0 < rec["damping"] <= 1 for rec in h)
+    assert all(rec["qp_residual"] <= 1e-7 for rec in h)          # every QP answer passed our check
     assert r.kkt["stationarity"] <= 1e-6
 
 

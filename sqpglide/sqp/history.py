@@ -24,6 +24,7 @@ class IterationRecord:
     qp_backend: str
     qp_time: float              # seconds, all attempts of this iteration's QP
     qp_iterations: int | None
+    qp_residual: float          # largest scaled residual of our own check of the QP answer
     ls_evals: int               # merit evaluations in the line search
     soc: bool                   # second-order correction taken
     elastic: bool               # elastic (relaxed) QP used

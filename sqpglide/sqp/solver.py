@@ -189,6 +189,7 @@ def minimize(fun, x0, jac=None, bounds=None, constraints=(), qp_solver: str = "o
                 status = 5
                 break
         d, y, z, zb = _split(sol, n, me, mi)
+        qp_res = max((v for k, v in (sol.residuals or {}).items() if k.endswith("_scaled")), default=float("nan"))
         # KKT residuals at x with the QP multipliers
         gradL = g + (Je.T @ y if me else 0.0) - (Ji.T @ z if mi else 0.0) + zb
         stat = float(np.max(np.abs(gradL), initial=0.0)) / max(1.0, float(np.max(np.abs(g), initial=0.0)))
@@ -211,7 +212,8 @@ def minimize(fun, x0, jac=None, bounds=None, constraints=(), qp_solver: str = "o
         rec = dict(iter=k, f=f, cv=cv, stationarity=stat, feasibility=cv, complementarity=comp,
                    kkt=max(stat, cv, comp), merit=phi0, penalty=float(np.max(mu, initial=0.0)), step=0.0, d_norm=d_norm,
                    active=active, damping=1.0, qp_status=qp_status, qp_backend=qp_backend,
-                   qp_time=qp_time, qp_iterations=qp_iter, ls_evals=0, soc=False, elastic=elastic,
+                   qp_time=qp_time, qp_iterations=qp_iter, qp_residual=qp_res, ls_evals=0, soc=False,
+                   elastic=elastic,
                    nfev=nlp.nfev)
         if converged or tiny_step:
             status = 0
