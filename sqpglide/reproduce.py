@@ -53,7 +53,7 @@ def _cvp_runner(grid: str, N: int, chi: float | None = None, samples: str = "nod
         from .cvp import make_grid
         from .cvp.solve import solve_cvp
         from .range_problem import range_ocp
-        from .simulate import simulate
+        from .simulate import Trajectory
         ocp = range_ocp(af, sc)
         nodes = make_grid(grid, 0.0, sc.t_max, N, chi)
         opts = {"maxiter": getattr(args, "maxiter", 600)}
@@ -69,9 +69,10 @@ def _cvp_runner(grid: str, N: int, chi: float | None = None, samples: str = "nod
         res = solve_cvp(ocp, nodes, u_guess=u0, nlp_solver=solver, qp_solver=getattr(args, "qp_solver", "clarabel"),
                         kind=getattr(args, "interp", "pchip"), samples=samples, options=opts, callback=cb)
         wall = time.perf_counter() - t0
-        tr = simulate(af, res.control, sc, dt=DENSE_DT)
+        ver = res.verification          # the dense re-simulation (dt = 0.02 s) of the optimal control
+        tr = Trajectory(t=ver["t"], x=ver["X"], de=ver["u"][:, 0],
+                        stop_reason="ground" if ver["stopped"] else "t_max", p=af.parameter_vector(sc.g))
         s = tr.summary()
-        ver = res.verification
         viol = {k: v["max_violation"] for k, v in ver["violations"].items()}
         rel = {k: v["relative"] for k, v in ver["violations"].items()}
         feasible = all(r <= 1e-3 for k, r in rel.items() if k != "LF") and viol.get("LF", 0.0) <= 1e-3
