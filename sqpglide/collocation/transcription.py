@@ -1,0 +1,166 @@
+"""Multi-interval Legendre-Gauss collocation of an :class:`~sqpglide.ocp.OCP` (Appendix A.2).
+
+Mesh: intervals [s_k, s_k+1] of the normalized horizon [0, 1] with their own number of LG
+points N_k (h and p).  Variables per interval: the state at its start (except the first, which
+is x0) and states and controls at its N_k LG points; for a problem with a stopping manifold the
+final time t_f is a variable as well (GPOPS' free final time: t = t_f (s_k + (tau + 1)(s_k+1 - s_k)/2)).
+Constraints: the collocation defects (Eq. 11) on every interval; continuity of the state
+between intervals, each interval's end state by Gauss quadrature (Eq. 12); path constraints at
+the LG points (Eq. 14); for a stopping manifold Delta(x(t_f)) = 0 and Delta >= 0 at the LG points
+(the first crossing).  Jacobians by forward differences of the vectorized constraint function.
+"""
+from __future__ import annotations
+
+import numpy as np
+
+from ..ocp import OCP
+from .legendre_gauss import lg_collocation
+
+
+class LGTranscription:
+    def __init__(self, ocp: OCP, mesh_fractions, degrees, t_guess: float | None = None, fd_step: float = 1e-7):
+        s = np.asarray(mesh_fractions, dtype=float)
+        if s.ndim != 1 or s.size < 2 or s[0] != 0.0 or s[-1] != 1.0 or np.any(np.diff(s) <= 0):
+            raise ValueError("mesh_fractions: increasing values from 0 to 1")
+        degrees = list(np.broadcast_to(np.asarray(degrees, dtype=int), (s.size - 1,)))
+        if min(degrees) < 1:
+            raise ValueError("degrees: at least one LG point per interval")
+        self.ocp, self.s, self.degrees = ocp, s, degrees
+        self.free_time = ocp.stop is not None
+        self.t_guess = ocp.t_max if t_guess is None else float(t_guess)
+        self.colloc = [lg_collocation(N) for N in degrees]
+        nx, nu = ocp.n_x, ocp.n_u
+        self.layout = []
+        i = 0
+        for k, N in enumerate(degrees):
+            start = None
+            if k > 0:
+                start = slice(i, i + nx); i += nx
+            X = slice(i, i + N * nx); i += N * nx
+            U = slice(i, i + N * nu); i += N * nu
+            self.layout.append((start, X, U))
+        self.i_tf = i if self.free_time else None
+        self.n_var = i + (1 if self.free_time else 0)
+        self.fd_step = fd_step
+        self._cache = None
+
+    # -- variables --------------------------------------------------------------
+    def _tf(self, z):
+        return z[self.i_tf] * self.ocp.t_max if self.free_time else self.ocp.t_max
+
+    def unpack(self, z):
+        """Per interval: (start state, X (N, nx), U (N, nu), times (N,), dt)."""
+        ocp, nx, nu = self.ocp, self.ocp.n_x, self.ocp.n_u
+        tf = self._tf(z)
+        out = []
+        for k, ((st, Xs, Us), c) in enumerate(zip(self.layout, self.colloc)):
+            x0 = ocp.x0 if st is None else z[st] * ocp.x_scale
+            X = z[Xs].reshape(-1, nx) * ocp.x_scale
+            U = z[Us].reshape(-1, nu) * ocp.u_scale
+            dt = (self.s[k + 1] - self.s[k]) * tf
+            t = tf * self.s[k] + (c["tau"] + 1) * dt / 2
+            out.append((x0, X, U, t, dt))
+        return out
+
+    def bounds(self):
+        lo = np.full(self.n_var, -np.inf)
+        hi = np.full(self.n_var, np.inf)
+        for (_, _, Us) in self.layout:
+            n = Us.stop - Us.start
+            lo[Us] = np.tile(self.ocp.u_lower / self.ocp.u_scale, n // self.ocp.n_u)
+            hi[Us] = np.tile(self.ocp.u_upper / self.ocp.u_scale, n // self.ocp.n_u)
+        if self.free_time:
+            lo[self.i_tf], hi[self.i_tf] = 1e-3, 1.0
+        return [(None if not np.isfinite(a) else float(a), None if not np.isfinite(b) else float(b)) for a, b in zip(lo, hi)]
+
+    def initial_guess(self, u_const=None, t_f=None):
+        """Controls constant, states from one forward RK4 pass, t_f as given (or t_guess)."""
+        ocp = self.ocp
+        u = np.asarray(0.5 * (ocp.u_lower + ocp.u_upper) if u_const is None else u_const, dtype=float)
+        tf = self.t_guess if t_f is None else float(t_f)
+        z = np.zeros(self.n_var)
+        if self.free_time:
+            z[self.i_tf] = tf / ocp.t_max
+        n = 2000
+        h = tf / n
+        X = ocp.integrate(ocp.x0[None], np.zeros(1), np.array([h]), np.array([n]),
+                          np.tile(u, (1, 2 * n + 1, 1)))[0]
+        tgrid = h * np.arange(n + 1)
+        for k, ((st, Xs, Us), c) in enumerate(zip(self.layout, self.colloc)):
+            dt = (self.s[k + 1] - self.s[k]) * tf
+            t = tf * self.s[k] + (c["tau"] + 1) * dt / 2
+            Xk = np.stack([np.interp(t, tgrid, X[:, i]) for i in range(ocp.n_x)], axis=1)
+            z[Xs] = (Xk / ocp.x_scale).ravel()
+            z[Us] = np.tile(u / ocp.u_scale, t.size)
+            if st is not None:
+                x0 = np.array([np.interp(tf * self.s[k], tgrid, X[:, i]) for i in range(ocp.n_x)])
+                z[st] = x0 / ocp.x_scale
+        return z
+
+    # -- NLP ----------------------------------------------------------------------
+    def evaluate(self, z):
+        z = np.asarray(z, dtype=float)
+        if self._cache is not None and np.array_equal(self._cache[0], z):
+            return self._cache[1]
+        ocp = self.ocp
+        parts = self.unpack(z)
+        ceq, cin = [], []
+        xf = None
+        for k, ((x0, X, U, t, dt), c) in enumerate(zip(parts, self.colloc)):
+            F = ocp.dynamics(X, U, t)
+            S = np.vstack([x0, X])
+            defect = c["D"] @ S - dt / 2 * F                            # (11)
+            ceq.append((defect / ocp.x_scale).ravel())
+            x_end = x0 + dt / 2 * (c["w"] @ F)                           # (12)
+            if k + 1 < len(parts):
+                ceq.append((parts[k + 1][0] - x_end) / ocp.x_scale)
+            else:
+                xf = x_end
+            for pc in ocp.path:                                          # (14)
+                v = pc.fun(X, U, t)
+                if np.isfinite(pc.lower):
+                    cin.append((v - pc.lower) / pc.scale)
+                if np.isfinite(pc.upper):
+                    cin.append((pc.upper - v) / pc.scale)
+            if ocp.stop is not None:
+                cin.append(ocp.stop(X) / ocp.stop_scale)
+        tf = self._tf(z)
+        if ocp.stop is not None:
+            ceq.append(np.atleast_1d(ocp.stop(xf) / ocp.stop_scale))
+        out = {"f": float(ocp.objective(xf, tf)) / ocp.objective_scale, "ceq": np.concatenate(ceq),
+               "cin": np.concatenate(cin) if cin else np.zeros(0), "x_f": xf, "t_f": tf}
+        self._cache = (z.copy(), out)
+        return out
+
+    def jacobian(self, z):
+        z = np.asarray(z, dtype=float)
+        base = self.evaluate(z)
+        h = self.fd_step * np.maximum(1.0, np.abs(z))
+        g = np.empty(self.n_var)
+        Je = np.empty((base["ceq"].size, self.n_var))
+        Ji = np.empty((base["cin"].size, self.n_var))
+        for j in range(self.n_var):
+            zp = z.copy()
+            zp[j] += h[j]
+            self._cache = None
+            e = self.evaluate(zp)
+            g[j] = (e["f"] - base["f"]) / h[j]
+            Je[:, j] = (e["ceq"] - base["ceq"]) / h[j]
+            Ji[:, j] = (e["cin"] - base["cin"]) / h[j]
+        self._cache = (z.copy(), base)
+        return g, Je, Ji
+
+    def nlp(self) -> dict:
+        cache = {}
+
+        def jac(z):
+            key = z.tobytes()
+            if key not in cache:
+                cache.clear()
+                cache[key] = self.jacobian(z)
+            return cache[key]
+        cons = [{"type": "eq", "fun": lambda z: self.evaluate(z)["ceq"], "jac": lambda z: jac(z)[1]}]
+        if self.evaluate(self.initial_guess())["cin"].size:
+            cons.append({"type": "ineq", "fun": lambda z: self.evaluate(z)["cin"], "jac": lambda z: jac(z)[2]})
+        return {"fun": lambda z: self.evaluate(z)["f"], "jac": lambda z: jac(z)[0], "bounds": self.bounds(),
+                "constraints": cons}

@@ -1,0 +1,55 @@
+"""LG collocation of an OCP: spectral convergence, h-refinement, solver agreement."""
+import numpy as np
+import pytest
+from scipy.optimize import minimize as scipy_minimize
+
+import sqpglide as sg
+from sqpglide.collocation import LGTranscription
+from sqpglide.ocp import OCP
+
+EXACT = 0.5 * np.tanh(1.0)     # min 1/2 int (x^2 + u^2), dx/dt = u, x(0) = 1, t in [0, 1] (Riccati)
+
+
+def lq_ocp():
+    def dyn(x, u, t):
+        return np.stack([u[..., 0], 0.5 * (x[..., 0] ** 2 + u[..., 0] ** 2)], axis=-1)
+    return OCP(dynamics=dyn, x0=[1.0, 0.0], t_max=1.0, u_lower=[-10.0], u_upper=[10.0],
+               objective=lambda xf, tf: xf[1], quadrature=(1,))
+
+
+def solve(tr):
+    return sg.minimize(**tr.nlp(), x0=tr.initial_guess(u_const=[0.0]))
+
+
+def test_spectral_convergence_in_p():
+    errs = []
+    for N in (2, 3, 4, 6):
+        r = solve(LGTranscription(lq_ocp(), [0, 1], N))
+        assert r.success
+        errs.append(abs(r.fun - EXACT))
+    assert errs[-1] < 1e-10
+    assert all(b < 0.02 * a for a, b in zip(errs, errs[1:]))
+
+
+def test_h_refinement_converges_too():
+    coarse = solve(LGTranscription(lq_ocp(), [0, 1], 2))
+    fine = solve(LGTranscription(lq_ocp(), np.linspace(0, 1, 5), 2))
+    assert abs(fine.fun - EXACT) < 0.1 * abs(coarse.fun - EXACT)
+
+
+def test_our_sqp_and_slsqp_agree_on_the_collocation_nlp():
+    tr = LGTranscription(lq_ocp(), [0, 0.4, 1], [3, 4])
+    nlp = tr.nlp()
+    z0 = tr.initial_guess(u_const=[0.0])
+    ours = sg.minimize(**nlp, x0=z0)
+    theirs = scipy_minimize(nlp["fun"], z0, jac=nlp["jac"], bounds=nlp["bounds"], constraints=nlp["constraints"],
+                            method="SLSQP", options={"ftol": 1e-12, "maxiter": 200})
+    assert ours.success and theirs.success
+    assert ours.fun == pytest.approx(theirs.fun, rel=1e-8)
+
+
+def test_mesh_validation():
+    with pytest.raises(ValueError, match="mesh_fractions"):
+        LGTranscription(lq_ocp(), [0, 0.5], 3)
+    with pytest.raises(ValueError, match="degrees"):
+        LGTranscription(lq_ocp(), [0, 1], 0)
