@@ -53,3 +53,17 @@ def test_mesh_validation():
         LGTranscription(lq_ocp(), [0, 0.5], 3)
     with pytest.raises(ValueError, match="degrees"):
         LGTranscription(lq_ocp(), [0, 1], 0)
+
+
+def test_scp_reaches_the_sqp_optimum():
+    from sqpglide.collocation import scp
+    tr = LGTranscription(lq_ocp(), [0, 0.5, 1], [4, 4])
+    z0 = tr.initial_guess(u_const=[0.0])
+    r = scp(tr, z0)
+    q = sg.minimize(**tr.nlp(), x0=z0)
+    assert r.success and q.success
+    assert r.fun == pytest.approx(q.fun, rel=1e-6)
+    assert r.fun == pytest.approx(EXACT, rel=1e-6)
+    h = r.history
+    assert {"f", "cv", "pred", "ratio", "accepted", "trust", "qp_time", "qp_status"} <= set(h[0])
+    assert any(not rec["accepted"] for rec in h) or all(rec["accepted"] for rec in h[:-1])
