@@ -27,6 +27,16 @@ from scipy.optimize import OptimizeResult
 from ..sqp.bfgs import damped_bfgs, initial_scaling
 
 
+def _factor(B: np.ndarray) -> np.ndarray:
+    """L with L'L = B; eigenvalues clipped to 1e-10 max when rounding made B indefinite."""
+    try:
+        return np.linalg.cholesky(B).T
+    except np.linalg.LinAlgError:
+        w, V = np.linalg.eigh(0.5 * (B + B.T))
+        w = np.maximum(w, 1e-10 * max(float(w.max()), 1e-12))
+        return (V * np.sqrt(w)).T
+
+
 def _merit(e, rho):
     return e["f"] + rho * (np.sum(np.abs(e["ceq"])) + np.sum(np.maximum(-e["cin"], 0.0)))
 
@@ -76,7 +86,7 @@ def scp(transcription, z0, *, rho: float = 1.0, trust: float = 0.5, trust_max: f
     for it in range(maxiter):
         e = tr.evaluate(z)
         P["g"].value, P["z"].value, P["delta"].value = g, z, delta
-        P["L"].value = np.linalg.cholesky(B).T
+        P["L"].value = _factor(B)
         P["rho"].value = rho
         if me:
             P["Je"].value, P["ce"].value = Je, e["ceq"]

@@ -1,0 +1,66 @@
+# %% [markdown]
+# # Collocation vs CVP (on the CSTR)
+#
+# Three direct and one indirect solution of the same problem (thesis Sec. 4.1.1.2):
+#
+# * CVP: nodal controls, multiple shooting, our SQP;
+# * Legendre-Gauss collocation (Appendix A.2, Eqs. 7-14): states and controls at the LG points,
+#   dynamics as defect constraints, solved by our SQP and by sequential convex programming (SCP,
+#   a cvxpy subproblem built once with Parameters);
+# * control vector iteration (Pontryagin, Eq. 4.26).
+#
+# The SUGV comparison of Tables 4.6-4.7 (GPOPS vs CVP) is not reproduced yet. On this strongly
+# nonlinear problem the SCP (first-order model of the constraints, trust region) progresses far
+# more slowly than the SQP; its status is printed below rather than hidden.
+
+# %%
+import os
+import time
+import numpy as np
+import matplotlib
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt
+import sqpglide as sg
+from sqpglide.problems import cstr_ocp
+from sqpglide.collocation import LGTranscription, scp
+from sqpglide.cvp import uniform_grid
+from sqpglide.cvp.solve import solve_cvp
+from sqpglide.pontryagin import control_vector_iteration
+
+FAST = os.environ.get("SQPGLIDE_FAST") == "1"
+ocp = cstr_ocp()
+rows = []
+
+t0 = time.perf_counter()
+cvp = solve_cvp(ocp, uniform_grid(0, 0.8, 21), kind="linear", qp_solver="osqp", dt_max=0.01, sample_dt=0.01)
+rows.append(("CVP 21 nodes + SQP", cvp.nlp.fun * ocp.objective_scale, time.perf_counter() - t0))
+
+mesh = np.linspace(0, 1, 5)
+lg = LGTranscription(ocp, mesh, 5)
+z0 = lg.initial_guess(u_const=[0.5])
+t0 = time.perf_counter()
+r_sqp = sg.minimize(**lg.nlp(), x0=z0, options={"maxiter": 300})
+rows.append(("LG 4x5 + SQP", r_sqp.fun * ocp.objective_scale, time.perf_counter() - t0))
+t0 = time.perf_counter()
+r_scp = scp(lg, z0, maxiter=40 if FAST else 200)
+rows.append((f"LG 4x5 + SCP (cvxpy)", r_scp.fun * ocp.objective_scale, time.perf_counter() - t0))
+print("SCP:", r_scp.message, "after", r_scp.nit, "accepted steps")
+
+t0 = time.perf_counter()
+cvi = control_vector_iteration(ocp, n_grid=81 if FAST else 201, tol=1e-5 if FAST else 1e-6)
+rows.append(("Pontryagin CVI", cvi.cost, time.perf_counter() - t0))
+for name, J, t in rows:
+    print(f"{name:24s} J = {J:.6f}   ({t:.2f} s)")
+
+# %% [markdown]
+# The collocated control at the LG points against the CVP and CVI controls:
+
+# %%
+fig, ax = plt.subplots(figsize=(7, 3.5))
+ax.plot(cvi.t, cvi.u[:, 0], label="CVI")
+ax.plot(cvp.verification["t"], cvp.verification["u"][:, 0], "--", label="CVP")
+for (x0, X, U, t, dt) in lg.unpack(r_sqp.x):
+    ax.plot(t, U[:, 0], "ko", ms=4)
+ax.set_xlabel("t"); ax.set_ylabel("u"); ax.legend()
+fig.tight_layout()
+print("SCP iterations:", r_scp.nit, "| SQP iterations:", r_sqp.nit)
