@@ -67,3 +67,24 @@ def test_scp_reaches_the_sqp_optimum():
     h = r.history
     assert {"f", "cv", "pred", "ratio", "accepted", "trust", "qp_time", "qp_status"} <= set(h[0])
     assert any(not rec["accepted"] for rec in h) or all(rec["accepted"] for rec in h[:-1])
+
+
+def test_hp_refinement_drives_the_error_estimate_below_tolerance():
+    from sqpglide.collocation import solve_hp
+    out = solve_hp(lq_ocp(), degrees=2, tol=1e-8)
+    errs = [h["max_error"] for h in out["history"]]
+    assert out["converged"] and errs[-1] <= 1e-8 < errs[0]
+    assert out["result"].fun == pytest.approx(EXACT, rel=1e-8)
+
+
+def test_hp_collocation_and_pontryagin_agree_on_the_cstr():
+    from sqpglide.collocation import solve_hp
+    from sqpglide.pontryagin import control_vector_iteration
+    from sqpglide.problems import cstr_ocp
+    ocp = cstr_ocp()
+    out = solve_hp(ocp, degrees=3, tol=1e-6, max_refinements=5)
+    errs = [h["max_error"] for h in out["history"]]
+    assert errs[-1] < 1e-2 * errs[0]                      # refinement reduces the estimated error
+    cvi = control_vector_iteration(ocp, n_grid=121, tol=1e-6)
+    J = out["result"].fun * ocp.objective_scale
+    assert J == pytest.approx(cvi.cost, rel=2e-4)
