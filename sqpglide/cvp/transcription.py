@@ -35,6 +35,9 @@ import numpy as np
 from ..interpolation import KINDS, hermite_state as _hermite, interpolate
 from ..ocp import OCP
 
+#: smoothing of "pchip_smooth" relative to a typical secant (control scale over a mean interval)
+EPS_FACTOR = 1e-3
+
 
 def _quad_u(u0, um, u1, s):
     s = s[:, None]
@@ -67,7 +70,7 @@ class CVPTranscription:
 
     def __init__(self, ocp: OCP, nodes, kind: str = "pchip", shooting="multiple",
                  dt_max: float = 0.1, sample_dt: float = 1.0, dense_window: float = 20.0,
-                 samples: str = "dense", fd_step: float = 1e-7):
+                 samples: str = "dense", fd_step: float = 1e-7, smooth_eps: float = EPS_FACTOR):
         if samples not in ("dense", "nodes"):
             raise ValueError(f"samples: 'dense' or 'nodes', got {samples!r}")
         self.samples = samples
@@ -82,7 +85,7 @@ class CVPTranscription:
             raise ValueError("nodes: the grid must span [0, t_max]")
         self.kind = kind
         # smoothing of "pchip_smooth": 1e-3 of a typical secant (control scale over a mean interval)
-        self.eps = 1e-3 * float(np.max(ocp.u_scale)) / (ocp.t_max / (N - 1))
+        self.eps = smooth_eps * float(np.max(ocp.u_scale)) / (ocp.t_max / (N - 1))
         if shooting == "multiple":
             bidx = np.arange(N)
         elif shooting == "single":
