@@ -52,9 +52,11 @@ def smooth_pchip_slopes(t_nodes: np.ndarray, U: np.ndarray, eps: float) -> np.nd
     values and an SQP can stall on the switch.  Here the harmonic mean
     (w1 + w2) dl dr / (w1 dr + w2 dl) is written with regularized sign tests,
     s+ = (s + sqrt(s^2 + eps^4))/2 for s = dl dr, |x| ~ sqrt(x^2 + eps^2); the
-    end slopes are the end secants.  Away from |secant| ~ eps it equals PCHIP's
-    interior slopes; the interpolant stays inside the box of the nodal values
-    up to O(eps) overshoot.  ``eps`` is in units of control per time.
+    end slopes are the end secants.  Where both secants are well above ``eps``
+    it equals PCHIP's interior slope; where they are well below, it tends to
+    their average (the centred-secant Hermite slope, linear in the data), so
+    the overshoot past the nodal values there is of the size of the secants
+    times the interval.  ``eps`` is in units of control per time.
     """
     t = np.asarray(t_nodes, dtype=float)
     U = np.atleast_2d(np.asarray(U, dtype=float))
@@ -92,7 +94,7 @@ def interpolate(t_nodes, U, t, kind: str = "pchip", eps: float | None = None) ->
     with nabla = t_j+1 - t_j (4.53).  It stays inside [min U, max U] on every
     interval, so nodal values inside a box give a control inside the box.
     ``kind="pchip_smooth"`` uses :func:`smooth_pchip_slopes` with ``eps``
-    (default 1e-3 of the mean secant scale max|U|/span).  Returns shape (B, len(t)) for 2-D ``U`` and (len(t),) for 1-D ``U``.
+    (default 0.3 max|U| / mean interval, as the CVP transcription uses).  Returns shape (B, len(t)) for 2-D ``U`` and (len(t),) for 1-D ``U``.
     """
     t_nodes = np.asarray(t_nodes, dtype=float)
     U_in = np.asarray(U, dtype=float)
@@ -114,7 +116,7 @@ def interpolate(t_nodes, U, t, kind: str = "pchip", eps: float | None = None) ->
                 D = pchip_slopes(t_nodes, U2)
             else:
                 if eps is None:
-                    eps = 1e-3 * max(float(np.max(np.abs(U2))), 1e-12) / (t_nodes[-1] - t_nodes[0])
+                    eps = 0.3 * max(float(np.max(np.abs(U2))), 1e-12) / ((t_nodes[-1] - t_nodes[0]) / (t_nodes.size - 1))
                 D = smooth_pchip_slopes(t_nodes, U2, eps)
             b0, b1, bt0, bt1 = hermite_basis(lam)
             out = b0 * U2[:, j] + b1 * U2[:, j + 1] + nab * (bt0 * D[:, j] + bt1 * D[:, j + 1])

@@ -35,8 +35,9 @@ import numpy as np
 from ..interpolation import KINDS, hermite_state as _hermite, interpolate
 from ..ocp import OCP
 
-#: smoothing of "pchip_smooth" relative to a typical secant (control scale over a mean interval)
-EPS_FACTOR = 1e-3
+#: smoothing of "pchip_smooth" relative to a typical secant (control scale over a mean interval):
+#: secants well below it get the centred-secant Hermite slope (smooth), larger ones PCHIP's
+EPS_FACTOR = 0.3
 
 
 def _quad_u(u0, um, u1, s):
