@@ -28,8 +28,10 @@ BACKENDS: dict[str, dict] = {
                               "tol_ktratio": 1e-8}},
     "proxqp": {"sparse": False, "warm_start": True,
                # without the duality-gap test ProxQP stops with complementarity ~1e-6
+               # iteration caps: as a fallback on an ill-conditioned QP it can otherwise run for minutes
                "settings": {"eps_abs": 1e-10, "eps_rel": 0.0, "check_duality_gap": True,
-                            "eps_duality_gap_abs": 1e-10, "eps_duality_gap_rel": 0.0}},
+                            "eps_duality_gap_abs": 1e-10, "eps_duality_gap_rel": 0.0,
+                            "max_iter": 2000}},
     "daqp": {"sparse": False, "warm_start": False, "settings": {}},
     "quadprog": {"sparse": False, "warm_start": False, "settings": {}},
     "highs": {"sparse": True, "warm_start": False, "settings": {"output_flag": False}},
