@@ -32,10 +32,10 @@ from pathlib import Path
 from .errors import InputError
 from .reporting import T44_ROWS, T45_ROWS, comparison_table, format_table, thesis_tables, write_csv
 from .simulate import simulate
+from .verify import DENSE_DT
 from .vehicle import get_airframe, get_scenario
 
 DEG = math.pi / 180.0
-DENSE_DT = 0.02
 
 
 def run_max_de(af, sc, **_) -> tuple[dict, object]:
