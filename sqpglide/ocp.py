@@ -57,6 +57,10 @@ class OCP:
     integrator: Callable | None = None
     state_names: tuple = ()
     name: str = "ocp"
+    #: optional CasADi twin for exact-derivative cross-checks: a callable returning a dict with
+    #: ``dynamics(x, u, t)``, ``path`` (one function per PathConstraint), ``stop(x)`` and
+    #: ``objective(xf, tf)``, all on CasADi column vectors
+    symbolic: Callable | None = None
 
     def __post_init__(self):
         self.x0 = np.asarray(self.x0, dtype=float)

@@ -52,4 +52,13 @@ def range_ocp(airframe: Airframe | str = "reference", scenario: Scenario | str =
                objective=lambda xf, tf: -xf[P.ALEPH], objective_scale=1e5,
                path=path, stop=lambda x: x[..., P.H], stop_scale=1e4,
                quadrature=(P.R, P.ALEPH), x_scale=X_SCALE, u_scale=U_SCALE, integrator=fast,
-               state_names=P.STATE_NAMES, name=f"sugv_range[{af.name}]")
+               state_names=P.STATE_NAMES, name=f"sugv_range[{af.name}]", symbolic=lambda: _symbolic(p))
+
+
+def _symbolic(p) -> dict:
+    """CasADi twin of the range problem (for the IPOPT cross-check of the collocation NLP)."""
+    from .model import symbolic as S
+    return {"dynamics": lambda x, u, t: S.derivative(x, u[0], p),
+            "path": [lambda x, u, t: x[P.ALPHA], lambda x, u, t: x[P.QRATE],
+                     lambda x, u, t: S.load_factor_squared(x, u[0], p)],
+            "stop": lambda x: x[P.H], "objective": lambda xf, tf: -xf[P.ALEPH]}

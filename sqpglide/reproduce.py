@@ -7,7 +7,11 @@ Runs (by name):
 * ``nonuniform_N10``, ``nonuniform_N15``, ``nonuniform_N20``: CVP on exponential
   grids (4.48-4.51) with the spacing factors of Table 4.1;
 * ``nonuniform_N20_chi400`` (beyond the thesis): the exponential grid with
-  chi = 400, whose 0.8 s first interval can shape the release transient.
+  chi = 400, whose 0.8 s first interval can shape the release transient;
+* ``collocation``: the GPOPS stand-in (Tables 4.6/4.7): hp-adaptive LG collocation solved by
+  the sparse SCP, from 300 equal intervals of 4 LG points (``--colloc-intervals``), the elevator held at 5 deg and
+  t_f = 766 s (that flight's stop) as initial guess, ``--colloc-refinements`` mesh
+  refinements (default 1).
 
 CVP runs: PCHIP controls (``--interp``), multiple shooting, our SQP (or SLSQP
 with ``--nlp-solver slsqp``) on the identical NLP; initial guess: the elevator
@@ -88,12 +92,61 @@ def _cvp_runner(grid: str, N: int, chi: float | None = None, samples: str = "nod
     return run
 
 
+def run_collocation(af, sc, args=None, progress=None) -> tuple[dict, object]:
+    """hp LG collocation (the GPOPS comparator of Tables 4.6/4.7), verified densely."""
+    from .collocation.solve import solve_collocation
+    from .range_problem import range_ocp
+    from .simulate import Trajectory
+    ocp = range_ocp(af, sc)
+    de0 = min(max(5.0 * DEG, sc.de_bounds[0]), sc.de_bounds[1])
+    guess = simulate(af, de0, sc)
+    t_guess = float(guess.t_s) if guess.stop_reason == "ground" else 0.9 * sc.t_max
+
+    def mesh_row(h):
+        if progress is not None:
+            progress(f"      mesh {h['refinement']}: {h['intervals']} intervals, {h['points']} LG points, "
+                     f"{h['iterations']} SCP iterations, R_aleph = {-h['objective'] * 100:.4f} km, "
+                     f"max interval error {h['max_error']:.1e}")
+
+    def it_row(h):
+        if progress is not None and h["iter"] % 10 == 0:
+            progress(f"        SCP iteration {h['iter']}: violation {h['cv']:.1e}, step {h['step']:.1e}")
+    t0 = time.perf_counter()
+    res = solve_collocation(ocp, u_guess=[de0], t_guess=t_guess, n_intervals=getattr(args, "colloc_intervals", 300),
+                            degrees=4,
+                            max_refinements=getattr(args, "colloc_refinements", 1), max_points=8000,
+                            scp_options={"qp_solver": getattr(args, "qp_solver", "clarabel")},
+                            progress=mesh_row, callback=it_row)
+    wall = time.perf_counter() - t0
+    ver = res.verification
+    tr = Trajectory(t=ver["t"], x=ver["X"], de=ver["u"][:, 0],
+                    stop_reason="ground" if ver["stopped"] else "t_max", p=af.parameter_vector(sc.g))
+    s = tr.summary()
+    viol = {k: v["max_violation"] for k, v in ver["violations"].items()}
+    rel = {k: v["relative"] for k, v in ver["violations"].items()}
+    feasible = all(r <= 1e-3 for k, r in rel.items() if k != "LF") and viol.get("LF", 0.0) <= 1e-3
+    ev = res.transcription.evaluate(res.z)
+    xf = ev["x_f"]
+    s.update(name="collocation", converged=bool(res.nlp.success), message=str(res.nlp.message),
+             kkt=res.nlp.kkt, nlp_max_constraint_violation=float(res.nlp.maxcv),
+             max_violation=viol, max_violation_relative=rel, feasible_dense=bool(feasible),
+             iterations=int(sum(h["iterations"] for h in res.history)), scp_iterations=int(res.nlp.nit),
+             nfev=int(res.nlp.nfev), wall_time_s=wall, t_s_nlp=float(res.t_f),
+             R_g_km_nlp=float(xf[6] / 1e3), R_h_km_nlp=float(xf[4] / 1e3),
+             mesh_intervals=len(res.degrees), mesh_points=res.n_points, n_variables=int(res.transcription.n_var),
+             mesh_max_error=float(np.max(res.errors)), mesh_history=res.history,
+             mesh_degrees_histogram={int(k): int(v) for k, v in zip(*np.unique(res.degrees, return_counts=True))},
+             nlp_solver="scp_sparse", constraint_samples="LG points")
+    return s, tr
+
+
 RUNS = {"max_de": run_max_de,
         "uniform_N10": _cvp_runner("uniform", 10), "uniform_N15": _cvp_runner("uniform", 15),
         "uniform_N20": _cvp_runner("uniform", 20),
         "nonuniform_N10": _cvp_runner("exponential", 10), "nonuniform_N15": _cvp_runner("exponential", 15),
         "nonuniform_N20": _cvp_runner("exponential", 20),
-        "nonuniform_N20_chi400": _cvp_runner("exponential", 20, 400.0, samples="dense")}
+        "nonuniform_N20_chi400": _cvp_runner("exponential", 20, 400.0, samples="dense"),
+        "collocation": run_collocation}
 
 
 def _progress(quiet: bool, msg: str):
@@ -111,6 +164,10 @@ def run_reproduce(args) -> int:
                          f"(choose from {', '.join(list(RUNS) + ['guidance'])})")
     with_guidance = "guidance" in names
     names = [n for n in names if n != "guidance"]
+    if getattr(args, "colloc_intervals", 300) < 1:
+        raise InputError(f"--colloc-intervals: must be at least 1, got {args.colloc_intervals}")
+    if getattr(args, "colloc_refinements", 1) < 0:
+        raise InputError(f"--colloc-refinements: must be at least 0, got {args.colloc_refinements}")
     if args.maxiter < 1:
         raise InputError(f"--maxiter: must be at least 1, got {args.maxiter}")
     import qpsolvers
@@ -147,15 +204,37 @@ def run_reproduce(args) -> int:
     write_csv(out / "table_4_5.csv", *t45)
     meta = {"airframe": af.name, "airframe_parameters": af.to_dict(), "scenario": sc.name,
             "nlp_solver": args.nlp_solver, "qp_solver": args.qp_solver, "runs": runs}
+    by_name = {r["name"]: r for r in runs}
+    gpops_vs_cvp = []
+    if "collocation" in by_name:
+        # Tables 4.6/4.7: the thesis' GPOPS column against our collocation, its CVP column
+        # (non-uniform N = 20) against ours, and our densely constrained CVP beside them
+        cmp_runs = [by_name[n] for n in ("collocation", "nonuniform_N20", "nonuniform_N20_chi400") if n in by_name]
+        t46 = dict(thesis["table_4_6_gpops_vs_cvp_constraints"], columns=["collocation", "nonuniform_N20"])
+        t47 = dict(thesis["table_4_7_gpops_vs_cvp_stopping"], columns=["collocation", "nonuniform_N20"])
+        write_csv(out / "table_4_6.csv", *comparison_table(cmp_runs, t46, T44_ROWS))
+        write_csv(out / "table_4_7.csv", *comparison_table(cmp_runs, t47, T45_ROWS))
+        gpops_vs_cvp = [(t46, t47, cmp_runs)]
     (out / "reproduce.json").write_text(json.dumps(meta, indent=2, default=float))
     print(format_table(f"Table 4.4 (constraint maxima), airframe '{af.name}'", runs,
                        thesis["table_4_4_constraint_maxima"], T44_ROWS))
     print()
     print(format_table(f"Table 4.5 (stopping values), airframe '{af.name}'", runs,
                        thesis["table_4_5_stopping_values"], T45_ROWS))
+    for t46, t47, cmp_runs in gpops_vs_cvp:
+        print()
+        print(format_table("Table 4.6 (GPOPS vs CVP: constraint maxima; thesis GPOPS beside our collocation)",
+                           cmp_runs, t46, T44_ROWS))
+        print()
+        print(format_table("Table 4.7 (GPOPS vs CVP: stopping values)", cmp_runs, t47, T45_ROWS))
     if not args.no_figures:
         from .plotting import plot_runs
-        for f in plot_runs(trajs, sc, out):
+        for f in plot_runs({k: v for k, v in trajs.items() if k != "collocation"}, sc, out):
             _progress(args.quiet, f"wrote {f}")
-    _progress(args.quiet, f"wrote {out / 'table_4_4.csv'}, {out / 'table_4_5.csv'}, {out / 'reproduce.json'}")
+        if "collocation" in trajs:
+            pick = [n for n in ("collocation", "nonuniform_N20", "nonuniform_N20_chi400") if n in trajs]
+            for f in plot_runs({n: trajs[n] for n in pick}, sc, out, prefix="fig_gpops_vs_cvp"):
+                _progress(args.quiet, f"wrote {f}")
+    written = ["table_4_4.csv", "table_4_5.csv"] + (["table_4_6.csv", "table_4_7.csv"] if gpops_vs_cvp else [])
+    _progress(args.quiet, "wrote " + ", ".join(str(out / w) for w in written + ["reproduce.json"]))
     return 0

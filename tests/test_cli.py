@@ -93,8 +93,29 @@ def test_reproduce_uncontrolled_row(capsys, tmp_path):
     assert "Table 4.5" in out and "thesis" in out
 
 
+def test_reproduce_collocation_writes_tables_4_6_and_4_7(capsys, tmp_path):
+    """A coarse collocation run (40 intervals, no refinement) through the whole reporting path."""
+    pytest.importorskip("casadi")
+    rc, out, err = run(capsys, "reproduce", "--only", "max_de,collocation", "--colloc-intervals", "40",
+                       "--colloc-refinements", "0", "--out", str(tmp_path), "--no-figures", "--quiet")
+    assert rc == 0
+    data = json.loads((tmp_path / "reproduce.json").read_text())
+    row = {r["name"]: r for r in data["runs"]}["collocation"]
+    for key in ("t_s", "R_g_km", "R_h_km", "converged", "kkt", "max_violation", "mesh_intervals", "mesh_points",
+                "scp_iterations", "mesh_history", "feasible_dense"):
+        assert key in row
+    assert row["converged"] and row["mesh_intervals"] == 40 and row["mesh_points"] == 160
+    assert set(row["max_violation"]) == {"alpha", "Q", "LF"}
+    # the re-simulated flight ends where the NLP's does (within the coarse mesh's error)
+    assert row["t_s"] == pytest.approx(row["t_s_nlp"], rel=0.02)
+    head = (tmp_path / "table_4_7.csv").read_text().splitlines()[0]
+    assert head == "quantity,collocation_thesis,collocation_ours"
+    assert "Table 4.6" in out and "Table 4.7" in out
+
+
 @pytest.mark.parametrize("argv, msg", [
     (["reproduce", "--only", "bogus"], "unknown run name"),
+    (["reproduce", "--colloc-intervals", "0", "--only", "collocation"], "--colloc-intervals"),
     (["reproduce", "--maxiter", "0"], "--maxiter"),
     (["reproduce", "--qp-solver", "nope", "--only", "max_de"], "not available"),
     (["reproduce", "--airframe", "nonexistent"], "neither a file nor a shipped airframe"),

@@ -10,8 +10,8 @@ in each interval
 which is zero at the LG points by construction and sees what the polynomials do between them
 (the aliasing the thesis problem is prone to).  Refinement: an interval with e_k > tol gets
 degree N + ceil(log(e_k/tol)/log(N)) when that stays within ``p_max`` (p-refinement, for smooth
-solutions), otherwise it is split into ``split`` equal intervals of degree ``p_min``
-(h-refinement).
+solutions), otherwise it is split into max(2, ceil((N + increase)/p_min)) equal intervals of
+degree ``p_min`` (h-refinement, the subinterval count of Patterson & Rao), at most ``max_split``.
 """
 from __future__ import annotations
 
@@ -42,7 +42,7 @@ def interval_errors(tr: LGTranscription, z, n_check: int = 25) -> np.ndarray:
     return np.array(errs)
 
 
-def refine(mesh, degrees, errors, tol: float, p_min: int = 3, p_max: int = 12, split: int = 2):
+def refine(mesh, degrees, errors, tol: float, p_min: int = 3, p_max: int = 12, max_split: int = 8):
     """New (mesh fractions, degrees) from the per-interval errors."""
     mesh = np.asarray(mesh, dtype=float)
     new_mesh, new_deg = [mesh[0]], []
@@ -57,69 +57,109 @@ def refine(mesh, degrees, errors, tol: float, p_min: int = 3, p_max: int = 12, s
             new_mesh.append(b)
             new_deg.append(int(N + inc))
         else:
+            split = int(min(max(2, math.ceil((N + inc) / p_min)), max_split))
             for j in range(1, split + 1):
                 new_mesh.append(a + (b - a) * j / split)
                 new_deg.append(int(p_min))
     return np.array(new_mesh), new_deg
 
 
-def transfer(old: LGTranscription, z_old, new: LGTranscription) -> np.ndarray:
-    """Initial guess on a new mesh by evaluating the old solution's polynomials."""
+def evaluate_polynomials(tr: LGTranscription, z, t) -> tuple[np.ndarray, np.ndarray]:
+    """State and control of a collocated solution at times t: each interval's Lagrange
+    polynomials (Eqs. 7-8), the control clipped to its box; held constant beyond t_f."""
+    ocp = tr.ocp
+    t = np.atleast_1d(np.asarray(t, dtype=float))
+    tf = tr._tf(z)
+    parts = tr.unpack(z)
+    tt = np.clip(t, 0.0, tf)
+    k_of = np.clip(np.searchsorted(tr.s * tf, tt, side="right") - 1, 0, len(parts) - 1)
+    X = np.empty((t.size, ocp.n_x))
+    U = np.empty((t.size, ocp.n_u))
+    for k in np.unique(k_of):
+        sel = k_of == k
+        x0, Xk, Uk, _, dt = parts[k]
+        c = tr.colloc[k]
+        tau = 2 * (tt[sel] - tr.s[k] * tf) / dt - 1
+        X[sel] = lagrange_interp_matrix(c["support"], tau) @ np.vstack([x0, Xk])
+        U[sel] = lagrange_interp_matrix(c["tau"], tau) @ Uk if c["tau"].size > 1 else Uk[0]
+    return X, np.clip(U, ocp.u_lower, ocp.u_upper)
+
+
+def transfer(old: LGTranscription, z_old, new: LGTranscription, how: str = "polynomials",
+             dt: float | None = None) -> np.ndarray:
+    """Initial guess on a new mesh from a solution on an old one.
+
+    ``how="polynomials"``: the old state and control polynomials evaluated at the new points.
+    ``how="simulate"``: the old control polynomials, the states re-integrated from x0 (RK4,
+    step ``dt``, default t_f/4000), so that the guess satisfies the dynamics on the new mesh
+    up to integration error even when the old mesh was too coarse (aliased) for its states.
+    """
     ocp = old.ocp
     z = np.zeros(new.n_var)
     if new.free_time:
         z[new.i_tf] = z_old[old.i_tf]
     tf = old._tf(z_old)
-    parts = old.unpack(z_old)
+    if how == "simulate":
+        n = int(np.ceil(tf / (dt or tf / 4000)))
+        h = tf / n
+        th = 0.5 * h * np.arange(2 * n + 1)
+        u = evaluate_polynomials(old, z_old, th)[1]
+        Xsim = ocp.integrate(ocp.x0[None], np.zeros(1), np.array([h]), np.array([n]), u[None])[0]
+        tg = h * np.arange(n + 1)
 
-    def state_control(t):
-        s = t / tf
-        k = min(int(np.searchsorted(old.s, s, side="right") - 1), len(parts) - 1)
-        x0, X, U, tt, dt = parts[k]
-        c = old.colloc[k]
-        tau = np.array([2 * (t - old.s[k] * tf) / dt - 1])
-        xv = (lagrange_interp_matrix(c["support"], tau) @ np.vstack([x0, X]))[0]
-        uv = (lagrange_interp_matrix(c["tau"], tau) @ U)[0] if c["tau"].size > 1 else U[0]
-        return xv, np.clip(uv, ocp.u_lower, ocp.u_upper)
-
+        def states(ts):
+            return np.stack([np.interp(ts, tg, Xsim[:, i]) for i in range(ocp.n_x)], axis=1)
+    elif how == "polynomials":
+        def states(ts):
+            return evaluate_polynomials(old, z_old, ts)[0]
+    else:
+        raise ValueError(f"how: 'polynomials' or 'simulate', got {how!r}")
     for k, ((st, Xs, Us), c) in enumerate(zip(new.layout, new.colloc)):
         dt = (new.s[k + 1] - new.s[k]) * tf
         ts = new.s[k] * tf + (c["tau"] + 1) * dt / 2
-        vals = [state_control(t) for t in ts]
-        z[Xs] = (np.array([v[0] for v in vals]) / ocp.x_scale).ravel()
-        z[Us] = (np.array([v[1] for v in vals]) / ocp.u_scale).ravel()
+        Uv = evaluate_polynomials(old, z_old, ts)[1]
+        z[Xs] = (states(ts) / ocp.x_scale).ravel()
+        z[Us] = (Uv / ocp.u_scale).ravel()
         if st is not None:
-            z[st] = state_control(new.s[k] * tf)[0] / ocp.x_scale
+            z[st] = states(np.array([new.s[k] * tf]))[0] / ocp.x_scale
     return z
 
 
 def solve_hp(ocp, mesh=(0.0, 1.0), degrees=3, tol: float = 1e-6, max_refinements: int = 8,
-             max_points: int = 400, solve=None, z0=None):
+             max_points: int = 400, solve=None, z0=None, t_guess: float | None = None, progress=None,
+             callback=None, scp_options: dict | None = None, transfer_how: str = "polynomials"):
     """Solve, estimate, refine until every interval error <= tol or the size limit.
 
-    ``solve(transcription, z0) -> OptimizeResult`` defaults to our SQP.  Returns a dict with the
-    final transcription, result, mesh, degrees and the refinement history.
+    ``solve(transcription, z0) -> OptimizeResult`` defaults to the sparse SCP
+    (:func:`.scp_sparse.scp_sparse`); pass e.g. ``lambda tr, z: minimize(**tr.nlp(), x0=z)`` for
+    our dense SQP.  Returns a dict with the final transcription, result, mesh, degrees, the
+    per-interval errors and the refinement history (one row per solved mesh); ``progress`` is
+    called with each history row, ``callback`` with each SCP iteration record.
     """
-    from ..sqp import minimize
+    from .scp_sparse import scp_sparse
 
     if solve is None:
         def solve(tr, z):
-            return minimize(**tr.nlp(), x0=z, options={"maxiter": 300})
+            return scp_sparse(tr, z, **{"maxiter": 300, **(scp_options or {})}, callback=callback)
     mesh = np.asarray(mesh, dtype=float)
     degrees = list(np.broadcast_to(np.asarray(degrees, dtype=int), (mesh.size - 1,)))
-    tr = LGTranscription(ocp, mesh, degrees)
+    tr = LGTranscription(ocp, mesh, degrees, t_guess=t_guess)
     z = tr.initial_guess() if z0 is None else z0
     history = []
     for it in range(max_refinements + 1):
         res = solve(tr, z)
         errs = interval_errors(tr, res.x)
         history.append({"refinement": it, "intervals": len(degrees), "points": int(sum(degrees)),
-                        "max_error": float(errs.max()), "objective": float(res.fun), "success": bool(res.success)})
+                        "variables": int(tr.n_var), "max_error": float(errs.max()), "objective": float(res.fun),
+                        "success": bool(res.success), "iterations": int(getattr(res, "nit", 0)),
+                        "wall_time_s": float(getattr(res, "wall_time", np.nan))})
+        if progress is not None:
+            progress(history[-1])
         if errs.max() <= tol or sum(degrees) >= max_points or it == max_refinements:
             break
         new_mesh, new_deg = refine(mesh, degrees, errs, tol)
-        new_tr = LGTranscription(ocp, new_mesh, new_deg)
-        z = transfer(tr, res.x, new_tr)
+        new_tr = LGTranscription(ocp, new_mesh, new_deg, t_guess=t_guess)
+        z = transfer(tr, res.x, new_tr, transfer_how)
         tr, mesh, degrees = new_tr, new_mesh, new_deg
     return {"transcription": tr, "result": res, "mesh": mesh, "degrees": degrees, "errors": errs,
             "history": history, "converged": bool(errs.max() <= tol)}

@@ -31,4 +31,15 @@ def cstr_ocp(t_final: float = T_FINAL, u_bounds=U_BOUNDS) -> OCP:
     return OCP(dynamics=cstr_dynamics, x0=X0.copy(), t_max=t_final, u_lower=[u_bounds[0]],
                u_upper=[u_bounds[1]], objective=lambda xf, tf: xf[2], quadrature=(2,),
                x_scale=np.array([0.05, 0.05, 0.01]), u_scale=np.array([1.0]), objective_scale=0.01,
-               state_names=("x1", "x2", "J"), name="cstr")
+               state_names=("x1", "x2", "J"), name="cstr", symbolic=_symbolic)
+
+
+def _symbolic() -> dict:
+    """The CasADi twin of :func:`cstr_dynamics` (for the IPOPT cross-check)."""
+    import casadi as ca
+
+    def dyn(x, u, t):
+        r = (0.5 + x[1]) * ca.exp(25.0 * x[0] / (2.0 + x[0]))
+        return ca.vertcat(-0.5 - 2.0 * x[0] + r - (0.25 + x[0]) * u[0], 0.5 - x[1] - r,
+                          x[0] ** 2 + x[1] ** 2 + 0.1 * u[0] ** 2)
+    return {"dynamics": dyn, "path": [], "stop": None, "objective": lambda xf, tf: xf[2]}

@@ -1,0 +1,90 @@
+"""Independent solution of the same LG collocation NLP with IPOPT (through CasADi).
+
+The NLP is rebuilt symbolically -- same variables (scaled, in the layout of
+:class:`~.transcription.LGTranscription`), same constraints in the same order, same bounds --
+from the OCP's CasADi twin (``OCP.symbolic``), and IPOPT solves it with exact first and second
+derivatives.  Nothing is shared with our SCP but the problem statement, which is what makes
+the two optima a cross-check of each other.  CasADi is an optional extra
+(``pip install 'sqpglide[check]'``), used by tests and studies only.
+"""
+from __future__ import annotations
+
+import time
+
+import numpy as np
+from scipy.optimize import OptimizeResult
+
+
+def build_nlp(tr):
+    """(z, f, g, lbg, ubg) CasADi expressions of the collocation NLP, rows as in ``evaluate``."""
+    import casadi as ca
+
+    ocp = tr.ocp
+    if ocp.symbolic is None:
+        raise ValueError(f"ocp: '{ocp.name}' has no CasADi twin (OCP.symbolic)")
+    sym = ocp.symbolic()
+    nx, nu = ocp.n_x, ocp.n_u
+    z = ca.SX.sym("z", tr.n_var)
+    tf = z[tr.i_tf] * ocp.t_max if tr.free_time else ocp.t_max
+    xs, us = ocp.x_scale, ocp.u_scale
+    eq, ineq = [], []
+    xf = None
+    for k, ((st, Xs, Us), c) in enumerate(zip(tr.layout, tr.colloc)):
+        N = tr.degrees[k]
+        dt = (tr.s[k + 1] - tr.s[k]) * tf
+        x0 = ca.DM(ocp.x0) if st is None else z[st.start:st.stop] * ca.DM(xs)
+        X = [z[Xs.start + i * nx: Xs.start + (i + 1) * nx] * ca.DM(xs) for i in range(N)]
+        U = [z[Us.start + i * nu: Us.start + (i + 1) * nu] * ca.DM(us) for i in range(N)]
+        t = [tf * tr.s[k] + (c["tau"][i] + 1) * dt / 2 for i in range(N)]
+        F = [sym["dynamics"](X[i], U[i], t[i]) for i in range(N)]
+        S = [x0] + X
+        for i in range(N):
+            DS = sum(c["D"][i, j] * S[j] for j in range(N + 1))
+            eq.append((DS - dt / 2 * F[i]) / ca.DM(xs))                     # (11)
+        x_end = x0 + dt / 2 * sum(c["w"][i] * F[i] for i in range(N))       # (12)
+        if k + 1 < len(tr.layout):
+            nxt = tr.layout[k + 1][0]
+            eq.append((z[nxt.start:nxt.stop] * ca.DM(xs) - x_end) / ca.DM(xs))
+        else:
+            xf = x_end
+        for q, pc in enumerate(ocp.path):                                    # (14)
+            v = [sym["path"][q](X[i], U[i], t[i]) for i in range(N)]
+            if np.isfinite(pc.lower):
+                ineq.extend([(vi - pc.lower) / pc.scale for vi in v])
+            if np.isfinite(pc.upper):
+                ineq.extend([(pc.upper - vi) / pc.scale for vi in v])
+        if ocp.stop is not None:
+            ineq.extend([sym["stop"](X[i]) / ocp.stop_scale for i in range(N)])
+    if ocp.stop is not None:
+        eq.append(sym["stop"](xf) / ocp.stop_scale)
+    f = sym["objective"](xf, tf) / ocp.objective_scale
+    ge, gi = ca.vertcat(*eq), ca.vertcat(*ineq) if ineq else ca.SX(0, 1)
+    g = ca.vertcat(ge, gi)
+    lbg = np.r_[np.zeros(ge.shape[0]), np.zeros(gi.shape[0])]
+    ubg = np.r_[np.zeros(ge.shape[0]), np.full(gi.shape[0], np.inf)]
+    return z, f, g, lbg, ubg, ge.shape[0]
+
+
+def solve_ipopt(tr, z0, *, tol: float = 1e-10, max_iter: int = 3000, print_level: int = 0) -> OptimizeResult:
+    """Solve the collocation NLP of ``tr`` with IPOPT from z0 (exact Hessian)."""
+    import casadi as ca
+
+    z, f, g, lbg, ubg, me = build_nlp(tr)
+    bnds = tr.bounds()
+    lbx = np.array([-np.inf if b[0] is None else b[0] for b in bnds])
+    ubx = np.array([np.inf if b[1] is None else b[1] for b in bnds])
+    solver = ca.nlpsol("lg", "ipopt", {"x": z, "f": f, "g": g},
+                       {"ipopt.tol": tol, "ipopt.max_iter": max_iter, "ipopt.print_level": print_level,
+                        "print_time": False, "ipopt.sb": "yes"})
+    t0 = time.perf_counter()
+    out = solver(x0=np.clip(z0, lbx, ubx), lbx=lbx, ubx=ubx, lbg=lbg, ubg=ubg)
+    wall = time.perf_counter() - t0
+    stats = solver.stats()
+    x = np.asarray(out["x"]).ravel()
+    e = tr.evaluate(x)
+    cv = max(float(np.max(np.abs(e["ceq"]), initial=0.0)), float(np.max(-e["cin"], initial=0.0)))
+    return OptimizeResult(x=x, fun=float(out["f"]), success=bool(stats["success"]), status=stats["return_status"],
+                          message=str(stats["return_status"]), nit=int(stats["iter_count"]), maxcv=cv,
+                          multipliers={"eq": -np.asarray(out["lam_g"]).ravel()[:me],
+                                       "ineq": np.asarray(out["lam_g"]).ravel()[me:]},
+                          wall_time=wall)

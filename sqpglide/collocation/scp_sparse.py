@@ -1,0 +1,196 @@
+"""Sequential convex programming for large collocation NLPs: sparse subproblems, block Hessian.
+
+The same convex subproblem as :func:`sqpglide.collocation.scp.scp` (linearized constraints with
+"virtual control" slacks, L1 penalty rho, box trust region, merit-ratio acceptance), but
+
+* the Jacobians are the sparse structured ones of :mod:`.derivatives` (n_x + n_u vectorized
+  dynamics evaluations for the whole mesh), and
+* the quadratic term is the block-diagonal Hessian of the Lagrangian, one block per collocation
+  point (and the shared t_f) from second differences (:func:`.derivatives.hessian_blocks`),
+  convexified per block by
+  clipping its eigenvalues at ``eig_floor`` (plus a small proximal term ``prox``; replacing
+  them by their absolute values halved the iterations on one SUGV mesh but failed on another,
+  so the plain clip stays),
+
+and the subproblem is assembled as a sparse :class:`~sqpglide.qp.QPProblem` and solved through
+our QP layer (Clarabel by default).  Why not cvxpy here: cvxpy's DPP compilation of this
+subproblem with ``Parameter``s holds dense (variables x parameters) coefficient tensors; at
+2000 collocation points it took 6 minutes and 2.4 GB to compile, so for meshes of thousands of
+points the subproblem is stated directly in the form the QP solvers take.  The cvxpy-built
+subproblem remains the small-problem reference (:func:`.scp.scp`), and the two agree on the
+problems where both run (tests).
+
+When the current violation is below ``elastic_below`` the subproblem is first tried without
+slacks (a third of the size on collocation meshes); the elastic one is the fallback.
+
+Stops with success when the constraint violation is below ``feas_tol`` and either the step is
+below ``xtol`` (inf-norm, scaled variables) or the KKT residuals below ``kkt_tol`` with the trust
+region inactive, or the subproblem predicts no merit decrease above ``ftol`` (relative); the KKT residuals are
+reported with the multipliers of the last subproblem.
+"""
+from __future__ import annotations
+
+import time
+
+import numpy as np
+import scipy.sparse as sp
+from scipy.optimize import OptimizeResult
+
+from ..qp import QPProblem, solve_qp
+from .derivatives import hessian_blocks, point_layout, point_weights, sparse_jacobian
+
+
+def _merit(e, rho):
+    return e["f"] + rho * (np.sum(np.abs(e["ceq"])) + np.sum(np.maximum(-e["cin"], 0.0)))
+
+
+def _viol(e):
+    return max(float(np.max(np.abs(e["ceq"]), initial=0.0)), float(np.max(-e["cin"], initial=0.0)))
+
+
+def _convexify(H: np.ndarray, floor: float) -> np.ndarray:
+    w, V = np.linalg.eigh(H)
+    w = np.maximum(w, floor)
+    return np.einsum("mij,mj,mkj->mik", V, w, V)
+
+
+def _block_matrix(tr, blocks: np.ndarray, prox: float) -> sp.csc_matrix:
+    lay = point_layout(tr)
+    cols = np.hstack([lay["xcol"], lay["ucol"]])            # (M, nx+nu)
+    if blocks.shape[1] > cols.shape[1]:                     # the t_f column shared by all blocks
+        cols = np.hstack([cols, np.full((cols.shape[0], 1), tr.i_tf)])
+    n = cols.shape[1]
+    rows = np.repeat(cols, n, axis=1).ravel()
+    cc = np.tile(cols, (1, n)).ravel()
+    H = sp.coo_matrix((blocks.reshape(blocks.shape[0], -1).ravel(), (rows, cc)), shape=(tr.n_var, tr.n_var))
+    return (H + prox * sp.identity(tr.n_var)).tocsc()
+
+
+def kkt_residuals(tr, z, g, Je, Ji, nu, lam, lb, ub, e) -> dict:
+    """Scaled KKT residuals of the NLP at z with multipliers (nu, lam); bound multipliers implied."""
+    r = g + Je.T @ nu - Ji.T @ lam
+    at_lo = np.isfinite(lb) & (z - lb <= 1e-9) & (r > 0)
+    at_hi = np.isfinite(ub) & (ub - z <= 1e-9) & (r < 0)
+    r = np.where(at_lo | at_hi, 0.0, r)
+    scale = 1.0 + max(float(np.max(np.abs(nu), initial=0.0)), float(np.max(np.abs(lam), initial=0.0)))
+    return {"stationarity": float(np.max(np.abs(r))) / scale, "feasibility": _viol(e),
+            "complementarity": float(np.max(np.abs(lam * e["cin"]), initial=0.0)) / scale,
+            "dual_sign": float(np.max(-lam, initial=0.0))}
+
+
+def scp_sparse(tr, z0, *, rho: float = 10.0, rho_max: float = 1e6, trust: float = 1.0, trust_max: float = 100.0, prox: float = 1e-6,
+               eig_floor: float = 1e-6, maxiter: int = 200, xtol: float = 1e-7, feas_tol: float = 1e-7,
+               kkt_tol: float = 1e-6, ftol: float = 1e-12, qp_solver: str = "clarabel", qp_settings: dict | None = None,
+               elastic_below: float = 1e-2, callback=None) -> OptimizeResult:
+    """Minimize the collocation NLP of ``tr`` from z0; see the module docstring."""
+    z = np.asarray(z0, dtype=float).copy()
+    bnds = tr.bounds()
+    lb = np.array([-np.inf if b[0] is None else b[0] for b in bnds])
+    ub = np.array([np.inf if b[1] is None else b[1] for b in bnds])
+    z = np.clip(z, lb, ub)
+    e = tr.evaluate(z)
+    n, me, mi = z.size, e["ceq"].size, e["cin"].size
+    g, Je, Ji, info = sparse_jacobian(tr, z)
+    nu, lam = np.zeros(me), np.zeros(mi)
+    M = sum(tr.degrees)
+    nb = tr.ocp.n_x + tr.ocp.n_u + (1 if tr.free_time else 0)
+    blocks = np.zeros((M, nb, nb))
+    history, status, nit, delta = [], 1, 0, float(trust)
+    nfev, njev = 1, 1
+    kkt = None
+    t_start = time.perf_counter()
+    Ie, Ii = sp.identity(me, format="csc"), sp.identity(mi, format="csc")
+    for it in range(maxiter):
+        H = _block_matrix(tr, _convexify(blocks, eig_floor), prox)
+        Pm = sp.block_diag([H, sp.csc_matrix((2 * me + mi, 2 * me + mi))], format="csc")
+        q = np.r_[g, np.full(2 * me + mi, rho)]
+        A = sp.hstack([Je, -Ie, Ie, sp.csc_matrix((me, mi))], format="csc")
+        G = sp.hstack([-Ji, sp.csc_matrix((mi, 2 * me)), -Ii], format="csc")
+        lo = np.r_[np.maximum(lb - z, -delta), np.zeros(2 * me + mi)]
+        hi = np.r_[np.minimum(ub - z, delta), np.full(2 * me + mi, np.inf)]
+        qp = QPProblem(P=Pm, q=q, G=G, h=e["cin"].copy(), A=A, b=-e["ceq"], lb=lo, ub=hi)
+        sol = None
+        if _viol(e) <= elastic_below:
+            # nearly feasible: first try the subproblem without slacks (a third of the size)
+            qp0 = QPProblem(P=H, q=g, G=-Ji, h=e["cin"].copy(), A=Je, b=-e["ceq"], lb=lo[:n], ub=hi[:n])
+            s0 = solve_qp(qp0, qp_solver, fallback=False, settings=qp_settings)
+            if s0.ok:
+                sol = s0
+                sol.x = np.r_[s0.x, np.zeros(2 * me + mi)]
+        if sol is None:
+            sol = solve_qp(qp, qp_solver, fallback=False, settings=qp_settings)
+        if sol.x is None:
+            status = 5
+            break
+        d = sol.x[:n]
+        nu_new, lam_new = sol.y, np.maximum(sol.z, 0.0)
+        mult = float(np.max(np.abs(np.r_[nu_new, lam_new]), initial=0.0))
+        slack = float(np.max(sol.x[n:], initial=0.0))
+        if mult >= 0.99 * rho and slack <= 1e-8 and rho < rho_max:
+            # the linearization is satisfiable and a multiplier reached the penalty: the L1 merit
+            # needs rho above the multipliers (while slacks are active, multipliers sit at rho
+            # by construction and say nothing)
+            rho = min(2.0 * mult + 1.0, rho_max)
+            continue
+        phi0 = _merit(e, rho)
+        lin = {"f": e["f"] + g @ d + 0.5 * d @ (H @ d), "ceq": e["ceq"] + Je @ d, "cin": e["cin"] + Ji @ d}
+        pred = phi0 - _merit(lin, rho)
+        step = float(np.max(np.abs(d), initial=0.0))
+        cv = _viol(e)
+        kkt = kkt_residuals(tr, z, g, Je, Ji, nu_new, lam_new, lb, ub, e)
+        trust_bound = step >= 0.99 * delta
+        if cv <= feas_tol and ((not trust_bound and (step <= xtol or (kkt["stationarity"] <= kkt_tol
+                                                                     and kkt["complementarity"] <= kkt_tol)))
+                               or pred <= ftol * (1.0 + abs(phi0))):
+            nu, lam = nu_new, lam_new
+            status = 0
+            history.append({"iter": it, "f": e["f"], "cv": cv, "pred": pred, "ratio": np.nan, "accepted": False,
+                            "trust": delta, "step": step, "qp_time": sol.time, "qp_status": sol.status, **kkt})
+            break
+        zt = np.clip(z + d, lb, ub)
+        et = tr.evaluate(zt)
+        nfev += 1
+        actual = phi0 - _merit(et, rho)
+        ratio = actual / pred if pred > 0 else (1.0 if actual >= 0 and abs(actual) < 1e-14 else -np.inf)
+        soc = False
+        if ratio < 0.75 and _viol(et) > cv:
+            # second-order correction (against the Maratos effect of the L1 merit): the same
+            # subproblem with the constraint values of the trial point, c(z + d) - J d
+            qp_c = QPProblem(P=Pm, q=q, G=G, h=et["cin"] - Ji @ d, A=A, b=-(et["ceq"] - Je @ d), lb=lo, ub=hi)
+            sol_c = solve_qp(qp_c, qp_solver, fallback=False)
+            if sol_c.x is not None:
+                zc = np.clip(z + sol_c.x[:n], lb, ub)
+                ec = tr.evaluate(zc)
+                nfev += 1
+                ratio_c = (phi0 - _merit(ec, rho)) / pred if pred > 0 else -np.inf
+                if ratio_c > ratio:
+                    zt, et, ratio, soc = zc, ec, ratio_c, True
+        accepted = ratio > 0.1
+        history.append({"iter": it, "f": e["f"], "cv": cv, "pred": pred, "ratio": ratio, "accepted": accepted,
+                        "trust": delta, "step": step, "qp_time": sol.time, "qp_status": sol.status, "soc": soc,
+                        **kkt})
+        if callback is not None:
+            callback(history[-1])
+        if accepted:
+            z, e = zt, et
+            nu, lam = nu_new, lam_new
+            g, Je, Ji, info = sparse_jacobian(tr, z)
+            njev += 1
+            mu, eta = point_weights(tr, nu, lam, info["gphi"], info["gstop"])
+            blocks = hessian_blocks(tr, z, mu, eta)
+            nit += 1
+            if ratio > 0.5 and trust_bound:
+                delta = min(2.0 * delta, trust_max)
+            elif ratio < 0.2:
+                delta *= 0.5
+        else:
+            delta = 0.25 * step
+        if delta < 1e-12:
+            status = 3
+            break
+    e = tr.evaluate(z)
+    msgs = {0: "SCP converged (feasible; small step, KKT or no predicted decrease)", 1: "Iteration limit reached",
+            3: "Trust region collapsed", 5: "Convex subproblem failed"}
+    return OptimizeResult(x=z, fun=e["f"], success=status == 0, status=status, message=msgs[status], nit=nit,
+                          nfev=nfev, njev=njev, maxcv=_viol(e), kkt=kkt, multipliers={"eq": nu, "ineq": lam},
+                          history=history, rho=rho, wall_time=time.perf_counter() - t_start)

@@ -1,0 +1,67 @@
+"""The SUGV collocation comparator: our sparse SCP and IPOPT on the identical LG NLP.
+
+    python studies/bench_collocation.py [--intervals 300] [--degree 4] [--refinements 1]
+
+Runs the hp collocation (the ``collocation`` run of ``sqpglide reproduce``) with our SCP, then
+hands the final mesh's NLP, from the same initial guess, to IPOPT (exact Hessian, through
+CasADi; ``pip install 'sqpglide[check]'``).  Prints, for both: iterations, mesh size, wall time,
+objective (glide range aleph(t_s)), t_f, and the relative difference of the optima (acceptance:
+within 1e-4), plus the dense re-simulation check of the SCP optimum.
+"""
+import argparse
+import time
+
+import numpy as np
+
+from sqpglide.collocation import LGTranscription
+from sqpglide.collocation.ipopt import solve_ipopt
+from sqpglide.collocation.mesh import transfer
+from sqpglide.collocation.solve import solve_collocation
+from sqpglide.range_problem import range_ocp
+from sqpglide.simulate import simulate
+from sqpglide.verify import worst_violation
+
+DEG = np.pi / 180
+
+
+def main():
+    ap = argparse.ArgumentParser()
+    ap.add_argument("--intervals", type=int, default=300)
+    ap.add_argument("--degree", type=int, default=4)
+    ap.add_argument("--refinements", type=int, default=1)
+    ap.add_argument("--airframe", default="reference")
+    args = ap.parse_args()
+    ocp = range_ocp(args.airframe)
+    guess = simulate(args.airframe, 5 * DEG)
+    t0 = time.perf_counter()
+    res = solve_collocation(ocp, u_guess=[5 * DEG], t_guess=guess.t_s, n_intervals=args.intervals,
+                            degrees=args.degree, max_refinements=args.refinements, max_points=8000,
+                            progress=lambda h: print(f"  mesh {h['refinement']}: {h['intervals']} intervals, "
+                                                     f"{h['points']} points, {h['iterations']} SCP iterations, "
+                                                     f"{h['wall_time_s']:.1f} s, aleph {-h['objective'] * 100:.5f} km, "
+                                                     f"max error {h['max_error']:.1e}", flush=True))
+    t_scp = time.perf_counter() - t0
+    tr = res.transcription
+    # IPOPT on the final mesh from the same initial guess the SCP's first mesh used
+    tr0 = LGTranscription(ocp, np.linspace(0, 1, args.intervals + 1), args.degree, t_guess=guess.t_s)
+    z_init = transfer(tr0, tr0.initial_guess(u_const=[5 * DEG]), tr, how="simulate")
+    ip = solve_ipopt(tr, z_init)
+    rows = [("SCP (ours, final mesh)", res.nlp.nit, res.nlp.success, res.nlp.wall_time, res.nlp.fun, res.t_f),
+            ("IPOPT (same NLP)", ip.nit, ip.success, ip.wall_time, ip.fun, tr._tf(ip.x))]
+    print(f"\nfinal mesh: {len(res.degrees)} intervals, {res.n_points} LG points, {tr.n_var} variables; "
+          f"SCP total over all meshes {sum(h['iterations'] for h in res.history)} iterations, {t_scp:.1f} s")
+    print(f"{'solver':26s}{'iterations':>11s}{'success':>9s}{'wall (s)':>10s}{'aleph (km)':>13s}{'t_f (s)':>10s}")
+    for name, it, ok, wall, f, tf in rows:
+        print(f"{name:26s}{it:>11d}{str(bool(ok)):>9s}{wall:>10.1f}{-f * 100:>13.5f}{tf:>10.3f}")
+    rel = abs(res.nlp.fun - ip.fun) / abs(ip.fun)
+    print(f"relative difference of the optima: {rel:.2e} (acceptance 1e-4: {'met' if rel <= 1e-4 else 'NOT met'})")
+    ver = res.verification
+    print(f"dense re-simulation of the SCP control (dt 0.02 s): t_s {ver['t_s']:.3f} s, "
+          f"R_g {ver['x_f'][6] / 1e3:.4f} km, R_h {ver['x_f'][4] / 1e3:.4f} km, worst relative violation "
+          f"{worst_violation(ver):.2e}")
+    for k, v in ver["violations"].items():
+        print(f"  {k:6s} range [{v['min']:.4f}, {v['max']:.4f}] {v['unit']}, worst violation {v['max_violation']:.2e}")
+
+
+if __name__ == "__main__":
+    main()

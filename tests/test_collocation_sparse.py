@@ -1,0 +1,131 @@
+"""Sparse derivatives, the sparse SCP and the IPOPT cross-check of the LG collocation NLP."""
+import numpy as np
+import pytest
+
+import sqpglide as sg
+from sqpglide.collocation import LGTranscription
+from sqpglide.collocation.derivatives import hessian_blocks, point_layout, point_weights, sparse_jacobian
+from sqpglide.collocation.scp_sparse import _block_matrix, scp_sparse
+from sqpglide.problems import cstr_ocp
+from sqpglide.range_problem import range_ocp
+
+from test_collocation import EXACT, lq_ocp
+
+
+def _perturbed(tr, seed=0, size=1e-3):
+    z = tr.initial_guess() + size * np.random.default_rng(seed).standard_normal(tr.n_var)
+    b = tr.bounds()
+    return np.clip(z, [-np.inf if l is None else l for l, _ in b], [np.inf if u is None else u for _, u in b])
+
+
+@pytest.mark.parametrize("make, t_guess", [(range_ocp, 810.0), (cstr_ocp, None), (lq_ocp, None)])
+def test_sparse_jacobian_matches_dense_differences(make, t_guess):
+    tr = LGTranscription(make(), np.linspace(0, 1, 5), [3, 4, 2, 5], t_guess=t_guess)
+    z = _perturbed(tr)
+    g, Je, Ji = tr.jacobian(z)
+    g2, Je2, Ji2, _ = sparse_jacobian(tr, z)
+    assert np.allclose(g2, g, rtol=1e-5, atol=1e-6)
+    assert np.allclose(Je2.toarray(), Je, rtol=1e-5, atol=1e-5 * max(1.0, np.abs(Je).max()))
+    if Ji.size:
+        assert np.allclose(Ji2.toarray(), Ji, rtol=1e-5, atol=1e-5 * max(1.0, np.abs(Ji).max()))
+    # separability: each defect row touches only its own interval's columns (and t_f)
+    assert Je2.nnz < 0.5 * Je2.shape[0] * Je2.shape[1]
+
+
+@pytest.mark.parametrize("make", [cstr_ocp, lq_ocp])
+def test_block_hessian_is_the_lagrangian_hessian_on_the_point_blocks(make):
+    rng = np.random.default_rng(1)
+    tr = LGTranscription(make(), np.linspace(0, 1, 3), 3)
+    z = _perturbed(tr, size=1e-2)
+    e = tr.evaluate(z)
+    nu, lam = rng.standard_normal(e["ceq"].size), rng.random(e["cin"].size)
+
+    def grad_lagrangian(zz):
+        g, Je, Ji, _ = sparse_jacobian(tr, zz, h=1e-8)
+        return g + Je.T @ nu - Ji.T @ lam
+    _, _, _, info = sparse_jacobian(tr, z)
+    mu, eta = point_weights(tr, nu, lam, info["gphi"], info["gstop"])
+    H = _block_matrix(tr, hessian_blocks(tr, z, mu, eta), 0.0).toarray()
+    Hfd = np.empty_like(H)
+    for j in range(tr.n_var):
+        zp, zm = z.copy(), z.copy()
+        zp[j] += 1e-5
+        zm[j] -= 1e-5
+        Hfd[:, j] = (grad_lagrangian(zp) - grad_lagrangian(zm)) / 2e-5
+    lay = point_layout(tr)
+    cols = np.hstack([lay["xcol"], lay["ucol"]]).ravel()
+    sub = np.ix_(cols, cols)
+    assert np.max(np.abs(H[sub] - Hfd[sub])) < 1e-2 * np.max(np.abs(Hfd[sub]))
+
+
+def test_sparse_scp_solves_the_lq_problem_in_a_few_iterations():
+    tr = LGTranscription(lq_ocp(), np.linspace(0, 1, 3), 4)
+    r = scp_sparse(tr, tr.initial_guess(u_const=[0.0]))
+    assert r.success and r.nit <= 10
+    assert r.fun == pytest.approx(EXACT, rel=1e-7)
+    assert r.kkt["stationarity"] < 1e-5
+
+
+def test_sparse_scp_matches_our_dense_sqp_on_the_cstr():
+    tr = LGTranscription(cstr_ocp(), np.linspace(0, 1, 6), 4)
+    z0 = tr.initial_guess()
+    r = scp_sparse(tr, z0)
+    q = sg.minimize(**tr.nlp(), x0=z0, options={"maxiter": 300})
+    assert r.success and q.success
+    assert r.fun == pytest.approx(q.fun, rel=1e-6)
+
+
+def test_symbolic_model_matches_the_compiled_one():
+    ca = pytest.importorskip("casadi")
+    from sqpglide.model import symbolic
+    from sqpglide.model.aero import load_factor_squared
+    from sqpglide.model.longitudinal import state_derivative
+    from sqpglide.vehicle import get_airframe, get_scenario
+    sc = get_scenario("thesis")
+    p = get_airframe("reference").parameter_vector(sc.g)
+    x, u = ca.SX.sym("x", 7), ca.SX.sym("u")
+    f = ca.Function("f", [x, u], [symbolic.derivative(x, u, p), symbolic.load_factor_squared(x, u, p)])
+    rng = np.random.default_rng(3)
+    for _ in range(20):
+        xv = sc.x0 + rng.normal(size=7) * np.array([50, 0.05, 0.05, 0.2, 1e4, 3e3, 1e4])
+        xv[5] = rng.uniform(-500, 15000)
+        de = rng.uniform(-0.1, 0.1)
+        dx, lf2 = f(xv, de)
+        assert np.allclose(np.asarray(dx).ravel(), state_derivative(xv, de, p), rtol=1e-12, atol=1e-12)
+        assert float(lf2) == pytest.approx(float(load_factor_squared(xv[0], xv[1], xv[2], xv[5], de, p)), rel=1e-12)
+
+
+def lq_with_twin():
+    ocp = lq_ocp()
+
+    def twin():
+        import casadi as ca
+        return {"dynamics": lambda x, u, t: ca.vertcat(u[0], 0.5 * (x[0] ** 2 + u[0] ** 2)), "path": [],
+                "stop": None, "objective": lambda xf, tf: xf[1]}
+    ocp.symbolic = twin
+    return ocp
+
+
+@pytest.mark.parametrize("make", [cstr_ocp, lq_with_twin])
+def test_ipopt_and_the_sparse_scp_reach_the_same_optimum(make):
+    pytest.importorskip("casadi")
+    from sqpglide.collocation.ipopt import solve_ipopt
+    ocp = make()
+    tr = LGTranscription(ocp, np.linspace(0, 1, 6), 4)
+    z0 = tr.initial_guess()
+    a, b = scp_sparse(tr, z0), solve_ipopt(tr, z0)
+    assert a.success and b.success
+    assert a.fun == pytest.approx(b.fun, rel=1e-7)
+
+
+def test_sugv_collocation_scp_and_ipopt_agree():
+    """The acceptance check of the comparator on the SUGV problem, on a coarse mesh."""
+    pytest.importorskip("casadi")
+    from sqpglide.collocation.ipopt import solve_ipopt
+    from sqpglide.cvp.grids import exponential_grid
+    tr = LGTranscription(range_ocp(), exponential_grid(0.0, 1.0, 31, 1000.0), 4, t_guess=766.0)
+    z0 = tr.initial_guess(u_const=[5 * np.pi / 180])
+    a, b = scp_sparse(tr, z0), solve_ipopt(tr, z0)
+    assert a.success and b.success
+    assert a.fun == pytest.approx(b.fun, rel=1e-4)
+    assert a.maxcv < 1e-6 and b.maxcv < 1e-6
