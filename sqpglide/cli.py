@@ -118,10 +118,10 @@ def build_parser() -> argparse.ArgumentParser:
     r.add_argument("--maxiter", type=int, default=600, help="SQP iteration limit per run (default 600)")
     r.add_argument("--interp", default="pchip", choices=["pchip", "pchip_smooth", "linear", "constant"],
                    help="control interpolation of the CVP runs (default: pchip, Eqs. 4.52-4.57)")
-    r.add_argument("--colloc-intervals", type=int, default=300,
-                   help="equal mesh intervals (4 LG points each) the collocation run starts from (default 300)")
-    r.add_argument("--colloc-refinements", type=int, default=1,
-                   help="hp mesh refinements of the collocation run (default 1)")
+    r.add_argument("--colloc-intervals", type=int, default=40,
+                   help="equal mesh intervals (4 LG points each) the collocation run starts from (default 40)")
+    r.add_argument("--colloc-refinements", type=int, default=2,
+                   help="hp mesh refinements of the collocation run (default 2)")
     r.add_argument("--no-figures", action="store_true", help="skip the PNG figures")
     r.add_argument("--quiet", action="store_true", help="no progress output")
     r.set_defaults(func=_cmd_reproduce)

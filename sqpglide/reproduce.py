@@ -9,9 +9,11 @@ Runs (by name):
 * ``nonuniform_N20_chi400`` (beyond the thesis): the exponential grid with
   chi = 400, whose 0.8 s first interval can shape the release transient;
 * ``collocation``: the GPOPS stand-in (Tables 4.6/4.7): hp-adaptive LG collocation solved by
-  the sparse SCP, from 300 equal intervals of 4 LG points (``--colloc-intervals``), the elevator held at 5 deg and
-  t_f = 766 s (that flight's stop) as initial guess, ``--colloc-refinements`` mesh
-  refinements (default 1).
+  the sparse SCP.  Initial mesh: 40 equal intervals (``--colloc-intervals``) with the first
+  2 % of the horizon graded like the exponential CVP grid (chi = 1000), 4 LG points each;
+  initial guess: the elevator held at 5 deg, states from that flight, t_f = its stop time
+  (766 s); then ``--colloc-refinements`` hp refinements (default 2), each new mesh started from
+  the previous control re-simulated.
 
 CVP runs: PCHIP controls (``--interp``), multiple shooting, our SQP (or SLSQP
 with ``--nlp-solver slsqp``) on the identical NLP; initial guess: the elevator
@@ -112,9 +114,9 @@ def run_collocation(af, sc, args=None, progress=None) -> tuple[dict, object]:
         if progress is not None and h["iter"] % 10 == 0:
             progress(f"        SCP iteration {h['iter']}: violation {h['cv']:.1e}, step {h['step']:.1e}")
     t0 = time.perf_counter()
-    res = solve_collocation(ocp, u_guess=[de0], t_guess=t_guess, n_intervals=getattr(args, "colloc_intervals", 300),
+    res = solve_collocation(ocp, u_guess=[de0], t_guess=t_guess, n_intervals=getattr(args, "colloc_intervals", 40),
                             degrees=4,
-                            max_refinements=getattr(args, "colloc_refinements", 1), max_points=8000,
+                            max_refinements=getattr(args, "colloc_refinements", 2), max_points=8000,
                             scp_options={"qp_solver": getattr(args, "qp_solver", "clarabel")},
                             progress=mesh_row, callback=it_row)
     wall = time.perf_counter() - t0
@@ -164,9 +166,9 @@ def run_reproduce(args) -> int:
                          f"(choose from {', '.join(list(RUNS) + ['guidance'])})")
     with_guidance = "guidance" in names
     names = [n for n in names if n != "guidance"]
-    if getattr(args, "colloc_intervals", 300) < 1:
+    if getattr(args, "colloc_intervals", 40) < 1:
         raise InputError(f"--colloc-intervals: must be at least 1, got {args.colloc_intervals}")
-    if getattr(args, "colloc_refinements", 1) < 0:
+    if getattr(args, "colloc_refinements", 2) < 0:
         raise InputError(f"--colloc-refinements: must be at least 0, got {args.colloc_refinements}")
     if args.maxiter < 1:
         raise InputError(f"--maxiter: must be at least 1, got {args.maxiter}")

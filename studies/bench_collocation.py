@@ -1,6 +1,6 @@
 """The SUGV collocation comparator: our sparse SCP and IPOPT on the identical LG NLP.
 
-    python studies/bench_collocation.py [--intervals 300] [--degree 4] [--refinements 1]
+    python studies/bench_collocation.py [--intervals 40] [--degree 4] [--refinements 2]
 
 Runs the hp collocation (the ``collocation`` run of ``sqpglide reproduce``) with our SCP, then
 hands the final mesh's NLP, from the same initial guess, to IPOPT (exact Hessian, through
@@ -16,7 +16,7 @@ import numpy as np
 from sqpglide.collocation import LGTranscription
 from sqpglide.collocation.ipopt import solve_ipopt
 from sqpglide.collocation.mesh import transfer
-from sqpglide.collocation.solve import solve_collocation
+from sqpglide.collocation.solve import graded_mesh, solve_collocation
 from sqpglide.range_problem import range_ocp
 from sqpglide.simulate import simulate
 from sqpglide.verify import worst_violation
@@ -26,9 +26,9 @@ DEG = np.pi / 180
 
 def main():
     ap = argparse.ArgumentParser()
-    ap.add_argument("--intervals", type=int, default=300)
+    ap.add_argument("--intervals", type=int, default=40)
     ap.add_argument("--degree", type=int, default=4)
-    ap.add_argument("--refinements", type=int, default=1)
+    ap.add_argument("--refinements", type=int, default=2)
     ap.add_argument("--airframe", default="reference")
     args = ap.parse_args()
     ocp = range_ocp(args.airframe)
@@ -43,7 +43,7 @@ def main():
     t_scp = time.perf_counter() - t0
     tr = res.transcription
     # IPOPT on the final mesh from the same initial guess the SCP's first mesh used
-    tr0 = LGTranscription(ocp, np.linspace(0, 1, args.intervals + 1), args.degree, t_guess=guess.t_s)
+    tr0 = LGTranscription(ocp, graded_mesh(args.intervals), args.degree, t_guess=guess.t_s)
     z_init = transfer(tr0, tr0.initial_guess(u_const=[5 * DEG]), tr, how="simulate")
     ip = solve_ipopt(tr, z_init)
     rows = [("SCP (ours, final mesh)", res.nlp.nit, res.nlp.success, res.nlp.wall_time, res.nlp.fun, res.t_f),

@@ -94,7 +94,7 @@ def test_reproduce_uncontrolled_row(capsys, tmp_path):
 
 
 def test_reproduce_collocation_writes_tables_4_6_and_4_7(capsys, tmp_path):
-    """A coarse collocation run (40 intervals, no refinement) through the whole reporting path."""
+    """A coarse collocation run (no refinement) through the whole reporting path."""
     pytest.importorskip("casadi")
     rc, out, err = run(capsys, "reproduce", "--only", "max_de,collocation", "--colloc-intervals", "40",
                        "--colloc-refinements", "0", "--out", str(tmp_path), "--no-figures", "--quiet")
@@ -104,7 +104,8 @@ def test_reproduce_collocation_writes_tables_4_6_and_4_7(capsys, tmp_path):
     for key in ("t_s", "R_g_km", "R_h_km", "converged", "kkt", "max_violation", "mesh_intervals", "mesh_points",
                 "scp_iterations", "mesh_history", "feasible_dense"):
         assert key in row
-    assert row["converged"] and row["mesh_intervals"] == 40 and row["mesh_points"] == 160
+    # 40 equal intervals, the first graded for the release transient; 4 LG points each
+    assert row["converged"] and row["mesh_intervals"] > 40 and row["mesh_points"] == 4 * row["mesh_intervals"]
     assert set(row["max_violation"]) == {"alpha", "Q", "LF"}
     # the re-simulated flight ends where the NLP's does (within the coarse mesh's error)
     assert row["t_s"] == pytest.approx(row["t_s_nlp"], rel=0.02)

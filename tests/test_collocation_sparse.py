@@ -32,10 +32,11 @@ def test_sparse_jacobian_matches_dense_differences(make, t_guess):
     assert Je2.nnz < 0.5 * Je2.shape[0] * Je2.shape[1]
 
 
-@pytest.mark.parametrize("make", [cstr_ocp, lq_ocp])
-def test_block_hessian_is_the_lagrangian_hessian_on_the_point_blocks(make):
+@pytest.mark.parametrize("make, t_guess", [(cstr_ocp, None), (lq_ocp, None), (range_ocp, 810.0)])
+def test_block_hessian_is_the_lagrangian_hessian_on_the_point_blocks(make, t_guess):
+    """Including the rows and columns of the free final time (the range problem)."""
     rng = np.random.default_rng(1)
-    tr = LGTranscription(make(), np.linspace(0, 1, 3), 3)
+    tr = LGTranscription(make(), np.linspace(0, 1, 3), 3, t_guess=t_guess)
     z = _perturbed(tr, size=1e-2)
     e = tr.evaluate(z)
     nu, lam = rng.standard_normal(e["ceq"].size), rng.random(e["cin"].size)
@@ -54,6 +55,8 @@ def test_block_hessian_is_the_lagrangian_hessian_on_the_point_blocks(make):
         Hfd[:, j] = (grad_lagrangian(zp) - grad_lagrangian(zm)) / 2e-5
     lay = point_layout(tr)
     cols = np.hstack([lay["xcol"], lay["ucol"]]).ravel()
+    if tr.free_time:
+        cols = np.r_[cols, tr.i_tf]
     sub = np.ix_(cols, cols)
     assert np.max(np.abs(H[sub] - Hfd[sub])) < 1e-2 * np.max(np.abs(Hfd[sub]))
 

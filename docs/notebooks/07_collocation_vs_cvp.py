@@ -5,13 +5,15 @@
 #
 # * CVP: nodal controls, multiple shooting, our SQP;
 # * Legendre-Gauss collocation (Appendix A.2, Eqs. 7-14): states and controls at the LG points,
-#   dynamics as defect constraints, solved by our SQP and by sequential convex programming (SCP,
-#   a cvxpy subproblem built once with Parameters);
+#   dynamics as defect constraints, solved by our dense SQP, by sequential convex programming
+#   with a cvxpy subproblem built once with Parameters (BFGS curvature), and by the sparse SCP
+#   (structured Jacobians, block Hessian of the Lagrangian, sparse QP) that `sqpglide reproduce`
+#   uses for the SUGV comparison of Tables 4.6-4.7;
 # * control vector iteration (Pontryagin, Eq. 4.26).
 #
-# The SUGV comparison of Tables 4.6-4.7 (GPOPS vs CVP) is not reproduced yet. On this strongly
-# nonlinear problem the SCP (first-order model of the constraints, trust region) progresses far
-# more slowly than the SQP; its status is printed below rather than hidden.
+# On this strongly nonlinear problem the cvxpy SCP with BFGS curvature progresses far more slowly
+# than the SQP; its status is printed below rather than hidden. With the exact block Hessian the
+# sparse SCP converges in a few dozen iterations.
 
 # %%
 import os
@@ -45,6 +47,11 @@ t0 = time.perf_counter()
 r_scp = scp(lg, z0, maxiter=40 if FAST else 200)
 rows.append((f"LG 4x5 + SCP (cvxpy)", r_scp.fun * ocp.objective_scale, time.perf_counter() - t0))
 print("SCP:", r_scp.message, "after", r_scp.nit, "accepted steps")
+from sqpglide.collocation.scp_sparse import scp_sparse
+t0 = time.perf_counter()
+r_sp = scp_sparse(lg, z0)
+rows.append(("LG 4x5 + sparse SCP", r_sp.fun * ocp.objective_scale, time.perf_counter() - t0))
+print("sparse SCP:", r_sp.message, "after", r_sp.nit, "accepted steps; KKT", r_sp.kkt)
 
 t0 = time.perf_counter()
 cvi = control_vector_iteration(ocp, n_grid=81 if FAST else 201, tol=1e-5 if FAST else 1e-6)

@@ -80,7 +80,7 @@ def kkt_residuals(tr, z, g, Je, Ji, nu, lam, lb, ub, e) -> dict:
 
 def scp_sparse(tr, z0, *, rho: float = 10.0, rho_max: float = 1e6, trust: float = 1.0, trust_max: float = 100.0, prox: float = 1e-6,
                eig_floor: float = 1e-6, maxiter: int = 200, xtol: float = 1e-7, feas_tol: float = 1e-7,
-               kkt_tol: float = 1e-6, ftol: float = 1e-12, qp_solver: str = "clarabel", qp_settings: dict | None = None,
+               kkt_tol: float = 1e-6, ftol: float = 1e-10, qp_solver: str = "clarabel", qp_settings: dict | None = None,
                elastic_below: float = 1e-2, callback=None) -> OptimizeResult:
     """Minimize the collocation NLP of ``tr`` from z0; see the module docstring."""
     z = np.asarray(z0, dtype=float).copy()
