@@ -120,8 +120,8 @@ def build_parser() -> argparse.ArgumentParser:
                    help="control interpolation of the CVP runs (default: pchip, Eqs. 4.52-4.57)")
     r.add_argument("--colloc-intervals", type=int, default=40,
                    help="equal mesh intervals (4 LG points each) the collocation run starts from (default 40)")
-    r.add_argument("--colloc-refinements", type=int, default=2,
-                   help="hp mesh refinements of the collocation run (default 2)")
+    r.add_argument("--colloc-refinements", type=int, default=1,
+                   help="error-driven hp refinements of the collocation run (default 1)")
     r.add_argument("--no-figures", action="store_true", help="skip the PNG figures")
     r.add_argument("--quiet", action="store_true", help="no progress output")
     r.set_defaults(func=_cmd_reproduce)

@@ -1,6 +1,6 @@
 """The SUGV collocation comparator: our sparse SCP and IPOPT on the identical LG NLP.
 
-    python studies/bench_collocation.py [--intervals 40] [--degree 4] [--refinements 2]
+    python studies/bench_collocation.py [--intervals 40] [--degree 4] [--refinements 1]
 
 Runs the hp collocation (the ``collocation`` run of ``sqpglide reproduce``) with our SCP, then
 hands the final mesh's NLP, from the same initial guess, to IPOPT (exact Hessian, through
@@ -28,7 +28,7 @@ def main():
     ap = argparse.ArgumentParser()
     ap.add_argument("--intervals", type=int, default=40)
     ap.add_argument("--degree", type=int, default=4)
-    ap.add_argument("--refinements", type=int, default=2)
+    ap.add_argument("--refinements", type=int, default=1)
     ap.add_argument("--airframe", default="reference")
     args = ap.parse_args()
     ocp = range_ocp(args.airframe)

@@ -132,3 +132,41 @@ def test_sugv_collocation_scp_and_ipopt_agree():
     assert a.success and b.success
     assert a.fun == pytest.approx(b.fun, rel=1e-4)
     assert a.maxcv < 1e-6 and b.maxcv < 1e-6
+
+
+def test_graded_mesh_is_fine_at_release_and_uniform_after():
+    from sqpglide.collocation.solve import graded_mesh
+    m = graded_mesh(40, n_graded=60, chi=1000.0, until=0.02)
+    d = np.diff(m)
+    assert m[0] == 0.0 and m[-1] == 1.0 and np.all(d > 0)
+    assert d[0] < 1e-2 * d[-1]                                   # fine first interval
+    tail = d[m[1:] > 0.05]
+    assert np.allclose(tail, 1 / 40)                             # the equal intervals after
+    assert np.array_equal(graded_mesh(40, n_graded=0), np.linspace(0, 1, 41))
+
+
+def test_transfer_by_resimulation_satisfies_the_dynamics_on_the_new_mesh():
+    """The 'simulate' transfer gives states consistent with the old control, so the new mesh
+    starts nearly feasible even when the old solution was coarse."""
+    from sqpglide.collocation.mesh import transfer
+    ocp = cstr_ocp()
+    old = LGTranscription(ocp, np.linspace(0, 1, 3), 3)
+    z_old = old.initial_guess(u_const=[0.7])
+    new = LGTranscription(ocp, np.linspace(0, 1, 9), 5)
+    z_new = transfer(old, z_old, new, how="simulate")
+    assert np.max(np.abs(new.evaluate(z_new)["ceq"])) < 1e-4
+
+
+def test_violated_intervals_finds_where_the_dense_check_fails():
+    from sqpglide.collocation.solve import violated_intervals
+    from sqpglide.ocp import PathConstraint
+    ocp = lq_ocp()
+    ocp.path = [PathConstraint("x", lambda x, u, t: x[..., 0], -1.0, 0.9, scale=1.0)]
+    tr = LGTranscription(ocp, np.linspace(0, 1, 11), 3)
+    t = np.linspace(0, 1, 1001)
+    X = np.zeros((t.size, 2))
+    X[(t > 0.52) & (t < 0.53), 0] = 0.95                   # violates x <= 0.9 inside interval 5 only
+    rep = {"t": t, "X": X, "u": np.zeros((t.size, 1))}
+    assert violated_intervals(tr, tr.initial_guess(), rep).tolist() == [4, 5, 6]
+    X[:, 0] = 0.9
+    assert violated_intervals(tr, tr.initial_guess(), rep).size == 0

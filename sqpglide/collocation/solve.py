@@ -9,7 +9,7 @@ from scipy.optimize import OptimizeResult
 
 from ..ocp import OCP
 from ..verify import DENSE_DT, dense_verify
-from .mesh import evaluate_polynomials, solve_hp
+from .mesh import evaluate_polynomials, solve_hp, transfer
 from .transcription import LGTranscription
 
 
@@ -23,6 +23,23 @@ def graded_mesh(n_intervals: int, n_graded: int = 60, chi: float = 1000.0, until
         return uni
     exp = exponential_grid(0.0, 1.0, int(n_graded) + 1, chi)
     return np.unique(np.r_[exp[exp < until], uni[uni >= until]])
+
+
+def violated_intervals(tr: LGTranscription, z, report: dict, rel_tol: float = 5e-4) -> np.ndarray:
+    """Mesh intervals in which the dense re-simulation (``report`` of :func:`dense_verify`)
+    violates a path constraint by more than ``rel_tol`` of its bound, with their neighbours."""
+    ocp = tr.ocp
+    t, X, U = report["t"], report["X"], report["u"]
+    bad = np.zeros(t.size, dtype=bool)
+    for pc in ocp.path:
+        v = pc.fun(X, U, t)
+        for b, sign in ((pc.lower, -1.0), (pc.upper, 1.0)):
+            if np.isfinite(b):
+                bad |= sign * (v - b) > rel_tol * max(abs(b), pc.scale)
+    tf = tr._tf(z)
+    k = np.clip(np.searchsorted(tr.s * tf, t[bad], side="right") - 1, 0, len(tr.degrees) - 1)
+    k = np.unique(np.r_[k, k - 1, k + 1])
+    return k[(k >= 0) & (k < len(tr.degrees))]
 
 
 @dataclass
@@ -56,7 +73,8 @@ def solve_collocation(ocp: OCP, *, mesh=None, degrees=4, n_intervals: int = 300,
                       chi: float = 1000.0, graded_until: float = 0.02, u_guess=None,
                       t_guess: float | None = None, tol: float = 1e-6, max_refinements: int = 2,
                       max_points: int = 4000, scp_options: dict | None = None, progress=None, callback=None,
-                      dense_dt: float = DENSE_DT) -> CollocationResult:
+                      dense_dt: float = DENSE_DT, feasibility_refinements: int = 4,
+                      feasibility_tol: float = 2.5e-4) -> CollocationResult:
     """hp collocation of ``ocp`` (Appendix A.2) solved by :func:`.scp_sparse.scp_sparse`.
 
     Initial mesh: ``mesh`` (fractions of t_f) or :func:`graded_mesh` (``n_intervals`` equal
@@ -65,7 +83,11 @@ def solve_collocation(ocp: OCP, *, mesh=None, degrees=4, n_intervals: int = 300,
     states from one forward simulation, t_f = ``t_guess``.  Refinement: :func:`.mesh.refine`
     until every interval's estimated error is below ``tol``, ``max_points`` or
     ``max_refinements``; each new mesh starts from the previous control re-simulated.
-    The optimal control is re-simulated with step ``dense_dt`` and every path constraint checked.
+    The optimal control is re-simulated with step ``dense_dt`` and every path constraint checked;
+    while that re-simulation violates a bound by more than ``feasibility_tol`` (relative) and
+    ``feasibility_refinements`` allow, the intervals where it does (and their neighbours) are
+    split into pieces of 3 LG points (max(2, ceil(N/3)) of them) and the NLP re-solved from the previous solution -- the collocation constraints
+    hold only at the LG points, and this is the refinement that sees what happens between them.
     """
     mesh = graded_mesh(n_intervals, n_graded, chi, graded_until) if mesh is None else np.asarray(mesh, dtype=float)
     degs = list(np.broadcast_to(np.asarray(degrees, dtype=int), (mesh.size - 1,)))
@@ -75,8 +97,41 @@ def solve_collocation(ocp: OCP, *, mesh=None, degrees=4, n_intervals: int = 300,
     out = solve_hp(ocp, mesh, degs, tol=tol, max_refinements=max_refinements, max_points=max_points, z0=z0,
                    t_guess=t_guess, progress=progress, callback=callback, scp_options=scp_options,
                    transfer_how="simulate")
-    wall = time.perf_counter() - t0
+    from .mesh import interval_errors
+    from .scp_sparse import scp_sparse
     tr, res = out["transcription"], out["result"]
+    mesh, degs, errs, history = out["mesh"], list(out["degrees"]), out["errors"], out["history"]
     ver = dense_verify(ocp, lambda t: evaluate_polynomials(tr, res.x, t)[1], dense_dt)
-    return CollocationResult(tr, res, np.asarray(res.x), out["mesh"], out["degrees"], out["errors"],
-                             out["history"], tr._tf(res.x), ver, wall)
+    for extra in range(int(feasibility_refinements)):
+        ks = violated_intervals(tr, res.x, ver, feasibility_tol)
+        if ks.size == 0:
+            break
+        new_mesh, new_deg = [mesh[0]], []
+        kset = set(ks.tolist())
+        for k in range(len(degs)):
+            if k in kset:
+                # h-refinement: pieces of degree 3 (the high-degree polynomials are what
+                # overshoots between their points)
+                n_split = max(2, int(np.ceil(degs[k] / 3)))
+                for j in range(1, n_split):
+                    new_mesh.append(mesh[k] + (mesh[k + 1] - mesh[k]) * j / n_split)
+                    new_deg.append(3)
+                new_deg.append(3)
+            else:
+                new_deg.append(degs[k])
+            new_mesh.append(mesh[k + 1])
+        new_tr = LGTranscription(ocp, np.array(new_mesh), new_deg, t_guess=t_guess)
+        z_new = transfer(tr, res.x, new_tr, "polynomials")
+        res = scp_sparse(new_tr, z_new, **{"maxiter": 300, **(scp_options or {})}, callback=callback)
+        tr, mesh, degs = new_tr, np.array(new_mesh), new_deg
+        errs = interval_errors(tr, res.x)
+        ver = dense_verify(ocp, lambda t: evaluate_polynomials(tr, res.x, t)[1], dense_dt)
+        history.append({"refinement": len(history), "intervals": len(degs), "points": int(sum(degs)),
+                        "variables": int(tr.n_var), "max_error": float(errs.max()), "objective": float(res.fun),
+                        "success": bool(res.success), "iterations": int(res.nit),
+                        "wall_time_s": float(res.wall_time), "kind": "dense-violation split",
+                        "split_intervals": int(ks.size)})
+        if progress is not None:
+            progress(history[-1])
+    wall = time.perf_counter() - t0
+    return CollocationResult(tr, res, np.asarray(res.x), mesh, degs, errs, history, tr._tf(res.x), ver, wall)
