@@ -14,7 +14,7 @@ Runs (by name):
   initial guess: the elevator held at 5 deg, states from that flight, t_f = its stop time
   (766 s); then ``--colloc-refinements`` hp refinements (default 1; each new mesh started from
   the previous control re-simulated) and up to 4 splits of the intervals where the dense
-  re-simulation still violates a bound by more than 2.5e-4 relative.
+  re-simulation still violates a bound by more than 2.5e-4 relative (``--colloc-splits``).
 
 CVP runs: PCHIP controls (``--interp``), multiple shooting, our SQP (or SLSQP
 with ``--nlp-solver slsqp``) on the identical NLP; initial guess: the elevator
@@ -118,6 +118,7 @@ def run_collocation(af, sc, args=None, progress=None) -> tuple[dict, object]:
     res = solve_collocation(ocp, u_guess=[de0], t_guess=t_guess, n_intervals=getattr(args, "colloc_intervals", 40),
                             degrees=4,
                             max_refinements=getattr(args, "colloc_refinements", 1), max_points=8000,
+                            feasibility_refinements=getattr(args, "colloc_splits", 4),
                             scp_options={"qp_solver": getattr(args, "qp_solver", "clarabel")},
                             progress=mesh_row, callback=it_row)
     wall = time.perf_counter() - t0
@@ -169,6 +170,8 @@ def run_reproduce(args) -> int:
     names = [n for n in names if n != "guidance"]
     if getattr(args, "colloc_intervals", 40) < 1:
         raise InputError(f"--colloc-intervals: must be at least 1, got {args.colloc_intervals}")
+    if getattr(args, "colloc_splits", 4) < 0:
+        raise InputError(f"--colloc-splits: must be at least 0, got {args.colloc_splits}")
     if getattr(args, "colloc_refinements", 1) < 0:
         raise InputError(f"--colloc-refinements: must be at least 0, got {args.colloc_refinements}")
     if args.maxiter < 1:

@@ -3,7 +3,7 @@
     python studies/bench_collocation.py [--intervals 40] [--degree 4] [--refinements 1]
 
 Runs the hp collocation (the ``collocation`` run of ``sqpglide reproduce``) with our SCP, then
-hands the final mesh's NLP, from the same initial guess, to IPOPT (exact Hessian, through
+hands the final mesh's NLP, from the initial guess the SCP's last solve started from, to IPOPT (exact Hessian, through
 CasADi; ``pip install 'sqpglide[check]'``).  Prints, for both: iterations, mesh size, wall time,
 objective (glide range aleph(t_s)), t_f, and the relative difference of the optima (acceptance:
 within 1e-4), plus the dense re-simulation check of the SCP optimum.
@@ -30,6 +30,8 @@ def main():
     ap.add_argument("--degree", type=int, default=4)
     ap.add_argument("--refinements", type=int, default=1)
     ap.add_argument("--airframe", default="reference")
+    ap.add_argument("--cold", action="store_true",
+                    help="start IPOPT from the constant-elevator guess instead of the SCP's last start")
     args = ap.parse_args()
     ocp = range_ocp(args.airframe)
     guess = simulate(args.airframe, 5 * DEG)
@@ -42,19 +44,29 @@ def main():
                                                      f"max error {h['max_error']:.1e}", flush=True))
     t_scp = time.perf_counter() - t0
     tr = res.transcription
-    # IPOPT on the final mesh from the same initial guess the SCP's first mesh used
-    tr0 = LGTranscription(ocp, graded_mesh(args.intervals), args.degree, t_guess=guess.t_s)
-    z_init = transfer(tr0, tr0.initial_guess(u_const=[5 * DEG]), tr, how="simulate")
+    # IPOPT on the final mesh's NLP from the initial guess the SCP's last solve started from
+    # (the previous mesh's solution transferred); from a cold start on this mesh it can end in
+    # another local optimum (see --cold)
+    z_init = res.extra.get("z_start_final")
+    if args.cold or z_init is None:
+        tr0 = LGTranscription(ocp, graded_mesh(args.intervals), args.degree, t_guess=guess.t_s)
+        z_init = transfer(tr0, tr0.initial_guess(u_const=[5 * DEG]), tr, how="simulate")
     ip = solve_ipopt(tr, z_init)
+    # and from the SCP's optimum (barrier started small): does IPOPT accept it as a local optimum?
+    ip_w = solve_ipopt(tr, res.z, warm=True)
     rows = [("SCP (ours, final mesh)", res.nlp.nit, res.nlp.success, res.nlp.wall_time, res.nlp.fun, res.t_f),
-            ("IPOPT (same NLP)", ip.nit, ip.success, ip.wall_time, ip.fun, tr._tf(ip.x))]
+            ("IPOPT, same start", ip.nit, ip.success, ip.wall_time, ip.fun, tr._tf(ip.x)),
+            ("IPOPT, from SCP optimum", ip_w.nit, ip_w.success, ip_w.wall_time, ip_w.fun, tr._tf(ip_w.x))]
     print(f"\nfinal mesh: {len(res.degrees)} intervals, {res.n_points} LG points, {tr.n_var} variables; "
           f"SCP total over all meshes {sum(h['iterations'] for h in res.history)} iterations, {t_scp:.1f} s")
     print(f"{'solver':26s}{'iterations':>11s}{'success':>9s}{'wall (s)':>10s}{'aleph (km)':>13s}{'t_f (s)':>10s}")
     for name, it, ok, wall, f, tf in rows:
         print(f"{name:26s}{it:>11d}{str(bool(ok)):>9s}{wall:>10.1f}{-f * 100:>13.5f}{tf:>10.3f}")
-    rel = abs(res.nlp.fun - ip.fun) / abs(ip.fun)
-    print(f"relative difference of the optima: {rel:.2e} (acceptance 1e-4: {'met' if rel <= 1e-4 else 'NOT met'})")
+    for label, other in (("same start", ip), ("from SCP optimum", ip_w)):
+        rel = abs(res.nlp.fun - other.fun) / abs(other.fun)
+        print(f"relative difference SCP vs IPOPT ({label}): {rel:.2e} "
+              f"(acceptance 1e-4: {'met' if rel <= 1e-4 else 'NOT met'}); "
+              f"max |z difference| {np.max(np.abs(res.z - other.x)):.1e}")
     ver = res.verification
     print(f"dense re-simulation of the SCP control (dt 0.02 s): t_s {ver['t_s']:.3f} s, "
           f"R_g {ver['x_f'][6] / 1e3:.4f} km, R_h {ver['x_f'][4] / 1e3:.4f} km, worst relative violation "

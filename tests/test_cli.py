@@ -97,7 +97,8 @@ def test_reproduce_collocation_writes_tables_4_6_and_4_7(capsys, tmp_path):
     """A coarse collocation run (no refinement) through the whole reporting path."""
     pytest.importorskip("casadi")
     rc, out, err = run(capsys, "reproduce", "--only", "max_de,collocation", "--colloc-intervals", "40",
-                       "--colloc-refinements", "0", "--out", str(tmp_path), "--no-figures", "--quiet")
+                       "--colloc-refinements", "0", "--colloc-splits", "0", "--out", str(tmp_path),
+                       "--no-figures", "--quiet")
     assert rc == 0
     data = json.loads((tmp_path / "reproduce.json").read_text())
     row = {r["name"]: r for r in data["runs"]}["collocation"]

@@ -65,8 +65,13 @@ def build_nlp(tr):
     return z, f, g, lbg, ubg, ge.shape[0]
 
 
-def solve_ipopt(tr, z0, *, tol: float = 1e-10, max_iter: int = 3000, print_level: int = 0) -> OptimizeResult:
-    """Solve the collocation NLP of ``tr`` with IPOPT from z0 (exact Hessian)."""
+def solve_ipopt(tr, z0, *, tol: float = 1e-10, max_iter: int = 3000, print_level: int = 0,
+                warm: bool = False) -> OptimizeResult:
+    """Solve the collocation NLP of ``tr`` with IPOPT from z0 (exact Hessian).
+
+    ``warm=True`` starts the barrier close to the boundary (mu_init 1e-9, small bound push), as
+    for checking whether a given point is a local optimum IPOPT accepts.
+    """
     import casadi as ca
 
     z, f, g, lbg, ubg, me = build_nlp(tr)
@@ -75,7 +80,10 @@ def solve_ipopt(tr, z0, *, tol: float = 1e-10, max_iter: int = 3000, print_level
     ubx = np.array([np.inf if b[1] is None else b[1] for b in bnds])
     solver = ca.nlpsol("lg", "ipopt", {"x": z, "f": f, "g": g},
                        {"ipopt.tol": tol, "ipopt.max_iter": max_iter, "ipopt.print_level": print_level,
-                        "print_time": False, "ipopt.sb": "yes"})
+                        "print_time": False, "ipopt.sb": "yes",
+                        **({"ipopt.mu_init": 1e-9, "ipopt.warm_start_init_point": "yes",
+                            "ipopt.warm_start_bound_push": 1e-12, "ipopt.warm_start_mult_bound_push": 1e-12,
+                            "ipopt.bound_push": 1e-12, "ipopt.bound_frac": 1e-12} if warm else {})})
     t0 = time.perf_counter()
     out = solver(x0=np.clip(z0, lbx, ubx), lbx=lbx, ubx=ubx, lbg=lbg, ubg=ubg)
     wall = time.perf_counter() - t0

@@ -102,6 +102,7 @@ def solve_collocation(ocp: OCP, *, mesh=None, degrees=4, n_intervals: int = 300,
     tr, res = out["transcription"], out["result"]
     mesh, degs, errs, history = out["mesh"], list(out["degrees"]), out["errors"], out["history"]
     ver = dense_verify(ocp, lambda t: evaluate_polynomials(tr, res.x, t)[1], dense_dt)
+    z_start = None                           # the initial guess of the final mesh's solve
     for extra in range(int(feasibility_refinements)):
         ks = violated_intervals(tr, res.x, ver, feasibility_tol)
         if ks.size == 0:
@@ -122,6 +123,7 @@ def solve_collocation(ocp: OCP, *, mesh=None, degrees=4, n_intervals: int = 300,
             new_mesh.append(mesh[k + 1])
         new_tr = LGTranscription(ocp, np.array(new_mesh), new_deg, t_guess=t_guess)
         z_new = transfer(tr, res.x, new_tr, "polynomials")
+        z_start = z_new
         res = scp_sparse(new_tr, z_new, **{"maxiter": 300, **(scp_options or {})}, callback=callback)
         tr, mesh, degs = new_tr, np.array(new_mesh), new_deg
         errs = interval_errors(tr, res.x)
@@ -134,4 +136,5 @@ def solve_collocation(ocp: OCP, *, mesh=None, degrees=4, n_intervals: int = 300,
         if progress is not None:
             progress(history[-1])
     wall = time.perf_counter() - t0
-    return CollocationResult(tr, res, np.asarray(res.x), mesh, degs, errs, history, tr._tf(res.x), ver, wall)
+    return CollocationResult(tr, res, np.asarray(res.x), mesh, degs, errs, history, tr._tf(res.x), ver, wall,
+                             extra={"z_start_final": z_start})
