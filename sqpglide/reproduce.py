@@ -55,12 +55,23 @@ def run_max_de(af, sc, **_) -> tuple[dict, object]:
     return s, tr
 
 
+def _verified_summary(ver: dict, af, sc):
+    """Trajectory and summary of a dense re-simulation, the worst violations (absolute and
+    relative) and the acceptance test: every bound within 1e-3 relative, LF within 0.001."""
+    from .simulate import Trajectory
+    tr = Trajectory(t=ver["t"], x=ver["X"], de=ver["u"][:, 0],
+                    stop_reason="ground" if ver["stopped"] else "t_max", p=af.parameter_vector(sc.g))
+    viol = {k: v["max_violation"] for k, v in ver["violations"].items()}
+    rel = {k: v["relative"] for k, v in ver["violations"].items()}
+    feasible = all(r <= 1e-3 for k, r in rel.items() if k != "LF") and viol.get("LF", 0.0) <= 1e-3
+    return tr, tr.summary(), viol, rel, feasible
+
+
 def _cvp_runner(grid: str, N: int, chi: float | None = None, samples: str = "nodes"):
     def run(af, sc, args=None, progress=None) -> tuple[dict, object]:
         from .cvp import make_grid
         from .cvp.solve import solve_cvp
         from .range_problem import range_ocp
-        from .simulate import Trajectory
         ocp = range_ocp(af, sc)
         nodes = make_grid(grid, 0.0, sc.t_max, N, chi)
         opts = {"maxiter": getattr(args, "maxiter", 600)}
@@ -76,13 +87,8 @@ def _cvp_runner(grid: str, N: int, chi: float | None = None, samples: str = "nod
         res = solve_cvp(ocp, nodes, u_guess=u0, nlp_solver=solver, qp_solver=getattr(args, "qp_solver", "clarabel"),
                         kind=getattr(args, "interp", "pchip"), samples=samples, options=opts, callback=cb)
         wall = time.perf_counter() - t0
-        ver = res.verification          # the dense re-simulation (dt = 0.02 s) of the optimal control
-        tr = Trajectory(t=ver["t"], x=ver["X"], de=ver["u"][:, 0],
-                        stop_reason="ground" if ver["stopped"] else "t_max", p=af.parameter_vector(sc.g))
-        s = tr.summary()
-        viol = {k: v["max_violation"] for k, v in ver["violations"].items()}
-        rel = {k: v["relative"] for k, v in ver["violations"].items()}
-        feasible = all(r <= 1e-3 for k, r in rel.items() if k != "LF") and viol.get("LF", 0.0) <= 1e-3
+        # the dense re-simulation (dt = 0.02 s) of the optimal control
+        tr, s, viol, rel, feasible = _verified_summary(res.verification, af, sc)
         s.update(name=f"{'uniform' if grid == 'uniform' else 'nonuniform'}_N{N}" + ("" if chi is None else f"_chi{chi:g}"),
                  grid=grid, N=N, chi=chi, nodes=nodes.tolist(), de_nodes_deg=(res.U[:, 0] / DEG).tolist(),
                  converged=bool(res.nlp.success), message=str(res.nlp.message),
@@ -99,7 +105,6 @@ def run_collocation(af, sc, args=None, progress=None) -> tuple[dict, object]:
     """hp LG collocation (the GPOPS comparator of Tables 4.6/4.7), verified densely."""
     from .collocation.solve import solve_collocation
     from .range_problem import range_ocp
-    from .simulate import Trajectory
     ocp = range_ocp(af, sc)
     de0 = min(max(5.0 * DEG, sc.de_bounds[0]), sc.de_bounds[1])
     guess = simulate(af, de0, sc)
@@ -122,13 +127,7 @@ def run_collocation(af, sc, args=None, progress=None) -> tuple[dict, object]:
                             scp_options={"qp_solver": getattr(args, "qp_solver", "clarabel")},
                             progress=mesh_row, callback=it_row)
     wall = time.perf_counter() - t0
-    ver = res.verification
-    tr = Trajectory(t=ver["t"], x=ver["X"], de=ver["u"][:, 0],
-                    stop_reason="ground" if ver["stopped"] else "t_max", p=af.parameter_vector(sc.g))
-    s = tr.summary()
-    viol = {k: v["max_violation"] for k, v in ver["violations"].items()}
-    rel = {k: v["relative"] for k, v in ver["violations"].items()}
-    feasible = all(r <= 1e-3 for k, r in rel.items() if k != "LF") and viol.get("LF", 0.0) <= 1e-3
+    tr, s, viol, rel, feasible = _verified_summary(res.verification, af, sc)
     ev = res.transcription.evaluate(res.z)
     xf = ev["x_f"]
     s.update(name="collocation", converged=bool(res.nlp.success), message=str(res.nlp.message),
