@@ -87,6 +87,19 @@ def point_jacobians(tr, z, h: float = 1e-6):
     return F, G, JF, JG, (Fp - Fm) / (2 * ht[:, None]), (Gp - Gm) / (2 * ht[:, None])
 
 
+def _stop_gradients(stop, X, h=1e-6):
+    """Gradient of the (vectorized) stop function at every point, (M, nx), central differences
+    with one perturbation pair per state component for all points at once."""
+    G = np.empty_like(X)
+    for j in range(X.shape[1]):
+        step = h * np.maximum(1.0, np.abs(X[:, j]))
+        Xp, Xm = X.copy(), X.copy()
+        Xp[:, j] += step
+        Xm[:, j] -= step
+        G[:, j] = (stop(Xp) - stop(Xm)) / (2 * step)
+    return G
+
+
 def _grad_terminal(fun, xf, h=1e-6):
     g = np.empty(xf.size)
     for j in range(xf.size):
@@ -110,6 +123,7 @@ def sparse_jacobian(tr, z, h: float = 1e-6):
     tf = tr._tf(z)
     lay = point_layout(tr)
     parts = tr.unpack(z)
+    GS = _stop_gradients(ocp.stop, np.vstack([p[1] for p in parts])) if ocp.stop is not None else None
     # derivative of dt/2 F_i w.r.t. the scaled point variables and z_tf (per point)
     dt_pt = np.concatenate([np.full(N, p[4]) for p, N in zip(parts, tr.degrees)])
     ds_pt = np.concatenate([np.full(N, tr.s[k + 1] - tr.s[k]) for k, N in enumerate(tr.degrees)])
@@ -186,7 +200,7 @@ def sparse_jacobian(tr, z, h: float = 1e-6):
         if ocp.stop is not None:
             for i in range(N):
                 p = pts[i]
-                gs = _grad_terminal(lambda x: ocp.stop(x), parts[k][1][i])
+                gs = GS[p]
                 for s_ in range(nx):
                     if gs[s_] != 0.0:
                         ri.append(row_i + i); ci.append(lay["xcol"][p][s_]); vi.append(gs[s_] * xs[s_] / ocp.stop_scale)
