@@ -32,14 +32,17 @@ def _cmd_simulate(args) -> int:
     tr = simulate(af, de, sc, dt=args.dt)
     s = tr.summary()
     s.update(airframe=af.name, dt=args.dt)
-    if args.json:
-        print(json.dumps(s))
-    else:
-        print(f"airframe {af.name}, elevator held at {args.elevator_deg:g} deg, dt {args.dt:g} s")
-        print(f"  stop: {s['stop_reason']} at t_s = {s['t_s']:.3f} s")
-        print(f"  R_g = {s['R_g_km']:.3f} km   R_h = {s['R_h_km']:.3f} km")
-        print(f"  alpha_max = {s['alpha_max_deg']:.4f} deg   Q in [{s['Q_min_deg_s']:.4f}, "
-              f"{s['Q_max_deg_s']:.4f}] deg/s   LF_max = {s['LF_max']:.4f}")
+    return _emit(args, s, [
+        f"airframe {af.name}, elevator held at {args.elevator_deg:g} deg, dt {args.dt:g} s",
+        f"  stop: {s['stop_reason']} at t_s = {s['t_s']:.3f} s",
+        f"  R_g = {s['R_g_km']:.3f} km   R_h = {s['R_h_km']:.3f} km",
+        f"  alpha_max = {s['alpha_max_deg']:.4f} deg   Q in [{s['Q_min_deg_s']:.4f}, "
+        f"{s['Q_max_deg_s']:.4f}] deg/s   LF_max = {s['LF_max']:.4f}"])
+
+
+def _emit(args, record: dict, lines: list[str]) -> int:
+    """Print ``record`` as one JSON line with ``--json``, else the readable ``lines``."""
+    print(json.dumps(record) if args.json else "\n".join(lines))
     return 0
 
 
@@ -47,13 +50,7 @@ def _cmd_airframe(args) -> int:
     from .vehicle import get_airframe
     af = get_airframe(args.airframe)
     d = af.to_dict()
-    if args.json:
-        print(json.dumps(d))
-    else:
-        print(f"airframe {af.name}: {af.description}")
-        for k, v in d.items():
-            print(f"  {k:9s} {v: .8g}")
-    return 0
+    return _emit(args, d, [f"airframe {af.name}: {af.description}"] + [f"  {k:9s} {v: .8g}" for k, v in d.items()])
 
 
 def _cmd_guidance(args) -> int:
@@ -67,13 +64,11 @@ def _cmd_guidance(args) -> int:
     r = simulate_guidance(args.range_km * 1e3, args.controller, af, sc)
     s = r.summary()
     s["airframe"] = af.name
-    if args.json:
-        print(json.dumps(s))
-    else:
-        print(f"{args.controller} to {args.range_km:g} km, airframe {af.name}")
-        print(f"  R_h = {s['R_h_km']:.3f} km at t_s = {s['t_s']:.2f} s, terminal error {s['terminal_error_m']:.2f} m")
-        print(f"  RMSE {s['RMSE']:.4f} deg, ISV {s['ISV']:.1f} deg^2 s, saturated {100 * s['saturated_fraction']:.1f} % of the time")
-    return 0
+    return _emit(args, s, [
+        f"{args.controller} to {args.range_km:g} km, airframe {af.name}",
+        f"  R_h = {s['R_h_km']:.3f} km at t_s = {s['t_s']:.2f} s, terminal error {s['terminal_error_m']:.2f} m",
+        f"  RMSE {s['RMSE']:.4f} deg, ISV {s['ISV']:.1f} deg^2 s, saturated {100 * s['saturated_fraction']:.1f} % "
+        f"of the time"])
 
 
 def _cmd_reproduce(args) -> int:

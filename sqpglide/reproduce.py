@@ -13,8 +13,10 @@ Runs (by name):
   2 % of the horizon graded like the exponential CVP grid (chi = 1000), 4 LG points each;
   initial guess: the elevator held at 5 deg, states from that flight, t_f = its stop time
   (766 s); then ``--colloc-refinements`` hp refinements (default 1; each new mesh started from
-  the previous control re-simulated) and up to 4 splits of the intervals where the dense
-  re-simulation still violates a bound by more than 2.5e-4 relative (``--colloc-splits``).
+  the previous control re-simulated) and up to 4 rounds of refinement of the intervals where the dense
+  re-simulation still violates a bound by more than 2.5e-4 relative (``--colloc-splits``):
+  a violating interval first gets check points (the bounds imposed between its LG points),
+  one that has them and still violates is split.
 
 CVP runs: PCHIP controls (``--interp``), multiple shooting, our SQP (or SLSQP
 with ``--nlp-solver slsqp``) on the identical NLP; initial guess: the elevator
@@ -37,6 +39,7 @@ import time
 from pathlib import Path
 
 from .errors import InputError
+from .model import params as P
 from .reporting import T44_ROWS, T45_ROWS, comparison_table, format_table, thesis_tables, write_csv
 from .simulate import simulate
 from .verify import DENSE_DT
@@ -135,11 +138,13 @@ def run_collocation(af, sc, args=None, progress=None) -> tuple[dict, object]:
              max_violation=viol, max_violation_relative=rel, feasible_dense=bool(feasible),
              iterations=int(sum(h["iterations"] for h in res.history)), scp_iterations=int(res.nlp.nit),
              nfev=int(res.nlp.nfev), wall_time_s=wall, t_s_nlp=float(res.t_f),
-             R_g_km_nlp=float(xf[6] / 1e3), R_h_km_nlp=float(xf[4] / 1e3),
+             R_g_km_nlp=float(xf[P.ALEPH] / 1e3), R_h_km_nlp=float(xf[P.R] / 1e3),
              mesh_intervals=len(res.degrees), mesh_points=res.n_points, n_variables=int(res.transcription.n_var),
              mesh_max_error=float(np.max(res.errors)), mesh_history=res.history,
              mesh_degrees_histogram={int(k): int(v) for k, v in zip(*np.unique(res.degrees, return_counts=True))},
-             nlp_solver="scp_sparse", constraint_samples="LG points")
+             nlp_solver="scp_sparse", checked_intervals=int(res.extra["checked_intervals"]),
+             constraint_samples=f"LG points; check points in {res.extra['checked_intervals']} of "
+                                f"{len(res.degrees)} intervals")
     return s, tr
 
 

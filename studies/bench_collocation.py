@@ -17,6 +17,7 @@ from sqpglide.collocation import LGTranscription
 from sqpglide.collocation.ipopt import solve_ipopt
 from sqpglide.collocation.mesh import transfer
 from sqpglide.collocation.solve import graded_mesh, solve_collocation
+from sqpglide.model import params as P
 from sqpglide.range_problem import range_ocp
 from sqpglide.simulate import simulate
 from sqpglide.verify import worst_violation
@@ -69,7 +70,7 @@ def main():
               f"max |z difference| {np.max(np.abs(res.z - other.x)):.1e}")
     ver = res.verification
     print(f"dense re-simulation of the SCP control (dt 0.02 s): t_s {ver['t_s']:.3f} s, "
-          f"R_g {ver['x_f'][6] / 1e3:.4f} km, R_h {ver['x_f'][4] / 1e3:.4f} km, worst relative violation "
+          f"R_g {ver['x_f'][P.ALEPH] / 1e3:.4f} km, R_h {ver['x_f'][P.R] / 1e3:.4f} km, worst relative violation "
           f"{worst_violation(ver):.2e}")
     for k, v in ver["violations"].items():
         print(f"  {k:6s} range [{v['min']:.4f}, {v['max']:.4f}] {v['unit']}, worst violation {v['max_violation']:.2e}")

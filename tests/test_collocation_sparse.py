@@ -170,3 +170,57 @@ def test_violated_intervals_finds_where_the_dense_check_fails():
     assert violated_intervals(tr, tr.initial_guess(), rep).tolist() == [4, 5, 6]
     X[:, 0] = 0.9
     assert violated_intervals(tr, tr.initial_guess(), rep).size == 0
+
+
+def _lq_riding_a_bound():
+    """The LQ problem with x >= 0.7: the optimum decays onto the bound and rides it."""
+    from sqpglide.ocp import PathConstraint
+    ocp = lq_ocp()
+    ocp.path = (PathConstraint("x", lambda x, u, t: x[..., 0], lower=0.7),)
+    return ocp
+
+
+def test_check_points_enter_the_sparse_jacobian_and_the_ipopt_rows():
+    tr = LGTranscription(range_ocp(), np.linspace(0, 1, 5), [3, 4, 2, 5], t_guess=810.0,
+                         path_checks=[True, False, True, True])
+    assert tr.n_check_points == (3 + 2) + (2 + 2) + (5 + 2)
+    plain = LGTranscription(range_ocp(), np.linspace(0, 1, 5), [3, 4, 2, 5], t_guess=810.0)
+    z = _perturbed(tr)
+    e, e0 = tr.evaluate(z), plain.evaluate(z)
+    n_bounds = sum(int(np.isfinite(pc.lower)) + int(np.isfinite(pc.upper)) for pc in tr.ocp.path)
+    n_rows = n_bounds * tr.n_check_points
+    assert e["cin"].size == e0["cin"].size + n_rows
+    assert np.array_equal(e["cin"][:e0["cin"].size], e0["cin"])       # appended after the others
+    _, _, Ji = tr.jacobian(z)
+    _, _, Ji2, _ = sparse_jacobian(tr, z)
+    assert np.allclose(Ji2.toarray(), Ji, rtol=1e-5, atol=1e-5 * np.abs(Ji).max())
+    casadi = pytest.importorskip("casadi")
+    from sqpglide.collocation.ipopt import build_nlp
+    zs, _, g, _, _, _ = build_nlp(tr)
+    G = np.asarray(casadi.Function("g", [zs], [g])(z)).ravel()
+    assert np.allclose(G, np.r_[e["ceq"], e["cin"]], atol=1e-10)
+
+
+def test_check_points_hold_the_bound_between_the_lg_points():
+    from sqpglide.collocation.mesh import evaluate_polynomials
+    t = np.linspace(0, 1, 4001)
+    worst, obj = [], []
+    for checks in (False, True):
+        tr = LGTranscription(_lq_riding_a_bound(), np.linspace(0, 1, 6), 4, path_checks=checks)
+        r = scp_sparse(tr, tr.initial_guess(u_const=[0.0]))
+        assert r.success and r.maxcv < 1e-7
+        worst.append(0.7 - evaluate_polynomials(tr, r.x, t)[0][:, 0].min())
+        obj.append(r.fun)
+    assert worst[0] > 1e-5                          # between the LG points the state dips below
+    assert worst[1] < 0.05 * worst[0]
+    assert obj[1] == pytest.approx(obj[0], rel=1e-5)   # the price of holding it: tiny
+    assert obj[1] >= obj[0] - 1e-12                    # and never a gain (more constraints)
+
+
+def test_feasibility_step_checks_first_then_splits():
+    from sqpglide.collocation.solve import _feasibility_step
+    mesh = np.linspace(0, 1, 5)
+    m, d, c, n_new, n_split = _feasibility_step(mesh, [4, 4, 6, 4], [False, False, True, False], [1, 2])
+    assert (n_new, n_split) == (1, 1)
+    assert np.allclose(m, [0, 0.25, 0.5, 0.625, 0.75, 1.0])       # interval 2 halved (6 -> 2 x 3)
+    assert d == [4, 4, 3, 3, 4] and c == [False, True, True, True, False]

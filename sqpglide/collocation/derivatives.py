@@ -60,8 +60,13 @@ def point_jacobians(tr, z, h: float = 1e-6):
 
     Returns F (M, nx), G (M, ng), JF (M, nx, nx+nu), JG (M, ng, nx+nu), Ft (M, nx), Gt (M, ng).
     """
-    ocp = tr.ocp
     _, X, U, t, _, _ = _points(tr, z)
+    return _derivatives_at(tr.ocp, X, U, t, h)
+
+
+def _derivatives_at(ocp, X, U, t, h: float = 1e-6):
+    """f, g and their central-difference derivatives w.r.t. scaled (x, u) and t at the rows of
+    (X, U, t): see :func:`point_jacobians`."""
     F, G = _point_functions(ocp, X, U, t)
     nx, nu = ocp.n_x, ocp.n_u
     M = X.shape[0]
@@ -205,6 +210,7 @@ def sparse_jacobian(tr, z, h: float = 1e-6):
                     if gs[s_] != 0.0:
                         ri.append(row_i + i); ci.append(lay["xcol"][p][s_]); vi.append(gs[s_] * xs[s_] / ocp.stop_scale)
             row_i += N
+    row_i = _check_rows(tr, z, parts, row_i, ri, ci, vi, h)
     xf = base["x_f"]
     g = np.zeros(tr.n_var)
     gphi = _grad_terminal(lambda x: ocp.objective(x, tf), xf) / ocp.objective_scale
@@ -225,6 +231,49 @@ def sparse_jacobian(tr, z, h: float = 1e-6):
     Je.sum_duplicates()
     Ji.sum_duplicates()
     return g, Je, Ji, {"gphi": gphi, "gstop": gst if ocp.stop is not None else None}
+
+
+def _check_rows(tr, z, parts, row_i, ri, ci, vi, h):
+    """Append the Jacobian triplets of the check-point path rows (after all other inequality
+    rows): g(Lx S, Lu U, t) with the interval's interpolation matrices.  Returns the next row."""
+    if not tr.n_check_points:
+        return row_i
+    ocp = tr.ocp
+    nx, nu = ocp.n_x, ocp.n_u
+    Xc, Uc, tc, kc = tr.check_points(z, parts)
+    _, _, _, JG, _, Gt = _derivatives_at(ocp, Xc, Uc, tc, h)
+    tf = tr._tf(z)
+    p0 = 0
+    for k in np.unique(kc):
+        ch = tr.checks[k]
+        st, Xs, Us = tr.layout[k]
+        n_c, N = ch["tau"].size, tr.degrees[k]
+        pts = np.arange(p0, p0 + n_c)
+        p0 += n_c
+        # columns of the interval's (scaled) support states and controls, and d(point)/d(column)
+        xcols = [] if st is None else [st.start + np.arange(nx)]
+        xcols += [Xs.start + i * nx + np.arange(nx) for i in range(N)]
+        Lx = ch["Lx"] if st is not None else ch["Lx"][:, 1:]
+        xcols = np.array(xcols)                                   # (n_support, nx)
+        ucols = np.array([Us.start + i * nu + np.arange(nu) for i in range(N)])
+        for q, pc in enumerate(ocp.path):
+            for sign, bound in ((1.0, pc.lower), (-1.0, pc.upper)):
+                if not np.isfinite(bound):
+                    continue
+                for a, p in enumerate(pts):
+                    r = row_i + a
+                    gx = sign * JG[p, q, :nx] / pc.scale
+                    gu = sign * JG[p, q, nx:] / pc.scale
+                    vx = Lx[a][:, None] * gx[None, :]                 # (n_support, nx)
+                    vu = ch["Lu"][a][:, None] * gu[None, :]
+                    ri.extend([r] * (vx.size + vu.size))
+                    ci.extend(xcols.ravel().tolist()); ci.extend(ucols.ravel().tolist())
+                    vi.extend(vx.ravel().tolist()); vi.extend(vu.ravel().tolist())
+                    if tr.free_time and Gt[p, q] != 0.0:
+                        ri.append(r); ci.append(tr.i_tf)
+                        vi.append(sign * Gt[p, q] * tc[p] / tf * ocp.t_max / pc.scale)
+                row_i += n_c
+    return row_i
 
 
 def point_weights(tr, nu_e, lam_i, gphi=None, gstop=None):

@@ -55,6 +55,23 @@ def build_nlp(tr):
                 ineq.extend([(pc.upper - vi) / pc.scale for vi in v])
         if ocp.stop is not None:
             ineq.extend([sym["stop"](X[i]) / ocp.stop_scale for i in range(N)])
+    for k, ch in enumerate(tr.checks):                                       # check points
+        if ch is None:
+            continue
+        st, Xs, Us = tr.layout[k]
+        N = tr.degrees[k]
+        dt = (tr.s[k + 1] - tr.s[k]) * tf
+        S = [ca.DM(ocp.x0) if st is None else z[st.start:st.stop] * ca.DM(xs)]
+        S += [z[Xs.start + i * nx: Xs.start + (i + 1) * nx] * ca.DM(xs) for i in range(N)]
+        U = [z[Us.start + i * nu: Us.start + (i + 1) * nu] * ca.DM(us) for i in range(N)]
+        pts = [(sum(ch["Lx"][a, j] * S[j] for j in range(N + 1)), sum(ch["Lu"][a, i] * U[i] for i in range(N)),
+                tf * tr.s[k] + (ch["tau"][a] + 1) * dt / 2) for a in range(ch["tau"].size)]
+        for q, pc in enumerate(ocp.path):
+            v = [sym["path"][q](*p) for p in pts]
+            if np.isfinite(pc.lower):
+                ineq.extend([(vi - pc.lower) / pc.scale for vi in v])
+            if np.isfinite(pc.upper):
+                ineq.extend([(pc.upper - vi) / pc.scale for vi in v])
     if ocp.stop is not None:
         eq.append(sym["stop"](xf) / ocp.stop_scale)
     f = sym["objective"](xf, tf) / ocp.objective_scale

@@ -125,6 +125,14 @@ def transfer(old: LGTranscription, z_old, new: LGTranscription, how: str = "poly
     return z
 
 
+def _history_row(refinement: int, tr: LGTranscription, res, errs, **extra) -> dict:
+    """One row of a mesh history: mesh size, error estimate and the solve's outcome."""
+    return {"refinement": refinement, "intervals": len(tr.degrees), "points": int(sum(tr.degrees)),
+            "variables": int(tr.n_var), "max_error": float(np.max(errs)), "objective": float(res.fun),
+            "success": bool(res.success), "iterations": int(getattr(res, "nit", 0)),
+            "wall_time_s": float(getattr(res, "wall_time", np.nan)), **extra}
+
+
 def solve_hp(ocp, mesh=(0.0, 1.0), degrees=3, tol: float = 1e-6, max_refinements: int = 8,
              max_points: int = 400, solve=None, z0=None, t_guess: float | None = None, progress=None,
              callback=None, scp_options: dict | None = None, transfer_how: str = "polynomials"):
@@ -149,10 +157,7 @@ def solve_hp(ocp, mesh=(0.0, 1.0), degrees=3, tol: float = 1e-6, max_refinements
     for it in range(max_refinements + 1):
         res = solve(tr, z)
         errs = interval_errors(tr, res.x)
-        history.append({"refinement": it, "intervals": len(degrees), "points": int(sum(degrees)),
-                        "variables": int(tr.n_var), "max_error": float(errs.max()), "objective": float(res.fun),
-                        "success": bool(res.success), "iterations": int(getattr(res, "nit", 0)),
-                        "wall_time_s": float(getattr(res, "wall_time", np.nan))})
+        history.append(_history_row(it, tr, res, errs))
         if progress is not None:
             progress(history[-1])
         if errs.max() <= tol or sum(degrees) >= max_points or it == max_refinements:

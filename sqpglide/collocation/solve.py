@@ -9,7 +9,7 @@ from scipy.optimize import OptimizeResult
 
 from ..ocp import OCP
 from ..verify import DENSE_DT, dense_verify
-from .mesh import evaluate_polynomials, solve_hp, transfer
+from .mesh import _history_row, evaluate_polynomials, solve_hp, transfer
 from .transcription import LGTranscription
 
 
@@ -85,9 +85,12 @@ def solve_collocation(ocp: OCP, *, mesh=None, degrees=4, n_intervals: int = 300,
     ``max_refinements``; each new mesh starts from the previous control re-simulated.
     The optimal control is re-simulated with step ``dense_dt`` and every path constraint checked;
     while that re-simulation violates a bound by more than ``feasibility_tol`` (relative) and
-    ``feasibility_refinements`` allow, the intervals where it does (and their neighbours) are
-    split into pieces of 3 LG points (max(2, ceil(N/3)) of them) and the NLP re-solved from the previous solution -- the collocation constraints
-    hold only at the LG points, and this is the refinement that sees what happens between them.
+    ``feasibility_refinements`` allow, the intervals where it does (and their neighbours) get
+    check points (the path constraints imposed between the LG points as well, see
+    :class:`.transcription.LGTranscription`); checked intervals that still violate are split into
+    pieces of 3 LG points; the NLP is re-solved from the previous solution.  The collocation
+    constraints hold only at the LG points, and this is the refinement that sees what happens
+    between them.
     """
     mesh = graded_mesh(n_intervals, n_graded, chi, graded_until) if mesh is None else np.asarray(mesh, dtype=float)
     degs = list(np.broadcast_to(np.asarray(degrees, dtype=int), (mesh.size - 1,)))
@@ -103,38 +106,47 @@ def solve_collocation(ocp: OCP, *, mesh=None, degrees=4, n_intervals: int = 300,
     mesh, degs, errs, history = out["mesh"], list(out["degrees"]), out["errors"], out["history"]
     ver = dense_verify(ocp, lambda t: evaluate_polynomials(tr, res.x, t)[1], dense_dt)
     z_start = None                           # the initial guess of the final mesh's solve
+    checks = [False] * len(degs)
     for extra in range(int(feasibility_refinements)):
         ks = violated_intervals(tr, res.x, ver, feasibility_tol)
         if ks.size == 0:
             break
-        new_mesh, new_deg = [mesh[0]], []
-        kset = set(ks.tolist())
-        for k in range(len(degs)):
-            if k in kset:
-                # h-refinement: pieces of degree 3 (the high-degree polynomials are what
-                # overshoots between their points)
-                n_split = max(2, int(np.ceil(degs[k] / 3)))
-                for j in range(1, n_split):
-                    new_mesh.append(mesh[k] + (mesh[k + 1] - mesh[k]) * j / n_split)
-                    new_deg.append(3)
-                new_deg.append(3)
-            else:
-                new_deg.append(degs[k])
-            new_mesh.append(mesh[k + 1])
-        new_tr = LGTranscription(ocp, np.array(new_mesh), new_deg, t_guess=t_guess)
-        z_new = transfer(tr, res.x, new_tr, "polynomials")
+        mesh, degs, checks, n_new, n_split = _feasibility_step(mesh, degs, checks, ks)
+        new_tr = LGTranscription(ocp, mesh, degs, t_guess=t_guess, path_checks=checks)
+        z_new = transfer(tr, res.x, new_tr, "polynomials") if n_split else res.x
         z_start = z_new
         res = scp_sparse(new_tr, z_new, **{"maxiter": 300, **(scp_options or {})}, callback=callback)
-        tr, mesh, degs = new_tr, np.array(new_mesh), new_deg
+        tr = new_tr
         errs = interval_errors(tr, res.x)
         ver = dense_verify(ocp, lambda t: evaluate_polynomials(tr, res.x, t)[1], dense_dt)
-        history.append({"refinement": len(history), "intervals": len(degs), "points": int(sum(degs)),
-                        "variables": int(tr.n_var), "max_error": float(errs.max()), "objective": float(res.fun),
-                        "success": bool(res.success), "iterations": int(res.nit),
-                        "wall_time_s": float(res.wall_time), "kind": "dense-violation split",
-                        "split_intervals": int(ks.size)})
+        history.append(_history_row(len(history), tr, res, errs, kind="dense-violation checks/splits",
+                                    checked_intervals=int(n_new), split_intervals=int(n_split)))
         if progress is not None:
             progress(history[-1])
     wall = time.perf_counter() - t0
     return CollocationResult(tr, res, np.asarray(res.x), mesh, degs, errs, history, tr._tf(res.x), ver, wall,
-                             extra={"z_start_final": z_start})
+                             extra={"z_start_final": z_start, "checked_intervals": int(sum(tr.path_checks))})
+
+
+def _feasibility_step(mesh, degs, checks, ks):
+    """One round of the dense-violation refinement on intervals ``ks``: an interval without
+    check points gets them; one that has them and still violates is split into pieces of 3 LG
+    points (max(2, ceil(N/3)) of them, all checked).  Returns (mesh, degrees, checks,
+    newly checked, split)."""
+    kset = set(int(k) for k in ks)
+    new_mesh, new_deg, new_chk = [mesh[0]], [], []
+    n_new = n_split = 0
+    for k in range(len(degs)):
+        if k in kset and checks[k]:
+            pieces = max(2, int(np.ceil(degs[k] / 3)))
+            for j in range(1, pieces):
+                new_mesh.append(mesh[k] + (mesh[k + 1] - mesh[k]) * j / pieces)
+            new_deg += [3] * pieces
+            new_chk += [True] * pieces
+            n_split += 1
+        else:
+            new_deg.append(degs[k])
+            new_chk.append(bool(checks[k] or k in kset))
+            n_new += int(k in kset and not checks[k])
+        new_mesh.append(mesh[k + 1])
+    return np.array(new_mesh), new_deg, new_chk, n_new, n_split

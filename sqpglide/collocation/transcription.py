@@ -8,17 +8,36 @@ Constraints: the collocation defects (Eq. 11) on every interval; continuity of t
 between intervals, each interval's end state by Gauss quadrature (Eq. 12); path constraints at
 the LG points (Eq. 14); for a stopping manifold Delta(x(t_f)) = 0 and Delta >= 0 at the LG points
 (the first crossing).  Jacobians by forward differences of the vectorized constraint function.
+
+Optional *check points* (``path_checks``, per interval): the path constraints are imposed in
+addition at the N + 1 midpoints between consecutive entries of (-1, tau_1, ..., tau_N, 1) and at
+the interval's end, on its state and control polynomials (Eqs. 7-8).  Eq. (14) holds the bounds only at
+the LG points; an arc that rides a bound (the load factor of the SUGV optimum) overshoots it
+between them, and these rows are what a dense re-simulation sees.  They are appended after all
+other inequality rows.
 """
 from __future__ import annotations
 
 import numpy as np
 
 from ..ocp import OCP
-from .legendre_gauss import lg_collocation
+from .legendre_gauss import lagrange_interp_matrix, lg_collocation
+
+
+def check_matrices(c: dict) -> dict:
+    """Check points of one interval (the midpoints between consecutive entries of
+    (-1, tau_1..tau_N, 1), and its end tau = 1) and the interpolation matrices of its state and
+    control polynomials there: ``tau`` (N+2,), ``Lx`` (N+2, N+1) on (x_start, X_1..X_N),
+    ``Lu`` (N+2, N) on U."""
+    ext = np.r_[-1.0, c["tau"], 1.0]
+    tau = np.r_[0.5 * (ext[:-1] + ext[1:]), 1.0]
+    Lu = lagrange_interp_matrix(c["tau"], tau) if c["tau"].size > 1 else np.ones((tau.size, 1))
+    return {"tau": tau, "Lx": lagrange_interp_matrix(c["support"], tau), "Lu": Lu}
 
 
 class LGTranscription:
-    def __init__(self, ocp: OCP, mesh_fractions, degrees, t_guess: float | None = None, fd_step: float = 1e-7):
+    def __init__(self, ocp: OCP, mesh_fractions, degrees, t_guess: float | None = None, fd_step: float = 1e-7,
+                 path_checks=False):
         s = np.asarray(mesh_fractions, dtype=float)
         if s.ndim != 1 or s.size < 2 or s[0] != 0.0 or s[-1] != 1.0 or np.any(np.diff(s) <= 0):
             raise ValueError("mesh_fractions: increasing values from 0 to 1")
@@ -42,7 +61,31 @@ class LGTranscription:
         self.i_tf = i if self.free_time else None
         self.n_var = i + (1 if self.free_time else 0)
         self.fd_step = fd_step
+        checks = np.broadcast_to(np.asarray(path_checks, dtype=bool), (s.size - 1,))
+        self.path_checks = [bool(c) for c in checks] if ocp.path else [False] * (s.size - 1)
+        self.checks = [check_matrices(c) if on else None for c, on in zip(self.colloc, self.path_checks)]
         self._cache = None
+
+    @property
+    def n_check_points(self) -> int:
+        return int(sum(c["tau"].size for c in self.checks if c is not None))
+
+    def check_points(self, z, parts=None):
+        """States, controls and times at the check points of all checked intervals, stacked
+        (interval order), and the interval of each: (X, U, t, k)."""
+        ocp = self.ocp
+        parts = self.unpack(z) if parts is None else parts
+        tf = self._tf(z)
+        Xs, Us, ts, ks = [np.zeros((0, ocp.n_x))], [np.zeros((0, ocp.n_u))], [np.zeros(0)], [np.zeros(0, int)]
+        for k, ch in enumerate(self.checks):
+            if ch is None:
+                continue
+            x0, X, U, _, dt = parts[k]
+            Xs.append(ch["Lx"] @ np.vstack([x0, X]))
+            Us.append(ch["Lu"] @ U)
+            ts.append(tf * self.s[k] + (ch["tau"] + 1) * dt / 2)
+            ks.append(np.full(ch["tau"].size, k))
+        return np.vstack(Xs), np.vstack(Us), np.concatenate(ts), np.concatenate(ks)
 
     # -- variables --------------------------------------------------------------
     def _tf(self, z):
@@ -124,6 +167,16 @@ class LGTranscription:
                     cin.append((pc.upper - v) / pc.scale)
             if ocp.stop is not None:
                 cin.append(ocp.stop(X) / ocp.stop_scale)
+        if self.n_check_points:
+            Xc, Uc, tc, kc = self.check_points(z, parts)
+            for k in np.unique(kc):
+                sel = kc == k
+                for pc in ocp.path:
+                    v = pc.fun(Xc[sel], Uc[sel], tc[sel])
+                    if np.isfinite(pc.lower):
+                        cin.append((v - pc.lower) / pc.scale)
+                    if np.isfinite(pc.upper):
+                        cin.append((pc.upper - v) / pc.scale)
         tf = self._tf(z)
         if ocp.stop is not None:
             ceq.append(np.atleast_1d(ocp.stop(xf) / ocp.stop_scale))
