@@ -118,7 +118,8 @@ def build_parser() -> argparse.ArgumentParser:
     r.add_argument("--colloc-refinements", type=int, default=1,
                    help="error-driven hp refinements of the collocation run (default 1)")
     r.add_argument("--colloc-splits", type=int, default=4,
-                   help="splits where the dense re-simulation violates a bound (default at most 4)")
+                   help="rounds of check points and splits where the dense re-simulation violates a bound "
+                        "(default at most 4)")
     r.add_argument("--no-figures", action="store_true", help="skip the PNG figures")
     r.add_argument("--quiet", action="store_true", help="no progress output")
     r.set_defaults(func=_cmd_reproduce)

@@ -44,6 +44,15 @@ def pchip_slopes(t_nodes: np.ndarray, U: np.ndarray) -> np.ndarray:
     return D
 
 
+def min_node_step(U: np.ndarray) -> np.ndarray:
+    """Smallest |U_j+1 - U_j| over the nodes, per batch row: the distance of the nodal values
+    from a kink of PCHIP.  Where a secant of (4.53) is zero the slopes at both its ends switch
+    branch (harmonic mean / zero), so the interpolant is only piecewise smooth in the nodal
+    values there, and an optimizer that stops with a step near zero sits on such a kink."""
+    U = np.atleast_2d(np.asarray(U, dtype=float))
+    return np.min(np.abs(np.diff(U, axis=1)), axis=1)
+
+
 def smooth_pchip_slopes(t_nodes: np.ndarray, U: np.ndarray, eps: float) -> np.ndarray:
     """PCHIP slopes made smooth in the nodal values (for gradient-based optimization).
 

@@ -39,6 +39,7 @@ import time
 from pathlib import Path
 
 from .errors import InputError
+from .interpolation import min_node_step
 from .model import params as P
 from .reporting import T44_ROWS, T45_ROWS, comparison_table, format_table, thesis_tables, write_csv
 from .simulate import simulate
@@ -99,7 +100,8 @@ def _cvp_runner(grid: str, N: int, chi: float | None = None, samples: str = "nod
                  max_violation=viol, max_violation_relative=rel, feasible_dense=bool(feasible),
                  iterations=int(getattr(res.nlp, "nit", 0)), nfev=int(res.nlp.nfev), wall_time_s=wall,
                  t_s_nlp=res.t_s, nlp_solver=solver, constraint_samples=samples,
-                 n_constraint_rows=res.transcription.m_ineq, interpolation=res.transcription.kind)
+                 n_constraint_rows=res.transcription.m_ineq, interpolation=res.transcription.kind,
+                 de_min_node_step_deg=float(min_node_step(res.U[:, 0])[0] / DEG))
         return s, tr
     return run
 

@@ -175,8 +175,13 @@ def test_violated_intervals_finds_where_the_dense_check_fails():
 def _lq_riding_a_bound():
     """The LQ problem with x >= 0.7: the optimum decays onto the bound and rides it."""
     from sqpglide.ocp import PathConstraint
-    ocp = lq_ocp()
+    ocp = lq_with_twin()
     ocp.path = (PathConstraint("x", lambda x, u, t: x[..., 0], lower=0.7),)
+    twin = ocp.symbolic
+
+    def twin_with_path():
+        return {**twin(), "path": [lambda x, u, t: x[0]]}
+    ocp.symbolic = twin_with_path
     return ocp
 
 
@@ -224,3 +229,25 @@ def test_feasibility_step_checks_first_then_splits():
     assert (n_new, n_split) == (1, 1)
     assert np.allclose(m, [0, 0.25, 0.5, 0.625, 0.75, 1.0])       # interval 2 halved (6 -> 2 x 3)
     assert d == [4, 4, 3, 3, 4] and c == [False, True, True, True, False]
+
+
+def test_solve_collocation_takes_any_nlp_solver_and_both_reach_the_same_optimum():
+    """The whole pipeline (hp refinement, dense check, check points) with IPOPT in place of the
+    SCP, on the LQ problem riding x >= 0.7: same optimum, both dense-feasible."""
+    pytest.importorskip("casadi")
+    from sqpglide.collocation.ipopt import solve_ipopt
+    from sqpglide.collocation.solve import solve_collocation
+    calls = []
+
+    def ipopt(tr, z):
+        calls.append(tr.n_var)
+        return solve_ipopt(tr, z)
+    kw = dict(mesh=np.linspace(0, 1, 6), degrees=4, u_guess=[0.0], max_refinements=1, tol=1e-8,
+              feasibility_refinements=2, feasibility_tol=1e-6, dense_dt=1e-3)
+    a = solve_collocation(_lq_riding_a_bound(), **kw)
+    b = solve_collocation(_lq_riding_a_bound(), solve=ipopt, **kw)
+    assert calls and len(calls) == len(b.history)
+    assert a.nlp.success and b.nlp.success
+    assert a.nlp.fun == pytest.approx(b.nlp.fun, rel=1e-7)
+    assert a.degrees == b.degrees and a.transcription.path_checks == b.transcription.path_checks
+    assert any(b.transcription.path_checks)         # the dense check did add check points

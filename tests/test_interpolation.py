@@ -77,3 +77,28 @@ def test_smooth_pchip_nearly_preserves_the_box():
     assert v.min() >= -1e-3 and v.max() <= 6 + 1e-3
     assert np.allclose(interpolate(t, u, t, "pchip_smooth"), u)      # interpolates the nodes
     assert eps > 0
+
+
+def test_pchip_has_a_kink_where_neighbouring_nodes_are_equal():
+    """At U_1 = U_2 the interpolant's one-sided derivatives in U_1 differ (the slope branch
+    switches), and min_node_step reports the distance to that kink."""
+    from sqpglide.interpolation import min_node_step
+    t = np.array([0.0, 1.0, 2.0, 3.0, 4.0])
+    U = np.array([0.0, 1.0, 1.0, 2.0, 1.5])
+    x = np.linspace(0.0, 4.0, 81)
+    h = 1e-6
+
+    def f(u1):
+        V = U.copy()
+        V[1] = u1
+        return interpolate(t, V, x)
+    right = (f(1.0 + h) - f(1.0)) / h
+    left = (f(1.0) - f(1.0 - h)) / h
+    assert np.max(np.abs(right - left)) > 0.1
+    assert min_node_step(U)[0] == 0.0
+    assert min_node_step(U + np.array([0, 0, 0.01, 0, 0]))[0] == pytest.approx(0.01)
+    # away from the kink the derivative is continuous
+    V = U + np.array([0, 0, 0.3, 0, 0])
+    r = (interpolate(t, V + h * np.eye(5)[1], x) - interpolate(t, V, x)) / h
+    l = (interpolate(t, V, x) - interpolate(t, V - h * np.eye(5)[1], x)) / h
+    assert np.max(np.abs(r - l)) < 1e-4

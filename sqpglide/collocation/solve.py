@@ -72,10 +72,12 @@ class CollocationResult:
 def solve_collocation(ocp: OCP, *, mesh=None, degrees=4, n_intervals: int = 300, n_graded: int = 60,
                       chi: float = 1000.0, graded_until: float = 0.02, u_guess=None,
                       t_guess: float | None = None, tol: float = 1e-6, max_refinements: int = 2,
-                      max_points: int = 4000, scp_options: dict | None = None, progress=None, callback=None,
+                      max_points: int = 4000, scp_options: dict | None = None, solve=None, progress=None,
+                      callback=None,
                       dense_dt: float = DENSE_DT, feasibility_refinements: int = 4,
                       feasibility_tol: float = 2.5e-4) -> CollocationResult:
-    """hp collocation of ``ocp`` (Appendix A.2) solved by :func:`.scp_sparse.scp_sparse`.
+    """hp collocation of ``ocp`` (Appendix A.2) solved by :func:`.scp_sparse.scp_sparse`
+    (or by ``solve(transcription, z0) -> OptimizeResult`` on every mesh, e.g. IPOPT).
 
     Initial mesh: ``mesh`` (fractions of t_f) or :func:`graded_mesh` (``n_intervals`` equal
     intervals, the first graded for the release transient), each interval with ``degrees`` LG
@@ -96,12 +98,14 @@ def solve_collocation(ocp: OCP, *, mesh=None, degrees=4, n_intervals: int = 300,
     degs = list(np.broadcast_to(np.asarray(degrees, dtype=int), (mesh.size - 1,)))
     tr0 = LGTranscription(ocp, mesh, degs, t_guess=t_guess)
     z0 = tr0.initial_guess(u_const=u_guess)
-    t0 = time.perf_counter()
-    out = solve_hp(ocp, mesh, degs, tol=tol, max_refinements=max_refinements, max_points=max_points, z0=z0,
-                   t_guess=t_guess, progress=progress, callback=callback, scp_options=scp_options,
-                   transfer_how="simulate")
     from .mesh import interval_errors
     from .scp_sparse import scp_sparse
+    if solve is None:
+        def solve(tr_, z_):
+            return scp_sparse(tr_, z_, **{"maxiter": 300, **(scp_options or {})}, callback=callback)
+    t0 = time.perf_counter()
+    out = solve_hp(ocp, mesh, degs, tol=tol, max_refinements=max_refinements, max_points=max_points, z0=z0,
+                   t_guess=t_guess, progress=progress, solve=solve, transfer_how="simulate")
     tr, res = out["transcription"], out["result"]
     mesh, degs, errs, history = out["mesh"], list(out["degrees"]), out["errors"], out["history"]
     ver = dense_verify(ocp, lambda t: evaluate_polynomials(tr, res.x, t)[1], dense_dt)
@@ -115,7 +119,7 @@ def solve_collocation(ocp: OCP, *, mesh=None, degrees=4, n_intervals: int = 300,
         new_tr = LGTranscription(ocp, mesh, degs, t_guess=t_guess, path_checks=checks)
         z_new = transfer(tr, res.x, new_tr, "polynomials") if n_split else res.x
         z_start = z_new
-        res = scp_sparse(new_tr, z_new, **{"maxiter": 300, **(scp_options or {})}, callback=callback)
+        res = solve(new_tr, z_new)
         tr = new_tr
         errs = interval_errors(tr, res.x)
         ver = dense_verify(ocp, lambda t: evaluate_polynomials(tr, res.x, t)[1], dense_dt)
