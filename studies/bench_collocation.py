@@ -1,6 +1,6 @@
 """The SUGV collocation comparator: our sparse SCP and IPOPT on the identical LG NLP.
 
-    python studies/bench_collocation.py [--intervals 40] [--degree 4] [--refinements 1]
+    python studies/bench_collocation.py [--intervals 40] [--degree 4] [--refinements 1] [--ipopt-pipeline]
 
 Runs the hp collocation (the ``collocation`` run of ``sqpglide reproduce``) with our SCP, then
 hands the final mesh's NLP, from the initial guess the SCP's last solve started from, to IPOPT (exact Hessian, through
@@ -33,6 +33,10 @@ def main():
     ap.add_argument("--airframe", default="reference")
     ap.add_argument("--cold", action="store_true",
                     help="start IPOPT from the constant-elevator guess instead of the SCP's last start")
+    ap.add_argument("--ipopt-pipeline", action="store_true",
+                    help="also run the whole hp pipeline (same initial mesh and guess, same refinement "
+                         "rules) with IPOPT in place of the SCP on every mesh (first mesh cold, later "
+                         "meshes warm-started from IPOPT's own previous solution)")
     args = ap.parse_args()
     ocp = range_ocp(args.airframe)
     guess = simulate(args.airframe, 5 * DEG)
@@ -58,16 +62,38 @@ def main():
     rows = [("SCP (ours, final mesh)", res.nlp.nit, res.nlp.success, res.nlp.wall_time, res.nlp.fun, res.t_f),
             ("IPOPT, same start", ip.nit, ip.success, ip.wall_time, ip.fun, tr._tf(ip.x)),
             ("IPOPT, from SCP optimum", ip_w.nit, ip_w.success, ip_w.wall_time, ip_w.fun, tr._tf(ip_w.x))]
+    others = [("same start", ip), ("from SCP optimum", ip_w)]
+    if args.ipopt_pipeline:
+        first = [True]
+
+        def ipopt(tr_, z_):
+            r = solve_ipopt(tr_, z_, warm=not first[0])
+            first[0] = False
+            return r
+        pipe = solve_collocation(ocp, u_guess=[5 * DEG], t_guess=guess.t_s, n_intervals=args.intervals,
+                                 degrees=args.degree, max_refinements=args.refinements, max_points=8000, solve=ipopt,
+                                 progress=lambda h: print(f"  IPOPT pipeline, mesh {h['refinement']}: "
+                                                          f"{h['intervals']} intervals, {h['points']} points, "
+                                                          f"{h['iterations']} iterations, {h['wall_time_s']:.1f} s, "
+                                                          f"aleph {-h['objective'] * 100:.5f} km", flush=True))
+        rows.append(("IPOPT pipeline, final mesh", pipe.nlp.nit, pipe.nlp.success, pipe.nlp.wall_time, pipe.nlp.fun,
+                     pipe.t_f))
+        print(f"IPOPT pipeline: final mesh {len(pipe.degrees)} intervals, {pipe.n_points} LG points, "
+              f"{sum(h['iterations'] for h in pipe.history)} iterations over all meshes; dense check worst "
+              f"relative violation {worst_violation(pipe.verification):.2e}")
+        pipe.x = pipe.z
+        pipe.fun = pipe.nlp.fun
+        others.append(("whole IPOPT pipeline", pipe))
     print(f"\nfinal mesh: {len(res.degrees)} intervals, {res.n_points} LG points, {tr.n_var} variables; "
           f"SCP total over all meshes {sum(h['iterations'] for h in res.history)} iterations, {t_scp:.1f} s")
     print(f"{'solver':26s}{'iterations':>11s}{'success':>9s}{'wall (s)':>10s}{'aleph (km)':>13s}{'t_f (s)':>10s}")
     for name, it, ok, wall, f, tf in rows:
         print(f"{name:26s}{it:>11d}{str(bool(ok)):>9s}{wall:>10.1f}{-f * 100:>13.5f}{tf:>10.3f}")
-    for label, other in (("same start", ip), ("from SCP optimum", ip_w)):
+    for label, other in others:
         rel = abs(res.nlp.fun - other.fun) / abs(other.fun)
+        dz = f"max |z difference| {np.max(np.abs(res.z - other.x)):.1e}" if other.x.size == res.z.size else "other mesh"
         print(f"relative difference SCP vs IPOPT ({label}): {rel:.2e} "
-              f"(acceptance 1e-4: {'met' if rel <= 1e-4 else 'NOT met'}); "
-              f"max |z difference| {np.max(np.abs(res.z - other.x)):.1e}")
+              f"(acceptance 1e-4: {'met' if rel <= 1e-4 else 'NOT met'}); {dz}")
     ver = res.verification
     print(f"dense re-simulation of the SCP control (dt 0.02 s): t_s {ver['t_s']:.3f} s, "
           f"R_g {ver['x_f'][P.ALEPH] / 1e3:.4f} km, R_h {ver['x_f'][P.R] / 1e3:.4f} km, worst relative violation "
