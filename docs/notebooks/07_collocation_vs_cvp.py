@@ -71,3 +71,38 @@ for (x0, X, U, t, dt) in lg.unpack(r_sqp.x):
 ax.set_xlabel("t"); ax.set_ylabel("u"); ax.legend()
 fig.tight_layout()
 print("SCP iterations:", r_scp.nit, "| SQP iterations:", r_sqp.nit)
+
+# %% [markdown]
+# ## What happens between the collocation points
+#
+# Eq. (14) imposes path constraints only *at* the LG points. On an arc that rides a bound the
+# state and control polynomials can overshoot it in between, and a dense re-simulation sees
+# that. Here the LQ problem min 1/2 int (x^2 + u^2) dt, x' = u, x(0) = 1, with the state bound
+# x >= 0.7: the optimum decays onto the bound near the end and rides it. With `path_checks=True` the bound
+# is imposed also at the midpoints between the LG points and at each interval's end (the
+# "check points" `sqpglide reproduce` adds where the SUGV's dense check fails).
+
+# %%
+from sqpglide.ocp import OCP, PathConstraint
+from sqpglide.collocation.mesh import evaluate_polynomials
+
+
+def lq_with_bound():
+    dyn = lambda x, u, t: np.stack([u[..., 0], 0.5 * (x[..., 0] ** 2 + u[..., 0] ** 2)], axis=-1)
+    return OCP(dynamics=dyn, x0=[1.0, 0.0], t_max=1.0, u_lower=[-10.0], u_upper=[10.0],
+               objective=lambda xf, tf: xf[1], quadrature=(1,),
+               path=(PathConstraint("x", lambda x, u, t: x[..., 0], lower=0.7),))
+
+
+tt = np.linspace(0, 1, 2001)
+fig, ax = plt.subplots(figsize=(7, 3.5))
+for checks, style in ((False, "-"), (True, "--")):
+    tr_b = LGTranscription(lq_with_bound(), np.linspace(0, 1, 6), 4, path_checks=checks)
+    r_b = scp_sparse(tr_b, tr_b.initial_guess(u_const=[0.0]))
+    xb = evaluate_polynomials(tr_b, r_b.x, tt)[0][:, 0]
+    print(f"check points {checks!s:5s}: J = {r_b.fun:.8f}, worst dip below the bound between "
+          f"LG points {max(0.0, 0.7 - xb.min()):.1e}")
+    ax.plot(tt, xb - 0.7, style, label=f"check points: {checks}")
+ax.axhline(0.0, color="k", lw=0.8)
+ax.set_xlim(0.75, 1.0); ax.set_ylim(-1.5e-4, 3e-4); ax.set_xlabel("t"); ax.set_ylabel("x - 0.7"); ax.legend()
+fig.tight_layout()
