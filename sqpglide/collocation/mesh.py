@@ -125,7 +125,7 @@ def transfer(old: LGTranscription, z_old, new: LGTranscription, how: str = "poly
     return z
 
 
-def _history_row(refinement: int, tr: LGTranscription, res, errs, **extra) -> dict:
+def history_row(refinement: int, tr: LGTranscription, res, errs, **extra) -> dict:
     """One row of a mesh history: mesh size, error estimate and the solve's outcome."""
     return {"refinement": refinement, "intervals": len(tr.degrees), "points": int(sum(tr.degrees)),
             "variables": int(tr.n_var), "max_error": float(np.max(errs)), "objective": float(res.fun),
@@ -157,7 +157,7 @@ def solve_hp(ocp, mesh=(0.0, 1.0), degrees=3, tol: float = 1e-6, max_refinements
     for it in range(max_refinements + 1):
         res = solve(tr, z)
         errs = interval_errors(tr, res.x)
-        history.append(_history_row(it, tr, res, errs))
+        history.append(history_row(it, tr, res, errs))
         if progress is not None:
             progress(history[-1])
         if errs.max() <= tol or sum(degrees) >= max_points or it == max_refinements:

@@ -9,7 +9,7 @@ from scipy.optimize import OptimizeResult
 
 from ..ocp import OCP
 from ..verify import DENSE_DT, dense_verify
-from .mesh import _history_row, evaluate_polynomials, solve_hp, transfer
+from .mesh import evaluate_polynomials, history_row, solve_hp, transfer
 from .transcription import LGTranscription
 
 
@@ -111,7 +111,7 @@ def solve_collocation(ocp: OCP, *, mesh=None, degrees=4, n_intervals: int = 300,
     ver = dense_verify(ocp, lambda t: evaluate_polynomials(tr, res.x, t)[1], dense_dt)
     z_start = None                           # the initial guess of the final mesh's solve
     checks = [False] * len(degs)
-    for extra in range(int(feasibility_refinements)):
+    for _ in range(int(feasibility_refinements)):
         ks = violated_intervals(tr, res.x, ver, feasibility_tol)
         if ks.size == 0:
             break
@@ -123,7 +123,7 @@ def solve_collocation(ocp: OCP, *, mesh=None, degrees=4, n_intervals: int = 300,
         tr = new_tr
         errs = interval_errors(tr, res.x)
         ver = dense_verify(ocp, lambda t: evaluate_polynomials(tr, res.x, t)[1], dense_dt)
-        history.append(_history_row(len(history), tr, res, errs, kind="dense-violation checks/splits",
+        history.append(history_row(len(history), tr, res, errs, kind="dense-violation checks/splits",
                                     checked_intervals=int(n_new), split_intervals=int(n_split)))
         if progress is not None:
             progress(history[-1])
