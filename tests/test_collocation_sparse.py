@@ -206,6 +206,12 @@ def test_check_points_enter_the_sparse_jacobian_and_the_ipopt_rows():
     assert np.allclose(G, np.r_[e["ceq"], e["cin"]], atol=1e-10)
 
 
+def test_path_checks_are_validated():
+    with pytest.raises(ValueError, match="path_checks"):
+        LGTranscription(range_ocp(), np.linspace(0, 1, 5), 3, path_checks=[True, False])
+    assert LGTranscription(range_ocp(), np.linspace(0, 1, 5), 3, path_checks=True).n_check_points == 4 * 5
+
+
 def test_check_points_hold_the_bound_between_the_lg_points():
     from sqpglide.collocation.mesh import evaluate_polynomials
     t = np.linspace(0, 1, 4001)

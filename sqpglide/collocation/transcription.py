@@ -61,7 +61,11 @@ class LGTranscription:
         self.i_tf = i if self.free_time else None
         self.n_var = i + (1 if self.free_time else 0)
         self.fd_step = fd_step
-        checks = np.broadcast_to(np.asarray(path_checks, dtype=bool), (s.size - 1,))
+        checks = np.asarray(path_checks, dtype=bool)
+        if checks.ndim > 1 or checks.size not in (1, s.size - 1):
+            raise ValueError(f"path_checks: one flag for all intervals or one per interval ({s.size - 1}), "
+                             f"got {checks.size}")
+        checks = np.broadcast_to(checks.ravel(), (s.size - 1,))
         self.path_checks = [bool(c) for c in checks] if ocp.path else [False] * (s.size - 1)
         self.checks = [check_matrices(c) if on else None for c, on in zip(self.colloc, self.path_checks)]
         self._cache = None
