@@ -257,3 +257,16 @@ def test_solve_collocation_takes_any_nlp_solver_and_both_reach_the_same_optimum(
     assert a.nlp.fun == pytest.approx(b.nlp.fun, rel=1e-7)
     assert a.degrees == b.degrees and a.transcription.path_checks == b.transcription.path_checks
     assert any(b.transcription.path_checks)         # the dense check did add check points
+
+
+def test_initial_guess_from_a_control_history():
+    """A callable control: the same guess as the constant one when it is constant, and for a
+    varying one the LG-point controls follow it and the states satisfy the dynamics."""
+    ocp = cstr_ocp()
+    tr = LGTranscription(ocp, np.linspace(0, 1, 33), 5)
+    assert np.allclose(tr.initial_guess(control=lambda t: np.full(np.size(t), 0.7)), tr.initial_guess(u_const=[0.7]))
+    law = lambda t: 0.5 + 0.3 * np.sin(3 * np.asarray(t))
+    z = tr.initial_guess(control=law)
+    for (_, _, U, t, _) in tr.unpack(z):
+        assert np.allclose(U[:, 0], np.clip(law(t), ocp.u_lower[0], ocp.u_upper[0]))
+    assert np.max(np.abs(tr.evaluate(z)["ceq"])) < 1e-4

@@ -81,7 +81,8 @@ def solve_collocation(ocp: OCP, *, mesh=None, degrees=4, n_intervals: int = 300,
 
     Initial mesh: ``mesh`` (fractions of t_f) or :func:`graded_mesh` (``n_intervals`` equal
     intervals, the first graded for the release transient), each interval with ``degrees`` LG
-    points.  Initial guess: the control held at ``u_guess`` (default: mid-box),
+    points.  Initial guess: the control held at ``u_guess`` (default: mid-box; a callable
+    ``u_guess(t)`` is used as a control history, e.g. a CVP solution's),
     states from one forward simulation, t_f = ``t_guess``.  Refinement: :func:`.mesh.refine`
     until every interval's estimated error is below ``tol``, ``max_points`` or
     ``max_refinements``; each new mesh starts from the previous control re-simulated.
@@ -97,7 +98,7 @@ def solve_collocation(ocp: OCP, *, mesh=None, degrees=4, n_intervals: int = 300,
     mesh = graded_mesh(n_intervals, n_graded, chi, graded_until) if mesh is None else np.asarray(mesh, dtype=float)
     degs = list(np.broadcast_to(np.asarray(degrees, dtype=int), (mesh.size - 1,)))
     tr0 = LGTranscription(ocp, mesh, degs, t_guess=t_guess)
-    z0 = tr0.initial_guess(u_const=u_guess)
+    z0 = tr0.initial_guess(control=u_guess) if callable(u_guess) else tr0.initial_guess(u_const=u_guess)
     from .mesh import interval_errors
     from .scp_sparse import scp_sparse
     if solve is None:

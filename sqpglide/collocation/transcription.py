@@ -120,10 +120,17 @@ class LGTranscription:
             lo[self.i_tf], hi[self.i_tf] = 1e-3, 1.0
         return [(None if not np.isfinite(a) else float(a), None if not np.isfinite(b) else float(b)) for a, b in zip(lo, hi)]
 
-    def initial_guess(self, u_const=None, t_f=None):
-        """Controls constant, states from one forward RK4 pass, t_f as given (or t_guess)."""
+    def initial_guess(self, u_const=None, t_f=None, control=None):
+        """States from one forward RK4 pass, t_f as given (or t_guess); controls held at
+        ``u_const`` (default: mid-box), or ``control(t)`` -> (n,) or (n, n_u), e.g. the control
+        of a CVP solution (clipped to the box)."""
         ocp = self.ocp
         u = np.asarray(0.5 * (ocp.u_lower + ocp.u_upper) if u_const is None else u_const, dtype=float)
+
+        def u_at(t):
+            if control is None:
+                return np.tile(u, (np.size(t), 1))
+            return np.clip(np.asarray(control(t), dtype=float).reshape(np.size(t), ocp.n_u), ocp.u_lower, ocp.u_upper)
         tf = self.t_guess if t_f is None else float(t_f)
         z = np.zeros(self.n_var)
         if self.free_time:
@@ -131,14 +138,14 @@ class LGTranscription:
         n = 2000
         h = tf / n
         X = ocp.integrate(ocp.x0[None], np.zeros(1), np.array([h]), np.array([n]),
-                          np.tile(u, (1, 2 * n + 1, 1)))[0]
+                          u_at(0.5 * h * np.arange(2 * n + 1))[None])[0]
         tgrid = h * np.arange(n + 1)
         for k, ((st, Xs, Us), c) in enumerate(zip(self.layout, self.colloc)):
             dt = (self.s[k + 1] - self.s[k]) * tf
             t = tf * self.s[k] + (c["tau"] + 1) * dt / 2
             Xk = np.stack([np.interp(t, tgrid, X[:, i]) for i in range(ocp.n_x)], axis=1)
             z[Xs] = (Xk / ocp.x_scale).ravel()
-            z[Us] = np.tile(u / ocp.u_scale, t.size)
+            z[Us] = (u_at(t) / ocp.u_scale).ravel()
             if st is not None:
                 x0 = np.array([np.interp(tf * self.s[k], tgrid, X[:, i]) for i in range(ocp.n_x)])
                 z[st] = x0 / ocp.x_scale
