@@ -1,15 +1,16 @@
 """Does the collocation optimum bound the CVP optimum?  Collocation started from a CVP solution.
 
-    python studies/collocation_from_cvp.py [--airframe thesis_polar_k0089] [--maxiter 300]
+    python studies/collocation_from_cvp.py [--airframe thesis_polar_k0089] [--maxiter 300] [--starts cvp,default]
 
 The PCHIP controls of a CVP grid are a subset of what the LG collocation can represent, so from
 the CVP optimum's control the collocation can only gain (up to its discretization error).
 This study solves the densely constrained CVP on the exponential grid with chi = 400
 (``nonuniform_N20_chi400`` of ``sqpglide reproduce``), then the hp collocation of ``reproduce``
-twice -- from its default guess (the elevator held at 5 deg) and from the CVP control and stop
-time -- and prints objective, stop time and the dense check of all three.  On an airframe with
-several local optima the default guess can end in a poorer one; the CVP start shows whether
-the bound holds within the same basin.
+from the CVP control and stop time and from its default guess (the elevator held at 5 deg),
+and prints objective, stop time and the dense check of each (``--starts`` picks the starts; on
+``thesis_polar_k0089`` the default start ends in a poor local optimum whose dense-check rounds
+take more than ten minutes each).  On an airframe with several local optima the default guess
+can end in a poorer one; the CVP start shows whether the bound holds within the same basin.
 """
 import argparse
 import time
@@ -37,7 +38,11 @@ def main():
     ap = argparse.ArgumentParser()
     ap.add_argument("--airframe", default="thesis_polar_k0089")
     ap.add_argument("--maxiter", type=int, default=300, help="SQP iterations of the CVP solve")
+    ap.add_argument("--starts", default="cvp,default", help="collocation starts, in order: cvp, default")
     args = ap.parse_args()
+    starts = [x.strip() for x in args.starts.split(",") if x.strip()]
+    if not starts or any(x not in ("cvp", "default") for x in starts):
+        ap.error("--starts: a comma-separated list of cvp, default")
     sc = get_scenario("thesis")
     ocp = range_ocp(args.airframe, sc)
     t0 = time.perf_counter()
@@ -46,8 +51,9 @@ def main():
     w_cvp = time.perf_counter() - t0
     runs = []
     guess = simulate(args.airframe, 5 * DEG, sc)
-    for name, u_guess, t_guess in (("collocation, default guess", [5 * DEG], float(guess.t_s)),
-                                   ("collocation, from the CVP control", cvp.control, float(cvp.t_s))):
+    options = {"default": ("collocation, default guess", [5 * DEG], float(guess.t_s)),
+               "cvp": ("collocation, from the CVP control", cvp.control, float(cvp.t_s))}
+    for name, u_guess, t_guess in (options[x] for x in starts):
         t0 = time.perf_counter()
         res = solve_collocation(ocp, u_guess=u_guess, t_guess=t_guess, n_intervals=40, degrees=4,
                                 max_refinements=1, max_points=8000,
