@@ -1,5 +1,4 @@
 """Every teaching notebook runs top to bottom (fast mode); a failing cell fails the suite."""
-import os
 from pathlib import Path
 
 import jupytext

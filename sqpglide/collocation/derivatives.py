@@ -120,7 +120,7 @@ def sparse_jacobian(tr, z, h: float = 1e-6):
     """Objective gradient and sparse (CSR) Jacobians of ceq and cin, in evaluate's order."""
     ocp = tr.ocp
     nx, nu = ocp.n_x, ocp.n_u
-    xs, us = ocp.x_scale, ocp.u_scale
+    xs = ocp.x_scale
     tmax = ocp.t_max
     z = np.asarray(z, dtype=float)
     base = tr.evaluate(z)
@@ -143,7 +143,6 @@ def sparse_jacobian(tr, z, h: float = 1e-6):
     ri, ci, vi = [], [], []            # inequality triplets
     row_e = 0
     row_i = 0
-    n_path = len(ocp.path)
     dxf = {}                           # d x_f / d z, as {column: vector (nx,)} accumulated
     for k, ((st, Xs, Us), c) in enumerate(zip(tr.layout, tr.colloc)):
         N = tr.degrees[k]

@@ -328,7 +328,7 @@ class CVPTranscription:
         ocp = self.ocp
         base = self.evaluate(z)
         U, S = self.split(z)
-        N, nu, nd, M = self.nodes.size, ocp.n_u, self.dyn.size, self.M
+        nu, nd, M = ocp.n_u, self.dyn.size, self.M
         h = self.fd_step * np.maximum(1.0, np.abs(z))
         # which (variable, interval) pairs to integrate
         per_interval = {j: [] for j in range(M)}
