@@ -106,6 +106,11 @@ def _cvp_runner(grid: str, N: int, chi: float | None = None, samples: str = "nod
     return run
 
 
+#: the collocation run's mesh settings (``--colloc-*`` override them); studies start from these
+COLLOCATION = {"n_intervals": 40, "degrees": 4, "max_refinements": 1, "max_points": 8000,
+               "feasibility_refinements": 4}
+
+
 def run_collocation(af, sc, args=None, progress=None) -> tuple[dict, object]:
     """hp LG collocation (the GPOPS comparator of Tables 4.6/4.7), verified densely."""
     from .collocation.solve import solve_collocation
@@ -125,10 +130,11 @@ def run_collocation(af, sc, args=None, progress=None) -> tuple[dict, object]:
         if progress is not None and h["iter"] % 10 == 0:
             progress(f"        SCP iteration {h['iter']}: violation {h['cv']:.1e}, step {h['step']:.1e}")
     t0 = time.perf_counter()
-    res = solve_collocation(ocp, u_guess=[de0], t_guess=t_guess, n_intervals=getattr(args, "colloc_intervals", 40),
-                            degrees=4,
-                            max_refinements=getattr(args, "colloc_refinements", 1), max_points=8000,
-                            feasibility_refinements=getattr(args, "colloc_splits", 4),
+    settings = dict(COLLOCATION,
+                    n_intervals=getattr(args, "colloc_intervals", COLLOCATION["n_intervals"]),
+                    max_refinements=getattr(args, "colloc_refinements", COLLOCATION["max_refinements"]),
+                    feasibility_refinements=getattr(args, "colloc_splits", COLLOCATION["feasibility_refinements"]))
+    res = solve_collocation(ocp, u_guess=[de0], t_guess=t_guess, **settings,
                             scp_options={"qp_solver": getattr(args, "qp_solver", "clarabel")},
                             progress=mesh_row, callback=it_row)
     wall = time.perf_counter() - t0
@@ -144,8 +150,8 @@ def run_collocation(af, sc, args=None, progress=None) -> tuple[dict, object]:
              mesh_intervals=len(res.degrees), mesh_points=res.n_points, n_variables=int(res.transcription.n_var),
              mesh_max_error=float(np.max(res.errors)), mesh_history=res.history,
              mesh_degrees_histogram={int(k): int(v) for k, v in zip(*np.unique(res.degrees, return_counts=True))},
-             nlp_solver="scp_sparse", checked_intervals=int(res.extra["checked_intervals"]),
-             constraint_samples=f"LG points; check points in {res.extra['checked_intervals']} of "
+             nlp_solver="scp_sparse", checked_intervals=res.n_checked_intervals,
+             constraint_samples=f"LG points; check points in {res.n_checked_intervals} of "
                                 f"{len(res.degrees)} intervals")
     return s, tr
 

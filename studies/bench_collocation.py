@@ -19,6 +19,7 @@ from sqpglide.collocation.mesh import transfer
 from sqpglide.collocation.solve import graded_mesh, solve_collocation
 from sqpglide.model import params as P
 from sqpglide.range_problem import range_ocp
+from sqpglide.reproduce import COLLOCATION
 from sqpglide.simulate import simulate
 from sqpglide.verify import worst_violation
 
@@ -27,9 +28,9 @@ DEG = np.pi / 180
 
 def main():
     ap = argparse.ArgumentParser()
-    ap.add_argument("--intervals", type=int, default=40)
-    ap.add_argument("--degree", type=int, default=4)
-    ap.add_argument("--refinements", type=int, default=1)
+    ap.add_argument("--intervals", type=int, default=COLLOCATION["n_intervals"])
+    ap.add_argument("--degree", type=int, default=COLLOCATION["degrees"])
+    ap.add_argument("--refinements", type=int, default=COLLOCATION["max_refinements"])
     ap.add_argument("--airframe", default="reference")
     ap.add_argument("--cold", action="store_true",
                     help="start IPOPT from the constant-elevator guess instead of the SCP's last start")
@@ -40,9 +41,11 @@ def main():
     args = ap.parse_args()
     ocp = range_ocp(args.airframe)
     guess = simulate(args.airframe, 5 * DEG)
+    # the collocation run of `sqpglide reproduce`, with the mesh options of this script
+    settings = dict(COLLOCATION, u_guess=[5 * DEG], t_guess=guess.t_s, n_intervals=args.intervals,
+                    degrees=args.degree, max_refinements=args.refinements)
     t0 = time.perf_counter()
-    res = solve_collocation(ocp, u_guess=[5 * DEG], t_guess=guess.t_s, n_intervals=args.intervals,
-                            degrees=args.degree, max_refinements=args.refinements, max_points=8000,
+    res = solve_collocation(ocp, **settings,
                             progress=lambda h: print(f"  mesh {h['refinement']}: {h['intervals']} intervals, "
                                                      f"{h['points']} points, {h['iterations']} SCP iterations, "
                                                      f"{h['wall_time_s']:.1f} s, aleph {-h['objective'] * 100:.5f} km, "
@@ -70,8 +73,7 @@ def main():
             r = solve_ipopt(tr_, z_, warm=not first[0])
             first[0] = False
             return r
-        pipe = solve_collocation(ocp, u_guess=[5 * DEG], t_guess=guess.t_s, n_intervals=args.intervals,
-                                 degrees=args.degree, max_refinements=args.refinements, max_points=8000, solve=ipopt,
+        pipe = solve_collocation(ocp, **settings, solve=ipopt,
                                  progress=lambda h: print(f"  IPOPT pipeline, mesh {h['refinement']}: "
                                                           f"{h['intervals']} intervals, {h['points']} points, "
                                                           f"{h['iterations']} iterations, {h['wall_time_s']:.1f} s, "
@@ -81,9 +83,7 @@ def main():
         print(f"IPOPT pipeline: final mesh {len(pipe.degrees)} intervals, {pipe.n_points} LG points, "
               f"{sum(h['iterations'] for h in pipe.history)} iterations over all meshes; dense check worst "
               f"relative violation {worst_violation(pipe.verification):.2e}")
-        pipe.x = pipe.z
-        pipe.fun = pipe.nlp.fun
-        others.append(("whole IPOPT pipeline", pipe))
+        others.append(("whole IPOPT pipeline", pipe.nlp))
     print(f"\nfinal mesh: {len(res.degrees)} intervals, {res.n_points} LG points, {tr.n_var} variables; "
           f"SCP total over all meshes {sum(h['iterations'] for h in res.history)} iterations, {t_scp:.1f} s")
     print(f"{'solver':26s}{'iterations':>11s}{'success':>9s}{'wall (s)':>10s}{'aleph (km)':>13s}{'t_f (s)':>10s}")

@@ -22,6 +22,7 @@ from sqpglide.cvp import make_grid
 from sqpglide.cvp.solve import solve_cvp
 from sqpglide.model import params as P
 from sqpglide.range_problem import range_ocp
+from sqpglide.reproduce import COLLOCATION
 from sqpglide.simulate import simulate
 from sqpglide.vehicle import get_scenario
 from sqpglide.verify import worst_violation
@@ -55,8 +56,7 @@ def main():
                "cvp": ("collocation, from the CVP control", cvp.control, float(cvp.t_s))}
     for name, u_guess, t_guess in (options[x] for x in starts):
         t0 = time.perf_counter()
-        res = solve_collocation(ocp, u_guess=u_guess, t_guess=t_guess, n_intervals=40, degrees=4,
-                                max_refinements=1, max_points=8000,
+        res = solve_collocation(ocp, u_guess=u_guess, t_guess=t_guess, **COLLOCATION,
                                 progress=lambda h: print(f"  {name}: mesh {h['refinement']}, {h['points']} points, "
                                                          f"{h['iterations']} iterations, "
                                                          f"R_aleph {-h['objective'] * 100:.4f} km", flush=True))

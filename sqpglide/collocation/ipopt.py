@@ -15,6 +15,19 @@ import numpy as np
 from scipy.optimize import OptimizeResult
 
 
+def _bound_rows(ocp, sym, pts) -> list:
+    """Path-constraint rows at the points ``pts`` [(x, u, t), ...] in ``evaluate``'s order:
+    per constraint all lower-bound rows, then all upper-bound rows."""
+    rows = []
+    for q, pc in enumerate(ocp.path):
+        v = [sym["path"][q](*p) for p in pts]
+        if np.isfinite(pc.lower):
+            rows += [(vi - pc.lower) / pc.scale for vi in v]
+        if np.isfinite(pc.upper):
+            rows += [(pc.upper - vi) / pc.scale for vi in v]
+    return rows
+
+
 def build_nlp(tr):
     """(z, f, g, lbg, ubg) CasADi expressions of the collocation NLP, rows as in ``evaluate``."""
     import casadi as ca
@@ -47,12 +60,7 @@ def build_nlp(tr):
             eq.append((z[nxt.start:nxt.stop] * ca.DM(xs) - x_end) / ca.DM(xs))
         else:
             xf = x_end
-        for q, pc in enumerate(ocp.path):                                    # (14)
-            v = [sym["path"][q](X[i], U[i], t[i]) for i in range(N)]
-            if np.isfinite(pc.lower):
-                ineq.extend([(vi - pc.lower) / pc.scale for vi in v])
-            if np.isfinite(pc.upper):
-                ineq.extend([(pc.upper - vi) / pc.scale for vi in v])
+        ineq += _bound_rows(ocp, sym, [(X[i], U[i], t[i]) for i in range(N)])   # (14)
         if ocp.stop is not None:
             ineq.extend([sym["stop"](X[i]) / ocp.stop_scale for i in range(N)])
     for k, ch in enumerate(tr.checks):                                       # check points
@@ -66,12 +74,7 @@ def build_nlp(tr):
         U = [z[Us.start + i * nu: Us.start + (i + 1) * nu] * ca.DM(us) for i in range(N)]
         pts = [(sum(ch["Lx"][a, j] * S[j] for j in range(N + 1)), sum(ch["Lu"][a, i] * U[i] for i in range(N)),
                 tf * tr.s[k] + (ch["tau"][a] + 1) * dt / 2) for a in range(ch["tau"].size)]
-        for q, pc in enumerate(ocp.path):
-            v = [sym["path"][q](*p) for p in pts]
-            if np.isfinite(pc.lower):
-                ineq.extend([(vi - pc.lower) / pc.scale for vi in v])
-            if np.isfinite(pc.upper):
-                ineq.extend([(pc.upper - vi) / pc.scale for vi in v])
+        ineq += _bound_rows(ocp, sym, pts)
     if ocp.stop is not None:
         eq.append(sym["stop"](xf) / ocp.stop_scale)
     f = sym["objective"](xf, tf) / ocp.objective_scale

@@ -61,6 +61,11 @@ class CollocationResult:
     def n_points(self) -> int:
         return int(sum(self.degrees))
 
+    @property
+    def n_checked_intervals(self) -> int:
+        """Intervals of the final mesh with check points (path constraints between LG points)."""
+        return int(sum(self.transcription.path_checks))
+
     def control(self, t):
         """The collocated control (each interval's Lagrange polynomial), clipped to its box."""
         return evaluate_polynomials(self.transcription, self.z, t)[1]
@@ -130,7 +135,7 @@ def solve_collocation(ocp: OCP, *, mesh=None, degrees=4, n_intervals: int = 300,
             progress(history[-1])
     wall = time.perf_counter() - t0
     return CollocationResult(tr, res, np.asarray(res.x), mesh, degs, errs, history, tr._tf(res.x), ver, wall,
-                             extra={"z_start_final": z_start, "checked_intervals": int(sum(tr.path_checks))})
+                             extra={"z_start_final": z_start})
 
 
 def _feasibility_step(mesh, degs, checks, ks):

@@ -35,6 +35,19 @@ def check_matrices(c: dict) -> dict:
     return {"tau": tau, "Lx": lagrange_interp_matrix(c["support"], tau), "Lu": Lu}
 
 
+def path_rows(ocp: OCP, X, U, t) -> list:
+    """Scaled path-constraint rows at the points (X, U, t), >= 0 when satisfied: per
+    constraint (v - lower)/scale then (upper - v)/scale, finite bounds only."""
+    rows = []
+    for pc in ocp.path:
+        v = pc.fun(X, U, t)
+        if np.isfinite(pc.lower):
+            rows.append((v - pc.lower) / pc.scale)
+        if np.isfinite(pc.upper):
+            rows.append((pc.upper - v) / pc.scale)
+    return rows
+
+
 class LGTranscription:
     def __init__(self, ocp: OCP, mesh_fractions, degrees, t_guess: float | None = None, fd_step: float = 1e-7,
                  path_checks=False):
@@ -170,24 +183,14 @@ class LGTranscription:
                 ceq.append((parts[k + 1][0] - x_end) / ocp.x_scale)
             else:
                 xf = x_end
-            for pc in ocp.path:                                          # (14)
-                v = pc.fun(X, U, t)
-                if np.isfinite(pc.lower):
-                    cin.append((v - pc.lower) / pc.scale)
-                if np.isfinite(pc.upper):
-                    cin.append((pc.upper - v) / pc.scale)
+            cin += path_rows(ocp, X, U, t)                               # (14)
             if ocp.stop is not None:
                 cin.append(ocp.stop(X) / ocp.stop_scale)
         if self.n_check_points:
             Xc, Uc, tc, kc = self.check_points(z, parts)
             for k in np.unique(kc):
                 sel = kc == k
-                for pc in ocp.path:
-                    v = pc.fun(Xc[sel], Uc[sel], tc[sel])
-                    if np.isfinite(pc.lower):
-                        cin.append((v - pc.lower) / pc.scale)
-                    if np.isfinite(pc.upper):
-                        cin.append((pc.upper - v) / pc.scale)
+                cin += path_rows(ocp, Xc[sel], Uc[sel], tc[sel])
         tf = self._tf(z)
         if ocp.stop is not None:
             ceq.append(np.atleast_1d(ocp.stop(xf) / ocp.stop_scale))
