@@ -50,7 +50,9 @@ def _cmd_airframe(args) -> int:
     from .vehicle import get_airframe
     af = get_airframe(args.airframe)
     d = af.to_dict()
-    return _emit(args, d, [f"airframe {af.name}: {af.description}"] + [f"  {k:9s} {v: .8g}" for k, v in d.items()])
+    return _emit(
+        args, d, [f"airframe {af.name}: {af.description}"] + [f"  {k:9s} {v: .8g}" for k, v in d.items()]
+    )
 
 
 def _cmd_guidance(args) -> int:
@@ -64,11 +66,18 @@ def _cmd_guidance(args) -> int:
     r = simulate_guidance(args.range_km * 1e3, args.controller, af, sc)
     s = r.summary()
     s["airframe"] = af.name
-    return _emit(args, s, [
-        f"{args.controller} to {args.range_km:g} km, airframe {af.name}",
-        f"  R_h = {s['R_h_km']:.3f} km at t_s = {s['t_s']:.2f} s, terminal error {s['terminal_error_m']:.2f} m",
-        f"  RMSE {s['RMSE']:.4f} deg, ISV {s['ISV']:.1f} deg^2 s, saturated {100 * s['saturated_fraction']:.1f} % "
-        f"of the time"])
+    return _emit(
+        args,
+        s,
+        [
+            f"{args.controller} to {args.range_km:g} km, airframe {af.name}",
+            f"  R_h = {s['R_h_km']:.3f} km at t_s = {s['t_s']:.2f} "
+            f"s, terminal error {s['terminal_error_m']:.2f} m",
+            f"  RMSE {s['RMSE']:.4f} deg, ISV {s['ISV']:.1f} deg^2 "
+            f"s, saturated {100 * s['saturated_fraction']:.1f} % "
+            f"of the time",
+        ],
+    )
 
 
 def _cmd_reproduce(args) -> int:
@@ -77,7 +86,10 @@ def _cmd_reproduce(args) -> int:
 
 
 def build_parser() -> argparse.ArgumentParser:
-    ap = _Parser(prog="sqpglide", description="SUGV range maximization: simulate, optimize, reproduce the thesis tables")
+    ap = _Parser(
+        prog="sqpglide",
+        description="SUGV range maximization: simulate, optimize, reproduce the thesis tables",
+    )
     sub = ap.add_subparsers(dest="command", required=True, parser_class=_Parser)
 
     s = sub.add_parser("simulate", help="uncontrolled flight with the elevator held constant")
@@ -108,13 +120,20 @@ def build_parser() -> argparse.ArgumentParser:
     r.add_argument("--scenario", default="thesis", help="shipped scenario name or TOML file")
     r.add_argument("--nlp-solver", default="sqpglide", choices=["sqpglide", "slsqp"],
                    help="NLP solver for the optimization runs (default: sqpglide)")
-    r.add_argument("--qp-solver", default="clarabel",
-                   help="QP backend of the SQP (default: clarabel; see docs/reproduction.md for why not osqp here)")
+    r.add_argument(
+        "--qp-solver",
+        default="clarabel",
+        help="QP backend of the SQP (default: clarabel; see docs/reproduction.md for why not osqp here)",
+    )
     r.add_argument("--maxiter", type=int, default=600, help="SQP iteration limit per run (default 600)")
     r.add_argument("--interp", default="pchip", choices=["pchip", "pchip_smooth", "linear", "constant"],
                    help="control interpolation of the CVP runs (default: pchip, Eqs. 4.52-4.57)")
-    r.add_argument("--colloc-intervals", type=int, default=40,
-                   help="equal mesh intervals (4 LG points each) the collocation run starts from (default 40)")
+    r.add_argument(
+        "--colloc-intervals",
+        type=int,
+        default=40,
+        help="equal mesh intervals (4 LG points each) the collocation run starts from (default 40)",
+    )
     r.add_argument("--colloc-refinements", type=int, default=1,
                    help="error-driven hp refinements of the collocation run (default 1)")
     r.add_argument("--colloc-splits", type=int, default=4,

@@ -103,7 +103,8 @@ def interpolate(t_nodes, U, t, kind: str = "pchip", eps: float | None = None) ->
     with nabla = t_j+1 - t_j (4.53).  It stays inside [min U, max U] on every
     interval, so nodal values inside a box give a control inside the box.
     ``kind="pchip_smooth"`` uses :func:`smooth_pchip_slopes` with ``eps``
-    (default 0.3 max|U| / mean interval, as the CVP transcription uses).  Returns shape (B, len(t)) for 2-D ``U`` and (len(t),) for 1-D ``U``.
+    (default 0.3 max|U| / mean interval, as the CVP transcription uses).  Returns shape
+    (B, len(t)) for 2-D ``U`` and (len(t),) for 1-D ``U``.
     """
     t_nodes = np.asarray(t_nodes, dtype=float)
     U_in = np.asarray(U, dtype=float)
@@ -125,7 +126,11 @@ def interpolate(t_nodes, U, t, kind: str = "pchip", eps: float | None = None) ->
                 D = pchip_slopes(t_nodes, U2)
             else:
                 if eps is None:
-                    eps = 0.3 * max(float(np.max(np.abs(U2))), 1e-12) / ((t_nodes[-1] - t_nodes[0]) / (t_nodes.size - 1))
+                    eps = (
+                        0.3
+                        * max(float(np.max(np.abs(U2))), 1e-12)
+                        / ((t_nodes[-1] - t_nodes[0]) / (t_nodes.size - 1))
+                    )
                 D = smooth_pchip_slopes(t_nodes, U2, eps)
             b0, b1, bt0, bt1 = hermite_basis(lam)
             out = b0 * U2[:, j] + b1 * U2[:, j + 1] + nab * (bt0 * D[:, j] + bt1 * D[:, j + 1])

@@ -91,7 +91,10 @@ class OCP:
         return np.array([i for i in range(self.n_x) if i not in self.quadrature], dtype=int)
 
     def integrate(self, x0, t0, dt, nsteps, u):
-        """Batched fixed-step RK4: x0 (B, n_x), t0/dt/nsteps (B,), u (B, 2 max(n) + 1, n_u) -> X (B, max(n)+1, n_x)."""
+        """Batched fixed-step RK4.
+
+        x0 (B, n_x), t0/dt/nsteps (B,), u (B, 2 max(n) + 1, n_u) -> X (B, max(n)+1, n_x).
+        """
         if self.integrator is not None:
             return self.integrator(x0, t0, dt, nsteps, u)
         return rk4_batch(self.dynamics, x0, t0, dt, nsteps, u)

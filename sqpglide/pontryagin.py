@@ -63,8 +63,13 @@ def costates(ocp: OCP, t, X, U) -> np.ndarray:
     lam = np.empty((t.size, n))
     e = 1e-7
     xf = X[-1]
-    grad = np.array([(ocp.objective(xf + e * np.eye(n)[i], t[-1]) - ocp.objective(xf - e * np.eye(n)[i], t[-1])) / (2 * e)
-                     for i in range(n)])
+    grad = np.array(
+        [
+            (ocp.objective(xf + e * np.eye(n)[i], t[-1]) - ocp.objective(xf - e * np.eye(n)[i], t[-1]))
+            / (2 * e)
+            for i in range(n)
+        ]
+    )
     lam[-1] = grad
 
     def rhs(l, x, u, tt):

@@ -88,20 +88,45 @@ def _cvp_runner(grid: str, N: int, chi: float | None = None, samples: str = "nod
         t0 = time.perf_counter()
         u0 = np.full(N, min(max(4.0 * DEG, sc.de_bounds[0]), sc.de_bounds[1]))
         solver = getattr(args, "nlp_solver", "sqpglide")
-        res = solve_cvp(ocp, nodes, u_guess=u0, nlp_solver=solver, qp_solver=getattr(args, "qp_solver", "clarabel"),
-                        kind=getattr(args, "interp", "pchip"), samples=samples, options=opts, callback=cb)
+        res = solve_cvp(
+            ocp,
+            nodes,
+            u_guess=u0,
+            nlp_solver=solver,
+            qp_solver=getattr(args, "qp_solver", "clarabel"),
+            kind=getattr(args, "interp", "pchip"),
+            samples=samples,
+            options=opts,
+            callback=cb,
+        )
         wall = time.perf_counter() - t0
         # the dense re-simulation (dt = 0.02 s) of the optimal control
         tr, s, viol, rel, feasible = _verified_summary(res.verification, af, sc)
-        s.update(name=f"{'uniform' if grid == 'uniform' else 'nonuniform'}_N{N}" + ("" if chi is None else f"_chi{chi:g}"),
-                 grid=grid, N=N, chi=chi, nodes=nodes.tolist(), de_nodes_deg=(res.U[:, 0] / DEG).tolist(),
-                 converged=bool(res.nlp.success), message=str(res.nlp.message),
-                 kkt=getattr(res.nlp, "kkt", None), nlp_max_constraint_violation=float(getattr(res.nlp, "maxcv", np.nan)),
-                 max_violation=viol, max_violation_relative=rel, feasible_dense=bool(feasible),
-                 iterations=int(getattr(res.nlp, "nit", 0)), nfev=int(res.nlp.nfev), wall_time_s=wall,
-                 t_s_nlp=res.t_s, nlp_solver=solver, constraint_samples=samples,
-                 n_constraint_rows=res.transcription.m_ineq, interpolation=res.transcription.kind,
-                 de_min_node_step_deg=float(min_node_step(res.U[:, 0])[0] / DEG))
+        s.update(
+            name=f"{'uniform' if grid == 'uniform' else 'nonuniform'}_N{N}"
+            + ("" if chi is None else f"_chi{chi:g}"),
+            grid=grid,
+            N=N,
+            chi=chi,
+            nodes=nodes.tolist(),
+            de_nodes_deg=(res.U[:, 0] / DEG).tolist(),
+            converged=bool(res.nlp.success),
+            message=str(res.nlp.message),
+            kkt=getattr(res.nlp, "kkt", None),
+            nlp_max_constraint_violation=float(getattr(res.nlp, "maxcv", np.nan)),
+            max_violation=viol,
+            max_violation_relative=rel,
+            feasible_dense=bool(feasible),
+            iterations=int(getattr(res.nlp, "nit", 0)),
+            nfev=int(res.nlp.nfev),
+            wall_time_s=wall,
+            t_s_nlp=res.t_s,
+            nlp_solver=solver,
+            constraint_samples=samples,
+            n_constraint_rows=res.transcription.m_ineq,
+            interpolation=res.transcription.kind,
+            de_min_node_step_deg=float(min_node_step(res.U[:, 0])[0] / DEG),
+        )
         return s, tr
     return run
 
@@ -130,10 +155,12 @@ def run_collocation(af, sc, args=None, progress=None) -> tuple[dict, object]:
         if progress is not None and h["iter"] % 10 == 0:
             progress(f"        SCP iteration {h['iter']}: violation {h['cv']:.1e}, step {h['step']:.1e}")
     t0 = time.perf_counter()
-    settings = dict(COLLOCATION,
-                    n_intervals=getattr(args, "colloc_intervals", COLLOCATION["n_intervals"]),
-                    max_refinements=getattr(args, "colloc_refinements", COLLOCATION["max_refinements"]),
-                    feasibility_refinements=getattr(args, "colloc_splits", COLLOCATION["feasibility_refinements"]))
+    settings = dict(
+        COLLOCATION,
+        n_intervals=getattr(args, "colloc_intervals", COLLOCATION["n_intervals"]),
+        max_refinements=getattr(args, "colloc_refinements", COLLOCATION["max_refinements"]),
+        feasibility_refinements=getattr(args, "colloc_splits", COLLOCATION["feasibility_refinements"]),
+    )
     res = solve_collocation(ocp, u_guess=[de0], t_guess=t_guess, **settings,
                             scp_options={"qp_solver": getattr(args, "qp_solver", "clarabel")},
                             progress=mesh_row, callback=it_row)
@@ -141,18 +168,33 @@ def run_collocation(af, sc, args=None, progress=None) -> tuple[dict, object]:
     tr, s, viol, rel, feasible = _verified_summary(res.verification, af, sc)
     ev = res.transcription.evaluate(res.z)
     xf = ev["x_f"]
-    s.update(name="collocation", converged=bool(res.nlp.success), message=str(res.nlp.message),
-             kkt=res.nlp.kkt, nlp_max_constraint_violation=float(res.nlp.maxcv),
-             max_violation=viol, max_violation_relative=rel, feasible_dense=bool(feasible),
-             iterations=int(sum(h["iterations"] for h in res.history)), scp_iterations=int(res.nlp.nit),
-             nfev=int(res.nlp.nfev), wall_time_s=wall, t_s_nlp=float(res.t_f),
-             R_g_km_nlp=float(xf[P.ALEPH] / 1e3), R_h_km_nlp=float(xf[P.R] / 1e3),
-             mesh_intervals=len(res.degrees), mesh_points=res.n_points, n_variables=int(res.transcription.n_var),
-             mesh_max_error=float(np.max(res.errors)), mesh_history=res.history,
-             mesh_degrees_histogram={int(k): int(v) for k, v in zip(*np.unique(res.degrees, return_counts=True))},
-             nlp_solver="scp_sparse", checked_intervals=res.n_checked_intervals,
-             constraint_samples=f"LG points; check points in {res.n_checked_intervals} of "
-                                f"{len(res.degrees)} intervals")
+    s.update(
+        name="collocation",
+        converged=bool(res.nlp.success),
+        message=str(res.nlp.message),
+        kkt=res.nlp.kkt,
+        nlp_max_constraint_violation=float(res.nlp.maxcv),
+        max_violation=viol,
+        max_violation_relative=rel,
+        feasible_dense=bool(feasible),
+        iterations=int(sum(h["iterations"] for h in res.history)),
+        scp_iterations=int(res.nlp.nit),
+        nfev=int(res.nlp.nfev),
+        wall_time_s=wall,
+        t_s_nlp=float(res.t_f),
+        R_g_km_nlp=float(xf[P.ALEPH] / 1e3),
+        R_h_km_nlp=float(xf[P.R] / 1e3),
+        mesh_intervals=len(res.degrees),
+        mesh_points=res.n_points,
+        n_variables=int(res.transcription.n_var),
+        mesh_max_error=float(np.max(res.errors)),
+        mesh_history=res.history,
+        mesh_degrees_histogram={int(k): int(v) for k, v in zip(*np.unique(res.degrees, return_counts=True))},
+        nlp_solver="scp_sparse",
+        checked_intervals=res.n_checked_intervals,
+        constraint_samples=f"LG points; check points in {res.n_checked_intervals} of "
+        f"{len(res.degrees)} intervals",
+    )
     return s, tr
 
 
@@ -173,7 +215,9 @@ def _progress(quiet: bool, msg: str):
 def run_reproduce(args) -> int:
     af = get_airframe(args.airframe)
     sc = get_scenario(args.scenario)
-    names = list(RUNS) + ["guidance"] if not args.only else [n.strip() for n in args.only.split(",") if n.strip()]
+    names = (
+        list(RUNS) + ["guidance"] if not args.only else [n.strip() for n in args.only.split(",") if n.strip()]
+    )
     unknown = [n for n in names if n not in RUNS and n != "guidance"]
     if unknown or not names:
         raise InputError(f"--only: unknown run name(s) {', '.join(unknown) or '(none given)'} "
@@ -205,16 +249,24 @@ def run_reproduce(args) -> int:
         flag = "" if name == "max_de" else (
             f", {'converged' if summary['converged'] else 'NOT converged'}, "
             f"{'feasible' if summary['feasible_dense'] else 'INFEASIBLE'} on the dense grid")
-        _progress(args.quiet, f"      done in {summary['wall_time_s']:.1f} s: R_h = {summary['R_h_km']:.3f} km{flag}")
+        _progress(
+            args.quiet,
+            f"      done in {summary['wall_time_s']:.1f} s: R_h = {summary['R_h_km']:.3f} km{flag}",
+        )
     thesis = thesis_tables()
     if with_guidance:
         from .guidance.report import format_guidance, run_guidance
-        _progress(args.quiet, "guidance: IA-SMC and PID-SMC, cases A (120 km) and B (125 km), reachable bands ...")
+
+        _progress(
+            args.quiet, "guidance: IA-SMC and PID-SMC, cases A (120 km) and B (125 km), reachable bands ..."
+        )
         g = run_guidance(af, sc, out, figures=not args.no_figures)
         print(format_guidance(g))
         print()
     if not names:
-        _progress(args.quiet, f"wrote {out / 'table_5_3.csv'}, {out / 'table_5_4.csv'}, {out / 'guidance.json'}")
+        _progress(
+            args.quiet, f"wrote {out / 'table_5_3.csv'}, {out / 'table_5_4.csv'}, {out / 'guidance.json'}"
+        )
         return 0
     t44 = comparison_table(runs, thesis["table_4_4_constraint_maxima"], T44_ROWS)
     t45 = comparison_table(runs, thesis["table_4_5_stopping_values"], T45_ROWS)
@@ -227,7 +279,9 @@ def run_reproduce(args) -> int:
     if "collocation" in by_name:
         # Tables 4.6/4.7: the thesis' GPOPS column against our collocation, its CVP column
         # (non-uniform N = 20) against ours, and our densely constrained CVP beside them
-        cmp_runs = [by_name[n] for n in ("collocation", "nonuniform_N20", "nonuniform_N20_chi400") if n in by_name]
+        cmp_runs = [
+            by_name[n] for n in ("collocation", "nonuniform_N20", "nonuniform_N20_chi400") if n in by_name
+        ]
         t46 = dict(thesis["table_4_6_gpops_vs_cvp_constraints"], columns=["collocation", "nonuniform_N20"])
         t47 = dict(thesis["table_4_7_gpops_vs_cvp_stopping"], columns=["collocation", "nonuniform_N20"])
         write_csv(out / "table_4_6.csv", *comparison_table(cmp_runs, t46, T44_ROWS))
@@ -253,6 +307,8 @@ def run_reproduce(args) -> int:
             pick = [n for n in ("collocation", "nonuniform_N20", "nonuniform_N20_chi400") if n in trajs]
             for f in plot_runs({n: trajs[n] for n in pick}, sc, out, prefix="fig_gpops_vs_cvp"):
                 _progress(args.quiet, f"wrote {f}")
-    written = ["table_4_4.csv", "table_4_5.csv"] + (["table_4_6.csv", "table_4_7.csv"] if gpops_vs_cvp else [])
+    written = ["table_4_4.csv", "table_4_5.csv"] + (
+        ["table_4_6.csv", "table_4_7.csv"] if gpops_vs_cvp else []
+    )
     _progress(args.quiet, "wrote " + ", ".join(str(out / w) for w in written + ["reproduce.json"]))
     return 0

@@ -62,7 +62,9 @@ def dense_verify(ocp: OCP, control, dt: float = DENSE_DT) -> dict:
         lo = float(pc.report(np.array(pc.lower))) if np.isfinite(pc.lower) else -np.inf
         hi = float(pc.report(np.array(pc.upper))) if np.isfinite(pc.upper) else np.inf
         worst = float(max(np.max(lo - rep, initial=0.0), np.max(rep - hi, initial=0.0), 0.0))
-        size = max(abs(b) for b in (lo, hi) if np.isfinite(b)) if (np.isfinite(lo) or np.isfinite(hi)) else 1.0
+        size = (
+            max(abs(b) for b in (lo, hi) if np.isfinite(b)) if (np.isfinite(lo) or np.isfinite(hi)) else 1.0
+        )
         i = int(np.argmax(np.maximum(lo - rep, rep - hi)))
         viol[pc.name] = {"max_violation": worst, "relative": worst / max(size, 1e-300), "unit": pc.unit,
                          "min": float(rep.min()), "max": float(rep.max()), "at_t": float(t[i]),

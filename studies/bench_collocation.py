@@ -3,10 +3,10 @@
     python studies/bench_collocation.py [--intervals 40] [--degree 4] [--refinements 1] [--ipopt-pipeline]
 
 Runs the hp collocation (the ``collocation`` run of ``sqpglide reproduce``) with our SCP, then
-hands the final mesh's NLP, from the initial guess the SCP's last solve started from, to IPOPT (exact Hessian, through
-CasADi; ``pip install 'sqpglide[check]'``).  Prints, for both: iterations, mesh size, wall time,
-objective (glide range aleph(t_s)), t_f, and the relative difference of the optima (acceptance:
-within 1e-4), plus the dense re-simulation check of the SCP optimum.
+hands the final mesh's NLP, from the initial guess the SCP's last solve started from, to IPOPT
+(exact Hessian, through CasADi; ``pip install 'sqpglide[check]'``).  Prints, for both:
+iterations, mesh size, wall time, objective (glide range aleph(t_s)), t_f, and the relative
+difference of the optima (acceptance: within 1e-4), plus the dense re-simulation check of the SCP optimum.
 """
 import argparse
 import time
@@ -45,11 +45,17 @@ def main():
     settings = dict(COLLOCATION, u_guess=[5 * DEG], t_guess=guess.t_s, n_intervals=args.intervals,
                     degrees=args.degree, max_refinements=args.refinements)
     t0 = time.perf_counter()
-    res = solve_collocation(ocp, **settings,
-                            progress=lambda h: print(f"  mesh {h['refinement']}: {h['intervals']} intervals, "
-                                                     f"{h['points']} points, {h['iterations']} SCP iterations, "
-                                                     f"{h['wall_time_s']:.1f} s, aleph {-h['objective'] * 100:.5f} km, "
-                                                     f"max error {h['max_error']:.1e}", flush=True))
+    res = solve_collocation(
+        ocp,
+        **settings,
+        progress=lambda h: print(
+            f"  mesh {h['refinement']}: {h['intervals']} intervals, "
+            f"{h['points']} points, {h['iterations']} SCP iterations, "
+            f"{h['wall_time_s']:.1f} s, aleph {-h['objective'] * 100:.5f} km, "
+            f"max error {h['max_error']:.1e}",
+            flush=True,
+        ),
+    )
     t_scp = time.perf_counter() - t0
     tr = res.transcription
     # IPOPT on the final mesh's NLP from the initial guess the SCP's last solve started from
@@ -73,33 +79,61 @@ def main():
             r = solve_ipopt(tr_, z_, warm=not first[0])
             first[0] = False
             return r
-        pipe = solve_collocation(ocp, **settings, solve=ipopt,
-                                 progress=lambda h: print(f"  IPOPT pipeline, mesh {h['refinement']}: "
-                                                          f"{h['intervals']} intervals, {h['points']} points, "
-                                                          f"{h['iterations']} iterations, {h['wall_time_s']:.1f} s, "
-                                                          f"aleph {-h['objective'] * 100:.5f} km", flush=True))
-        rows.append(("IPOPT pipeline, final mesh", pipe.nlp.nit, pipe.nlp.success, pipe.nlp.wall_time, pipe.nlp.fun,
-                     pipe.t_f))
+        pipe = solve_collocation(
+            ocp,
+            **settings,
+            solve=ipopt,
+            progress=lambda h: print(
+                f"  IPOPT pipeline, mesh {h['refinement']}: "
+                f"{h['intervals']} intervals, {h['points']} points, "
+                f"{h['iterations']} iterations, {h['wall_time_s']:.1f} s, "
+                f"aleph {-h['objective'] * 100:.5f} km",
+                flush=True,
+            ),
+        )
+        rows.append(
+            (
+                "IPOPT pipeline, final mesh",
+                pipe.nlp.nit,
+                pipe.nlp.success,
+                pipe.nlp.wall_time,
+                pipe.nlp.fun,
+                pipe.t_f,
+            )
+        )
         print(f"IPOPT pipeline: final mesh {len(pipe.degrees)} intervals, {pipe.n_points} LG points, "
               f"{sum(h['iterations'] for h in pipe.history)} iterations over all meshes; dense check worst "
               f"relative violation {worst_violation(pipe.verification):.2e}")
         others.append(("whole IPOPT pipeline", pipe.nlp))
     print(f"\nfinal mesh: {len(res.degrees)} intervals, {res.n_points} LG points, {tr.n_var} variables; "
           f"SCP total over all meshes {sum(h['iterations'] for h in res.history)} iterations, {t_scp:.1f} s")
-    print(f"{'solver':26s}{'iterations':>11s}{'success':>9s}{'wall (s)':>10s}{'aleph (km)':>13s}{'t_f (s)':>10s}")
+    print(
+        f"{'solver':26s}{'iterations':>11s}{'success':>9s}{'wall (s)':>10s}"
+        f"{'aleph (km)':>13s}{'t_f (s)':>10s}"
+    )
     for name, it, ok, wall, f, tf in rows:
         print(f"{name:26s}{it:>11d}{str(bool(ok)):>9s}{wall:>10.1f}{-f * 100:>13.5f}{tf:>10.3f}")
     for label, other in others:
         rel = abs(res.nlp.fun - other.fun) / abs(other.fun)
-        dz = f"max |z difference| {np.max(np.abs(res.z - other.x)):.1e}" if other.x.size == res.z.size else "other mesh"
+        dz = (
+            f"max |z difference| {np.max(np.abs(res.z - other.x)):.1e}"
+            if other.x.size == res.z.size
+            else "other mesh"
+        )
         print(f"relative difference SCP vs IPOPT ({label}): {rel:.2e} "
               f"(acceptance 1e-4: {'met' if rel <= 1e-4 else 'NOT met'}); {dz}")
     ver = res.verification
-    print(f"dense re-simulation of the SCP control (dt 0.02 s): t_s {ver['t_s']:.3f} s, "
-          f"R_g {ver['x_f'][P.ALEPH] / 1e3:.4f} km, R_h {ver['x_f'][P.R] / 1e3:.4f} km, worst relative violation "
-          f"{worst_violation(ver):.2e}")
+    print(
+        f"dense re-simulation of the SCP control (dt 0.02 s): t_s {ver['t_s']:.3f} s, "
+        f"R_g {ver['x_f'][P.ALEPH] / 1e3:.4f} km, R_h "
+        f"{ver['x_f'][P.R] / 1e3:.4f} km, worst relative violation "
+        f"{worst_violation(ver):.2e}"
+    )
     for k, v in ver["violations"].items():
-        print(f"  {k:6s} range [{v['min']:.4f}, {v['max']:.4f}] {v['unit']}, worst violation {v['max_violation']:.2e}")
+        print(
+            f"  {k:6s} range [{v['min']:.4f}, {v['max']:.4f}] "
+            f"{v['unit']}, worst violation {v['max_violation']:.2e}"
+        )
 
 
 if __name__ == "__main__":

@@ -26,8 +26,12 @@ def main():
     ap.add_argument("--maxiter", type=int, default=600)
     ap.add_argument("--qp-solver", default="clarabel")
     ap.add_argument("--airframe", default="reference")
-    ap.add_argument("--samples", default="nodes", choices=["nodes", "dense"],
-                    help="path-constraint samples (default: the CVP nodes, as in reproduce's thesis-grid runs)")
+    ap.add_argument(
+        "--samples",
+        default="nodes",
+        choices=["nodes", "dense"],
+        help="path-constraint samples (default: the CVP nodes, as in reproduce's thesis-grid runs)",
+    )
     args = ap.parse_args()
     ocp = range_ocp(args.airframe)
     nodes = make_grid("exponential", 0, ocp.t_max, args.N, args.chi)
@@ -38,9 +42,19 @@ def main():
         r = solve_cvp(ocp, nodes, u_guess=u0, nlp_solver=solver, qp_solver=args.qp_solver,
                       samples=args.samples, options={"maxiter": args.maxiter})
         wall = time.perf_counter() - t0
-        rows.append((solver, -r.nlp.fun * ocp.objective_scale / 1e3, r.nlp.nit, r.nlp.nfev, wall,
-                     bool(r.nlp.success), float(getattr(r.nlp, "maxcv", np.nan)), worst_violation(r.verification),
-                     r.t_s))
+        rows.append(
+            (
+                solver,
+                -r.nlp.fun * ocp.objective_scale / 1e3,
+                r.nlp.nit,
+                r.nlp.nfev,
+                wall,
+                bool(r.nlp.success),
+                float(getattr(r.nlp, "maxcv", np.nan)),
+                worst_violation(r.verification),
+                r.t_s,
+            )
+        )
     print(f"non-uniform CVP N={args.N}, chi={args.chi or 'Table 4.1'}, samples {args.samples}, airframe "
           f"{args.airframe}, maxiter {args.maxiter}, QP backend {args.qp_solver}")
     print(f"{'solver':10s} {'R_g (km)':>10s} {'t_s (s)':>9s} {'nit':>5s} {'nfev':>6s} {'wall (s)':>9s} "

@@ -56,8 +56,11 @@ def run(solver, p):
 
 def main():
     ap = argparse.ArgumentParser()
-    ap.add_argument("--backends", default="osqp,clarabel,daqp,quadprog",
-                    help="QP backends for sqpglide (osqp; clarabel = interior point; daqp/quadprog = active set)")
+    ap.add_argument(
+        "--backends",
+        default="osqp,clarabel,daqp,quadprog",
+        help="QP backends for sqpglide (osqp; clarabel = interior point; daqp/quadprog = active set)",
+    )
     ap.add_argument("--json", default=None, help="also write all rows to this JSON file")
     args = ap.parse_args()
     solvers = [f"sqpglide:{b}" for b in args.backends.split(",")] + ["slsqp", "trust-constr"]
@@ -67,15 +70,25 @@ def main():
     print(f"{'solver':22s} {'solved':>8s} {'median nit':>11s} {'median nfev':>12s} {'total time (s)':>15s}")
     for s in solvers:
         rs = [r for r in rows if r["solver"] == s]
-        print(f"{s:22s} {sum(r['solved'] for r in rs):4d}/{len(rs):<3d} {statistics.median(r['nit'] for r in rs):11.1f} "
-              f"{statistics.median(r['nfev'] for r in rs):12.1f} {sum(r['time'] for r in rs):15.3f}")
+        print(
+            f"{s:22s} {sum(r['solved'] for r in rs):4d}/{len(rs):<3d} "
+            f"{statistics.median(r['nit'] for r in rs):11.1f} "
+            f"{statistics.median(r['nfev'] for r in rs):12.1f} {sum(r['time'] for r in rs):15.3f}"
+        )
     ours = {r["problem"]: r for r in rows if r["solver"] == solvers[0]}
     sl = {r["problem"]: r for r in rows if r["solver"] == "slsqp"}
     ratios = [ours[k]["nfev"] / sl[k]["nfev"] for k in ours]
-    print(f"\n{solvers[0]} vs slsqp: median nfev ratio {statistics.median(ratios):.2f} "
-          f"(ratio of medians {statistics.median(r['nfev'] for r in ours.values()) / statistics.median(r['nfev'] for r in sl.values()):.2f})")
+    ratio_of_medians = statistics.median(r["nfev"] for r in ours.values()) / statistics.median(
+        r["nfev"] for r in sl.values()
+    )
+    print(
+        f"\n{solvers[0]} vs slsqp: median nfev ratio {statistics.median(ratios):.2f} "
+        f"(ratio of medians {ratio_of_medians:.2f})"
+    )
     print("\nper problem (nfev; * = not solved)")
-    print(f"{'problem':9s} {'category':17s} " + " ".join(f"{s.replace('sqpglide:', ''):>12s}" for s in solvers))
+    print(
+        f"{'problem':9s} {'category':17s} " + " ".join(f"{s.replace('sqpglide:', ''):>12s}" for s in solvers)
+    )
     for p in PROBLEMS:
         cells = []
         for s in solvers:

@@ -1,6 +1,7 @@
 """Does the collocation optimum bound the CVP optimum?  Collocation started from a CVP solution.
 
-    python studies/collocation_from_cvp.py [--airframe thesis_polar_k0089] [--maxiter 300] [--starts cvp,default]
+    python studies/collocation_from_cvp.py [--airframe thesis_polar_k0089] [--maxiter 300] \\
+        [--starts cvp,default]
 
 The PCHIP controls of a CVP grid are a subset of what the LG collocation can represent, so from
 the CVP optimum's control the collocation can only gain (up to its discretization error).
@@ -56,14 +57,24 @@ def main():
                "cvp": ("collocation, from the CVP control", cvp.control, float(cvp.t_s))}
     for name, u_guess, t_guess in (options[x] for x in starts):
         t0 = time.perf_counter()
-        res = solve_collocation(ocp, u_guess=u_guess, t_guess=t_guess, **COLLOCATION,
-                                progress=lambda h: print(f"  {name}: mesh {h['refinement']}, {h['points']} points, "
-                                                         f"{h['iterations']} iterations, "
-                                                         f"R_aleph {-h['objective'] * 100:.4f} km", flush=True))
+        res = solve_collocation(
+            ocp,
+            u_guess=u_guess,
+            t_guess=t_guess,
+            **COLLOCATION,
+            progress=lambda h: print(
+                f"  {name}: mesh {h['refinement']}, {h['points']} points, "
+                f"{h['iterations']} iterations, "
+                f"R_aleph {-h['objective'] * 100:.4f} km",
+                flush=True,
+            ),
+        )
         runs.append((name, res, time.perf_counter() - t0))
     print(f"\nairframe {args.airframe}")
-    print(f"{'run':34s}{'R_g (km)':>11s}{'R_h (km)':>11s}{'t_s (s)':>10s}{'worst viol.':>12s}{'converged':>10s}"
-          f"{'wall (s)':>9s}")
+    print(
+        f"{'run':34s}{'R_g (km)':>11s}{'R_h (km)':>11s}{'t_s (s)':>10s}{'worst viol.':>12s}{'converged':>10s}"
+        f"{'wall (s)':>9s}"
+    )
     _row("CVP exponential N20 chi400 (dense)", cvp.nlp.fun, cvp.t_s, cvp.verification, w_cvp, cvp.nlp.success)
     for name, res, wall in runs:
         _row(name, res.nlp.fun, res.t_f, res.verification, wall, res.nlp.success)

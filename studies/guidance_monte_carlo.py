@@ -43,7 +43,9 @@ def main():
     print(f"{'controller':10s} {'median (m)':>11s} {'p90 (m)':>9s} {'max (m)':>9s} {'< 100 m':>8s}")
     for c, e in errs.items():
         e = np.array(e)
-        print(f"{c:10s} {np.median(e):11.1f} {np.percentile(e, 90):9.1f} {e.max():9.1f} {np.mean(e < 100):8.2%}")
+        print(
+            f"{c:10s} {np.median(e):11.1f} {np.percentile(e, 90):9.1f} {e.max():9.1f} {np.mean(e < 100):8.2%}"
+        )
     import matplotlib
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt

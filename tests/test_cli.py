@@ -40,7 +40,10 @@ def test_airframe_json(capsys, tmp_path):
     assert rc == 0 and set(d) == AF_KEYS
     # a file path gives the same model back
     from sqpglide.vehicle import _data_dir
-    rc, out2, _ = run(capsys, "airframe", "--airframe", str(_data_dir("airframes") / "reference.toml"), "--json")
+
+    rc, out2, _ = run(
+        capsys, "airframe", "--airframe", str(_data_dir("airframes") / "reference.toml"), "--json"
+    )
     assert json.loads(out2) == d
 
 
@@ -81,7 +84,9 @@ def test_malformed_file_via_subprocess(tmp_path):
 
 
 def test_reproduce_uncontrolled_row(capsys, tmp_path):
-    rc, out, err = run(capsys, "reproduce", "--only", "max_de", "--out", str(tmp_path), "--no-figures", "--quiet")
+    rc, out, err = run(
+        capsys, "reproduce", "--only", "max_de", "--out", str(tmp_path), "--no-figures", "--quiet"
+    )
     assert rc == 0
     data = json.loads((tmp_path / "reproduce.json").read_text())
     (row,) = data["runs"]
@@ -102,8 +107,19 @@ def test_reproduce_collocation_writes_tables_4_6_and_4_7(capsys, tmp_path):
     assert rc == 0
     data = json.loads((tmp_path / "reproduce.json").read_text())
     row = {r["name"]: r for r in data["runs"]}["collocation"]
-    for key in ("t_s", "R_g_km", "R_h_km", "converged", "kkt", "max_violation", "mesh_intervals", "mesh_points",
-                "scp_iterations", "mesh_history", "feasible_dense"):
+    for key in (
+        "t_s",
+        "R_g_km",
+        "R_h_km",
+        "converged",
+        "kkt",
+        "max_violation",
+        "mesh_intervals",
+        "mesh_points",
+        "scp_iterations",
+        "mesh_history",
+        "feasible_dense",
+    ):
         assert key in row
     # 40 equal intervals, the first graded for the release transient; 4 LG points each
     assert row["converged"] and row["mesh_intervals"] > 40 and row["mesh_points"] == 4 * row["mesh_intervals"]

@@ -42,8 +42,15 @@ def test_our_sqp_and_slsqp_agree_on_the_collocation_nlp():
     nlp = tr.nlp()
     z0 = tr.initial_guess(u_const=[0.0])
     ours = sg.minimize(**nlp, x0=z0)
-    theirs = scipy_minimize(nlp["fun"], z0, jac=nlp["jac"], bounds=nlp["bounds"], constraints=nlp["constraints"],
-                            method="SLSQP", options={"ftol": 1e-12, "maxiter": 200})
+    theirs = scipy_minimize(
+        nlp["fun"],
+        z0,
+        jac=nlp["jac"],
+        bounds=nlp["bounds"],
+        constraints=nlp["constraints"],
+        method="SLSQP",
+        options={"ftol": 1e-12, "maxiter": 200},
+    )
     assert ours.success and theirs.success
     assert ours.fun == pytest.approx(theirs.fun, rel=1e-8)
 

@@ -95,7 +95,9 @@ def test_symbolic_model_matches_the_compiled_one():
         de = rng.uniform(-0.1, 0.1)
         dx, lf2 = f(xv, de)
         assert np.allclose(np.asarray(dx).ravel(), state_derivative(xv, de, p), rtol=1e-12, atol=1e-12)
-        assert float(lf2) == pytest.approx(float(load_factor_squared(xv[0], xv[1], xv[2], xv[5], de, p)), rel=1e-12)
+        assert float(lf2) == pytest.approx(
+            float(load_factor_squared(xv[0], xv[1], xv[2], xv[5], de, p)), rel=1e-12
+        )
 
 
 def lq_with_twin():
@@ -264,9 +266,29 @@ def test_initial_guess_from_a_control_history():
     varying one the LG-point controls follow it and the states satisfy the dynamics."""
     ocp = cstr_ocp()
     tr = LGTranscription(ocp, np.linspace(0, 1, 33), 5)
-    assert np.allclose(tr.initial_guess(control=lambda t: np.full(np.size(t), 0.7)), tr.initial_guess(u_const=[0.7]))
+    assert np.allclose(
+        tr.initial_guess(control=lambda t: np.full(np.size(t), 0.7)), tr.initial_guess(u_const=[0.7])
+    )
     law = lambda t: 0.5 + 0.3 * np.sin(3 * np.asarray(t))
     z = tr.initial_guess(control=law)
     for (_, _, U, t, _) in tr.unpack(z):
         assert np.allclose(U[:, 0], np.clip(law(t), ocp.u_lower[0], ocp.u_upper[0]))
     assert np.max(np.abs(tr.evaluate(z)["ceq"])) < 1e-4
+
+
+def test_every_qp_of_the_sparse_scp_gets_the_callers_settings(monkeypatch):
+    """The second-order-correction QP too (the LQ problem takes that correction)."""
+    from sqpglide.collocation import scp_sparse as mod
+    seen = []
+    real = mod.solve_qp
+
+    def spy(problem, backend, **kw):
+        seen.append(kw.get("settings"))
+        return real(problem, backend, **kw)
+
+    monkeypatch.setattr(mod, "solve_qp", spy)
+    tr = LGTranscription(lq_ocp(), np.linspace(0, 1, 3), 4)
+    settings = {"max_iter": 150}
+    r = scp_sparse(tr, tr.initial_guess(u_const=[0.0]), qp_settings=settings)
+    assert r.success and any(h["soc"] for h in r.history)
+    assert seen and all(s == settings for s in seen)

@@ -60,3 +60,26 @@ def test_infeasible_qp_is_not_ok():
 def test_unavailable_backend():
     with pytest.raises(ValueError, match="not available"):
         solve_qp(small_qp(), "nonexistent")
+
+
+def test_an_attempt_that_passed_its_check_is_returned_before_a_closer_failed_one(monkeypatch):
+    """The first attempt fails its check with smaller primal/dual residuals than the retry that
+    passes; the passing retry must be what comes back (and ``ok`` be True)."""
+    qp = small_qp()
+    real_check = qp_solve.check
+    calls = []
+
+    def staged_check(problem, sol, tol=qp_solve.CHECK_TOL):
+        ok, res = real_check(problem, sol, tol)
+        calls.append(ok)
+        res = dict(res)
+        if len(calls) == 1:          # closer, but rejected (e.g. complementarity)
+            res.update(primal_scaled=0.0, dual_scaled=0.0)
+            return False, res
+        res.update(primal_scaled=1e-9, dual_scaled=1e-9)
+        return True, res
+
+    monkeypatch.setattr(qp_solve, "check", staged_check)
+    sol = solve_qp(qp, "osqp", fallback=False)
+    assert [a["ok"] for a in sol.attempts] == [False, True]
+    assert sol.ok and sol.residuals["primal_scaled"] == 1e-9

@@ -181,3 +181,15 @@ def test_invalid_inputs_raise_value_error(kwargs, msg):
     args.update(kwargs)
     with pytest.raises(ValueError, match=msg):
         sg.minimize(**args)
+
+
+def test_a_callback_raising_stopiteration_stops_cleanly_with_its_own_status():
+    calls = []
+
+    def cb(xk):
+        calls.append(xk.copy())
+        if len(calls) == 2:
+            raise StopIteration
+    r = sg.minimize(_rosen, np.zeros(3), callback=cb)
+    assert r.status == 7 and not r.success and "StopIteration" in r.message
+    assert len(calls) == 2 and np.array_equal(r.x, calls[-1])

@@ -4,15 +4,16 @@
 # A closed cylindrical tank of volume $V$ with least surface $A = 2\pi R(R+H)$.
 # Lagrangian $\mathcal{L} = 2\pi R(R+H) + \lambda(\pi R^2 H - V)$ (Eq. 4.3):
 #
-# $\partial_R \mathcal{L} = 2\pi(R(2+\lambda H) + H) = 0,\quad \partial_H \mathcal{L} = \pi R(2+\lambda R) = 0,\quad \pi R^2 H = V$
+# $\partial_R \mathcal{L} = 2\pi(R(2+\lambda H) + H) = 0,$
+# $\partial_H \mathcal{L} = \pi R(2+\lambda R) = 0,\quad \pi R^2 H = V$
 #
 # The second gives $\lambda = -2/R$, then the first $H = 2R$, and the constraint
 # $R^* = (V/2\pi)^{1/3}$, $H^* = (4V/\pi)^{1/3}$, $A^* = 6\pi R^{*2}$, $\lambda^* = -2/R^*$.
-# (The thesis prints $A^* = 3(V/2\pi)^{0.67}$ and $\lambda^* = -1/(\pi R^*)$; the derivation above gives the values checked here.)
+# (The thesis prints $A^* = 3(V/2\pi)^{0.67}$ and $\lambda^* = -1/(\pi R^*)$; the derivation above
+# gives the values checked here.)
 
 # %%
 import math
-import numpy as np
 import sqpglide as sg
 from sqpglide.problems import tank
 

@@ -23,7 +23,9 @@ cvi = control_vector_iteration(ocp, n_grid=81 if FAST else 201, W=0.5, tol=1e-5 
 print(f"CVI: J = {cvi.cost:.6f} after {cvi.iterations} iterations (converged: {cvi.converged})")
 
 # %%
-direct = solve_cvp(ocp, uniform_grid(0, 0.8, 21), kind="linear", qp_solver="osqp", dt_max=0.01, sample_dt=0.01)
+direct = solve_cvp(
+    ocp, uniform_grid(0, 0.8, 21), kind="linear", qp_solver="osqp", dt_max=0.01, sample_dt=0.01
+)
 J_direct = direct.nlp.fun * ocp.objective_scale
 print(f"CVP + SQP (21 nodes, linear): J = {J_direct:.6f}, {direct.nlp.message}")
 print(f"relative difference {abs(J_direct - cvi.cost) / cvi.cost:.2e}")
@@ -34,10 +36,17 @@ print(f"relative difference {abs(J_direct - cvi.cost) / cvi.cost:.2e}")
 
 # %%
 fig, ax = plt.subplots(2, 2, figsize=(10, 6))
-ax[0, 0].plot(cvi.t, cvi.x[:, 0], label="x1"); ax[0, 0].plot(cvi.t, cvi.x[:, 1], label="x2"); ax[0, 0].legend(); ax[0, 0].set_title("states")
-ax[0, 1].plot(cvi.t, cvi.costate[:, 0], label="lambda1"); ax[0, 1].plot(cvi.t, cvi.costate[:, 1], label="lambda2"); ax[0, 1].legend(); ax[0, 1].set_title("co-states")
+ax[0, 0].plot(cvi.t, cvi.x[:, 0], label="x1")
+ax[0, 0].plot(cvi.t, cvi.x[:, 1], label="x2")
+ax[0, 0].legend()
+ax[0, 0].set_title("states")
+ax[0, 1].plot(cvi.t, cvi.costate[:, 0], label="lambda1")
+ax[0, 1].plot(cvi.t, cvi.costate[:, 1], label="lambda2")
+ax[0, 1].legend()
+ax[0, 1].set_title("co-states")
 ax[1, 0].plot(cvi.t, cvi.hamiltonian); ax[1, 0].set_title("Hamiltonian")
-ax[1, 1].plot(cvi.t, cvi.u[:, 0], label="CVI"); ax[1, 1].plot(direct.verification["t"], direct.verification["u"][:, 0], "--", label="CVP")
+ax[1, 1].plot(cvi.t, cvi.u[:, 0], label="CVI")
+ax[1, 1].plot(direct.verification["t"], direct.verification["u"][:, 0], "--", label="CVP")
 ax[1, 1].legend(); ax[1, 1].set_title("control")
 for a in ax.flat:
     a.set_xlabel("t")

@@ -7,7 +7,6 @@
 
 # %%
 import time
-import numpy as np
 import sqpglide as sg
 from sqpglide.problems import get
 from sqpglide.qp import available
@@ -18,7 +17,9 @@ for backend in available():
     t0 = time.perf_counter()
     r = sg.minimize(**p.kwargs(), qp_solver=backend, options={"qp_fallback": False})
     qp_time = sum(rec["qp_time"] for rec in r.history)
-    rows.append((backend, r.success, r.nit, round(qp_time * 1e3, 1), abs(r.fun - p.f_opt), r.kkt["stationarity"]))
+    rows.append(
+        (backend, r.success, r.nit, round(qp_time * 1e3, 1), abs(r.fun - p.f_opt), r.kkt["stationarity"])
+    )
 print(f"{'backend':10s} {'ok':>5s} {'nit':>4s} {'QP ms':>8s} {'|f - f*|':>10s} {'stationarity':>13s}")
 for b, ok, nit, ms, err, st in rows:
     print(f"{b:10s} {ok!s:>5s} {nit:4d} {ms:8.1f} {err:10.2e} {st:13.2e}")

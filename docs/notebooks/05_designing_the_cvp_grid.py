@@ -25,7 +25,10 @@ for tm in (400, 850, 1200):
     ax[2].plot(exponential_grid(0, tm, 15, 56), np.full(15, tm), "|", ms=12)
 ax[2].set_title("effect of t_m (Fig. 4.23)")
 fig.tight_layout()
-print("first interval (s), N=20:", {chi: round(exponential_grid(0, 850, 20, chi)[1], 2) for chi in (10, 53.1, 108, 400)})
+print(
+    "first interval (s), N=20:",
+    {chi: round(exponential_grid(0, 850, 20, chi)[1], 2) for chi in (10, 53.1, 108, 400)},
+)
 print("uniform N=20 spacing:", round(uniform_grid(0, 850, 20)[1], 2), "s")
 
 # %% [markdown]

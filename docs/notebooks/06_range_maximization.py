@@ -31,7 +31,10 @@ print(f"t_s = {res.t_s:.2f} s, glide range {-res.nlp.fun * ocp.objective_scale /
 
 # %%
 for name, v in res.verification["violations"].items():
-    print(f"{name:6s} range [{v['min']:.4f}, {v['max']:.4f}] {v['unit']}, worst violation {v['max_violation']:.4f}")
+    print(
+        f"{name:6s} range [{v['min']:.4f}, {v['max']:.4f}] "
+        f"{v['unit']}, worst violation {v['max_violation']:.4f}"
+    )
 traj = sg.simulate("reference", res.control, dt=0.02)
 uncontrolled = sg.simulate("reference", np.deg2rad(6.0), dt=0.02)
 paths = plot_runs({"max_de": uncontrolled, "nonuniform_N10": traj}, sg.get_scenario(), "nb_out")

@@ -45,7 +45,7 @@ r_sqp = sg.minimize(**lg.nlp(), x0=z0, options={"maxiter": 300})
 rows.append(("LG 4x5 + SQP", r_sqp.fun * ocp.objective_scale, time.perf_counter() - t0))
 t0 = time.perf_counter()
 r_scp = scp(lg, z0, maxiter=40 if FAST else 200)
-rows.append((f"LG 4x5 + SCP (cvxpy)", r_scp.fun * ocp.objective_scale, time.perf_counter() - t0))
+rows.append(("LG 4x5 + SCP (cvxpy)", r_scp.fun * ocp.objective_scale, time.perf_counter() - t0))
 print("SCP:", r_scp.message, "after", r_scp.nit, "accepted steps")
 from sqpglide.collocation.scp_sparse import scp_sparse
 t0 = time.perf_counter()

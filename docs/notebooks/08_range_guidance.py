@@ -16,7 +16,10 @@ print("commanded flight-path angle for 110 km:", np.rad2deg(glide_path_angle(110
 runs = {c: simulate_guidance(110e3, c) for c in ("ia-smc", "pid-smc")}
 for c, r in runs.items():
     s = r.summary()
-    print(f"{c}: terminal error {s['terminal_error_m']:.1f} m, RMSE {s['RMSE']:.3f} deg, ISV {s['ISV']:.0f} deg^2 s")
+    print(
+        f"{c}: terminal error {s['terminal_error_m']:.1f} m, "
+        f"RMSE {s['RMSE']:.3f} deg, ISV {s['ISV']:.0f} deg^2 s"
+    )
 
 # %%
 fig, ax = plt.subplots(1, 3, figsize=(13, 3.5))
@@ -25,7 +28,10 @@ for c, r in runs.items():
     ax[1].plot(r.t, np.rad2deg(r.de), label=c)
     ax[2].plot(r.t, r.surface, label=c)
 for a, t in zip(ax, ("flight-path angle (deg)", "elevator (deg)", "sliding surface")):
-    a.set_title(t); a.set_xlabel("t (s)"); a.legend(); a.set_xlim(0, 100 if t != "flight-path angle (deg)" else None)
+    a.set_title(t)
+    a.set_xlabel("t (s)")
+    a.legend()
+    a.set_xlim(0, 100 if t != "flight-path angle (deg)" else None)
 fig.tight_layout()
 
 # %% [markdown]
@@ -34,4 +40,7 @@ fig.tight_layout()
 
 # %%
 far = simulate_guidance(125e3, "ia-smc")
-print(f"125 km asked: {far.R_h / 1e3:.2f} km reached, saturated {100 * far.saturated_fraction:.0f} % of the time")
+print(
+    f"125 km asked: {far.R_h / 1e3:.2f} km reached, saturated "
+    f"{100 * far.saturated_fraction:.0f} % of the time"
+)

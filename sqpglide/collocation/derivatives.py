@@ -156,8 +156,12 @@ def sparse_jacobian(tr, z, h: float = 1e-6):
                 r = row_e + i * nx + s_
                 if st is not None:
                     re.append(r); ce.append(st.start + s_); ve.append(D[i, 0])
-                re.extend([r] * N); ce.extend((Xs.start + np.arange(N) * nx + s_).tolist()); ve.extend(D[i, 1:].tolist())
-                re.extend([r] * (nx + nu)); ce.extend(cols.tolist()); ve.extend((-dFz[p, s_] / xs[s_]).tolist())
+                re.extend([r] * N)
+                ce.extend((Xs.start + np.arange(N) * nx + s_).tolist())
+                ve.extend(D[i, 1:].tolist())
+                re.extend([r] * (nx + nu))
+                ce.extend(cols.tolist())
+                ve.extend((-dFz[p, s_] / xs[s_]).tolist())
                 if tr.free_time:
                     re.append(r); ce.append(tr.i_tf); ve.append(-dFtf[p, s_] / xs[s_])
         row_e += N * nx
@@ -196,7 +200,9 @@ def sparse_jacobian(tr, z, h: float = 1e-6):
                     cols = np.r_[lay["xcol"][p], lay["ucol"][p]]
                     vals = sign * JG[p, q] / pc.scale
                     nz = vals != 0.0
-                    ri.extend([row_i + i] * int(nz.sum())); ci.extend(cols[nz].tolist()); vi.extend(vals[nz].tolist())
+                    ri.extend([row_i + i] * int(nz.sum()))
+                    ci.extend(cols[nz].tolist())
+                    vi.extend(vals[nz].tolist())
                     if tr.free_time and Gt[p, q] != 0.0:
                         ri.append(row_i + i); ci.append(tr.i_tf)
                         vi.append(sign * Gt[p, q] * t_pt[p] / tf * tmax / pc.scale)
@@ -207,7 +213,9 @@ def sparse_jacobian(tr, z, h: float = 1e-6):
                 gs = GS[p]
                 for s_ in range(nx):
                     if gs[s_] != 0.0:
-                        ri.append(row_i + i); ci.append(lay["xcol"][p][s_]); vi.append(gs[s_] * xs[s_] / ocp.stop_scale)
+                        ri.append(row_i + i)
+                        ci.append(lay["xcol"][p][s_])
+                        vi.append(gs[s_] * xs[s_] / ocp.stop_scale)
             row_i += N
     row_i = _check_rows(tr, z, parts, row_i, ri, ci, vi, h)
     xf = base["x_f"]
@@ -216,7 +224,9 @@ def sparse_jacobian(tr, z, h: float = 1e-6):
     for col, vec in dxf.items():
         g[col] += gphi @ vec
     if tr.free_time:
-        dphi_dtf = (float(ocp.objective(xf, tf * (1 + 1e-6))) - float(ocp.objective(xf, tf * (1 - 1e-6)))) / (2e-6 * tf)
+        dphi_dtf = (float(ocp.objective(xf, tf * (1 + 1e-6))) - float(ocp.objective(xf, tf * (1 - 1e-6)))) / (
+            2e-6 * tf
+        )
         g[tr.i_tf] += dphi_dtf * tmax / ocp.objective_scale
     if ocp.stop is not None:
         gst = _grad_terminal(lambda x: ocp.stop(x), xf) / ocp.stop_scale

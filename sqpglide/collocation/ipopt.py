@@ -72,8 +72,14 @@ def build_nlp(tr):
         S = [ca.DM(ocp.x0) if st is None else z[st.start:st.stop] * ca.DM(xs)]
         S += [z[Xs.start + i * nx: Xs.start + (i + 1) * nx] * ca.DM(xs) for i in range(N)]
         U = [z[Us.start + i * nu: Us.start + (i + 1) * nu] * ca.DM(us) for i in range(N)]
-        pts = [(sum(ch["Lx"][a, j] * S[j] for j in range(N + 1)), sum(ch["Lu"][a, i] * U[i] for i in range(N)),
-                tf * tr.s[k] + (ch["tau"][a] + 1) * dt / 2) for a in range(ch["tau"].size)]
+        pts = [
+            (
+                sum(ch["Lx"][a, j] * S[j] for j in range(N + 1)),
+                sum(ch["Lu"][a, i] * U[i] for i in range(N)),
+                tf * tr.s[k] + (ch["tau"][a] + 1) * dt / 2,
+            )
+            for a in range(ch["tau"].size)
+        ]
         ineq += _bound_rows(ocp, sym, pts)
     if ocp.stop is not None:
         eq.append(sym["stop"](xf) / ocp.stop_scale)
@@ -111,8 +117,17 @@ def solve_ipopt(tr, z0, *, tol: float = 1e-10, max_iter: int = 3000, print_level
     x = np.asarray(out["x"]).ravel()
     e = tr.evaluate(x)
     cv = max(float(np.max(np.abs(e["ceq"]), initial=0.0)), float(np.max(-e["cin"], initial=0.0)))
-    return OptimizeResult(x=x, fun=float(out["f"]), success=bool(stats["success"]), status=stats["return_status"],
-                          message=str(stats["return_status"]), nit=int(stats["iter_count"]), maxcv=cv,
-                          multipliers={"eq": -np.asarray(out["lam_g"]).ravel()[:me],
-                                       "ineq": np.asarray(out["lam_g"]).ravel()[me:]},
-                          wall_time=wall)
+    return OptimizeResult(
+        x=x,
+        fun=float(out["f"]),
+        success=bool(stats["success"]),
+        status=stats["return_status"],
+        message=str(stats["return_status"]),
+        nit=int(stats["iter_count"]),
+        maxcv=cv,
+        multipliers={
+            "eq": -np.asarray(out["lam_g"]).ravel()[:me],
+            "ineq": np.asarray(out["lam_g"]).ravel()[me:],
+        },
+        wall_time=wall,
+    )

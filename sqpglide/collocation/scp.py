@@ -41,8 +41,19 @@ def _merit(e, rho):
     return e["f"] + rho * (np.sum(np.abs(e["ceq"])) + np.sum(np.maximum(-e["cin"], 0.0)))
 
 
-def scp(transcription, z0, *, rho: float = 1.0, trust: float = 0.5, trust_max: float = 10.0, prox: float = 1e-4,
-        maxiter: int = 200, tol: float = 1e-9, feas_tol: float = 1e-7, solver: str = "CLARABEL") -> OptimizeResult:
+def scp(
+    transcription,
+    z0,
+    *,
+    rho: float = 1.0,
+    trust: float = 0.5,
+    trust_max: float = 10.0,
+    prox: float = 1e-4,
+    maxiter: int = 200,
+    tol: float = 1e-9,
+    feas_tol: float = 1e-7,
+    solver: str = "CLARABEL",
+) -> OptimizeResult:
     """Minimize the NLP of ``transcription`` (``evaluate``, ``jacobian``, ``bounds``) from z0."""
     tr = transcription
     z = np.asarray(z0, dtype=float).copy()
@@ -55,8 +66,13 @@ def scp(transcription, z0, *, rho: float = 1.0, trust: float = 0.5, trust_max: f
     z = np.clip(z, lb, ub)
 
     dz = cp.Variable(n)
-    P = {"g": cp.Parameter(n), "z": cp.Parameter(n), "delta": cp.Parameter(nonneg=True), "L": cp.Parameter((n, n)),
-         "rho": cp.Parameter(nonneg=True)}
+    P = {
+        "g": cp.Parameter(n),
+        "z": cp.Parameter(n),
+        "delta": cp.Parameter(nonneg=True),
+        "L": cp.Parameter((n, n)),
+        "rho": cp.Parameter(nonneg=True),
+    }
     obj = P["g"] @ dz + 0.5 * cp.sum_squares(P["L"] @ dz) + 0.5 * prox * cp.sum_squares(dz)
     cons = [cp.norm(dz, "inf") <= P["delta"]]
     fin_lo, fin_hi = np.isfinite(lb), np.isfinite(ub)
@@ -112,8 +128,20 @@ def scp(transcription, z0, *, rho: float = 1.0, trust: float = 0.5, trust_max: f
         cv = max(float(np.max(np.abs(e["ceq"]), initial=0.0)), float(np.max(-e["cin"], initial=0.0)))
         if pred <= tol * (1.0 + abs(phi0)) and cv <= feas_tol:
             status = 0
-            history.append({"iter": it, "f": e["f"], "cv": cv, "pred": pred, "ratio": np.nan, "accepted": False,
-                            "trust": delta, "step": 0.0, "qp_time": solve_time, "qp_status": prob.status})
+            history.append(
+                {
+                    "iter": it,
+                    "f": e["f"],
+                    "cv": cv,
+                    "pred": pred,
+                    "ratio": np.nan,
+                    "accepted": False,
+                    "trust": delta,
+                    "step": 0.0,
+                    "qp_time": solve_time,
+                    "qp_status": prob.status,
+                }
+            )
             break
         zt = np.clip(z + d, lb, ub)
         et = tr.evaluate(zt)

@@ -78,10 +78,26 @@ def kkt_residuals(tr, z, g, Je, Ji, nu, lam, lb, ub, e) -> dict:
             "dual_sign": float(np.max(-lam, initial=0.0))}
 
 
-def scp_sparse(tr, z0, *, rho: float = 10.0, rho_max: float = 1e6, trust: float = 1.0, trust_max: float = 100.0, prox: float = 1e-6,
-               eig_floor: float = 1e-6, maxiter: int = 200, xtol: float = 1e-7, feas_tol: float = 1e-7,
-               kkt_tol: float = 1e-6, ftol: float = 1e-10, qp_solver: str = "clarabel", qp_settings: dict | None = None,
-               elastic_below: float = 1e-2, callback=None) -> OptimizeResult:
+def scp_sparse(
+    tr,
+    z0,
+    *,
+    rho: float = 10.0,
+    rho_max: float = 1e6,
+    trust: float = 1.0,
+    trust_max: float = 100.0,
+    prox: float = 1e-6,
+    eig_floor: float = 1e-6,
+    maxiter: int = 200,
+    xtol: float = 1e-7,
+    feas_tol: float = 1e-7,
+    kkt_tol: float = 1e-6,
+    ftol: float = 1e-10,
+    qp_solver: str = "clarabel",
+    qp_settings: dict | None = None,
+    elastic_below: float = 1e-2,
+    callback=None,
+) -> OptimizeResult:
     """Minimize the collocation NLP of ``tr`` from z0; see the module docstring."""
     z = np.asarray(z0, dtype=float).copy()
     bnds = tr.bounds()
@@ -144,8 +160,21 @@ def scp_sparse(tr, z0, *, rho: float = 10.0, rho_max: float = 1e6, trust: float 
                                or pred <= ftol * (1.0 + abs(phi0))):
             nu, lam = nu_new, lam_new
             status = 0
-            history.append({"iter": it, "f": e["f"], "cv": cv, "pred": pred, "ratio": np.nan, "accepted": False,
-                            "trust": delta, "step": step, "qp_time": sol.time, "qp_status": sol.status, **kkt})
+            history.append(
+                {
+                    "iter": it,
+                    "f": e["f"],
+                    "cv": cv,
+                    "pred": pred,
+                    "ratio": np.nan,
+                    "accepted": False,
+                    "trust": delta,
+                    "step": step,
+                    "qp_time": sol.time,
+                    "qp_status": sol.status,
+                    **kkt,
+                }
+            )
             break
         zt = np.clip(z + d, lb, ub)
         et = tr.evaluate(zt)
@@ -157,7 +186,7 @@ def scp_sparse(tr, z0, *, rho: float = 10.0, rho_max: float = 1e6, trust: float 
             # second-order correction (against the Maratos effect of the L1 merit): the same
             # subproblem with the constraint values of the trial point, c(z + d) - J d
             qp_c = QPProblem(P=Pm, q=q, G=G, h=et["cin"] - Ji @ d, A=A, b=-(et["ceq"] - Je @ d), lb=lo, ub=hi)
-            sol_c = solve_qp(qp_c, qp_solver, fallback=False)
+            sol_c = solve_qp(qp_c, qp_solver, fallback=False, settings=qp_settings)
             if sol_c.x is not None:
                 zc = np.clip(z + sol_c.x[:n], lb, ub)
                 ec = tr.evaluate(zc)
@@ -166,9 +195,22 @@ def scp_sparse(tr, z0, *, rho: float = 10.0, rho_max: float = 1e6, trust: float 
                 if ratio_c > ratio:
                     zt, et, ratio, soc = zc, ec, ratio_c, True
         accepted = ratio > 0.1
-        history.append({"iter": it, "f": e["f"], "cv": cv, "pred": pred, "ratio": ratio, "accepted": accepted,
-                        "trust": delta, "step": step, "qp_time": sol.time, "qp_status": sol.status, "soc": soc,
-                        **kkt})
+        history.append(
+            {
+                "iter": it,
+                "f": e["f"],
+                "cv": cv,
+                "pred": pred,
+                "ratio": ratio,
+                "accepted": accepted,
+                "trust": delta,
+                "step": step,
+                "qp_time": sol.time,
+                "qp_status": sol.status,
+                "soc": soc,
+                **kkt,
+            }
+        )
         if callback is not None:
             callback(history[-1])
         if accepted:
@@ -189,8 +231,12 @@ def scp_sparse(tr, z0, *, rho: float = 10.0, rho_max: float = 1e6, trust: float 
             status = 3
             break
     e = tr.evaluate(z)
-    msgs = {0: "SCP converged (feasible; small step, KKT or no predicted decrease)", 1: "Iteration limit reached",
-            3: "Trust region collapsed", 5: "Convex subproblem failed"}
+    msgs = {
+        0: "SCP converged (feasible; small step, KKT or no predicted decrease)",
+        1: "Iteration limit reached",
+        3: "Trust region collapsed",
+        5: "Convex subproblem failed",
+    }
     return OptimizeResult(x=z, fun=e["f"], success=status == 0, status=status, message=msgs[status], nit=nit,
                           nfev=nfev, njev=njev, maxcv=_viol(e), kkt=kkt, multipliers={"eq": nu, "ineq": lam},
                           history=history, rho=rho, wall_time=time.perf_counter() - t_start)

@@ -100,7 +100,11 @@ def solve_collocation(ocp: OCP, *, mesh=None, degrees=4, n_intervals: int = 300,
     constraints hold only at the LG points, and this is the refinement that sees what happens
     between them.
     """
-    mesh = graded_mesh(n_intervals, n_graded, chi, graded_until) if mesh is None else np.asarray(mesh, dtype=float)
+    mesh = (
+        graded_mesh(n_intervals, n_graded, chi, graded_until)
+        if mesh is None
+        else np.asarray(mesh, dtype=float)
+    )
     degs = list(np.broadcast_to(np.asarray(degrees, dtype=int), (mesh.size - 1,)))
     tr0 = LGTranscription(ocp, mesh, degs, t_guess=t_guess)
     z0 = tr0.initial_guess(control=u_guess) if callable(u_guess) else tr0.initial_guess(u_const=u_guess)

@@ -131,7 +131,10 @@ class LGTranscription:
             hi[Us] = np.tile(self.ocp.u_upper / self.ocp.u_scale, n // self.ocp.n_u)
         if self.free_time:
             lo[self.i_tf], hi[self.i_tf] = 1e-3, 1.0
-        return [(None if not np.isfinite(a) else float(a), None if not np.isfinite(b) else float(b)) for a, b in zip(lo, hi)]
+        return [
+            (None if not np.isfinite(a) else float(a), None if not np.isfinite(b) else float(b))
+            for a, b in zip(lo, hi)
+        ]
 
     def initial_guess(self, u_const=None, t_f=None, control=None):
         """States from one forward RK4 pass, t_f as given (or t_guess); controls held at
@@ -143,7 +146,10 @@ class LGTranscription:
         def u_at(t):
             if control is None:
                 return np.tile(u, (np.size(t), 1))
-            return np.clip(np.asarray(control(t), dtype=float).reshape(np.size(t), ocp.n_u), ocp.u_lower, ocp.u_upper)
+            return np.clip(
+                np.asarray(control(t), dtype=float).reshape(np.size(t), ocp.n_u), ocp.u_lower, ocp.u_upper
+            )
+
         tf = self.t_guess if t_f is None else float(t_f)
         z = np.zeros(self.n_var)
         if self.free_time:
@@ -228,6 +234,8 @@ class LGTranscription:
             return cache[key]
         cons = [{"type": "eq", "fun": lambda z: self.evaluate(z)["ceq"], "jac": lambda z: jac(z)[1]}]
         if self.evaluate(self.initial_guess())["cin"].size:
-            cons.append({"type": "ineq", "fun": lambda z: self.evaluate(z)["cin"], "jac": lambda z: jac(z)[2]})
+            cons.append(
+                {"type": "ineq", "fun": lambda z: self.evaluate(z)["cin"], "jac": lambda z: jac(z)[2]}
+            )
         return {"fun": lambda z: self.evaluate(z)["f"], "jac": lambda z: jac(z)[0], "bounds": self.bounds(),
                 "constraints": cons}

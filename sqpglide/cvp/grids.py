@@ -51,7 +51,9 @@ def make_grid(kind: str, t0: float, tm: float, N: int, chi: float | None = None)
     if kind in ("exponential", "nonuniform"):
         if chi is None:
             if N not in THESIS_CHI:
-                raise ValueError(f"chi: no thesis value for N={N} (Table 4.1 has {sorted(THESIS_CHI)}); give chi")
+                raise ValueError(
+                    f"chi: no thesis value for N={N} (Table 4.1 has {sorted(THESIS_CHI)}); give chi"
+                )
             chi = THESIS_CHI[N]
         return exponential_grid(t0, tm, N, chi)
     raise ValueError(f"grid: unknown kind '{kind}' (use 'uniform' or 'exponential')")

@@ -64,7 +64,11 @@ def solve_cvp(ocp: OCP, nodes, *, kind: str = "pchip", shooting="multiple", u_gu
         res = minimize(nlp["fun"], z0, jac=nlp["jac"], bounds=nlp["bounds"], constraints=nlp["constraints"],
                        qp_solver=qp_solver, options=opts, callback=callback)
     else:
-        sl = {"maxiter": opts.get("maxiter", 200), "ftol": opts.get("ftol", 1e-10), "disp": opts.get("disp", False)}
+        sl = {
+            "maxiter": opts.get("maxiter", 200),
+            "ftol": opts.get("ftol", 1e-10),
+            "disp": opts.get("disp", False),
+        }
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")
             res = scipy_minimize(nlp["fun"], z0, jac=nlp["jac"], bounds=nlp["bounds"],

@@ -121,8 +121,12 @@ class CVPTranscription:
         self.M = len(self.intervals)
         self.n_u_vars = N * ocp.n_u
         self.n_var = self.n_u_vars + self.dyn.size * (self.M - 1)
-        self._rows_per_sample = [(k, lohi) for k, pc in enumerate(ocp.path)
-                                 for lohi in ("lo", "hi") if np.isfinite(pc.lower if lohi == "lo" else pc.upper)]
+        self._rows_per_sample = [
+            (k, lohi)
+            for k, pc in enumerate(ocp.path)
+            for lohi in ("lo", "hi")
+            if np.isfinite(pc.lower if lohi == "lo" else pc.upper)
+        ]
         self.m_eq = self.dyn.size * (self.M - 1)
         self.m_ineq = (sum(iv.samples.size for iv in self.intervals) * len(self._rows_per_sample)
                        + (1 if ocp.stop is not None else 0))
@@ -183,7 +187,9 @@ class CVPTranscription:
         X = self.ocp.integrate(np.asarray(x_start, dtype=float), np.array([iv.T0 for iv in ivs]),
                                np.array([iv.dt for iv in ivs]), np.array([iv.n for iv in ivs]), u)
         self.n_integrations += B
-        return [X[b:b + 1, :ivs[b].n + 1] for b in range(B)], [u[b:b + 1, :2 * ivs[b].n + 1] for b in range(B)]
+        return [X[b : b + 1, : ivs[b].n + 1] for b in range(B)], [
+            u[b : b + 1, : 2 * ivs[b].n + 1] for b in range(B)
+        ]
 
     def _integrate_groups(self, groups):
         """groups: list of (interval, x_start (k, nx), U (k, N, nu)); one kernel call for all."""
@@ -227,7 +233,10 @@ class CVPTranscription:
         for _ in range(30):
             g = ocp.stop(_hermite(x0, x1, f0, f1, dtv, tau))
             eps = 1e-6
-            gp = (ocp.stop(_hermite(x0, x1, f0, f1, dtv, tau + eps)) - ocp.stop(_hermite(x0, x1, f0, f1, dtv, tau - eps))) / (2 * eps)
+            gp = (
+                ocp.stop(_hermite(x0, x1, f0, f1, dtv, tau + eps))
+                - ocp.stop(_hermite(x0, x1, f0, f1, dtv, tau - eps))
+            ) / (2 * eps)
             step = np.where(gp != 0, g / np.where(gp != 0, gp, 1.0), 0.0)
             tau = tau - step
             if np.all(np.abs(step) < 1e-13):
@@ -310,11 +319,17 @@ class CVPTranscription:
             xf_full[:, self.quad] += offsets[j_s]
         f = ocp.objective(xf_full[0], float(t_s[0])) / ocp.objective_scale
         clip = (t_s, xf_full, uf)
-        cin = [self._sample_values(iv, Xs[j], us[j], clip, offsets[j][None]) for j, iv in enumerate(self.intervals)]
+        cin = [
+            self._sample_values(iv, Xs[j], us[j], clip, offsets[j][None])
+            for j, iv in enumerate(self.intervals)
+        ]
         if ocp.stop is not None:
             cin.append(np.array([[-float(ocp.stop(Xs[-1][0, -1])) / ocp.stop_scale]]))
-        ceq = np.concatenate([(S[j] - Xs[j][0, -1, self.dyn]) / ocp.x_scale[self.dyn] for j in range(M - 1)]) \
-            if M > 1 else np.zeros(0)
+        ceq = (
+            np.concatenate([(S[j] - Xs[j][0, -1, self.dyn]) / ocp.x_scale[self.dyn] for j in range(M - 1)])
+            if M > 1
+            else np.zeros(0)
+        )
         return {"f": f, "ceq": ceq, "cin": np.concatenate([c.ravel() for c in cin]), "t_s": float(t_s[0]),
                 "x_f": xf_full[0], "u_f": uf[0], "stopped": stopped, "j_s": j_s, "offsets": offsets,
                 "quad_inc": quad_inc}
@@ -384,14 +399,20 @@ class CVPTranscription:
                 xf_full = xf.copy()
                 if self.quad.size:
                     xf_full[:, self.quad] += offsets[j][None]
-                fv = np.array([ocp.objective(xf_full[b], float(t_s[b])) for b in range(len(vs))]) / ocp.objective_scale
+                fv = (
+                    np.array([ocp.objective(xf_full[b], float(t_s[b])) for b in range(len(vs))])
+                    / ocp.objective_scale
+                )
                 g[vs] += (fv - base["f"]) / hv
                 clip = (t_s, xf_full, uf)
             elif j == j_s:          # no stop: the final state of the last interval
                 xf_full = X[:, -1].copy()
                 if self.quad.size:
                     xf_full[:, self.quad] += offsets[j][None]
-                fv = np.array([ocp.objective(xf_full[b], ocp.t_max) for b in range(len(vs))]) / ocp.objective_scale
+                fv = (
+                    np.array([ocp.objective(xf_full[b], ocp.t_max) for b in range(len(vs))])
+                    / ocp.objective_scale
+                )
                 g[vs] += (fv - base["f"]) / hv
                 clip = None
             else:
@@ -401,10 +422,15 @@ class CVPTranscription:
                     dq = X[:, -1][:, self.quad] - base["quad_inc"][j][None]
                     xfp = np.repeat(base["x_f"][None], len(vs), 0)
                     xfp[:, self.quad] += dq
-                    fv = np.array([ocp.objective(xfp[b], base["t_s"]) for b in range(len(vs))]) / ocp.objective_scale
+                    fv = (
+                        np.array([ocp.objective(xfp[b], base["t_s"]) for b in range(len(vs))])
+                        / ocp.objective_scale
+                    )
                     g[vs] += (fv - base["f"]) / hv
             vals = self._sample_values(iv, X, u, clip, np.repeat(offsets[j][None], len(vs), 0))
-            Ji[row_start[j]:row_start[j + 1], vs] = ((vals - cin0[row_start[j]:row_start[j + 1]][None]) / hv[:, None]).T
+            Ji[row_start[j] : row_start[j + 1], vs] = (
+                (vals - cin0[row_start[j] : row_start[j + 1]][None]) / hv[:, None]
+            ).T
             # clipped rows of later intervals follow the stopping state of interval j_s
             if j == j_s and base["stopped"]:
                 for jj in range(j + 1, M):
@@ -412,7 +438,9 @@ class CVPTranscription:
                     vals_j = self._sample_values(ivj, np.repeat(base["X"][jj], len(vs), 0),
                                                  np.repeat(base["u"][jj], len(vs), 0), clip,
                                                  np.repeat(offsets[jj][None], len(vs), 0))
-                    Ji[row_start[jj]:row_start[jj + 1], vs] = ((vals_j - cin0[row_start[jj]:row_start[jj + 1]][None]) / hv[:, None]).T
+                    Ji[row_start[jj] : row_start[jj + 1], vs] = (
+                        (vals_j - cin0[row_start[jj] : row_start[jj + 1]][None]) / hv[:, None]
+                    ).T
             if j == M - 1 and ocp.stop is not None:
                 dv = -ocp.stop(X[:, -1]) / ocp.stop_scale
                 Ji[-1, vs] = (dv - cin0[-1]) / hv
@@ -439,4 +467,6 @@ class CVPTranscription:
         nodes, kind, eps = self.nodes, self.kind, self.eps
         if self.ocp.n_u == 1:
             return lambda t: interpolate(nodes, U[:, 0], t, kind, eps)
-        return lambda t: np.stack([interpolate(nodes, U[:, c], t, kind, eps) for c in range(U.shape[1])], axis=-1)
+        return lambda t: np.stack(
+            [interpolate(nodes, U[:, c], t, kind, eps) for c in range(U.shape[1])], axis=-1
+        )

@@ -61,7 +61,16 @@ def glide_path_angle(intended_range: float, h0: float, R0: float = 0.0, h_final:
 @njit(cache=True)
 def _law(kind, x, vth, omega, de_prev, gamma_c, p, gains, lo, hi):
     """One controller evaluation: (de applied, raw law, S, e, d(vartheta)/dt, de/dt for Omega)."""
-    Kp, Ki, Kd, b00, b11, b22, Xi, beta = gains[0], gains[1], gains[2], gains[3], gains[4], gains[5], gains[6], gains[7]
+    Kp, Ki, Kd, b00, b11, b22, Xi, beta = (
+        gains[0],
+        gains[1],
+        gains[2],
+        gains[3],
+        gains[4],
+        gains[5],
+        gains[6],
+        gains[7],
+    )
     V, alpha, Q, theta, h = x[0], x[1], x[2], x[3], x[5]
     d = derivatives(V, alpha, Q, theta, h, de_prev, p)
     alpha_dot = d[1]
@@ -196,17 +205,33 @@ class GuidanceResult:
         return float(np.mean(np.abs(self.law - self.de) > 1e-12))
 
     def summary(self) -> dict:
-        return {"controller": self.controller, "R_intended_km": self.intended_range / 1e3,
-                "terminal_error_m": self.terminal_error_m, "R_h_km": self.R_h / 1e3, "t_s": self.t_s,
-                "ISV": self.isv_deg2_s, "ISV_unit": "deg^2 s", "RMSE": self.rmse_deg, "RMSE_unit": "deg",
-                "saturated_fraction": self.saturated_fraction, "stopped": self.stopped,
-                "alpha_max_deg": float(self.x[:, 1].max() / DEG), "Q_min_deg_s": float(self.x[:, 2].min() / DEG),
-                "Q_max_deg_s": float(self.x[:, 2].max() / DEG)}
+        return {
+            "controller": self.controller,
+            "R_intended_km": self.intended_range / 1e3,
+            "terminal_error_m": self.terminal_error_m,
+            "R_h_km": self.R_h / 1e3,
+            "t_s": self.t_s,
+            "ISV": self.isv_deg2_s,
+            "ISV_unit": "deg^2 s",
+            "RMSE": self.rmse_deg,
+            "RMSE_unit": "deg",
+            "saturated_fraction": self.saturated_fraction,
+            "stopped": self.stopped,
+            "alpha_max_deg": float(self.x[:, 1].max() / DEG),
+            "Q_min_deg_s": float(self.x[:, 2].min() / DEG),
+            "Q_max_deg_s": float(self.x[:, 2].max() / DEG),
+        }
 
 
-def simulate_guidance(intended_range_m: float, controller: str = "ia-smc", airframe: Airframe | str = "reference",
-                      scenario: Scenario | str = "thesis", config: ControllerConfig | None = None,
-                      dt: float = 0.01, x0=None) -> GuidanceResult:
+def simulate_guidance(
+    intended_range_m: float,
+    controller: str = "ia-smc",
+    airframe: Airframe | str = "reference",
+    scenario: Scenario | str = "thesis",
+    config: ControllerConfig | None = None,
+    dt: float = 0.01,
+    x0=None,
+) -> GuidanceResult:
     """Fly the closed loop from the release state (Table 5.2) to the ground (or t_m)."""
     if controller not in CONTROLLERS:
         raise ValueError(f"controller: choose from {', '.join(CONTROLLERS)}, got {controller!r}")

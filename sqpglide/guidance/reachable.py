@@ -10,7 +10,9 @@ def reachable_band(controller: str, airframe="reference", scenario="thesis", lo_
                    hi_km: float = 130.0, step_km: float = 1.0, tol_m: float = 100.0) -> dict:
     """Scan intended ranges; report the contiguous band (around the best) with error <= tol_m."""
     ranges = np.arange(lo_km, hi_km + 1e-9, step_km)
-    errs = np.array([simulate_guidance(r * 1e3, controller, airframe, scenario).terminal_error_m for r in ranges])
+    errs = np.array(
+        [simulate_guidance(r * 1e3, controller, airframe, scenario).terminal_error_m for r in ranges]
+    )
     ok = errs <= tol_m
     if not ok.any():
         return {"controller": controller, "tol_m": tol_m, "band_km": None, "scanned_km": [lo_km, hi_km]}

@@ -25,8 +25,15 @@ def run_guidance(airframe, scenario, out: Path, figures: bool = True, progress=N
     th = thesis_tables()
     t53, t54 = th["table_5_3_terminal_error_m"], th["table_5_4_quantitative"]
     h53 = ["controller"] + [f"{c}_{s}" for c in t53["columns"] for s in ("thesis", "ours")]
-    b53 = [[label] + [v for i, c in enumerate(t53["columns"])
-                      for v in (t53[label][i], results[(c, label)].terminal_error_m)] for label in CONTROLLERS]
+    b53 = [
+        [label]
+        + [
+            v
+            for i, c in enumerate(t53["columns"])
+            for v in (t53[label][i], results[(c, label)].terminal_error_m)
+        ]
+        for label in CONTROLLERS
+    ]
     write_csv(out / "table_5_3.csv", h53, b53)
     h54 = ["controller"] + [f"{c}_{s}" for c in t54["columns"] for s in ("thesis", "ours")]
     b54 = []
@@ -47,7 +54,10 @@ def run_guidance(airframe, scenario, out: Path, figures: bool = True, progress=N
 
 
 def format_guidance(g: dict) -> str:
-    lines = ["Table 5.3 (terminal error, m)", f"{'controller':10s} {'case A thesis':>14s} {'ours':>10s} {'case B thesis':>14s} {'ours':>10s}"]
+    lines = [
+        "Table 5.3 (terminal error, m)",
+        f"{'controller':10s} {'case A thesis':>14s} {'ours':>10s} {'case B thesis':>14s} {'ours':>10s}",
+    ]
     for line in g["table_5_3"][1]:
         lines.append(f"{line[0]:10s} {line[1]:14.2f} {line[2]:10.2f} {line[3]:14.2f} {line[4]:10.2f}")
     lines += ["", "Table 5.4 (ISV in deg^2 s, RMSE in deg)",

@@ -55,13 +55,19 @@ class QPProblem:
             gap = x - self.lb
             prim = max(prim, float(np.max(-gap[np.isfinite(gap)], initial=0.0)))
             fin = np.isfinite(gap)
-            comp = max(comp, float(np.max(np.abs(np.maximum(-zb, 0) * np.where(fin, np.maximum(gap, 0), 0)), initial=0.0)))
+            comp = max(
+                comp,
+                float(np.max(np.abs(np.maximum(-zb, 0) * np.where(fin, np.maximum(gap, 0), 0)), initial=0.0)),
+            )
             sign = max(sign, float(np.max(np.where(fin, 0, np.maximum(-zb, 0)), initial=0.0)))
         if self.ub is not None:
             gap = self.ub - x
             fin = np.isfinite(gap)
             prim = max(prim, float(np.max(-gap[fin], initial=0.0)))
-            comp = max(comp, float(np.max(np.abs(np.maximum(zb, 0) * np.where(fin, np.maximum(gap, 0), 0)), initial=0.0)))
+            comp = max(
+                comp,
+                float(np.max(np.abs(np.maximum(zb, 0) * np.where(fin, np.maximum(gap, 0), 0)), initial=0.0)),
+            )
             sign = max(sign, float(np.max(np.where(fin, 0, np.maximum(zb, 0)), initial=0.0)))
         if self.lb is None:
             sign = max(sign, float(np.max(np.maximum(-zb, 0), initial=0.0)))

@@ -114,7 +114,8 @@ def solve_qp(problem: QPProblem, backend: str = "osqp", *, initvals=None, settin
         attempts.append({"backend": name, "settings": label, "found": found, "ok": ok,
                          "time": dt, "error": err, "residuals": res})
         if sol is not None and sol.x is not None and res:
-            score = max(res["primal_scaled"], res["dual_scaled"])
+            # an attempt that passed its check ranks before every one that did not
+            score = (not ok, max(res["primal_scaled"], res["dual_scaled"]))
             if best is None or score < best[0]:
                 best = (score, name, sol, res, found, ok)
         if ok:
@@ -128,6 +129,10 @@ def solve_qp(problem: QPProblem, backend: str = "osqp", *, initvals=None, settin
     mi = 0 if problem.G is None else problem.G.shape[0]
     y = np.asarray(sol.y) if sol.y is not None and np.size(sol.y) == me else np.zeros(me)
     z = np.asarray(sol.z) if sol.z is not None and np.size(sol.z) == mi else np.zeros(mi)
-    zb = np.asarray(sol.z_box) if sol.z_box is not None and np.size(sol.z_box) == problem.n else np.zeros(problem.n)
+    zb = (
+        np.asarray(sol.z_box)
+        if sol.z_box is not None and np.size(sol.z_box) == problem.n
+        else np.zeros(problem.n)
+    )
     return QPSolution(np.asarray(sol.x, dtype=float), y, z, zb, found, ok, name, res,
                       _iterations(sol), total, attempts)

@@ -36,7 +36,9 @@ def _bounds_arrays(bounds, n: int) -> tuple[np.ndarray, np.ndarray]:
         try:
             pairs = list(bounds)
         except TypeError:
-            raise ValueError("bounds: expected a sequence of (lo, hi) pairs or scipy.optimize.Bounds") from None
+            raise ValueError(
+                "bounds: expected a sequence of (lo, hi) pairs or scipy.optimize.Bounds"
+            ) from None
         if len(pairs) != n:
             raise ValueError(f"bounds: got {len(pairs)} pairs for {n} variables")
         for i, pair in enumerate(pairs):
@@ -191,7 +193,9 @@ class NLP:
         elif self.grad_fun is not None:
             g = np.asarray(self.grad_fun(x, *self.args), dtype=float).ravel()
         elif g is None:
-            g = self._fd(lambda z: np.array([self.f(z)]), x, np.array([f0 if f0 is not None else self.f(x)]))[0]
+            g = self._fd(lambda z: np.array([self.f(z)]), x, np.array([f0 if f0 is not None else self.f(x)]))[
+                0
+            ]
         if g.shape != (n,):
             raise ValueError(f"jac: must return shape ({n},), got {g.shape}")
         # constraint Jacobians
@@ -211,7 +215,11 @@ class NLP:
                     J = batched[row:row + c.m]
                 else:
                     v0 = np.atleast_1d(np.asarray(c.fun(x, *c.args), dtype=float)).ravel()
-                    J = self._fd(lambda z, c=c: np.atleast_1d(np.asarray(c.fun(z, *c.args), dtype=float)).ravel(), x, v0)
+                    J = self._fd(
+                        lambda z, c=c: np.atleast_1d(np.asarray(c.fun(z, *c.args), dtype=float)).ravel(),
+                        x,
+                        v0,
+                    )
                 blocks.append(J)
                 row += c.m
             out[kind] = np.vstack(blocks) if blocks else np.zeros((0, n))

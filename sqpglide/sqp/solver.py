@@ -21,6 +21,7 @@ from __future__ import annotations
 
 import inspect
 import time
+from dataclasses import dataclass
 
 import numpy as np
 from scipy.optimize import OptimizeResult
@@ -56,7 +57,8 @@ STATUS = {0: "Optimization terminated successfully (KKT conditions satisfied)",
           3: "Line search failed to reduce the merit function",
           4: "Problem appears infeasible: the elastic QP cannot reduce the constraint violation",
           5: "QP subproblem could not be solved",
-          6: "Stopped by the callback"}
+          6: "Stopped by the callback",
+          7: "Stopped by the callback (StopIteration)"}
 
 
 def _qp(B, g, ce, Je, ci, Ji, lo, hi) -> QPProblem:
@@ -106,6 +108,205 @@ def _wants_intermediate(callback) -> bool:
         return False
 
 
+#: a step whose ||d||_inf is below this, relative to 1 + ||x||_inf, is no step at all
+TINY_STEP = 1e-14
+#: an elastic step this small (relative) that leaves the constraints violated: infeasible
+ELASTIC_STALL = 1e-10
+#: merit decrease below this (relative to 1 + |phi|) is below the working precision of f
+PRECISION_DECREASE = 1e-10
+#: with no acceptable step, x counts as optimal when stationarity is within this factor of tol
+PRECISION_STAT_FACTOR = 100.0
+#: the elastic weight grows tenfold up to this value when the relaxed step adds violation
+ELASTIC_RHO_MAX = 1e8
+#: elastic QP rounds (weight increases) per iteration
+ELASTIC_ROUNDS = 4
+
+
+@dataclass
+class Iterate:
+    """The current point of the SQP with its function values and derivatives."""
+    x: np.ndarray
+    f: float
+    ce: np.ndarray
+    ci: np.ndarray
+    g: np.ndarray | None = None
+    Je: np.ndarray | None = None
+    Ji: np.ndarray | None = None
+
+    def with_derivatives(self, nlp) -> "Iterate":
+        self.g, self.Je, self.Ji = nlp.derivatives(self.x, self.f, self.ce, self.ci)
+        return self
+
+
+def _evaluate(nlp, x) -> Iterate:
+    return Iterate(x, nlp.f(x), nlp.c_eq(x), nlp.c_ineq(x))
+
+
+def _qp_call(problem, qp_solver, opts, initvals=None):
+    return solve_qp(problem, qp_solver, initvals=initvals, settings=opts["qp_settings"],
+                    tol=opts["qp_tol"], fallback=opts["qp_fallback"])
+
+
+@dataclass
+class Subproblem:
+    """The answer of one iteration's QP (the plain one, or the elastic one)."""
+    sol: object
+    time: float
+    status: str
+    backend: str
+    iterations: int | None
+    elastic: bool
+    rho_el: float
+
+
+def _subproblem(B, it: Iterate, lo, hi, qp_solver, opts, d_prev, rho_el) -> Subproblem:
+    """The QP of Eq. (2) of Appendix A.1; when its check fails, the elastic QP.
+
+    The elastic weight ``rho_el`` is independent of the merit penalty and grows only when
+    the relaxed step predicts an increase of the constraint violation.
+    """
+    sol = _qp_call(_qp(B, it.g, it.ce, it.Je, it.ci, it.Ji, lo, hi), qp_solver, opts, d_prev)
+    if sol.ok:
+        return Subproblem(sol, sol.time, sol.status, sol.backend, sol.iterations, False, rho_el)
+    qp_time = sol.time
+    viol_now = l1_violation(it.ce, it.ci)
+    # slacks first only on the inequalities that are violated or nearly so
+    near = it.ci < 1.0 if it.ci.size else None
+    for _ in range(ELASTIC_ROUNDS):
+        relaxed = _elastic_qp(B, it.g, it.ce, it.Je, it.ci, it.Ji, lo, hi, rho_el, near)
+        sol = _qp_call(relaxed, qp_solver, opts)
+        qp_time += sol.time
+        if not sol.ok and near is not None and not near.all():
+            near = None
+            sol = _qp_call(_elastic_qp(B, it.g, it.ce, it.Je, it.ci, it.Ji, lo, hi, rho_el), qp_solver, opts)
+            qp_time += sol.time
+        if sol.x is None:
+            break
+        dd = sol.x[:it.g.size]
+        lin = l1_violation(it.ce + it.Je @ dd, it.ci + it.Ji @ dd)
+        if lin <= viol_now * (1.0 + 1e-9) or lin <= opts["feas_tol"] or rho_el >= ELASTIC_RHO_MAX:
+            break
+        rho_el *= 10.0
+    return Subproblem(sol, qp_time, "elastic:" + sol.status, sol.backend, sol.iterations, True, rho_el)
+
+
+def _kkt_residuals(it: Iterate, nlp, y, z, zb) -> dict:
+    """Scaled stationarity, feasibility and complementarity at x with the QP multipliers."""
+    me, mi = it.ce.size, it.ci.size
+    gradL = it.g + (it.Je.T @ y if me else 0.0) - (it.Ji.T @ z if mi else 0.0) + zb
+    stat = float(np.max(np.abs(gradL), initial=0.0)) / max(1.0, float(np.max(np.abs(it.g), initial=0.0)))
+    cv = max_violation(it.ce, it.ci, it.x, nlp.lb, nlp.ub)
+    dist_lo = np.where(np.isfinite(nlp.lb), it.x - nlp.lb, 0.0)
+    dist_hi = np.where(np.isfinite(nlp.ub), nlp.ub - it.x, 0.0)
+    comp = max(float(np.max(np.abs(z * it.ci), initial=0.0)),
+               float(np.max(np.maximum(-zb, 0) * np.abs(dist_lo), initial=0.0)),
+               float(np.max(np.maximum(zb, 0) * np.abs(dist_hi), initial=0.0)))
+    active = int(np.sum(z > 1e-10) + np.sum(np.abs(zb) > 1e-10))
+    return {"stationarity": stat, "feasibility": cv, "complementarity": comp, "active": active}
+
+
+def _merit_slope(it: Iterate, d, B, mu, elastic: bool) -> float:
+    """Directional derivative D of the L1 merit along d (a descent substitute if not negative)."""
+    viol = l1_violation(it.ce, it.ci, mu)
+    if elastic:
+        D = float(it.g @ d) + l1_violation(it.ce + it.Je @ d, it.ci + it.Ji @ d, mu) - viol
+    else:
+        D = float(it.g @ d) - viol
+    return D if D < 0 else -float(d @ B @ d) - 1e-12
+
+
+@dataclass
+class LineSearch:
+    """Outcome of the merit line search along the QP step."""
+    accepted: Iterate | None
+    evals: int = 0
+    soc: bool = False
+    qp_time: float = 0.0
+
+
+def _line_search(nlp, it: Iterate, d, D, B, mu, lo, hi, qp_solver, opts, maxfev, elastic) -> LineSearch:
+    """Armijo backtracking on the L1 merit with safeguarded quadratic interpolation, and a
+    second-order correction when the full step is rejected (Appendix A.1)."""
+    phi0 = merit(it.f, it.ce, it.ci, mu)
+    me, mi = it.ce.size, it.ci.size
+    d_norm = float(np.max(np.abs(d), initial=0.0))
+    ls = LineSearch(None)
+    alpha = 1.0
+    while nlp.nfev < maxfev:
+        trial = _evaluate(nlp, np.clip(it.x + alpha * d, nlp.lb, nlp.ub))
+        ls.evals += 1
+        phit = merit(trial.f, trial.ce, trial.ci, mu) if np.isfinite(trial.f) else np.inf
+        if np.isfinite(phit) and phit <= phi0 + opts["armijo"] * alpha * D:
+            ls.accepted = trial
+            return ls
+        if alpha == 1.0 and opts["soc"] and (me or mi) and np.isfinite(phit) and not elastic:
+            qs = _qp(B, it.g, trial.ce - (it.Je @ d if me else 0.0), it.Je,
+                     trial.ci - (it.Ji @ d if mi else 0.0), it.Ji, lo, hi)
+            ssol = _qp_call(qs, qp_solver, opts, d)
+            ls.qp_time += ssol.time
+            if ssol.ok:
+                corr = _evaluate(nlp, np.clip(it.x + ssol.x[:it.x.size], nlp.lb, nlp.ub))
+                ls.evals += 1
+                if np.isfinite(corr.f) and merit(corr.f, corr.ce, corr.ci, mu) <= phi0 + opts["armijo"] * D:
+                    ls.accepted, ls.soc = corr, True
+                    return ls
+        if np.isfinite(phit):
+            denom = 2.0 * (phit - phi0 - alpha * D)
+            a_new = -D * alpha * alpha / denom if denom > 0 else 0.5 * alpha
+            alpha = min(max(a_new, 0.1 * alpha), 0.5 * alpha)
+        else:
+            alpha *= 0.1
+        if alpha * d_norm < TINY_STEP * (1.0 + float(np.max(np.abs(it.x)))):
+            break
+    return ls
+
+
+def _bfgs_update(B, it: Iterate, new: Iterate, y, z, opts, scaled_once: bool):
+    """Powell-damped BFGS update with the Lagrangian gradient difference (first step: scaling)."""
+    me, mi = it.ce.size, it.ci.size
+    lag = lambda p: p.g + (p.Je.T @ y if me else 0.0) - (p.Ji.T @ z if mi else 0.0)
+    s = new.x - it.x
+    yv = lag(new) - lag(it)
+    if not scaled_once:
+        B = np.eye(s.size) * initial_scaling(s, yv)
+    return damped_bfgs(B, s, yv, opts["damping"])
+
+
+def _call_back(callback, cb_intermediate: bool, it: Iterate) -> int | None:
+    """scipy's callback conventions: a return of True stops (status 6), so does
+    ``StopIteration`` (status 7)."""
+    try:
+        stop = (callback(intermediate_result=OptimizeResult(x=it.x.copy(), fun=it.f)) if cb_intermediate
+                else callback(it.x.copy()))
+    except StopIteration:
+        return 7
+    return 6 if stop is True else None
+
+
+def _multipliers(nlp, y, z, zb) -> dict:
+    """Multipliers in the documented sign convention, also split per constraint."""
+    lam_eq, lam_in = -y, z
+    mult = {"eq": lam_eq, "ineq": lam_in, "lower": np.maximum(-zb, 0.0), "upper": np.maximum(zb, 0.0)}
+    per_con, ie, ii = [], 0, 0
+    for c in nlp.cons:
+        if c.kind == "eq":
+            per_con.append(lam_eq[ie:ie + c.m]); ie += c.m
+        else:
+            per_con.append(lam_in[ii:ii + c.m]); ii += c.m
+    mult["constraints"] = per_con
+    return mult
+
+
+def _start(nlp, x) -> Iterate:
+    it = _evaluate(nlp, x)
+    if not np.isfinite(it.f):
+        raise ValueError("fun: non-finite value at x0")
+    it.with_derivatives(nlp)
+    if not (np.all(np.isfinite(it.g)) and np.all(np.isfinite(it.Je)) and np.all(np.isfinite(it.Ji))):
+        raise ValueError("jac: non-finite derivatives at x0")
+    return it
+
+
 def minimize(fun, x0, jac=None, bounds=None, constraints=(), qp_solver: str = "osqp",
              options: dict | None = None, callback=None, *, args=()) -> OptimizeResult:
     """Minimize ``fun`` subject to constraints and bounds by SQP.
@@ -114,6 +315,8 @@ def minimize(fun, x0, jac=None, bounds=None, constraints=(), qp_solver: str = "o
     bounds=..., constraints=...)``: same conventions for constraints (dicts,
     ``ineq`` meaning ``fun(x) >= 0``) and bounds.  ``qp_solver`` names any
     backend of ``qpsolvers.available_solvers``.  ``options``: see ``DEFAULTS``.
+    ``callback(xk)`` or ``callback(intermediate_result=OptimizeResult)`` is called after every
+    accepted step; returning True stops (status 6), raising ``StopIteration`` stops (status 7).
 
     Returns an ``OptimizeResult`` with ``x, fun, jac, success, status, message,
     nit, nfev, njev, maxcv, kkt, multipliers, history, hess`` where the
@@ -130,213 +333,128 @@ def minimize(fun, x0, jac=None, bounds=None, constraints=(), qp_solver: str = "o
     n = nlp.n
     maxfev = opts["maxfev"] or 200 * (n + 1) + 1000
     t_start = time.perf_counter()
-
-    f = nlp.f(x)
-    if not np.isfinite(f):
-        raise ValueError("fun: non-finite value at x0")
-    ce, ci = nlp.c_eq(x), nlp.c_ineq(x)
-    me, mi = ce.size, ci.size
-    g, Je, Ji = nlp.derivatives(x, f, ce, ci)
-    if not (np.all(np.isfinite(g)) and np.all(np.isfinite(Je)) and np.all(np.isfinite(Ji))):
-        raise ValueError("jac: non-finite derivatives at x0")
+    it = _start(nlp, x)
+    me, mi = it.ce.size, it.ci.size
 
     B = np.eye(n)
     scaled_once = False
-    rho_el = opts["elastic_penalty"] or 100.0 * max(1.0, float(np.max(np.abs(g), initial=0.0)))
+    rho_el = opts["elastic_penalty"] or 100.0 * max(1.0, float(np.max(np.abs(it.g), initial=0.0)))
     mu = None
     history: list[IterationRecord] = []
     d_prev = None
     status = 1
     y = np.zeros(me); z = np.zeros(mi); zb = np.zeros(n)
-    stat = comp = np.inf
+    kkt = {"stationarity": np.inf, "feasibility": np.inf, "complementarity": np.inf}
     just_reset = False
     precision_limit = False
     cb_intermediate = callback is not None and _wants_intermediate(callback)
     if opts["disp"]:
         print(HEADER)
 
+    def record(rec):
+        history.append(IterationRecord(**rec))
+        if opts["disp"]:
+            print(format_record(history[-1]))
+
     for k in range(opts["maxiter"] + 1):
-        lo, hi = nlp.lb - x, nlp.ub - x
-        sol = solve_qp(_qp(B, g, ce, Je, ci, Ji, lo, hi), qp_solver, initvals=d_prev,
-                       settings=opts["qp_settings"], tol=opts["qp_tol"], fallback=opts["qp_fallback"])
-        qp_time, qp_status, qp_backend, qp_iter = sol.time, sol.status, sol.backend, sol.iterations
-        elastic = False
-        if not sol.ok:
-            # elastic QP; its weight rho_el is independent of mu and grows only when
-            # the relaxed step predicts an increase of the constraint violation
-            viol_now = l1_violation(ce, ci)
-            # slacks first only on the inequalities that are violated or nearly so
-            near = ci < 1.0 if mi else None
-            for _ in range(4):
-                sol = solve_qp(_elastic_qp(B, g, ce, Je, ci, Ji, lo, hi, rho_el, near), qp_solver,
-                               settings=opts["qp_settings"], tol=opts["qp_tol"], fallback=opts["qp_fallback"])
-                qp_time += sol.time
-                if not sol.ok and near is not None and not near.all():
-                    near = None
-                    sol = solve_qp(_elastic_qp(B, g, ce, Je, ci, Ji, lo, hi, rho_el), qp_solver,
-                                   settings=opts["qp_settings"], tol=opts["qp_tol"], fallback=opts["qp_fallback"])
-                    qp_time += sol.time
-                if sol.x is None:
-                    break
-                dd = sol.x[:n]
-                lin = l1_violation(ce + Je @ dd, ci + Ji @ dd)
-                if lin <= viol_now * (1.0 + 1e-9) or lin <= opts["feas_tol"] or rho_el >= 1e8:
-                    break
-                rho_el *= 10.0
-            qp_status, qp_backend = "elastic:" + sol.status, sol.backend
-            elastic = True
-            if sol.x is None:
-                status = 5
-                break
-        d, y, z, zb = _split(sol, n, me, mi)
-        qp_res = max((v for k, v in (sol.residuals or {}).items() if k.endswith("_scaled")), default=float("nan"))
-        # KKT residuals at x with the QP multipliers
-        gradL = g + (Je.T @ y if me else 0.0) - (Ji.T @ z if mi else 0.0) + zb
-        stat = float(np.max(np.abs(gradL), initial=0.0)) / max(1.0, float(np.max(np.abs(g), initial=0.0)))
-        cv = max_violation(ce, ci, x, nlp.lb, nlp.ub)
-        dist_lo = np.where(np.isfinite(nlp.lb), x - nlp.lb, 0.0)
-        dist_hi = np.where(np.isfinite(nlp.ub), nlp.ub - x, 0.0)
-        comp = max(float(np.max(np.abs(z * ci), initial=0.0)),
-                   float(np.max(np.maximum(-zb, 0) * np.abs(dist_lo), initial=0.0)),
-                   float(np.max(np.maximum(zb, 0) * np.abs(dist_hi), initial=0.0)))
-        active = int(np.sum(z > 1e-10) + np.sum(np.abs(zb) > 1e-10))
+        lo, hi = nlp.lb - it.x, nlp.ub - it.x
+        sub = _subproblem(B, it, lo, hi, qp_solver, opts, d_prev, rho_el)
+        rho_el = sub.rho_el
+        if sub.elastic and sub.sol.x is None:
+            status = 5
+            break
+        d, y, z, zb = _split(sub.sol, n, me, mi)
+        qp_res = max((v for key, v in (sub.sol.residuals or {}).items() if key.endswith("_scaled")),
+                     default=float("nan"))
+        kkt = _kkt_residuals(it, nlp, y, z, zb)
+        cv = kkt["feasibility"]
         d_norm = float(np.max(np.abs(d), initial=0.0))
-        converged = (stat <= opts["tol"] and cv <= opts["feas_tol"] and comp <= opts["comp_tol"]
-                     and not elastic)
-        tiny_step = d_norm <= 1e-14 * (1.0 + float(np.max(np.abs(x)))) and cv <= opts["feas_tol"]
+        x_size = 1.0 + float(np.max(np.abs(it.x)))
+        converged = (kkt["stationarity"] <= opts["tol"] and cv <= opts["feas_tol"]
+                     and kkt["complementarity"] <= opts["comp_tol"] and not sub.elastic)
+        tiny_step = d_norm <= TINY_STEP * x_size and cv <= opts["feas_tol"]
         mu = update_penalty(mu, np.concatenate([y, z]))
-        if elastic:
+        if sub.elastic:
             # the L1 merit must be the elastic QP's own penalty function for its step to descend
-            mu = np.maximum(mu, rho_el)
-        phi0 = merit(f, ce, ci, mu)
-        rec = dict(iter=k, f=f, cv=cv, stationarity=stat, feasibility=cv, complementarity=comp,
-                   kkt=max(stat, cv, comp), merit=phi0, penalty=float(np.max(mu, initial=0.0)), step=0.0, d_norm=d_norm,
-                   active=active, damping=1.0, qp_status=qp_status, qp_backend=qp_backend,
-                   qp_time=qp_time, qp_iterations=qp_iter, qp_residual=qp_res, ls_evals=0, soc=False,
-                   elastic=elastic,
-                   nfev=nlp.nfev)
+            mu = np.maximum(mu, sub.rho_el)
+        phi0 = merit(it.f, it.ce, it.ci, mu)
+        rec = dict(iter=k, f=it.f, cv=cv, stationarity=kkt["stationarity"], feasibility=cv,
+                   complementarity=kkt["complementarity"],
+                   kkt=max(kkt["stationarity"], cv, kkt["complementarity"]), merit=phi0,
+                   penalty=float(np.max(mu, initial=0.0)), step=0.0, d_norm=d_norm,
+                   active=kkt["active"], damping=1.0, qp_status=sub.status, qp_backend=sub.backend,
+                   qp_time=sub.time, qp_iterations=sub.iterations, qp_residual=qp_res, ls_evals=0, soc=False,
+                   elastic=sub.elastic, nfev=nlp.nfev)
+        stop = None
         if converged or tiny_step:
-            status = 0
-            history.append(IterationRecord(**rec))
-            if opts["disp"]:
-                print(format_record(history[-1]))
+            stop = 0
+        elif k == opts["maxiter"]:
+            stop = 1
+        elif sub.elastic and d_norm <= ELASTIC_STALL * x_size and cv > opts["feas_tol"]:
+            stop = 4
+        if stop is not None:
+            status = stop
+            record(rec)
             break
-        if k == opts["maxiter"]:
-            status = 1
-            history.append(IterationRecord(**rec))
-            break
-        if elastic and d_norm <= 1e-10 * (1.0 + float(np.max(np.abs(x)))) and cv > opts["feas_tol"]:
-            status = 4
-            history.append(IterationRecord(**rec))
-            break
-        # directional derivative of the merit along d
-        viol = l1_violation(ce, ci, mu)
-        if elastic:
-            D = float(g @ d) + l1_violation(ce + Je @ d, ci + Ji @ d, mu) - viol
-        else:
-            D = float(g @ d) - viol
-        if not D < 0:
-            D = -float(d @ B @ d) - 1e-12
-        # line search
-        alpha, accepted, soc_used, ls_evals = 1.0, False, False, 0
-        xn = fn = cen = cin = None
-        while nlp.nfev < maxfev:
-            xt = np.clip(x + alpha * d, nlp.lb, nlp.ub)
-            ft = nlp.f(xt)
-            cet, cit = nlp.c_eq(xt), nlp.c_ineq(xt)
-            ls_evals += 1
-            phit = merit(ft, cet, cit, mu) if np.isfinite(ft) else np.inf
-            if np.isfinite(phit) and phit <= phi0 + opts["armijo"] * alpha * D:
-                xn, fn, cen, cin, accepted = xt, ft, cet, cit, True
-                break
-            if alpha == 1.0 and opts["soc"] and (me or mi) and np.isfinite(phit) and not elastic:
-                qs = _qp(B, g, cet - (Je @ d if me else 0.0), Je, cit - (Ji @ d if mi else 0.0), Ji, lo, hi)
-                ssol = solve_qp(qs, qp_solver, initvals=d, settings=opts["qp_settings"],
-                                tol=opts["qp_tol"], fallback=opts["qp_fallback"])
-                rec["qp_time"] += ssol.time
-                if ssol.ok:
-                    xs = np.clip(x + ssol.x[:n], nlp.lb, nlp.ub)
-                    fs = nlp.f(xs)
-                    ces, cis = nlp.c_eq(xs), nlp.c_ineq(xs)
-                    ls_evals += 1
-                    if np.isfinite(fs) and merit(fs, ces, cis, mu) <= phi0 + opts["armijo"] * D:
-                        xn, fn, cen, cin, accepted, soc_used = xs, fs, ces, cis, True, True
-                        break
-            # safeguarded quadratic interpolation of the merit along d
-            if np.isfinite(phit):
-                denom = 2.0 * (phit - phi0 - alpha * D)
-                a_new = -D * alpha * alpha / denom if denom > 0 else 0.5 * alpha
-                alpha = min(max(a_new, 0.1 * alpha), 0.5 * alpha)
-            else:
-                alpha *= 0.1
-            if alpha * d_norm < 1e-14 * (1.0 + float(np.max(np.abs(x)))):
-                break
-        if not accepted:
-            if abs(D) <= 1e-10 * (1.0 + abs(phi0)) and cv <= opts["feas_tol"] and stat <= 100.0 * opts["tol"]:
+        D = _merit_slope(it, d, B, mu, sub.elastic)
+        ls = _line_search(nlp, it, d, D, B, mu, lo, hi, qp_solver, opts, maxfev, sub.elastic)
+        rec["qp_time"] += ls.qp_time
+        rec["ls_evals"] = ls.evals
+        if ls.accepted is None:
+            if (abs(D) <= PRECISION_DECREASE * (1.0 + abs(phi0)) and cv <= opts["feas_tol"]
+                    and kkt["stationarity"] <= PRECISION_STAT_FACTOR * opts["tol"]):
                 # the predicted decrease is below the working precision of f (and of
                 # finite-difference gradients) and the KKT residuals are within 100 tol:
                 # x is optimal to the precision available
                 status, precision_limit = 0, True
-                history.append(IterationRecord(**rec))
-                break
-            if nlp.nfev >= maxfev:
+            elif nlp.nfev >= maxfev:
                 status = 2
-                history.append(IterationRecord(**rec))
-                break
-            if not just_reset:
+            elif not just_reset:
                 B = np.eye(n) * (np.trace(B) / n if np.isfinite(np.trace(B)) else 1.0)
                 just_reset = True
-                rec["ls_evals"] = ls_evals
                 history.append(IterationRecord(**rec))
                 continue
-            status = 3
+            else:
+                status = 3
             history.append(IterationRecord(**rec))
             break
         just_reset = False
-        gn, Jen, Jin = nlp.derivatives(xn, fn, cen, cin)
-        s = xn - x
-        lam_terms = lambda gg, JE, JI: gg + (JE.T @ y if me else 0.0) - (JI.T @ z if mi else 0.0)
-        yv = lam_terms(gn, Jen, Jin) - lam_terms(g, Je, Ji)
-        if not scaled_once:
-            B = np.eye(n) * initial_scaling(s, yv)
-            scaled_once = True
-        B, theta = damped_bfgs(B, s, yv, opts["damping"])
-        rec.update(step=float(np.max(np.abs(s)) / d_norm) if d_norm > 0 else 0.0,
-                   damping=theta, ls_evals=ls_evals, soc=soc_used)
-        history.append(IterationRecord(**rec))
-        if opts["disp"]:
-            print(format_record(history[-1]))
-        x, f, ce, ci, g, Je, Ji = xn, fn, cen, cin, gn, Jen, Jin
+        new = ls.accepted.with_derivatives(nlp)
+        B, theta = _bfgs_update(B, it, new, y, z, opts, scaled_once)
+        scaled_once = True
+        rec.update(step=float(np.max(np.abs(new.x - it.x)) / d_norm) if d_norm > 0 else 0.0,
+                   damping=theta, soc=ls.soc)
+        record(rec)
+        it = new
         d_prev = d
         if callback is not None:
-            stop = callback(intermediate_result=OptimizeResult(x=x.copy(), fun=f)) if cb_intermediate else callback(x.copy())
-            if stop is True:
-                status = 6
+            stop = _call_back(callback, cb_intermediate, it)
+            if stop is not None:
+                status = stop
                 break
         if nlp.nfev >= maxfev:
             status = 2
             break
+    return _result(it, nlp, status, precision_limit, y, z, zb, kkt, history, B, qp_solver, t_start, opts)
 
-    cv = max_violation(ce, ci, x, nlp.lb, nlp.ub)
-    lam_eq, lam_in = -y, z
-    mult = {"eq": lam_eq, "ineq": lam_in, "lower": np.maximum(-zb, 0.0), "upper": np.maximum(zb, 0.0)}
-    per_con, ie, ii = [], 0, 0
-    for c in nlp.cons:
-        if c.kind == "eq":
-            per_con.append(lam_eq[ie:ie + c.m]); ie += c.m
-        else:
-            per_con.append(lam_in[ii:ii + c.m]); ii += c.m
-    mult["constraints"] = per_con
+
+def _result(it: Iterate, nlp, status, precision_limit, y, z, zb, kkt, history, B, qp_solver, t_start,
+            opts) -> OptimizeResult:
+    """The ``OptimizeResult`` at the last iterate."""
+    cv = max_violation(it.ce, it.ci, it.x, nlp.lb, nlp.ub)
     nit = sum(1 for r in history if r.step > 0)
+    message = STATUS[status]
+    if precision_limit:
+        message = STATUS[0].replace("(KKT conditions satisfied)",
+                                    "(no further decrease possible at working precision)")
     res = OptimizeResult(
-        x=x, fun=f, jac=g, success=status == 0, status=status,
-        message=(STATUS[0].replace("(KKT conditions satisfied)", "(no further decrease possible at working precision)")
-                 if precision_limit else STATUS[status]),
+        x=it.x, fun=it.f, jac=it.g, success=status == 0, status=status, message=message,
         nit=nit, nfev=nlp.nfev, njev=nlp.njev, maxcv=cv,
-        kkt={"stationarity": stat, "feasibility": cv, "complementarity": comp},
-        multipliers=mult, history=[r.to_dict() for r in history], hess=B, qp_solver=qp_solver,
-        wall_time=time.perf_counter() - t_start)
+        kkt={"stationarity": kkt["stationarity"], "feasibility": cv,
+             "complementarity": kkt["complementarity"]},
+        multipliers=_multipliers(nlp, y, z, zb), history=[r.to_dict() for r in history], hess=B,
+        qp_solver=qp_solver, wall_time=time.perf_counter() - t_start)
     if opts["disp"]:
-        print(f"{res.message}: f = {f:.10g}, max violation {cv:.2e}, {nit} iterations, "
+        print(f"{res.message}: f = {it.f:.10g}, max violation {cv:.2e}, {nit} iterations, "
               f"{nlp.nfev} function evaluations")
     return res
