@@ -5,6 +5,8 @@ shared node times ``t_nodes`` (N,).  Evaluation clamps ``t`` to the node range.
 """
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 import numpy as np
 
 KINDS = ("pchip", "pchip_smooth", "linear", "constant")
@@ -42,6 +44,152 @@ def pchip_slopes(t_nodes: np.ndarray, U: np.ndarray) -> np.ndarray:
     D[:, 0] = end(h[0], h[1], delta[:, 0], delta[:, 1])
     D[:, -1] = end(h[-1], h[-2], delta[:, -1], delta[:, -2])
     return D
+
+
+#: end-slope branches of PCHIP: the three-point value, zero, three times the end secant
+END_THREE_POINT, END_ZERO, END_CLIPPED = 0, 1, 2
+
+
+@dataclass(frozen=True)
+class PchipBranch:
+    """Which formula each PCHIP slope uses: a *piece* of the nodal-value space.
+
+    ``sigma[i]`` (+1 or -1) is the sign taken for the secant between nodes i and i+1 (a zero
+    secant belongs to both signs), 0 for a secant held at zero (u_i = u_i+1, a face where
+    several pieces meet); an interior slope is the harmonic mean where the two neighbouring
+    signs agree and are not 0, and zero otherwise (4.53).  ``ends`` holds the branch of
+    the first and last slope (``END_THREE_POINT``, ``END_ZERO``, ``END_CLIPPED``).  On its
+    piece (:func:`branch_rows`) the branch formula equals PCHIP and is smooth in the nodal
+    values; it extends smoothly beyond it.
+    """
+    sigma: tuple
+    ends: tuple
+
+    def with_secant(self, i: int, sign: int) -> "PchipBranch":
+        """The same branch with secant ``i`` taken as ``sign`` (+1, -1, or 0: held at zero)."""
+        sig = list(self.sigma)
+        sig[i] = int(sign)
+        ends = list(self.ends)
+        for k, j in enumerate((0, len(sig) - 1) if ends else ()):
+            if j == i and sign == 0:
+                ends[k] = END_ZERO
+            elif j == i and self.sigma[i] == 0:
+                ends[k] = END_THREE_POINT
+        return PchipBranch(tuple(sig), tuple(ends))
+
+    def flipped(self, row: int) -> "PchipBranch":
+        """The neighbouring piece across constraint ``row`` of :func:`branch_rows`."""
+        n_sec = len(self.sigma)
+        if row < n_sec:
+            return self.with_secant(row, -self.sigma[row])
+        e, r = divmod(row - n_sec, 2)
+        ends = list(self.ends)
+        if ends[e] == END_THREE_POINT:
+            ends[e] = END_ZERO if r == 0 else END_CLIPPED
+        else:
+            ends[e] = END_THREE_POINT
+        return PchipBranch(self.sigma, tuple(ends))
+
+
+def _end_three_point(h0, h1, d0, d1):
+    return ((2.0 * h0 + h1) * d0 - h0 * d1) / (h0 + h1)
+
+
+def pchip_branch(t_nodes, u) -> PchipBranch:
+    """The branch PCHIP itself takes at the nodal values ``u`` (N,)."""
+    t = np.asarray(t_nodes, dtype=float)
+    u = np.asarray(u, dtype=float)
+    h = np.diff(t)
+    delta = np.diff(u) / h
+    sigma = tuple(1 if d >= 0 else -1 for d in delta)
+    ends = []
+    if t.size >= 3:
+        for h0, h1, d0, d1 in ((h[0], h[1], delta[0], delta[1]), (h[-1], h[-2], delta[-1], delta[-2])):
+            d = _end_three_point(h0, h1, d0, d1)
+            if np.sign(d) != np.sign(d0):
+                ends.append(END_ZERO)
+            elif np.sign(d0) != np.sign(d1) and abs(d) > 3.0 * abs(d0):
+                ends.append(END_CLIPPED)
+            else:
+                ends.append(END_THREE_POINT)
+    b = PchipBranch(sigma, tuple(ends))
+    # a zero end secant belongs to both signs: take the one whose piece holds u
+    n_sec = len(sigma)
+    for k, i in enumerate((0, n_sec - 1) if t.size >= 3 else ()):
+        end_rows = slice(n_sec + 2 * k, n_sec + 2 * k + 2)
+        if delta[i] == 0.0 and np.any(branch_rows(t, b)[end_rows] @ u < 0.0):
+            b = b.flipped(i)
+    return b
+
+
+def pchip_slopes_branch(t_nodes, U, branch: PchipBranch) -> np.ndarray:
+    """The slopes D_j of (4.52) with the formulas fixed by ``branch`` (smooth in U)."""
+    t = np.asarray(t_nodes, dtype=float)
+    U = np.atleast_2d(np.asarray(U, dtype=float))
+    h = np.diff(t)
+    delta = np.diff(U, axis=1) / h
+    D = np.zeros_like(U)
+    if t.size == 2:
+        D[:, 0] = D[:, 1] = delta[:, 0]
+        return D
+    sig = np.asarray(branch.sigma)
+    w1 = 2.0 * h[1:] + h[:-1]
+    w2 = h[1:] + 2.0 * h[:-1]
+    dl, dr = delta[:, :-1], delta[:, 1:]
+    # the harmonic mean in product form, (w1 + w2) dl dr / (w1 dr + w2 dl), smooth across the
+    # piece's faces; beyond its corner dl = dr = 0 (denominator of the wrong sign) it is zero
+    den = (w1 * dr + w2 * dl) * sig[1:]
+    ok = den > 0.0
+    with np.errstate(divide="ignore", invalid="ignore"):
+        hm = np.where(ok, (w1 + w2) * dl * dr * sig[1:] / np.where(ok, den, 1.0), 0.0)
+    D[:, 1:-1] = np.where((sig[:-1] == sig[1:]) & (sig[1:] != 0), hm, 0.0)
+    for k, (col, h0, h1, d0, d1) in enumerate(((0, h[0], h[1], delta[:, 0], delta[:, 1]),
+                                               (-1, h[-1], h[-2], delta[:, -1], delta[:, -2]))):
+        b = branch.ends[k]
+        D[:, col] = (_end_three_point(h0, h1, d0, d1) if b == END_THREE_POINT
+                     else 0.0 if b == END_ZERO else 3.0 * d0)
+    return D
+
+
+def branch_rows(t_nodes, branch: PchipBranch) -> np.ndarray:
+    """Rows G of the piece {G u >= 0} of ``branch`` (linear in the nodal values u).
+
+    First N-1 rows: sigma_i (u_i+1 - u_i) >= 0 (for sigma_i = 0: u_i+1 - u_i >= 0, and a last
+    block of rows u_i - u_i+1 >= 0 holds it at zero).  Then two rows per end (first, last): for the
+    three-point branch, sigma_0 d >= 0 and (where the end secants differ in sign)
+    sigma_0 (3 d_0 - d) >= 0; for the zero branch, -sigma_0 d >= 0 (and 0 >= 0); for the
+    clipped branch, sigma_0 (d - 3 d_0) >= 0 (and 0 >= 0).  d is the three-point value.
+    """
+    t = np.asarray(t_nodes, dtype=float)
+    N = t.size
+    h = np.diff(t)
+    rows = []
+    held = []
+    for i, s in enumerate(branch.sigma):
+        r = np.zeros(N)
+        r[i], r[i + 1] = (-s, s) if s != 0 else (-1.0, 1.0)
+        rows.append(r)
+        if s == 0:
+            held.append(-r)
+    if N >= 3:
+        for k, (i0, i1, i2, h0, h1) in enumerate(
+            ((0, 1, 2, h[0], h[1]), (N - 1, N - 2, N - 3, h[-1], h[-2]))
+        ):
+            s0 = branch.sigma[0] if k == 0 else -branch.sigma[-1]    # sign of the secant away from the end
+            s1 = branch.sigma[1] if k == 0 else -branch.sigma[-2]
+            d0 = np.zeros(N); d0[i0], d0[i1] = -1.0 / h0, 1.0 / h0
+            d1 = np.zeros(N); d1[i1], d1[i2] = -1.0 / h1, 1.0 / h1
+            d = ((2.0 * h0 + h1) * d0 - h0 * d1) / (h0 + h1)
+            b = branch.ends[k]
+            if s0 == 0:
+                rows += [np.zeros(N), np.zeros(N)]
+            elif b == END_THREE_POINT:
+                rows += [s0 * d, s0 * (3.0 * d0 - d) if s0 != s1 else np.zeros(N)]
+            elif b == END_ZERO:
+                rows += [-s0 * d, np.zeros(N)]
+            else:
+                rows += [s0 * (d - 3.0 * d0), np.zeros(N)]
+    return np.array(rows + held)
 
 
 def min_node_step(U: np.ndarray) -> np.ndarray:
@@ -96,7 +244,8 @@ def hermite_basis(lam: np.ndarray):
     return b0, b1, bt0, bt1
 
 
-def interpolate(t_nodes, U, t, kind: str = "pchip", eps: float | None = None) -> np.ndarray:
+def interpolate(t_nodes, U, t, kind: str = "pchip", eps: float | None = None,
+                branch: PchipBranch | None = None) -> np.ndarray:
     """Evaluate the control through nodal values ``U`` at times ``t``.
 
     ``kind="pchip"`` is Eq. (4.52): u = b0 u_j + b1 u_j+1 + nabla (bt0 D_j + bt1 D_j+1)
@@ -104,7 +253,8 @@ def interpolate(t_nodes, U, t, kind: str = "pchip", eps: float | None = None) ->
     interval, so nodal values inside a box give a control inside the box.
     ``kind="pchip_smooth"`` uses :func:`smooth_pchip_slopes` with ``eps``
     (default 0.3 max|U| / mean interval, as the CVP transcription uses).  Returns shape
-    (B, len(t)) for 2-D ``U`` and (len(t),) for 1-D ``U``.
+    (B, len(t)) for 2-D ``U`` and (len(t),) for 1-D ``U``.  ``branch`` (PCHIP only) fixes the
+    slope formulas (:class:`PchipBranch`): on its piece the result equals PCHIP.
     """
     t_nodes = np.asarray(t_nodes, dtype=float)
     U_in = np.asarray(U, dtype=float)
@@ -123,7 +273,7 @@ def interpolate(t_nodes, U, t, kind: str = "pchip", eps: float | None = None) ->
             out = U2[:, j] * (1.0 - lam) + U2[:, j + 1] * lam
         else:
             if kind == "pchip":
-                D = pchip_slopes(t_nodes, U2)
+                D = pchip_slopes(t_nodes, U2) if branch is None else pchip_slopes_branch(t_nodes, U2, branch)
             else:
                 if eps is None:
                     eps = (

@@ -55,3 +55,55 @@ def plot_runs(trajs: dict, scenario, out: Path, prefix: str = "fig") -> list[Pat
         plt.close(fig)
         paths.append(path)
     return paths
+
+
+def plot_sqp_history(history: list[dict], path, title: str = "SQP iterations") -> Path:
+    """The iterations of one SQP run (``OptimizeResult.history``, possibly over several pieces):
+    KKT residuals, step length and QP step norm, merit and penalty, QP time per iteration coloured
+    by backend.  Vertical lines mark where the run moved between PCHIP pieces (``piece``) and the
+    events written in ``kink_event``.  Returns the path."""
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    k = list(range(len(history)))
+    col = lambda key, default=float("nan"): [h.get(key, default) for h in history]
+    fig, ax = plt.subplots(2, 2, figsize=(12, 7), sharex=True)
+    for key, style in (("stationarity", "-"), ("feasibility", "--"), ("complementarity", ":")):
+        ax[0, 0].semilogy(k, [max(v, 1e-17) for v in col(key)], style, label=key, lw=1.1)
+    ax[0, 0].set_title("KKT residuals at x_k (scaled stationarity)", fontsize=10)
+    ax[0, 1].semilogy(k, [max(v, 1e-17) for v in col("step")], ".", ms=3, label="step length alpha")
+    ax[0, 1].semilogy(
+        k, [max(v, 1e-17) for v in col("d_norm")], "-", lw=0.8, label="||d||_inf of the QP step"
+    )
+    ax[0, 1].set_title("line search", fontsize=10)
+    f = col("merit")
+    f0 = min(f)
+    ax[1, 0].semilogy(k, [v - f0 + 1e-16 for v in f], "-", lw=1.1, label="merit - min merit")
+    ax2 = ax[1, 0].twinx()
+    ax2.semilogy(k, [max(v, 1e-17) for v in col("penalty")], "--", color="gray", lw=0.8, label="penalty mu")
+    ax2.set_ylabel("penalty", fontsize=8)
+    ax[1, 0].set_title("L1 merit and penalty", fontsize=10)
+    backends = sorted({h.get("qp_backend", "?") for h in history})
+    for b in backends:
+        idx = [i for i in k if history[i].get("qp_backend") == b]
+        ax[1, 1].semilogy(idx, [max(history[i]["qp_time"], 1e-6) for i in idx], ".", ms=4, label=b)
+    ax[1, 1].set_title("QP time per iteration (s), by backend", fontsize=10)
+    pieces = col("piece", None)
+    for i in range(1, len(history)):
+        if pieces[i] != pieces[i - 1]:
+            for a in ax.flat:
+                a.axvline(i, color="tab:red", lw=0.7, alpha=0.6)
+    for i, h in enumerate(history):
+        if h.get("kink_event"):
+            ax[0, 0].annotate(h["kink_event"], (i, ax[0, 0].get_ylim()[1]), fontsize=6, rotation=90,
+                              va="top", color="tab:red")
+    for a in ax.flat:
+        a.grid(alpha=0.3)
+        a.legend(fontsize=7)
+    for a in ax[1]:
+        a.set_xlabel("iteration (over all pieces)")
+    hess = sorted({h.get("hessian", "?") for h in history})
+    fig.suptitle(f"{title} (Hessian: {', '.join(hess)}; red lines: a new PCHIP piece)", fontsize=11)
+    fig.tight_layout()
+    fig.savefig(path, dpi=100)
+    plt.close(fig)
+    return path

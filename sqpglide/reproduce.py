@@ -79,6 +79,8 @@ def _cvp_runner(grid: str, N: int, chi: float | None = None, samples: str = "nod
         ocp = range_ocp(af, sc)
         nodes = make_grid(grid, 0.0, sc.t_max, N, chi)
         opts = {"maxiter": getattr(args, "maxiter", 600)}
+        if getattr(args, "hessian", None):
+            opts["hessian"] = args.hessian
         count = [0]
 
         def cb(xk):
@@ -110,7 +112,10 @@ def _cvp_runner(grid: str, N: int, chi: float | None = None, samples: str = "nod
             chi=chi,
             nodes=nodes.tolist(),
             de_nodes_deg=(res.U[:, 0] / DEG).tolist(),
-            converged=bool(res.nlp.success),
+            converged=bool(res.nlp.success and res.nlp.certificate is not None),
+            certificate=res.nlp.certificate,
+            pieces=getattr(res.nlp, "pieces", None),
+            hessian=getattr(res.nlp, "hessian", None),
             message=str(res.nlp.message),
             kkt=getattr(res.nlp, "kkt", None),
             nlp_max_constraint_violation=float(getattr(res.nlp, "maxcv", np.nan)),

@@ -102,3 +102,38 @@ def test_pchip_has_a_kink_where_neighbouring_nodes_are_equal():
     r = (interpolate(t, V + h * np.eye(5)[1], x) - interpolate(t, V, x)) / h
     l = (interpolate(t, V, x) - interpolate(t, V - h * np.eye(5)[1], x)) / h
     assert np.max(np.abs(r - l)) < 1e-4
+
+
+@settings(max_examples=200, deadline=None)
+@given(st.lists(st.integers(-3, 3), min_size=3, max_size=9), st.integers(0, 10 ** 6))
+def test_on_its_piece_the_branch_formula_is_pchip_and_smooth_beyond(levels, seed):
+    """Nodal values with ties (zero secants, the kinks of PCHIP): the branch PCHIP takes holds
+    its piece rows, equals PCHIP there and at nearby points inside the piece."""
+    from sqpglide.interpolation import branch_rows, pchip_branch, pchip_slopes_branch
+    rng = np.random.default_rng(seed)
+    u = np.array(levels, dtype=float) * 0.5
+    t = np.cumsum(rng.uniform(0.5, 2.0, u.size)) - 0.5
+    b = pchip_branch(t, u)
+    G = branch_rows(t, b)
+    assert np.all(G @ u >= -1e-12)
+    np.testing.assert_allclose(pchip_slopes_branch(t, u, b), pchip_slopes(t, u), atol=1e-12)
+    for _ in range(5):
+        v = u + 0.05 * rng.normal(size=u.size)
+        if np.all(G @ v >= 0):
+            np.testing.assert_allclose(pchip_slopes_branch(t, v, b), pchip_slopes(t, v), atol=1e-12)
+
+
+def test_flipping_a_secant_row_gives_the_neighbouring_piece():
+    from sqpglide.interpolation import branch_rows, pchip_branch
+    t = np.arange(5.0)
+    u = np.array([0.0, 1.0, 1.0, 2.0, 1.5])         # secant 1 is zero: on two pieces at once
+    b = pchip_branch(t, u)
+    other = b.flipped(1)
+    assert other.sigma[1] == -b.sigma[1]
+    for piece in (b, other):
+        assert np.all(branch_rows(t, piece) @ u >= -1e-12)
+    held = b.with_secant(1, 0)
+    rows = branch_rows(t, held)
+    v = u.copy()
+    v[2] += 0.1
+    assert np.any(rows @ v < 0)                      # held at zero: both signs are constrained

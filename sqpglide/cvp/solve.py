@@ -12,9 +12,13 @@ from scipy.optimize import minimize as scipy_minimize
 from ..ocp import OCP
 from ..sqp import minimize
 from ..verify import DENSE_DT, dense_verify
+from .pieces import solve_on_pieces
 from .transcription import CVPTranscription
 
 NLP_SOLVERS = ("sqpglide", "slsqp")
+#: the quasi-Newton Hessian of our SQP on CVP NLPs: SR1 per block of the multiple-shooting
+#: structure (one block per node: its control and its shooting state), convexified
+DEFAULT_HESSIAN = "block-sr1"
 
 
 @dataclass
@@ -40,13 +44,17 @@ def solve_cvp(ocp: OCP, nodes, *, kind: str = "pchip", shooting="multiple", u_gu
               nlp_solver: str = "sqpglide", qp_solver: str = "clarabel", options: dict | None = None,
               callback=None,
               sample_dt: float = 1.0, dense_window: float = 20.0, samples: str = "dense", dt_max: float = 0.1,
-              dense_dt: float = DENSE_DT) -> CVPResult:
+              dense_dt: float = DENSE_DT, progress=None) -> CVPResult:
     """Transcribe ``ocp`` on ``nodes`` by CVP, solve, and re-simulate densely.
 
     The initial guess is ``z0`` (scaled variables) or nodal controls ``u_guess``
     (default: the middle of the control box) with shooting states from one
     forward simulation.  ``nlp_solver``: ``"sqpglide"`` (our SQP with
-    ``qp_solver``) or ``"slsqp"`` (scipy, same NLP).
+    ``qp_solver``) or ``"slsqp"`` (scipy, same NLP).  Our SQP uses the block-SR1 Hessian over
+    :meth:`CVPTranscription.blocks` unless ``options`` names another, and with PCHIP controls
+    it solves piece by piece (:func:`sqpglide.cvp.pieces.solve_on_pieces`); its result carries
+    ``certificate`` ("kkt", "nonsmooth" or None; None for SLSQP) and ``hessian`` (block-SR1 for
+    multiple shooting, dense BFGS for single shooting unless ``options`` says otherwise).
     """
     if nlp_solver not in NLP_SOLVERS:
         raise ValueError(f"nlp_solver: choose from {', '.join(NLP_SOLVERS)}, got {nlp_solver!r}")
@@ -61,8 +69,27 @@ def solve_cvp(ocp: OCP, nodes, *, kind: str = "pchip", shooting="multiple", u_gu
     opts = dict(options or {})
     t0 = time.perf_counter()
     if nlp_solver == "sqpglide":
-        res = minimize(nlp["fun"], z0, jac=nlp["jac"], bounds=nlp["bounds"], constraints=nlp["constraints"],
-                       qp_solver=qp_solver, options=opts, callback=callback)
+        if "hessian" not in opts:
+            # single shooting has no state blocks: one dense matrix over the controls
+            opts["hessian"] = DEFAULT_HESSIAN if tr.M > 1 else "bfgs"
+        if opts["hessian"].startswith("block") and opts.get("blocks") is None:
+            opts["blocks"] = tr.blocks()
+        if kind == "pchip":
+            res = solve_on_pieces(tr, z0, qp_solver=qp_solver, options=opts, callback=callback,
+                                  progress=progress)
+        else:
+            res = minimize(
+                nlp["fun"],
+                z0,
+                jac=nlp["jac"],
+                bounds=nlp["bounds"],
+                constraints=nlp["constraints"],
+                qp_solver=qp_solver,
+                options=opts,
+                callback=callback,
+            )
+            res.certificate = "kkt" if res.success else None
+        res.hessian = opts["hessian"]
     else:
         sl = {
             "maxiter": opts.get("maxiter", 200),
@@ -78,6 +105,7 @@ def solve_cvp(ocp: OCP, nodes, *, kind: str = "pchip", shooting="multiple", u_gu
         res.maxcv = float(max(np.max(np.abs(e["ceq"]), initial=0.0), np.max(-e["cin"], initial=0.0)))
         res.kkt = None
         res.history = []
+        res.certificate = None
     wall = time.perf_counter() - t0
     U, _ = tr.split(res.x)
     ev = tr.evaluate(res.x)

@@ -32,7 +32,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..interpolation import KINDS, hermite_state as _hermite, interpolate
+from ..interpolation import KINDS, branch_rows, hermite_state as _hermite, interpolate, pchip_branch
 from ..ocp import OCP
 
 #: smoothing of "pchip_smooth" relative to a typical secant (control scale over a mean interval):
@@ -132,6 +132,7 @@ class CVPTranscription:
                        + (1 if ocp.stop is not None else 0))
         self._cache_eval = None
         self._cache_jac = None
+        self.branch = None
         self.n_integrations = 0
 
     # -- variables -----------------------------------------------------------
@@ -149,6 +150,50 @@ class CVPTranscription:
         if self.M == 1:
             return zu
         return np.r_[zu, (np.asarray(S) / self.ocp.x_scale[self.dyn]).ravel()]
+
+    def blocks(self) -> list[np.ndarray]:
+        """Disjoint variable blocks, one per CVP node: its nodal controls and, at a shooting node,
+        the shooting state there (the block-diagonal Hessian structure of multiple shooting)."""
+        nu, nd = self.ocp.n_u, self.dyn.size
+        out = [list(range(i * nu, (i + 1) * nu)) for i in range(self.nodes.size)]
+        for j in range(1, self.M):
+            out[self.bidx[j]] += list(range(self.n_u_vars + (j - 1) * nd, self.n_u_vars + j * nd))
+        return [np.array(b, dtype=int) for b in out]
+
+    # -- PCHIP pieces ------------------------------------------------------------
+    def set_branch(self, branches) -> None:
+        """Fix the PCHIP slope formulas (one :class:`PchipBranch` per control, or None for
+        PCHIP's own choice); clears the evaluation caches."""
+        if branches is not None:
+            if self.kind != "pchip":
+                raise ValueError(f"branches: only for kind 'pchip', not {self.kind!r}")
+            branches = list(branches)
+            if len(branches) != self.ocp.n_u:
+                raise ValueError(f"branches: expected {self.ocp.n_u}, got {len(branches)}")
+        self.branch = branches
+        self._cache_eval = self._cache_jac = None
+
+    def natural_branch(self, z) -> list:
+        """The branch PCHIP takes at the nodal controls of z, per control."""
+        U, _ = self.split(z)
+        return [pchip_branch(self.nodes, U[:, c]) for c in range(self.ocp.n_u)]
+
+    def piece_rows(self, branches) -> tuple[np.ndarray, list]:
+        """Unit rows G (scaled variables) of the piece {G z >= 0} of ``branches`` and, per row,
+        (control, row of :func:`branch_rows`) to flip it with ``PchipBranch.flipped``."""
+        nu = self.ocp.n_u
+        rows, owner = [], []
+        for c, b in enumerate(branches):
+            G = branch_rows(self.nodes, b) * self.ocp.u_scale[c]
+            for r, g in enumerate(G):
+                norm = np.linalg.norm(g)
+                if norm == 0.0:
+                    continue
+                a = np.zeros(self.n_var)
+                a[c:self.n_u_vars:nu] = g / norm
+                rows.append(a)
+                owner.append((c, r))
+        return (np.array(rows) if rows else np.zeros((0, self.n_var))), owner
 
     def bounds(self) -> list:
         lo = np.tile(self.ocp.u_lower / self.ocp.u_scale, self.nodes.size)
@@ -173,7 +218,8 @@ class CVPTranscription:
         B, N, nu = U.shape
         out = np.empty((B, iv.t_half.size, nu))
         for c in range(nu):
-            out[:, :, c] = interpolate(self.nodes, U[:, :, c], iv.t_half, self.kind, self.eps)
+            out[:, :, c] = interpolate(self.nodes, U[:, :, c], iv.t_half, self.kind, self.eps,
+                                       None if self.branch is None else self.branch[c])
         return out
 
     def _integrate(self, ivs, x_start, U):

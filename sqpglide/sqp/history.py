@@ -29,6 +29,7 @@ class IterationRecord:
     soc: bool                   # second-order correction taken
     elastic: bool               # elastic (relaxed) QP used
     nfev: int                   # objective evaluations so far
+    hessian: str = "bfgs"       # the quasi-Newton approximation in use (options["hessian"])
 
     def to_dict(self) -> dict:
         return asdict(self)

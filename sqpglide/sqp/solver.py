@@ -28,7 +28,7 @@ from scipy.optimize import OptimizeResult
 
 from ..qp import QPProblem, solve_qp
 from ..qp.backends import spec
-from .bfgs import damped_bfgs, initial_scaling
+from .hessian import make_hessian
 from .history import HEADER, IterationRecord, format_record
 from .merit import l1_violation, max_violation, merit, update_penalty
 from .nlp import build_nlp
@@ -49,6 +49,9 @@ DEFAULTS = {
     "qp_fallback": True,     # on a failed QP check, retry and try other backends
     "qp_tol": 1e-7,          # scaled residual a QP answer must meet
     "elastic_penalty": None, # initial weight of the elastic slacks (default 100 max(1, |grad f|))
+    "hessian": "bfgs",       # 'bfgs' (dense), 'block-bfgs' or 'block-sr1' (needs 'blocks')
+    "blocks": None,          # disjoint variable index blocks of a block-diagonal Hessian
+    "hessian_init": None,    # (n, n) matrix to start the quasi-Newton approximation from
 }
 
 STATUS = {0: "Optimization terminated successfully (KKT conditions satisfied)",
@@ -261,23 +264,31 @@ def _line_search(nlp, it: Iterate, d, D, B, mu, lo, hi, qp_solver, opts, maxfev,
     return ls
 
 
-def _bfgs_update(B, it: Iterate, new: Iterate, y, z, opts, scaled_once: bool):
-    """Powell-damped BFGS update with the Lagrangian gradient difference (first step: scaling)."""
+def _quasi_newton_update(hess, it: Iterate, new: Iterate, y, z) -> float:
+    """Update ``hess`` with the step and the Lagrangian gradient difference (same multipliers)."""
     me, mi = it.ce.size, it.ci.size
     lag = lambda p: p.g + (p.Je.T @ y if me else 0.0) - (p.Ji.T @ z if mi else 0.0)
-    s = new.x - it.x
-    yv = lag(new) - lag(it)
-    if not scaled_once:
-        B = np.eye(s.size) * initial_scaling(s, yv)
-    return damped_bfgs(B, s, yv, opts["damping"])
+    return hess.update(new.x - it.x, lag(new) - lag(it))
 
 
-def _call_back(callback, cb_intermediate: bool, it: Iterate) -> int | None:
+def _call_back(callback, cb_intermediate: bool, it: Iterate, rec: dict) -> int | None:
     """scipy's callback conventions: a return of True stops (status 6), so does
-    ``StopIteration`` (status 7)."""
+    ``StopIteration`` (status 7).  ``intermediate_result`` carries x, fun and the iteration's
+    record (nit, stationarity, cv, step, d_norm)."""
     try:
-        stop = (callback(intermediate_result=OptimizeResult(x=it.x.copy(), fun=it.f)) if cb_intermediate
-                else callback(it.x.copy()))
+        if cb_intermediate:
+            info = OptimizeResult(
+                x=it.x.copy(),
+                fun=it.f,
+                nit=rec["iter"] + 1,
+                stationarity=rec["stationarity"],
+                cv=rec["cv"],
+                step=rec["step"],
+                d_norm=rec["d_norm"],
+            )
+            stop = callback(intermediate_result=info)
+        else:
+            stop = callback(it.x.copy())
     except StopIteration:
         return 7
     return 6 if stop is True else None
@@ -336,8 +347,8 @@ def minimize(fun, x0, jac=None, bounds=None, constraints=(), qp_solver: str = "o
     it = _start(nlp, x)
     me, mi = it.ce.size, it.ci.size
 
-    B = np.eye(n)
-    scaled_once = False
+    hess = make_hessian(opts["hessian"], n, opts["blocks"], opts["damping"], opts["hessian_init"])
+    B = hess.matrix()
     rho_el = opts["elastic_penalty"] or 100.0 * max(1.0, float(np.max(np.abs(it.g), initial=0.0)))
     mu = None
     history: list[IterationRecord] = []
@@ -384,7 +395,7 @@ def minimize(fun, x0, jac=None, bounds=None, constraints=(), qp_solver: str = "o
                    penalty=float(np.max(mu, initial=0.0)), step=0.0, d_norm=d_norm,
                    active=kkt["active"], damping=1.0, qp_status=sub.status, qp_backend=sub.backend,
                    qp_time=sub.time, qp_iterations=sub.iterations, qp_residual=qp_res, ls_evals=0, soc=False,
-                   elastic=sub.elastic, nfev=nlp.nfev)
+                   elastic=sub.elastic, nfev=nlp.nfev, hessian=hess.name)
         stop = None
         if converged or tiny_step:
             stop = 0
@@ -410,7 +421,8 @@ def minimize(fun, x0, jac=None, bounds=None, constraints=(), qp_solver: str = "o
             elif nlp.nfev >= maxfev:
                 status = 2
             elif not just_reset:
-                B = np.eye(n) * (np.trace(B) / n if np.isfinite(np.trace(B)) else 1.0)
+                hess.reset()
+                B = hess.matrix()
                 just_reset = True
                 history.append(IterationRecord(**rec))
                 continue
@@ -420,15 +432,15 @@ def minimize(fun, x0, jac=None, bounds=None, constraints=(), qp_solver: str = "o
             break
         just_reset = False
         new = ls.accepted.with_derivatives(nlp)
-        B, theta = _bfgs_update(B, it, new, y, z, opts, scaled_once)
-        scaled_once = True
+        theta = _quasi_newton_update(hess, it, new, y, z)
+        B = hess.matrix()
         rec.update(step=float(np.max(np.abs(new.x - it.x)) / d_norm) if d_norm > 0 else 0.0,
                    damping=theta, soc=ls.soc)
         record(rec)
         it = new
         d_prev = d
         if callback is not None:
-            stop = _call_back(callback, cb_intermediate, it)
+            stop = _call_back(callback, cb_intermediate, it, rec)
             if stop is not None:
                 status = stop
                 break

@@ -1,0 +1,190 @@
+"""The CVP NLP with PCHIP controls solved piece by piece, and certified.
+
+PCHIP (Eq. 4.52) picks its slope formulas (4.53)-(4.57) by the signs of the secants of the
+nodal values, so the NLP is smooth on each *piece* of the nodal-value space where those choices
+are fixed (:class:`sqpglide.interpolation.PchipBranch`) and only piecewise smooth across them.
+A smooth SQP stalls on such a boundary (two neighbouring nodal values nearly equal).
+
+:func:`solve_on_pieces` is an active-set method over pieces: it fixes the branch PCHIP takes at
+the start, solves the smooth NLP restricted to that piece (its rows G z >= 0 added as linear
+inequalities, the slope formulas extended smoothly beyond it), and at the solution looks at the
+piece rows that are on the boundary.  None: the point is inside a piece, where the NLP is
+smooth, and the SQP's KKT test is the certificate (``"kkt"``).  Otherwise the one-sided test of
+:mod:`sqpglide.sqp.nonsmooth` across those rows with the true PCHIP decides: it holds
+(``"nonsmooth"``: stationary on the kink), or the failing rows are crossed (their branches
+flipped) and the SQP continues from the point on the neighbouring piece.
+"""
+from __future__ import annotations
+
+import numpy as np
+from scipy.optimize import OptimizeResult
+
+from ..sqp import minimize
+from ..sqp.nonsmooth import NS_TOL, certify_off_pieces, lagrangian
+
+#: |a'z| below which a piece row counts as on the boundary (scaled variables, unit rows)
+ON_BOUNDARY = 1e-8
+#: iterations of the SQP on PCHIP itself before the pieces are fixed (it crosses pieces freely)
+EXPLORE = 60
+#: pieces visited at most
+MAX_PIECES = 12
+#: after a stall, secant rows with |a'z| below this are held at zero (a corner of pieces)
+STALL_GAP = 1e-4
+#: a piece's SQP counts as stalled when f moved less than STALL_DECREASE (relative) in STALL_WINDOW
+STALL_WINDOW = 15
+STALL_DECREASE = 1e-11
+
+
+def _secant_of(owner_row, n_sec: int, held: list[int]):
+    """The secant a piece row belongs to (a sign row or a hold-at-zero row), else None."""
+    r = owner_row
+    if r < n_sec:
+        return r
+    if r >= n_sec + 4:
+        return held[r - n_sec - 4]
+    return None
+
+
+def _hold(tr, z, c: int, secants) -> np.ndarray:
+    """z with the nodal values of control c joined by the ``secants`` set to their mean."""
+    nu = tr.ocp.n_u
+    z = z.copy()
+    for run in _runs(sorted(secants)):
+        idx = [i * nu + c for i in range(run[0], run[-1] + 2)]
+        z[idx] = np.mean(z[idx])
+    return z
+
+
+def _runs(sorted_ids):
+    runs = []
+    for i in sorted_ids:
+        if runs and i == runs[-1][-1] + 1:
+            runs[-1].append(i)
+        else:
+            runs.append([i])
+    return runs
+
+
+def solve_on_pieces(tr, z0, *, qp_solver: str = "clarabel", options: dict | None = None, callback=None,
+                    ns_tol: float = NS_TOL, explore: int = EXPLORE, progress=None) -> OptimizeResult:
+    """Solve the CVP NLP of ``tr`` (kind 'pchip') from z0 piece by piece (module docstring).
+
+    Returns the last SQP result with ``certificate`` ("kkt", "nonsmooth" or None), ``success``
+    true only with one, ``nonsmooth`` (the one-sided test, or None), ``pieces`` (how many were
+    visited), ``piece_events`` and the concatenated ``history`` (rows carry ``piece`` and a
+    ``kink_event`` text where a piece was left).  ``nit``/``nfev`` count over all pieces.
+    """
+    opts = dict(options or {})
+    maxiter = int(opts.get("maxiter", 200))
+    nlp = tr.nlp()
+    history, events = [], []
+    hess0, cert, nonsmooth = None, None, None
+    # exploration: the SQP on PCHIP itself, free to cross pieces, for at most ``explore`` iterations
+    res = minimize(nlp["fun"], z0, jac=nlp["jac"], bounds=nlp["bounds"], constraints=nlp["constraints"],
+                   qp_solver=qp_solver, callback=callback, options={**opts, "maxiter": min(explore, maxiter)})
+    nit, nfev, njev = res.nit, res.nfev, res.njev
+    history += [{**row, "piece": -1, "kink_event": ""} for row in res.history]
+    z, hess0 = res.x, res.hess
+    branches = tr.natural_branch(z)
+    if res.status == 6 or res.status == 7:
+        return _pieces_result(res, None, None, events, history, nit, nfev, njev, branches)
+    try:
+        for piece in range(MAX_PIECES):
+            tr.set_branch(branches)
+            G, owner = tr.piece_rows(branches)
+            cons = list(nlp["constraints"]) + [{"type": "ineq", "fun": lambda x, G=G: G @ x,
+                                                 "jac": lambda x, G=G: G}]
+            res = minimize(nlp["fun"], z, jac=nlp["jac"], bounds=nlp["bounds"], constraints=cons,
+                           qp_solver=qp_solver, callback=_stall_watch(callback),
+                           options={**opts, "maxiter": max(1, maxiter - nit), "hessian_init": hess0})
+            stalled = res.status == 7 and not getattr(res, "user_stop", False)
+            nit, nfev, njev = nit + res.nit, nfev + res.nfev, njev + res.njev
+            history += [{**row, "piece": piece, "kink_event": ""} for row in res.history]
+            gap = np.abs(G @ res.x)
+            secant = [_secant_of(r, len(branches[c].sigma), _held(branches[c])) for c, r in owner]
+            if not res.success:
+                # a stall next to a corner of pieces: hold the secants there at zero, go on
+                near = sorted({(owner[k][0], secant[k]) for k in np.flatnonzero(gap <= STALL_GAP)
+                               if secant[k] is not None and branches[owner[k][0]].sigma[secant[k]] != 0})
+                if not (stalled or res.status in (1, 3)) or nit >= maxiter or not near:
+                    break
+                for c, i in near:
+                    branches[c] = branches[c].with_secant(i, 0)
+                z = res.x
+                for c in {c for c, _ in near}:
+                    z = _hold(tr, z, c, [i for cc, i in near if cc == c])
+                _event(events, history, nit, piece, "hold", near, progress)
+                hess0 = res.hess
+                continue
+            # one row per secant on the boundary (its sign row; a held secant's second row adds nothing)
+            on = np.array([k for k in np.flatnonzero(gap <= ON_BOUNDARY)
+                           if secant[k] is None or owner[k][1] == secant[k]], dtype=int)
+            if on.size == 0:
+                cert = "kkt"
+                break
+            tr.set_branch(None)
+            m_piece = G.shape[0]
+            L = lagrangian(nlp["fun"], nlp["constraints"], res.multipliers["eq"],
+                           res.multipliers["ineq"][:res.multipliers["ineq"].size - m_piece])
+            nonsmooth = certify_off_pieces(L, res.x, res.jac, G[on], nlp["bounds"], ns_tol)
+            nonsmooth["on_boundary"] = [owner[k] for k in on]
+            if nonsmooth["holds"]:
+                cert = "nonsmooth"
+                break
+            crossed = []
+            for k, r in zip(on, nonsmooth["rows"]):
+                if r["passes"]:
+                    continue
+                c, row = owner[k]
+                i = secant[k]
+                if i is None:
+                    branches[c] = branches[c].flipped(row)
+                else:
+                    a = np.zeros(tr.n_var)
+                    a[(i + 1) * tr.ocp.n_u + c], a[i * tr.ocp.n_u + c] = 1.0, -1.0
+                    branches[c] = branches[c].with_secant(i, int(np.sign(a @ r["direction"])) or 1)
+                crossed.append((c, row if i is None else i))
+            _event(events, history, nit, piece, "cross", crossed, progress)
+            z, hess0 = res.x, res.hess
+    finally:
+        tr.set_branch(None)
+    return _pieces_result(res, cert, nonsmooth, events, history, nit, nfev, njev, branches)
+
+
+def _pieces_result(res, cert, nonsmooth, events, history, nit, nfev, njev, branches) -> OptimizeResult:
+    out = OptimizeResult(dict(res))
+    out.update(certificate=cert, success=cert is not None, nonsmooth=nonsmooth, pieces=len(events) + 1,
+               piece_events=events, history=history, nit=nit, nfev=nfev, njev=njev,
+               branches=[{"sigma": list(b.sigma), "ends": list(b.ends)} for b in branches])
+    if cert is None and res.success:
+        out.message = "KKT conditions hold on the last piece, but the one-sided test across it fails"
+    return out
+
+
+def _stall_watch(callback):
+    """A callback that stops the SQP (StopIteration) when, over STALL_WINDOW iterations, the
+    objective moved less than STALL_DECREASE (relative) and the stationarity did not halve
+    (the user's callback is called first; its True stops as usual)."""
+    seen = []
+
+    def watch(intermediate_result):
+        if callback is not None and callback(intermediate_result.x) is True:
+            return True
+        seen.append((float(intermediate_result.fun), float(intermediate_result.stationarity)))
+        if len(seen) > STALL_WINDOW:
+            (f0, s0), (f1, _) = seen[-1 - STALL_WINDOW], seen[-1]
+            best = min(s for _, s in seen[-STALL_WINDOW:])
+            if abs(f0 - f1) <= STALL_DECREASE * (1 + abs(f1)) and best > 0.5 * s0:
+                raise StopIteration
+    return watch
+
+
+def _held(branch) -> list[int]:
+    return [i for i, s in enumerate(branch.sigma) if s == 0]
+
+
+def _event(events, history, nit, piece, kind, what, progress):
+    events.append({"iteration": nit, "piece": piece, kind: what})
+    history[-1]["kink_event"] = f"{kind} {what}"
+    if progress is not None:
+        progress(f"      piece {piece}: {kind} {what}")

@@ -1,0 +1,57 @@
+"""Certificates on kinks: the one-sided test and CVP with PCHIP solved piece by piece."""
+import numpy as np
+import pytest
+
+from sqpglide.cvp import uniform_grid
+from sqpglide.cvp.solve import solve_cvp
+from sqpglide.ocp import OCP
+from sqpglide.problems import cstr_ocp
+from sqpglide.sqp.nonsmooth import certify_off_pieces
+
+
+def test_the_one_sided_test_holds_at_a_kink_minimum_and_fails_off_it():
+    # f = |x1 - x2| + (x1 + x2 - 1)^2: minimum on the kink x1 = x2 = 1/2
+    f = lambda x: abs(x[0] - x[1]) + (x[0] + x[1] - 1.0) ** 2
+    a = np.array([[-1.0, 1.0]]) / np.sqrt(2.0)
+    ok = certify_off_pieces(f, np.array([0.5, 0.5]), np.zeros(2), a, None)
+    assert ok["holds"] and ok["worst"] > 0.5
+    # tilted by -3 (x1 - x2): the kink point is no longer stationary, descent along +(x1 - x2)
+    g = lambda x: f(x) - 3.0 * (x[0] - x[1])
+    bad = certify_off_pieces(g, np.array([0.5, 0.5]), np.zeros(2), a, None)
+    assert not bad["holds"]
+    d = bad["rows"][0]["direction"]
+    assert d[0] - d[1] > 0 and bad["worst"] < -1.0
+    # a bound that forbids the descent direction restores the certificate
+    held = certify_off_pieces(g, np.array([0.5, 0.5]), np.zeros(2), a, [(None, 0.5), (0.5, None)])
+    assert held["holds"]
+
+
+def _tracking_ocp():
+    """min int_0^1 (u - 1)^2 dt with u in [0, 2]: the optimum u = 1 has every secant zero,
+    so it lies on a kink of PCHIP in every pair of nodal values; J* = 0."""
+    return OCP(dynamics=lambda x, u, t: (u[..., :1] - 1.0) ** 2, x0=np.zeros(1), t_max=1.0,
+               u_lower=[0.0], u_upper=[2.0], objective=lambda xf, tf: xf[0], quadrature=(0,),
+               name="tracking")
+
+
+def test_pchip_pieces_certify_an_optimum_that_lies_on_kinks():
+    ocp = _tracking_ocp()
+    grid = uniform_grid(0, 1, 6)
+    u0 = np.array([0.3, 1.7, 0.6, 1.4, 0.2, 1.9])
+    r = solve_cvp(ocp, grid, kind="pchip", u_guess=u0, qp_solver="clarabel", dt_max=0.01, sample_dt=0.01,
+                  options={"maxiter": 200})
+    assert r.nlp.certificate in ("kkt", "nonsmooth") and r.nlp.success
+    assert r.nlp.fun == pytest.approx(0.0, abs=1e-8)
+    np.testing.assert_allclose(r.U[:, 0], 1.0, atol=1e-4)
+
+
+def test_cstr_single_shooting_with_pchip_reaches_the_multiple_shooting_optimum_with_a_certificate():
+    """The case the docs describe: plain SQP with single shooting stalled on the kink u0 = u1 = 1.2."""
+    ocp = cstr_ocp()
+    grid = uniform_grid(0, 0.8, 11)
+    kw = dict(kind="pchip", qp_solver="osqp", dt_max=0.01, sample_dt=0.01)
+    single = solve_cvp(ocp, grid, shooting="single", options={"maxiter": 300}, **kw)
+    multiple = solve_cvp(ocp, grid, shooting="multiple", options={"maxiter": 300}, **kw)
+    assert single.nlp.certificate is not None and multiple.nlp.certificate is not None
+    assert single.nlp.fun == pytest.approx(multiple.nlp.fun, rel=1e-6)
+    assert single.nlp.fun * ocp.objective_scale == pytest.approx(0.0272084, abs=2e-7)
