@@ -89,3 +89,54 @@ def fit_airframe(start: Airframe, targets: dict | None = None, free=FREE,
                         xtol=1e-12, ftol=1e-12, gtol=1e-12, max_nfev=400)
     af = build(sol.x)
     return FitResult(af, res(sol.x), int(sol.nfev), bool(sol.success))
+
+
+#: the shipped members and their (k, CD0), the starts of :func:`family_member`
+SHIPPED = {
+    "reference": (0.165, 0.014),
+    "thesis_polar_k0089": (0.089, 0.0),
+    "thesis_polar_k0006": (0.006, 0.0),
+}
+#: continuation steps are at most this long in (k / 0.1, CD0 / 0.01)
+STEP = 0.25
+
+
+def family_member(k: float, CD0: float, name: str | None = None, scenario: Scenario | None = None,
+                  dt: float = 0.02, tol: float = 1e-3) -> FitResult:
+    """The member of the airframe family with induced-drag factor ``k`` and zero-lift drag ``CD0``,
+    refitted to the thesis' uncontrolled flight by continuation in (k, CD0) (steps of at most
+    STEP in (k / 0.1, CD0 / 0.01)) from a shipped member, refitting the six free derivatives at
+    each step (a direct fit from far away can stall in a local minimum with t_s 1.3 % off).  The
+    shipped members are tried nearest first until a fit meets ``tol`` (relative, every number);
+    otherwise the best fit found is returned (check its residuals)."""
+    from .vehicle import get_airframe
+    for label, v in (("k", k), ("CD0", CD0)):
+        if not (math.isfinite(v) and v >= 0.0):
+            raise ValueError(f"{label}: must be a finite number >= 0, got {v!r}")
+    dist = lambda kc: math.hypot((kc[0] - k) / 0.1, (kc[1] - CD0) / 0.01)
+    best, nfev = None, 0
+    for start_name in sorted(SHIPPED, key=lambda n: dist(SHIPPED[n])):
+        fit = _continuation(get_airframe(start_name), SHIPPED[start_name], (k, CD0), dist, scenario, dt)
+        nfev += fit.nfev
+        if best is None or np.max(np.abs(fit.residuals)) < np.max(np.abs(best[0].residuals)):
+            best = (fit, start_name)
+        if np.max(np.abs(fit.residuals)) <= tol:
+            break
+    fit, start_name = best
+    label = name or f"family_k{k:g}_CD0{CD0:g}"
+    af = fit.airframe.with_(name=label, description=f"Family member k = {k:g}, CD0 = {CD0:g}, derivatives "
+                                                    f"refitted to the thesis' uncontrolled 6-deg flight from "
+                                                    f"{start_name}.")
+    return FitResult(af, fit.residuals, nfev, fit.success)
+
+
+def _continuation(af, start, target, dist, scenario, dt) -> FitResult:
+    (k0, c0), (k, CD0) = start, target
+    n = max(1, int(math.ceil(dist((k0, c0)) / STEP)))
+    nfev, fit = 0, None
+    for i in range(1, n + 1):
+        s = i / n
+        fit = fit_airframe(af.with_(k=k0 + s * (k - k0), CD0=c0 + s * (CD0 - c0)), scenario=scenario, dt=dt)
+        nfev += fit.nfev
+        af = fit.airframe
+    return FitResult(af, fit.residuals, nfev, fit.success)

@@ -85,6 +85,21 @@ def _cmd_reproduce(args) -> int:
     return run_reproduce(args)
 
 
+def _cmd_sweep(args) -> int:
+    from .runs.sweep import run_sweep
+    doc = run_sweep(args.spec, args.out, resume=args.resume, workers=args.workers, scheduler=args.scheduler,
+                    progress=None if args.quiet else sys.stderr)
+    counts = {}
+    for t in doc["tasks"]:
+        counts[t["status"]] = counts.get(t["status"], 0) + 1
+    print(f"sweep {doc['name']}: " + ", ".join(f"{n} {s}" for s, n in sorted(counts.items()))
+          + f"; records in {doc['store']}, table in {args.out}/sweep.csv")
+    for t in doc["tasks"]:
+        if t["status"] != "done":
+            print(f"  {t['id']}: {t['status']}: {t['error']}")
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     ap = _Parser(
         prog="sqpglide",
@@ -139,9 +154,24 @@ def build_parser() -> argparse.ArgumentParser:
     r.add_argument("--colloc-splits", type=int, default=4,
                    help="rounds of check points and splits where the dense re-simulation violates a bound "
                         "(default at most 4)")
+    r.add_argument("--resume", action="store_true",
+                   help="keep the runs whose record in OUT/runs has identical inputs; run the rest")
+    r.add_argument("--hessian", default=None, choices=["bfgs", "block-bfgs", "block-sr1"],
+                   help="quasi-Newton Hessian of the SQP on the CVP runs (default: block-sr1)")
     r.add_argument("--no-figures", action="store_true", help="skip the PNG figures")
     r.add_argument("--quiet", action="store_true", help="no progress output")
     r.set_defaults(func=_cmd_reproduce)
+
+    w = sub.add_parser("sweep", help="run a list or grid of airframe-family tasks on Dask distributed")
+    w.add_argument("spec", help="sweep spec (TOML), e.g. sqpglide/data/sweeps/family_small.toml")
+    w.add_argument("--out", required=True, help="output directory (the run store and sweep.json)")
+    w.add_argument("--resume", action="store_true", help="run only the tasks without a finished record")
+    w.add_argument("--workers", type=int, default=2, help="worker processes of the LocalCluster (default 2)")
+    w.add_argument(
+        "--scheduler", default=None, help="address of a running Dask scheduler (instead of a LocalCluster)"
+    )
+    w.add_argument("--quiet", action="store_true", help="no progress bar")
+    w.set_defaults(func=_cmd_sweep)
     return ap
 
 

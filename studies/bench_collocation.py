@@ -19,7 +19,7 @@ from sqpglide.collocation.mesh import transfer
 from sqpglide.collocation.solve import graded_mesh, solve_collocation
 from sqpglide.model import params as P
 from sqpglide.range_problem import range_ocp
-from sqpglide.reproduce import COLLOCATION
+from sqpglide.runs.runners import COLLOCATION
 from sqpglide.simulate import simulate
 from sqpglide.verify import worst_violation
 

@@ -23,7 +23,7 @@ from sqpglide.cvp import make_grid
 from sqpglide.cvp.solve import solve_cvp
 from sqpglide.model import params as P
 from sqpglide.range_problem import range_ocp
-from sqpglide.reproduce import COLLOCATION
+from sqpglide.runs.runners import COLLOCATION
 from sqpglide.simulate import simulate
 from sqpglide.vehicle import get_scenario
 from sqpglide.verify import worst_violation

@@ -1,12 +1,17 @@
 """Monte Carlo robustness of IA-SMC vs PID-SMC (beyond the thesis, which flies the nominal case only).
 
-    python studies/guidance_monte_carlo.py [--runs 300] [--range-km 110] [--spread 0.10] [--out DIR]
+    python studies/guidance_monte_carlo.py [--runs 300] [--airframe thesis_polar_k0089]
+        [--range-km 120] [--spread 0.10] [--out DIR]
+
+The controllers are the package defaults: IA-SMC with its designed Xi, beta
+(``studies/guidance_design.py``), PID-SMC with the gains of Table 5.1.
 
 Each run perturbs the release speed, altitude and angle of attack and every aerodynamic derivative
 (CL_alpha, CL_de, CD_de, k, CD0, CM_alpha, CM_Q, CM_de) by independent uniform factors in
 [1 - spread, 1 + spread] (alpha: +-0.5 deg absolute), the same draws for both controllers.
-Prints the terminal-error distribution and saves a histogram.  The default intended range is
-110 km, inside the reachable band of the reference airframe (120 and 125 km are beyond it).
+Prints the terminal-error distribution and saves a histogram.  Run it where the cases are
+reachable: ``--airframe thesis_polar_k0089`` at 120 or 125 km (case A, B), or the reference
+airframe at 110 km (120 and 125 km are beyond its reach).
 """
 import argparse
 from pathlib import Path
@@ -22,13 +27,14 @@ AERO = ("CL_alpha", "CL_de", "CD_de", "k", "CD0", "CM_alpha", "CM_Q", "CM_de")
 def main():
     ap = argparse.ArgumentParser()
     ap.add_argument("--runs", type=int, default=300)
-    ap.add_argument("--range-km", type=float, default=110.0)
+    ap.add_argument("--range-km", type=float, default=120.0)
+    ap.add_argument("--airframe", default="thesis_polar_k0089")
     ap.add_argument("--spread", type=float, default=0.10)
     ap.add_argument("--seed", type=int, default=1)
     ap.add_argument("--out", default="results")
     args = ap.parse_args()
     rng = np.random.default_rng(args.seed)
-    af0, sc0 = get_airframe("reference"), get_scenario("thesis")
+    af0, sc0 = get_airframe(args.airframe), get_scenario("thesis")
     errs = {"ia-smc": [], "pid-smc": []}
     for i in range(args.runs):
         fac = rng.uniform(1 - args.spread, 1 + args.spread, size=len(AERO) + 2)
@@ -39,7 +45,8 @@ def main():
         x0[1] = np.deg2rad(rng.uniform(-0.5, 0.5))
         for c in errs:
             errs[c].append(simulate_guidance(args.range_km * 1e3, c, af, sc0, x0=x0).terminal_error_m)
-    print(f"{args.runs} runs, intended range {args.range_km:g} km, spread +-{100 * args.spread:g} %")
+    print(f"{args.runs} runs, airframe {af0.name}, intended range {args.range_km:g} km, "
+          f"spread +-{100 * args.spread:g} %")
     print(f"{'controller':10s} {'median (m)':>11s} {'p90 (m)':>9s} {'max (m)':>9s} {'< 100 m':>8s}")
     for c, e in errs.items():
         e = np.array(e)
@@ -60,8 +67,9 @@ def main():
     fig.tight_layout()
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
-    fig.savefig(out / "guidance_monte_carlo.png", dpi=110)
-    print(f"wrote {out / 'guidance_monte_carlo.png'}")
+    name = f"guidance_monte_carlo_{af0.name}_{args.range_km:g}km.png"
+    fig.savefig(out / name, dpi=110)
+    print(f"wrote {out / name}")
 
 
 if __name__ == "__main__":

@@ -39,7 +39,8 @@ def test_unreachable_range_is_saturated_and_short():
 def test_equivalent_control_cancels_the_surface_derivative():
     af, sc = get_airframe("reference"), get_scenario()
     p = af.parameter_vector(sc.g)
-    cfg = ControllerConfig(b00=0.0, b11=0.0, b22=0.0)      # U = U_eq alone
+    # U = U_eq alone; a filter gain for which the held-elevator fixed point below converges
+    cfg = ControllerConfig(b00=0.0, b11=0.0, b22=0.0, Xi=1.0)
     gains = cfg.vector()
     gamma_c = glide_path_angle(110e3, 10e3)
     x = np.array([190.0, 0.03, 0.004, -0.05, 5e3, 8e3, 5e3])
@@ -81,3 +82,38 @@ def test_guidance_input_errors():
         simulate_guidance(110e3, "lqr")
     with pytest.raises(ValueError, match="dt"):
         simulate_guidance(110e3, dt=1.0)
+
+
+def test_design_of_the_filter_gain_by_sqp_on_a_cheap_configuration():
+    """One case, coarse step: the error falls as Xi grows, so the optimum sits on the margin
+    constraint Xi = Xi_edge / GAIN_MARGIN, with the SQP's KKT test met and a smaller error
+    than the start."""
+    from dataclasses import replace
+    from sqpglide.guidance.design import GAIN_MARGIN, Member, design, edge_fit
+    af = get_airframe("thesis_polar_k0089")
+    members = [Member(af)]
+    edges = {1.0: 18.0, 10.0: 17.0}          # a stated edge (the study finds it by bisection)
+    start = ControllerConfig(Xi=2.0, beta=3.0)
+    d = design("ia-smc", ("Xi", "beta"), members, {"Xi": (0.1, 64.0), "beta": (0.5, 20.0)}, start=start,
+               cases=(120e3,), dt=0.05, xi_edges=edges, maxiter=40)
+    assert d.success and d.kkt["stationarity"] < 1e-3
+    limit = np.exp(edge_fit(edges)(np.log(d.values["beta"]))) / GAIN_MARGIN
+    assert d.values["Xi"] == pytest.approx(limit, rel=1e-4)
+    e0 = simulate_guidance(120e3, "ia-smc", af, config=start, dt=0.05).terminal_error_m
+    assert abs(d.errors_m[0]) < 0.5 * e0
+    assert abs(d.errors_m[0]) == pytest.approx(
+        simulate_guidance(120e3, "ia-smc", af, config=replace(start, **d.values), dt=0.05).terminal_error_m)
+
+
+def test_retargeting_and_actuator_options():
+    base = simulate_guidance(120e3, "pid-smc", "thesis_polar_k0089")
+    again = simulate_guidance(120e3, "pid-smc", "thesis_polar_k0089", actuator_tau=0.0)
+    np.testing.assert_array_equal(base.x, again.x)           # defaults are the thesis' loop
+    re = simulate_guidance(120e3, "pid-smc", "thesis_polar_k0089", retarget=True)
+    assert re.terminal_error_m < base.terminal_error_m
+    slow = simulate_guidance(120e3, "pid-smc", "thesis_polar_k0089", rate_limit=np.radians(2.0))
+    assert np.max(np.abs(np.diff(slow.de))) <= np.radians(2.0) * 0.01 + 1e-12
+    with pytest.raises(ValueError, match="actuator_tau"):
+        simulate_guidance(120e3, actuator_tau=-1.0)
+    with pytest.raises(ValueError, match="rate_limit"):
+        simulate_guidance(120e3, rate_limit=0.0)

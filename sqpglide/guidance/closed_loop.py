@@ -16,12 +16,16 @@ d2theta_c/dt2 = 0 (the thesis does not say how it is obtained).
 Documented choices (not given in the thesis): the controller is sampled every integration step
 (zero-order hold; this breaks the algebraic loop through dalpha/dt, which is evaluated with the
 held elevator); the surface and the reaching law work in degrees (consistent with the size of the
-thesis' ISV, Table 5.4), Xi = 1 1/s, beta = 1 1/deg; C1 = sqrt(Kd), C2 = sqrt(Ki) follow from Table 5.1.
+thesis' ISV, Table 5.4); Xi and beta, which the thesis does not give, are designed by optimization
+(:mod:`sqpglide.guidance.design`: Xi = 14.41 1/s, beta = 5.95 1/deg); C1 = sqrt(Kd), C2 = sqrt(Ki)
+follow from Table 5.1.
 """
 from __future__ import annotations
 
+import json
 import math
 from dataclasses import dataclass, field
+from importlib import resources
 
 import numpy as np
 from numba import njit
@@ -35,6 +39,10 @@ IA_SMC, PID_SMC = 0, 1
 CONTROLLERS = {"ia-smc": IA_SMC, "pid-smc": PID_SMC}
 
 
+#: the shipped airframe whose design gives the class defaults of ControllerConfig
+DESIGN_AIRFRAME = "thesis_polar_k0089"
+
+
 @dataclass(frozen=True)
 class ControllerConfig:
     """Gains of Table 5.1 and the documented choices Xi and beta."""
@@ -44,8 +52,19 @@ class ControllerConfig:
     b00: float = 0.9
     b11: float = 0.7
     b22: float = 0.6
-    Xi: float = 1.0          # 1/s, command filter gain (5.14)
-    beta: float = 1.0        # 1/deg, slope of the atan switching function (5.24)
+    # not in the thesis: designed by studies/guidance_design.py (sqpglide.guidance.design) on the
+    # airframe thesis_polar_k0089, nominal cases A and B, gain margin 1.25 on Xi (docs/guidance.md)
+    Xi: float = 14.41        # 1/s, command filter gain (5.14)
+    beta: float = 5.95       # 1/deg, slope of the atan switching function (5.24)
+
+    @classmethod
+    def designed(cls, airframe_name: str) -> "ControllerConfig":
+        """The Table 5.1 gains with the Xi, beta designed for a shipped airframe
+        (``sqpglide/data/guidance_design.json``, written by ``studies/guidance_design.py --write``);
+        the class defaults (the design for DESIGN_AIRFRAME) for any other airframe."""
+        table = json.loads((resources.files("sqpglide") / "data" / "guidance_design.json").read_text())
+        entry = table.get(airframe_name)
+        return cls() if entry is None else cls(Xi=float(entry["Xi"]), beta=float(entry["beta"]))
 
     def vector(self) -> np.ndarray:
         return np.array([self.Kp, self.Ki, self.Kd, self.b00, self.b11, self.b22, self.Xi, self.beta])
@@ -113,7 +132,8 @@ def _rhs(x, vth, omega, de, gamma_c, kind, p, gains, out):
 
 
 @njit(cache=True)
-def _closed_loop(kind, x0, gamma_c, p, gains, lo, hi, dt, t_max, T, X, U, RAW, S, E):
+def _closed_loop(kind, x0, gamma_c, p, gains, lo, hi, dt, t_max, T, X, U, RAW, S, E,
+                 R_int, retarget, tau, rate):
     n = int(t_max / dt + 0.5)
     z = np.zeros(9)
     for i in range(7):
@@ -123,8 +143,18 @@ def _closed_loop(kind, x0, gamma_c, p, gains, lo, hi, dt, t_max, T, X, U, RAW, S
     de_prev = 0.5 * (lo + hi)
     k1 = np.empty(9); k2 = np.empty(9); k3 = np.empty(9); k4 = np.empty(9); tmp = np.empty(9)
     m = 0
+    act = de_prev
     for k in range(n + 1):
-        de, raw, s, e, _ = _law(kind, z[:7], z[7], z[8], de_prev, gamma_c, p, gains, lo, hi)
+        if retarget and R_int > z[4]:
+            gamma_c = math.atan(-z[5] / (R_int - z[4]))      # (5.8)-(5.9) from the current point
+        cmd, raw, s, e, _ = _law(kind, z[:7], z[7], z[8], de_prev, gamma_c, p, gains, lo, hi)
+        # actuator: first-order lag tau (0: none) and rate limit (inf: none), held over the step
+        target = cmd if tau <= 0.0 else act + min(dt / tau, 1.0) * (cmd - act)
+        if k == 0 and tau <= 0.0:
+            act = cmd
+        else:
+            act = act + min(max(target - act, -rate * dt), rate * dt)
+        de = act
         T[k] = k * dt
         for i in range(9):
             X[k, i] = z[i]
@@ -231,21 +261,35 @@ def simulate_guidance(
     config: ControllerConfig | None = None,
     dt: float = 0.01,
     x0=None,
+    retarget: bool = False,
+    actuator_tau: float = 0.0,
+    rate_limit: float = math.inf,
 ) -> GuidanceResult:
-    """Fly the closed loop from the release state (Table 5.2) to the ground (or t_m)."""
+    """Fly the closed loop from the release state (Table 5.2) to the ground (or t_m).
+
+    Beyond the thesis (for the studies of its terminal errors): ``retarget`` recomputes the
+    glide command (5.8)-(5.9) every step from the current position instead of the release point;
+    ``actuator_tau`` (s) puts a first-order lag and ``rate_limit`` (rad/s) a rate limit between
+    the saturated law and the elevator.  The defaults are the thesis' loop.
+    """
     if controller not in CONTROLLERS:
         raise ValueError(f"controller: choose from {', '.join(CONTROLLERS)}, got {controller!r}")
     if not (dt > 0 and dt <= 0.05):
         raise ValueError(f"dt: must be in (0, 0.05] s, got {dt!r}")
+    if not (actuator_tau >= 0 and math.isfinite(actuator_tau)):
+        raise ValueError(f"actuator_tau: must be a finite number >= 0 s, got {actuator_tau!r}")
+    if not rate_limit > 0:
+        raise ValueError(f"rate_limit: must be positive (rad/s), got {rate_limit!r}")
     af, sc = get_airframe(airframe), get_scenario(scenario)
-    cfg = config or ControllerConfig()
+    cfg = config or ControllerConfig.designed(af.name)
     x_init = sc.x0.copy() if x0 is None else np.asarray(x0, dtype=float)
     gamma_c = glide_path_angle(float(intended_range_m), float(x_init[5]), float(x_init[4]))
     n = int(sc.t_max / dt + 0.5) + 2
     T, X = np.empty(n), np.empty((n, 9))
     U, RAW, S, E = np.empty(n), np.empty(n), np.empty(n), np.empty(n)
     m = _closed_loop(CONTROLLERS[controller], x_init, gamma_c, af.parameter_vector(sc.g), cfg.vector(),
-                     sc.de_bounds[0], sc.de_bounds[1], dt, sc.t_max, T, X, U, RAW, S, E)
+                     sc.de_bounds[0], sc.de_bounds[1], dt, sc.t_max, T, X, U, RAW, S, E,
+                     float(intended_range_m), bool(retarget), float(actuator_tau), float(rate_limit))
     stopped = X[m - 1, 5] <= 1e-9
     return GuidanceResult(controller, float(intended_range_m), T[:m].copy(), X[:m, :7].copy(), U[:m].copy(),
                           RAW[:m].copy(), S[:m].copy(), E[:m].copy(), bool(stopped), cfg)

@@ -14,7 +14,11 @@ CASES = {"case_A_120km": 120e3, "case_B_125km": 125e3}
 CONTROLLERS = {"IA_SMC": "ia-smc", "PID_SMC": "pid-smc"}
 
 
-def run_guidance(airframe, scenario, out: Path, figures: bool = True, progress=None) -> dict:
+def guidance_tables(airframe, scenario) -> tuple[dict, dict]:
+    """Fly cases A and B with both controllers, scan the reachable bands: (data, flights).
+
+    ``data`` holds the rows, bands and Tables 5.3/5.4 (thesis beside ours); ``flights`` the
+    :class:`GuidanceResult` of every (case, controller)."""
     results, rows = {}, []
     for case, R in CASES.items():
         for label, ctrl in CONTROLLERS.items():
@@ -34,7 +38,6 @@ def run_guidance(airframe, scenario, out: Path, figures: bool = True, progress=N
         ]
         for label in CONTROLLERS
     ]
-    write_csv(out / "table_5_3.csv", h53, b53)
     h54 = ["controller"] + [f"{c}_{s}" for c in t54["columns"] for s in ("thesis", "ours")]
     b54 = []
     for label in CONTROLLERS:
@@ -45,12 +48,37 @@ def run_guidance(airframe, scenario, out: Path, figures: bool = True, progress=N
             ours = r.isv_deg2_s if col.endswith("ISV") else r.rmse_deg
             line += [t54[label][i], ours]
         b54.append(line)
-    write_csv(out / "table_5_4.csv", h54, b54)
-    data = {"runs": rows, "reachable_band_km": bands, "units": {"ISV": "deg^2 s", "RMSE": "deg"}}
-    (out / "guidance.json").write_text(json.dumps(data, indent=2))
-    if figures:
-        _plots(results, out)
-    return {"rows": rows, "bands": bands, "table_5_3": (h53, b53), "table_5_4": (h54, b54)}
+    data = {"rows": rows, "bands": bands, "table_5_3": (h53, b53), "table_5_4": (h54, b54),
+            "units": {"ISV": "deg^2 s", "RMSE": "deg"}}
+    return data, results
+
+
+def flight_arrays(flights: dict) -> dict:
+    """The arrays the guidance figures need, keyed ``case/controller/field``."""
+    out = {}
+    for (case, label), r in flights.items():
+        for key, v in (("t", r.t), ("x", r.x), ("de", r.de), ("surface", r.surface)):
+            out[f"{case}/{label}/{key}"] = v
+    return out
+
+
+def write_guidance(data: dict, out: Path, arrays: dict | None = None) -> list[Path]:
+    """Tables 5.3/5.4 (CSV), guidance.json and (with ``arrays``) the figures."""
+    write_csv(out / "table_5_3.csv", *data["table_5_3"])
+    write_csv(out / "table_5_4.csv", *data["table_5_4"])
+    js = {"runs": data["rows"], "reachable_band_km": data["bands"], "units": data["units"]}
+    (out / "guidance.json").write_text(json.dumps(js, indent=2))
+    written = [out / "table_5_3.csv", out / "table_5_4.csv", out / "guidance.json"]
+    if arrays:
+        written += plot_guidance(arrays, out)
+    return written
+
+
+def run_guidance(airframe, scenario, out: Path, figures: bool = True, progress=None) -> dict:
+    """Compute and write Tables 5.3/5.4 (and the figures) for one airframe."""
+    data, flights = guidance_tables(airframe, scenario)
+    write_guidance(data, out, flight_arrays(flights) if figures else None)
+    return data
 
 
 def format_guidance(g: dict) -> str:
@@ -74,20 +102,22 @@ def format_guidance(g: dict) -> str:
     return "\n".join(lines)
 
 
-def _plots(results, out: Path):
+def plot_guidance(arrays: dict, out: Path) -> list[Path]:
     import matplotlib
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
+    paths = []
     for case in CASES:
         fig, ax = plt.subplots(2, 3, figsize=(15, 7))
         for label in CONTROLLERS:
-            r = results[(case, label)]
-            ax[0, 0].plot(r.x[:, 4] / 1e3, r.x[:, 5] / 1e3, label=label)
-            ax[0, 1].plot(r.t, r.x[:, 1] / DEG, label=label)
-            ax[0, 2].plot(r.t, r.x[:, 2] / DEG, label=label)
-            ax[1, 0].plot(r.t, (r.x[:, 3] - r.x[:, 1]) / DEG, label=label)
-            ax[1, 1].plot(r.t, r.de / DEG, label=label)
-            ax[1, 2].plot(r.t, r.surface, label=label)
+            g = lambda key: arrays[f"{case}/{label}/{key}"]
+            t, x, de, surface = g("t"), g("x"), g("de"), g("surface")
+            ax[0, 0].plot(x[:, 4] / 1e3, x[:, 5] / 1e3, label=label)
+            ax[0, 1].plot(t, x[:, 1] / DEG, label=label)
+            ax[0, 2].plot(t, x[:, 2] / DEG, label=label)
+            ax[1, 0].plot(t, (x[:, 3] - x[:, 1]) / DEG, label=label)
+            ax[1, 1].plot(t, de / DEG, label=label)
+            ax[1, 2].plot(t, surface, label=label)
         titles = ["trajectory: h (km) vs R (km)", "alpha (deg)", "Q (deg/s)", "flight-path angle gamma (deg)",
                   "elevator (deg)", "sliding surface"]
         for a, title in zip(ax.flat, titles):
@@ -96,5 +126,8 @@ def _plots(results, out: Path):
             a.legend(fontsize=8)
         fig.suptitle(f"range guidance, {case}")
         fig.tight_layout()
-        fig.savefig(out / f"fig_guidance_{case}.png", dpi=100)
+        path = out / f"fig_guidance_{case}.png"
+        fig.savefig(path, dpi=100)
         plt.close(fig)
+        paths.append(path)
+    return paths

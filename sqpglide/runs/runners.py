@@ -1,0 +1,213 @@
+"""The runs by name: ``RUNS[name](airframe, scenario, config, progress) -> Outcome``.
+
+Shared by ``sqpglide reproduce`` and ``sqpglide sweep``.  A runner returns the run's summary (its
+record's results), the arrays its figures need, and extras kept in the record beside the
+summary (the SQP history of a CVP run).
+"""
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from ..interpolation import min_node_step
+from ..model import params as P
+from ..simulate import Trajectory, simulate
+from ..verify import DENSE_DT
+from .config import RunConfig
+
+DEG = math.pi / 180.0
+
+
+@dataclass
+class Outcome:
+    """What a runner returns: ``results`` (JSON), ``arrays`` (for the figures), ``extra`` (JSON)."""
+    results: dict
+    arrays: dict = field(default_factory=dict)
+    extra: dict = field(default_factory=dict)
+
+
+def trajectory_arrays(tr) -> dict:
+    return {"t": np.asarray(tr.t), "x": np.asarray(tr.x), "de": np.asarray(tr.de)}
+
+
+def trajectory_from(arrays: dict, af, sc, stop_reason: str = "ground") -> Trajectory:
+    """A :class:`Trajectory` back from stored arrays (for the figures)."""
+    return Trajectory(t=arrays["t"], x=arrays["x"], de=arrays["de"], stop_reason=stop_reason,
+                      p=af.parameter_vector(sc.g))
+
+
+def run_max_de(af, sc, cfg: RunConfig, progress=None) -> Outcome:
+    """The uncontrolled flight with the elevator held at its upper bound (Table 4.4/4.5 column 1)."""
+    t0 = time.perf_counter()
+    tr = simulate(af, sc.de_bounds[1], sc, dt=DENSE_DT)
+    s = tr.summary()
+    s.update(name="max_de", converged=True, certificate=None, kkt=None, iterations=0, nfev=1,
+             wall_time_s=time.perf_counter() - t0, max_violation=None)
+    return Outcome(s, trajectory_arrays(tr))
+
+
+def run_guidance(af, sc, cfg: RunConfig, progress=None) -> Outcome:
+    """Tables 5.3/5.4: both controllers on cases A and B, and the reachable bands."""
+    from ..guidance.report import flight_arrays, guidance_tables
+    t0 = time.perf_counter()
+    data, flights = guidance_tables(af, sc)
+    data["wall_time_s"] = time.perf_counter() - t0
+    data["name"] = "guidance"
+    return Outcome(data, flight_arrays(flights))
+
+
+def _verified_summary(ver: dict, af, sc):
+    """Trajectory and summary of a dense re-simulation, the worst violations (absolute and
+    relative) and the acceptance test: every bound within 1e-3 relative, LF within 0.001."""
+    from ..simulate import Trajectory
+    tr = Trajectory(t=ver["t"], x=ver["X"], de=ver["u"][:, 0],
+                    stop_reason="ground" if ver["stopped"] else "t_max", p=af.parameter_vector(sc.g))
+    viol = {k: v["max_violation"] for k, v in ver["violations"].items()}
+    rel = {k: v["relative"] for k, v in ver["violations"].items()}
+    feasible = all(r <= 1e-3 for k, r in rel.items() if k != "LF") and viol.get("LF", 0.0) <= 1e-3
+    return tr, tr.summary(), viol, rel, feasible
+
+
+def _cvp_runner(grid: str, N: int, chi: float | None = None, samples: str = "nodes"):
+    def run(af, sc, cfg: RunConfig, progress=None) -> Outcome:
+        from ..cvp import make_grid
+        from ..cvp.solve import solve_cvp
+        from ..range_problem import range_ocp
+        ocp = range_ocp(af, sc)
+        nodes = make_grid(grid, 0.0, sc.t_max, N, chi)
+        opts = {"maxiter": cfg.maxiter}
+        if cfg.hessian:
+            opts["hessian"] = cfg.hessian
+        count = [0]
+
+        def cb(xk):
+            count[0] += 1
+            if progress is not None and count[0] % 100 == 0:
+                progress(f"      iteration {count[0]}")
+        t0 = time.perf_counter()
+        u0 = np.full(N, min(max(4.0 * DEG, sc.de_bounds[0]), sc.de_bounds[1]))
+        solver = cfg.nlp_solver
+        res = solve_cvp(
+            ocp,
+            nodes,
+            u_guess=u0,
+            nlp_solver=solver,
+            qp_solver=cfg.qp_solver,
+            kind=cfg.interp,
+            samples=samples,
+            options=opts,
+            callback=cb,
+        )
+        wall = time.perf_counter() - t0
+        # the dense re-simulation (dt = 0.02 s) of the optimal control
+        tr, s, viol, rel, feasible = _verified_summary(res.verification, af, sc)
+        s.update(
+            name=f"{'uniform' if grid == 'uniform' else 'nonuniform'}_N{N}"
+            + ("" if chi is None else f"_chi{chi:g}"),
+            grid=grid,
+            N=N,
+            chi=chi,
+            nodes=nodes.tolist(),
+            de_nodes_deg=(res.U[:, 0] / DEG).tolist(),
+            converged=bool(res.nlp.success and res.nlp.certificate is not None),
+            certificate=res.nlp.certificate,
+            pieces=getattr(res.nlp, "pieces", None),
+            hessian=getattr(res.nlp, "hessian", None),
+            message=str(res.nlp.message),
+            kkt=getattr(res.nlp, "kkt", None),
+            nlp_max_constraint_violation=float(getattr(res.nlp, "maxcv", np.nan)),
+            max_violation=viol,
+            max_violation_relative=rel,
+            feasible_dense=bool(feasible),
+            iterations=int(getattr(res.nlp, "nit", 0)),
+            nfev=int(res.nlp.nfev),
+            wall_time_s=wall,
+            t_s_nlp=res.t_s,
+            nlp_solver=solver,
+            constraint_samples=samples,
+            n_constraint_rows=res.transcription.m_ineq,
+            interpolation=res.transcription.kind,
+            de_min_node_step_deg=float(min_node_step(res.U[:, 0])[0] / DEG),
+        )
+        return Outcome(s, trajectory_arrays(tr), {"sqp_history": res.nlp.history})
+    return run
+
+
+#: the collocation run's mesh settings (``--colloc-*`` override them); studies start from these
+COLLOCATION = {"n_intervals": 40, "degrees": 4, "max_refinements": 1, "max_points": 8000,
+               "feasibility_refinements": 4}
+
+
+def run_collocation(af, sc, cfg: RunConfig, progress=None) -> Outcome:
+    """hp LG collocation (the GPOPS comparator of Tables 4.6/4.7), verified densely."""
+    from ..collocation.solve import solve_collocation
+    from ..range_problem import range_ocp
+    ocp = range_ocp(af, sc)
+    de0 = min(max(5.0 * DEG, sc.de_bounds[0]), sc.de_bounds[1])
+    guess = simulate(af, de0, sc)
+    t_guess = float(guess.t_s) if guess.stop_reason == "ground" else 0.9 * sc.t_max
+
+    def mesh_row(h):
+        if progress is not None:
+            progress(f"      mesh {h['refinement']}: {h['intervals']} intervals, {h['points']} LG points, "
+                     f"{h['iterations']} SCP iterations, R_aleph = {-h['objective'] * 100:.4f} km, "
+                     f"max interval error {h['max_error']:.1e}")
+
+    def it_row(h):
+        if progress is not None and h["iter"] % 10 == 0:
+            progress(f"        SCP iteration {h['iter']}: violation {h['cv']:.1e}, step {h['step']:.1e}")
+    t0 = time.perf_counter()
+    settings = dict(
+        COLLOCATION,
+        n_intervals=cfg.colloc_intervals,
+        max_refinements=cfg.colloc_refinements,
+        feasibility_refinements=cfg.colloc_splits,
+    )
+    res = solve_collocation(ocp, u_guess=[de0], t_guess=t_guess, **settings,
+                            scp_options={"qp_solver": cfg.qp_solver},
+                            progress=mesh_row, callback=it_row)
+    wall = time.perf_counter() - t0
+    tr, s, viol, rel, feasible = _verified_summary(res.verification, af, sc)
+    ev = res.transcription.evaluate(res.z)
+    xf = ev["x_f"]
+    s.update(
+        name="collocation",
+        converged=bool(res.nlp.success),
+        message=str(res.nlp.message),
+        kkt=res.nlp.kkt,
+        nlp_max_constraint_violation=float(res.nlp.maxcv),
+        max_violation=viol,
+        max_violation_relative=rel,
+        feasible_dense=bool(feasible),
+        iterations=int(sum(h["iterations"] for h in res.history)),
+        scp_iterations=int(res.nlp.nit),
+        nfev=int(res.nlp.nfev),
+        wall_time_s=wall,
+        t_s_nlp=float(res.t_f),
+        R_g_km_nlp=float(xf[P.ALEPH] / 1e3),
+        R_h_km_nlp=float(xf[P.R] / 1e3),
+        mesh_intervals=len(res.degrees),
+        mesh_points=res.n_points,
+        n_variables=int(res.transcription.n_var),
+        mesh_max_error=float(np.max(res.errors)),
+        mesh_history=res.history,
+        mesh_degrees_histogram={int(k): int(v) for k, v in zip(*np.unique(res.degrees, return_counts=True))},
+        nlp_solver="scp_sparse",
+        checked_intervals=res.n_checked_intervals,
+        constraint_samples=f"LG points; check points in {res.n_checked_intervals} of "
+        f"{len(res.degrees)} intervals",
+    )
+    return Outcome(s, trajectory_arrays(tr))
+
+
+RUNS = {"max_de": run_max_de,
+        "uniform_N10": _cvp_runner("uniform", 10), "uniform_N15": _cvp_runner("uniform", 15),
+        "uniform_N20": _cvp_runner("uniform", 20),
+        "nonuniform_N10": _cvp_runner("exponential", 10), "nonuniform_N15": _cvp_runner("exponential", 15),
+        "nonuniform_N20": _cvp_runner("exponential", 20),
+        "nonuniform_N20_chi400": _cvp_runner("exponential", 20, 400.0, samples="dense"),
+        "collocation": run_collocation,
+        "guidance": run_guidance}

@@ -1,0 +1,137 @@
+"""One immutable record per finished run, written atomically.
+
+Format: a directory ``DIR/runs/`` with ``<name>.json`` (the record: inputs, their key, code
+version, results, ``finished_at``) and, where a run has arrays (trajectories for the figures),
+``<name>.npz`` beside it.  JSON per run because a record is small, a person reads and diffs it,
+any tool loads it, and a rename is atomic on every file system, so concurrent writers (sweep
+workers' results arriving at the client) and an interrupted process never leave a half-written
+record; the arrays go to ``.npz`` because JSON would make them large and slow.  The ``.npz`` is
+written first, then the record: a record on disk always has its arrays.
+"""
+from __future__ import annotations
+
+import hashlib
+import json
+import os
+import subprocess
+import tempfile
+from datetime import datetime, timezone
+from pathlib import Path
+
+import numpy as np
+
+from ..errors import InputError
+
+
+def code_version() -> str:
+    """The package version, with the git commit when run from a checkout."""
+    from importlib.metadata import PackageNotFoundError, version
+    try:
+        v = version("sqpglide")
+    except PackageNotFoundError:
+        v = "unknown"
+    try:
+        here = Path(__file__).resolve().parents[2]
+        sha = subprocess.run(["git", "-C", str(here), "rev-parse", "--short", "HEAD"], capture_output=True,
+                             text=True, timeout=5).stdout.strip()
+        if sha:
+            v += f"+g{sha}"
+    except (OSError, subprocess.SubprocessError):
+        pass
+    return v
+
+
+def inputs_key(inputs: dict) -> str:
+    """A stable hash of the inputs (canonical JSON)."""
+    return hashlib.sha256(json.dumps(inputs, sort_keys=True, default=_jsonable).encode()).hexdigest()[:16]
+
+
+def _jsonable(v):
+    if isinstance(v, np.ndarray):
+        return v.tolist()
+    if isinstance(v, (np.floating, np.integer, np.bool_)):
+        return v.item()
+    if isinstance(v, Path):
+        return str(v)
+    raise TypeError(f"not JSON serializable: {type(v).__name__}")
+
+
+def now_utc() -> str:
+    return datetime.now(timezone.utc).isoformat(timespec="seconds")
+
+
+def _atomic_write(path: Path, write) -> None:
+    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
+    try:
+        with os.fdopen(fd, "wb") as fh:
+            write(fh)
+            fh.flush()
+            os.fsync(fh.fileno())
+        os.replace(tmp, path)
+    except BaseException:
+        if os.path.exists(tmp):
+            os.unlink(tmp)
+        raise
+
+
+def check_writable(out) -> Path:
+    """``out`` as a directory that exists or can be made, and is writable (else InputError)."""
+    out = Path(out)
+    if out.exists() and not out.is_dir():
+        raise InputError(f"--out: {out} exists and is not a directory")
+    parent = out if out.exists() else next((p for p in out.parents if p.exists()), Path("."))
+    if not os.access(parent, os.W_OK | os.X_OK):
+        raise InputError(f"--out: {out} is not writable")
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise InputError(f"--out: cannot create {out} ({exc.strerror or exc})") from None
+    return out
+
+
+class RunStore:
+    """Records under ``root/runs``: ``put``, ``get``, ``has``, ``records``."""
+
+    def __init__(self, root):
+        self.root = check_writable(root)
+        self.dir = self.root / "runs"
+        self.dir.mkdir(exist_ok=True)
+
+    def _path(self, name: str) -> Path:
+        if not name or "/" in name or name.startswith("."):
+            raise ValueError(f"name: not a record name: {name!r}")
+        return self.dir / f"{name}.json"
+
+    def put(self, name: str, inputs: dict, results: dict, arrays: dict | None = None, status: str = "done",
+            error: str | None = None, finished_at: str | None = None) -> dict:
+        """Write the record of a finished run (arrays first, then the record, each atomically)."""
+        path = self._path(name)
+        if arrays:
+            _atomic_write(path.with_suffix(".npz"), lambda fh: np.savez_compressed(fh, **arrays))
+        record = {"name": name, "status": status, "inputs": inputs, "inputs_key": inputs_key(inputs),
+                  "code_version": code_version(), "finished_at": finished_at or now_utc(),
+                  "results": results, "error": error, "arrays": bool(arrays)}
+        text = json.dumps(record, indent=2, default=_jsonable, allow_nan=True).encode()
+        _atomic_write(path, lambda fh: fh.write(text))
+        return record
+
+    def get(self, name: str) -> dict | None:
+        path = self._path(name)
+        if not path.exists():
+            return None
+        return json.loads(path.read_text())
+
+    def arrays(self, name: str) -> dict:
+        path = self._path(name).with_suffix(".npz")
+        if not path.exists():
+            return {}
+        with np.load(path) as z:
+            return {k: z[k] for k in z.files}
+
+    def has(self, name: str, inputs: dict) -> bool:
+        """A finished ("done") record of ``name`` with exactly these inputs exists."""
+        rec = self.get(name)
+        return rec is not None and rec["status"] == "done" and rec["inputs_key"] == inputs_key(inputs)
+
+    def records(self) -> list[dict]:
+        return [json.loads(p.read_text()) for p in sorted(self.dir.glob("*.json"))]

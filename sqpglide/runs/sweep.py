@@ -1,0 +1,273 @@
+"""``sqpglide sweep SPEC.toml``: a list or grid of tasks on Dask distributed, into a run store.
+
+A task is one member of the airframe family (its (k, CD0), refitted to the thesis' uncontrolled
+flight by :func:`sqpglide.calibration.family_member`) and the runs to fly with it (the runners of
+``sqpglide reproduce``).  Tasks run on a ``LocalCluster`` of worker processes, or on an existing
+cluster (``--scheduler ADDRESS``).  Workers return their record; the client writes it at once
+and atomically (:class:`RunStore`, one record per task, named by the task id), so a task whose
+worker was lost and that Dask therefore runs again still ends as exactly one record, and
+``--resume`` runs only the tasks without a finished record of identical inputs.
+
+The spec (TOML)::
+
+    [sweep]
+    name = "family_small"
+    runs = ["max_de", "nonuniform_N10", "guidance"]   # run names of sqpglide reproduce
+    scenario = "thesis"                                 # optional
+    [settings]                                          # optional, as the reproduce options
+    maxiter = 200
+    [grid]                                              # a grid: every combination ...
+    k = [0.089, 0.12]
+    CD0 = [0.0, 0.005]
+    [[tasks]]                                           # ... and/or listed tasks
+    k = 0.165
+    CD0 = 0.014
+"""
+from __future__ import annotations
+
+import itertools
+import math
+import sys
+import time
+import tomllib
+from dataclasses import dataclass, field
+from pathlib import Path
+
+from ..errors import InputError
+from .config import RUN_NAMES, RunConfig
+from .store import RunStore, check_writable, now_utc
+
+#: a member whose refit misses any of the seven published numbers by more than this (relative)
+#: is reported as failed: it is not a member of the family
+CALIBRATION_TOL = 1e-3
+SETTINGS = ("nlp_solver", "qp_solver", "maxiter", "interp", "hessian", "colloc_intervals",
+            "colloc_refinements", "colloc_splits")
+
+
+@dataclass(frozen=True)
+class Task:
+    k: float
+    CD0: float
+    runs: tuple
+    scenario: str = "thesis"
+    settings: dict = field(default_factory=dict)
+
+    @property
+    def id(self) -> str:
+        return f"k{self.k:.5g}_CD0{self.CD0:.5g}"
+
+    def inputs(self) -> dict:
+        return {"k": self.k, "CD0": self.CD0, "runs": list(self.runs), "scenario": self.scenario,
+                "settings": dict(sorted(self.settings.items())), "calibration_tol": CALIBRATION_TOL}
+
+
+@dataclass
+class Spec:
+    name: str
+    tasks: list
+
+
+def _number(v, where: str) -> float:
+    if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v) or v < 0:
+        raise InputError(f"{where}: expected a finite number >= 0, got {v!r}")
+    return float(v)
+
+
+def load_spec(path) -> Spec:
+    """Read and check a sweep spec; every problem is one InputError naming the field."""
+    path = Path(path)
+    if not path.is_file():
+        raise InputError(f"spec: {path} is not a file")
+    try:
+        data = tomllib.loads(path.read_text())
+    except (tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:
+        raise InputError(f"spec: {path} is not valid TOML ({exc})") from None
+    unknown = set(data) - {"sweep", "settings", "grid", "tasks"}
+    if unknown:
+        raise InputError(f"spec: unknown table(s) {', '.join(sorted(unknown))} "
+                         "(allowed: sweep, settings, grid, tasks)")
+    sw = data.get("sweep")
+    if not isinstance(sw, dict):
+        raise InputError("sweep: the spec needs a [sweep] table with 'runs'")
+    bad = set(sw) - {"name", "runs", "scenario"}
+    if bad:
+        raise InputError(f"sweep.{sorted(bad)[0]}: unknown key (allowed: name, runs, scenario)")
+    runs = sw.get("runs")
+    if not isinstance(runs, list) or not runs or not all(isinstance(r, str) for r in runs):
+        raise InputError("sweep.runs: expected a non-empty list of run names")
+    for r in runs:
+        if r not in RUN_NAMES:
+            raise InputError(f"sweep.runs: unknown run name {r!r} (choose from {', '.join(RUN_NAMES)})")
+    scenario = sw.get("scenario", "thesis")
+    if not isinstance(scenario, str):
+        raise InputError(f"sweep.scenario: expected a scenario name or file, got {scenario!r}")
+    settings = data.get("settings", {})
+    if not isinstance(settings, dict):
+        raise InputError("settings: expected a table")
+    for key in settings:
+        if key not in SETTINGS:
+            raise InputError(f"settings.{key}: unknown setting (allowed: {', '.join(SETTINGS)})")
+    try:
+        RunConfig(names=tuple(runs), scenario=scenario, **settings).validate()
+    except InputError as exc:
+        option, _, rest = str(exc).partition(":")
+        raise InputError(f"settings.{option.lstrip('-').replace('-', '_')}:{rest}") from None
+    members = []
+    grid = data.get("grid")
+    if grid is not None:
+        if not isinstance(grid, dict) or set(grid) != {"k", "CD0"}:
+            raise InputError("grid: expected exactly the lists 'k' and 'CD0'")
+        for key in ("k", "CD0"):
+            if not isinstance(grid[key], list) or not grid[key]:
+                raise InputError(f"grid.{key}: expected a non-empty list of numbers")
+        members += [(_number(k, "grid.k"), _number(c, "grid.CD0"))
+                    for k, c in itertools.product(grid["k"], grid["CD0"])]
+    for i, t in enumerate(data.get("tasks", [])):
+        if not isinstance(t, dict) or set(t) != {"k", "CD0"}:
+            raise InputError(f"tasks[{i}]: expected exactly the keys 'k' and 'CD0'")
+        members.append((_number(t["k"], f"tasks[{i}].k"), _number(t["CD0"], f"tasks[{i}].CD0")))
+    if not members:
+        raise InputError("spec: no tasks (give a [grid] or [[tasks]])")
+    unique = {}
+    for k, c in members:
+        t = Task(k, c, tuple(runs), scenario, dict(settings))
+        unique.setdefault(t.id, t)
+    tasks = list(unique.values())
+    return Spec(str(sw.get("name", path.stem)), tasks)
+
+
+def run_task(task: Task) -> dict:
+    """One task on a worker: the refitted member and its runs.  Never raises: a failure is a
+    record with ``status`` "failed" and the error line."""
+    t0 = time.perf_counter()
+    out = {"task": task.id, "k": task.k, "CD0": task.CD0}
+    try:
+        from ..calibration import TARGET_KEYS, family_member
+        from ..vehicle import get_scenario
+        from .runners import RUNS
+        from .writers import BULKY
+        fit = family_member(task.k, task.CD0)
+        worst = int(abs(fit.residuals).argmax())
+        out["calibration"] = {"residuals": dict(zip(TARGET_KEYS, map(float, fit.residuals))),
+                              "nfev": fit.nfev}
+        out["airframe"] = fit.airframe.to_dict()
+        if abs(fit.residuals[worst]) > CALIBRATION_TOL:
+            raise ValueError(f"calibration: the refit misses {TARGET_KEYS[worst]} of the uncontrolled flight "
+                             f"by {fit.residuals[worst]:+.1e} (relative): not a member of the family")
+        sc = get_scenario(task.scenario)
+        cfg = RunConfig(names=task.runs, scenario=task.scenario, figures=False, quiet=True, **task.settings)
+        out["results"] = {}
+        for name in task.runs:
+            res = RUNS[name](fit.airframe, sc, cfg).results
+            out["results"][name] = {k: v for k, v in res.items() if k not in BULKY}
+        out["status"] = "done"
+    except Exception as exc:          # the error line goes into the record
+        out["status"] = "failed"
+        out["error"] = f"{type(exc).__name__}: {exc}".splitlines()[0]
+    out["wall_time_s"] = time.perf_counter() - t0
+    return out
+
+
+def _bar(done: int, total: int, failed: int, t0: float, width: int = 30) -> str:
+    filled = int(width * done / max(total, 1))
+    return (f"\r[{'#' * filled}{'.' * (width - filled)}] {done}/{total} tasks"
+            + (f", {failed} failed" if failed else "") + f", {time.perf_counter() - t0:.0f} s")
+
+
+def connect(scheduler: str | None, workers: int):
+    """A Dask client: on ``scheduler`` (one-line InputError when it cannot be reached) or on a new
+    LocalCluster of ``workers`` single-threaded worker processes."""
+    from distributed import Client, LocalCluster
+    if scheduler:
+        try:
+            return Client(scheduler, timeout="5s"), None
+        except (OSError, TimeoutError, ValueError) as exc:
+            raise InputError(f"--scheduler: cannot reach {scheduler} ({type(exc).__name__})") from None
+    cluster = LocalCluster(n_workers=workers, threads_per_worker=1, processes=True, dashboard_address=None)
+    return Client(cluster), cluster
+
+
+def run_sweep(spec_path, out, resume: bool = False, workers: int = 2, scheduler: str | None = None,
+              progress=sys.stderr) -> dict:
+    """Run the spec's tasks (those without a finished record when ``resume``); write every record
+    as it arrives and ``DIR/sweep.json`` at the end.  Returns the sweep.json content."""
+    spec = load_spec(spec_path)
+    if not (isinstance(workers, int) and workers >= 1):
+        raise InputError(f"--workers: must be at least 1, got {workers}")
+    out = Path(out)
+    if out.exists() and not out.is_dir():
+        raise InputError(f"--out: {out} exists and is not a directory")
+    check_parent = out if out.exists() else next((p for p in out.parents if p.exists()), Path("."))
+    if not check_parent.is_dir():
+        raise InputError(f"--out: {out} cannot be created")
+    client, cluster = connect(scheduler, workers)
+    try:
+        store = RunStore(check_writable(out))
+        todo = [t for t in spec.tasks if not (resume and store.has(t.id, t.inputs()))]
+        t0 = time.perf_counter()
+        failed = 0
+        if progress is not None:
+            progress.write(f"sweep {spec.name}: {len(spec.tasks)} tasks, {len(spec.tasks) - len(todo)} kept, "
+                           f"{len(todo)} to run on {len(client.scheduler_info()['workers'])} worker(s)\n")
+        from distributed import as_completed
+        futures = {client.submit(run_task, t, key=f"sqpglide-task-{t.id}-{time.time_ns()}", pure=False): t
+                   for t in todo}
+        for i, fut in enumerate(as_completed(futures), 1):
+            task = futures[fut]
+            try:
+                rec = fut.result()
+            except Exception as exc:            # e.g. KilledWorker: the task lost its worker too often
+                rec = {"task": task.id, "k": task.k, "CD0": task.CD0, "status": "failed",
+                       "error": f"{type(exc).__name__}: {exc}".splitlines()[0]}
+            failed += rec["status"] != "done"
+            store.put(task.id, task.inputs(), rec, status=rec["status"], error=rec.get("error"))
+            if progress is not None:
+                progress.write(_bar(i, len(todo), failed, t0))
+                progress.flush()
+        if progress is not None and todo:
+            progress.write("\n")
+    finally:
+        client.close()
+        if cluster is not None:
+            cluster.close()
+    return write_sweep(store, spec, out)
+
+
+def write_sweep(store: RunStore, spec: Spec, out: Path) -> dict:
+    """``sweep.json`` (every task with its status) and ``sweep.csv`` (the family table)."""
+    import csv
+    import json
+    rows, tasks = [], []
+    for t in spec.tasks:
+        rec = store.get(t.id)
+        status = rec["status"] if rec else "missing"
+        res = rec["results"] if rec else {}
+        tasks.append({"id": t.id, "k": t.k, "CD0": t.CD0, "status": status,
+                      "error": rec.get("error") if rec else None,
+                      "finished_at": rec["finished_at"] if rec else None})
+        rows.append(family_row(t, res if status == "done" else {}))
+    doc = {"name": spec.name, "finished_at": now_utc(), "store": str(store.dir), "tasks": tasks}
+    (out / "sweep.json").write_text(json.dumps(doc, indent=2))
+    keys = list(rows[0]) if rows else []
+    with open(out / "sweep.csv", "w", newline="") as fh:
+        w = csv.DictWriter(fh, fieldnames=keys)
+        w.writeheader()
+        w.writerows(rows)
+    return doc
+
+
+def family_row(task: Task, rec: dict) -> dict:
+    """One line of the family table: the member and the results of its runs."""
+    row = {"id": task.id, "k": task.k, "CD0": task.CD0}
+    for name, r in (rec.get("results") or {}).items():
+        if name == "guidance":
+            for label, b in r["bands"].items():
+                band = b["band_km"]
+                row[f"{label}_band_lo_km"], row[f"{label}_band_hi_km"] = (band or [None, None])
+            for line in r["rows"]:
+                row[f"{line['controller']}_{line['case']}_error_m"] = line["terminal_error_m"]
+        else:
+            for key in ("R_h_km", "R_g_km", "t_s", "certificate", "feasible_dense", "iterations"):
+                if key in r:
+                    row[f"{name}_{key}"] = r[key]
+    return row

@@ -1,0 +1,94 @@
+"""Views of the run store: the thesis tables (CSV), ``reproduce.json``, figures, printed tables.
+
+Everything here reads records (:class:`RunStore`); nothing runs a computation, so the views can
+be regenerated at any time from what finished.
+"""
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+from ..reporting import T44_ROWS, T45_ROWS, comparison_table, format_table, thesis_tables, write_csv
+
+#: record fields kept out of ``reproduce.json`` (large per-iteration logs stay in the records)
+BULKY = ("sqp_history",)
+GPOPS_VS_CVP = ("collocation", "nonuniform_N20", "nonuniform_N20_chi400")
+
+
+def run_summaries(records: list[dict]) -> list[dict]:
+    """The results of CVP/collocation/uncontrolled records with their ``finished_at``."""
+    out = []
+    for rec in records:
+        if rec["name"] == "guidance" or rec["status"] != "done":
+            continue
+        res = {k: v for k, v in rec["results"].items() if k not in BULKY}
+        res["finished_at"] = rec["finished_at"]
+        res["code_version"] = rec["code_version"]
+        out.append(res)
+    return out
+
+
+def write_tables(records: list[dict], out: Path, meta: dict) -> tuple[list[Path], list[str]]:
+    """Tables 4.4-4.7 and 5.3/5.4 (CSV), ``reproduce.json``; returns (paths, printable texts)."""
+    thesis = thesis_tables()
+    runs = run_summaries(records)
+    written, texts = [], []
+    airframe = meta.get("airframe", "")
+    if runs:
+        for fname, key, rows, title in (
+                ("table_4_4.csv", "table_4_4_constraint_maxima", T44_ROWS, "Table 4.4 (constraint maxima)"),
+                ("table_4_5.csv", "table_4_5_stopping_values", T45_ROWS, "Table 4.5 (stopping values)")):
+            write_csv(out / fname, *comparison_table(runs, thesis[key], rows))
+            written.append(out / fname)
+            texts.append(format_table(f"{title}, airframe '{airframe}'", runs, thesis[key], rows))
+        by_name = {r["name"]: r for r in runs}
+        if "collocation" in by_name:
+            # Tables 4.6/4.7: the thesis' GPOPS column against our collocation, its CVP column
+            # (non-uniform N = 20) against ours, and our densely constrained CVP beside them
+            cmp_runs = [by_name[n] for n in GPOPS_VS_CVP if n in by_name]
+            for fname, key, rows, title in (
+                    ("table_4_6.csv", "table_4_6_gpops_vs_cvp_constraints", T44_ROWS,
+                     "Table 4.6 (GPOPS vs CVP: constraint maxima; thesis GPOPS beside our collocation)"),
+                    ("table_4_7.csv", "table_4_7_gpops_vs_cvp_stopping", T45_ROWS,
+                     "Table 4.7 (GPOPS vs CVP: stopping values)")):
+                th = dict(thesis[key], columns=["collocation", "nonuniform_N20"])
+                write_csv(out / fname, *comparison_table(cmp_runs, th, rows))
+                written.append(out / fname)
+                texts.append(format_table(title, cmp_runs, th, rows))
+    guidance = next((r for r in records if r["name"] == "guidance" and r["status"] == "done"), None)
+    if guidance is not None:
+        from ..guidance.report import format_guidance, write_guidance
+        written += write_guidance(guidance["results"], out)
+        texts.append(format_guidance(guidance["results"]))
+    doc = dict(meta, runs=runs)
+    if guidance is not None:
+        doc["guidance"] = {"finished_at": guidance["finished_at"],
+                           "reachable_band_km": guidance["results"]["bands"]}
+    (out / "reproduce.json").write_text(json.dumps(doc, indent=2, default=float))
+    written.append(out / "reproduce.json")
+    return written, texts
+
+
+def write_figures(store, records: list[dict], out: Path, af, sc) -> list[Path]:
+    """Trajectory figures (Figs. 4.26-4.43 like), one SQP-history figure per CVP run, the
+    GPOPS-vs-CVP overlay and the guidance figures, all from the stored arrays."""
+    from ..plotting import plot_runs, plot_sqp_history
+    from .runners import trajectory_from
+    trajs, written = {}, []
+    for rec in records:
+        if rec["status"] != "done" or not rec.get("arrays") or rec["name"] == "guidance":
+            continue
+        trajs[rec["name"]] = trajectory_from(store.arrays(rec["name"]), af, sc)
+        hist = rec["results"].get("sqp_history")
+        if hist:
+            written.append(plot_sqp_history(hist, out / f"fig_sqp_{rec['name']}.png",
+                                            f"SQP on {rec['name']}"))
+    written += plot_runs({k: v for k, v in trajs.items() if k != "collocation"}, sc, out)
+    if "collocation" in trajs:
+        pick = [n for n in GPOPS_VS_CVP if n in trajs]
+        written += plot_runs({n: trajs[n] for n in pick}, sc, out, prefix="fig_gpops_vs_cvp")
+    guidance = next((r for r in records if r["name"] == "guidance" and r["status"] == "done"), None)
+    if guidance is not None:
+        from ..guidance.report import plot_guidance
+        written += plot_guidance(store.arrays("guidance"), out)
+    return written

@@ -1,0 +1,69 @@
+"""The run store, interrupted reproductions and --resume."""
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+from datetime import datetime
+
+import numpy as np
+import pytest
+
+from sqpglide.errors import InputError
+from sqpglide.runs.store import RunStore
+
+
+def test_store_writes_one_atomic_record_per_run_with_its_inputs(tmp_path):
+    store = RunStore(tmp_path / "out")
+    rec = store.put("a", {"x": 1}, {"R": 2.5}, {"t": np.arange(3.0)})
+    assert store.has("a", {"x": 1}) and not store.has("a", {"x": 2}) and not store.has("b", {"x": 1})
+    got = store.get("a")
+    assert got == rec and got["results"] == {"R": 2.5}
+    assert datetime.fromisoformat(got["finished_at"]).utcoffset().total_seconds() == 0
+    assert got["code_version"]
+    np.testing.assert_array_equal(store.arrays("a")["t"], np.arange(3.0))
+    assert sorted(p.name for p in store.dir.iterdir()) == ["a.json", "a.npz"]     # no temporary left
+    with pytest.raises(InputError, match="--out"):
+        RunStore(tmp_path / "out" / "runs" / "a.json")
+
+
+def _reproduce(out, *extra, **kw):
+    cmd = [sys.executable, "-m", "sqpglide.cli", "reproduce", "--only", "max_de,nonuniform_N10", "--maxiter", "40",
+           "--out", str(out), "--no-figures", *extra]
+    return subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, **kw)
+
+
+def test_a_terminated_reproduce_keeps_its_finished_run_and_resume_completes_the_rest(tmp_path):
+    out = tmp_path / "res"
+    p = _reproduce(out)
+    first = out / "runs" / "max_de.json"
+    t0 = time.time()
+    while not first.exists() and p.poll() is None and time.time() - t0 < 120:
+        time.sleep(0.02)
+    assert first.exists(), p.communicate()
+    p.send_signal(signal.SIGTERM)
+    _, err = p.communicate(timeout=60)
+    assert p.returncode == 143, err
+    assert "1 finished run(s) kept" in err and "max_de" in err and "Traceback" not in err
+    assert not (out / "runs" / "nonuniform_N10.json").exists()
+    kept = json.loads(first.read_text())
+    q = _reproduce(out, "--resume")
+    _, err2 = q.communicate(timeout=300)
+    assert q.returncode == 0, err2
+    assert "max_de: kept" in err2
+    assert json.loads(first.read_text())["finished_at"] == kept["finished_at"]
+    doc = json.loads((out / "reproduce.json").read_text())
+    names = [r["name"] for r in doc["runs"]]
+    assert names == ["max_de", "nonuniform_N10"]
+    assert doc["runs"][0]["finished_at"] == kept["finished_at"]
+
+
+@pytest.mark.parametrize("out", ["/proc/sqpglide-x", "FILE"])
+def test_reproduce_with_an_unusable_out_is_one_line(tmp_path, out):
+    if out == "FILE":
+        out = tmp_path / "f"
+        out.write_text("x")
+    r = subprocess.run([sys.executable, "-m", "sqpglide.cli", "reproduce", "--only", "max_de", "--out", str(out)],
+                       capture_output=True, text=True, env={**os.environ})
+    assert r.returncode == 2 and r.stderr.count("\n") == 1 and "--out" in r.stderr
