@@ -84,7 +84,8 @@ def main(argv=None):
     print(f"\nIA-SMC nominal design (SQP from the best admissible map point Xi {start.Xi:.2f}, "
           f"beta {start.beta:g}): Xi = {nom.values['Xi']:.3f} 1/s, beta = {nom.values['beta']:.3f} 1/deg")
     print(
-        f"  terminal errors (120 / 125 km): {fmt(nom.errors_m)};  {nom.nit} iterations, "
+        f"  terminal errors ({' / '.join(f'{c / 1e3:g}' for c in CASES)} km): {fmt(nom.errors_m)};  "
+        f"{nom.nit} iterations, "
         f"success {nom.success}, KKT: stationarity {nom.kkt['stationarity']:.1e}, "
         f"feasibility {nom.kkt['feasibility']:.1e}, "
         f"complementarity {nom.kkt['complementarity']:.1e}"

@@ -29,8 +29,20 @@ def test_store_writes_one_atomic_record_per_run_with_its_inputs(tmp_path):
 
 
 def _reproduce(out, *extra, **kw):
-    cmd = [sys.executable, "-m", "sqpglide.cli", "reproduce", "--only", "max_de,nonuniform_N10", "--maxiter", "40",
-           "--out", str(out), "--no-figures", *extra]
+    cmd = [
+        sys.executable,
+        "-m",
+        "sqpglide.cli",
+        "reproduce",
+        "--only",
+        "max_de,nonuniform_N10",
+        "--maxiter",
+        "40",
+        "--out",
+        str(out),
+        "--no-figures",
+        *extra,
+    ]
     return subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, **kw)
 
 
@@ -64,6 +76,10 @@ def test_reproduce_with_an_unusable_out_is_one_line(tmp_path, out):
     if out == "FILE":
         out = tmp_path / "f"
         out.write_text("x")
-    r = subprocess.run([sys.executable, "-m", "sqpglide.cli", "reproduce", "--only", "max_de", "--out", str(out)],
-                       capture_output=True, text=True, env={**os.environ})
+    r = subprocess.run(
+        [sys.executable, "-m", "sqpglide.cli", "reproduce", "--only", "max_de", "--out", str(out)],
+        capture_output=True,
+        text=True,
+        env={**os.environ},
+    )
     assert r.returncode == 2 and r.stderr.count("\n") == 1 and "--out" in r.stderr

@@ -136,6 +136,8 @@ def _cvp_runner(grid: str, N: int, chi: float | None = None, samples: str = "nod
     return run
 
 
+#: scaled stationarity below which a converged SCP optimum counts as KKT-certified
+COLLOCATION_KKT = 1e-5
 #: the collocation run's mesh settings (``--colloc-*`` override them); studies start from these
 COLLOCATION = {"n_intervals": 40, "degrees": 4, "max_refinements": 1, "max_points": 8000,
                "feasibility_refinements": 4}
@@ -176,6 +178,7 @@ def run_collocation(af, sc, cfg: RunConfig, progress=None) -> Outcome:
     s.update(
         name="collocation",
         converged=bool(res.nlp.success),
+        certificate="kkt" if res.nlp.success and res.nlp.kkt["stationarity"] <= COLLOCATION_KKT else None,
         message=str(res.nlp.message),
         kkt=res.nlp.kkt,
         nlp_max_constraint_violation=float(res.nlp.maxcv),
