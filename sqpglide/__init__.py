@@ -7,9 +7,11 @@ from .errors import InputError
 from .sqp import minimize
 from .ocp import OCP, PathConstraint
 from .cvp.solve import solve_cvp
+from .collocation.solve import solve_collocation
 
 __version__ = "0.1.0"
 
 __all__ = ["Airframe", "Scenario", "get_airframe", "get_scenario", "load_airframe",
            "load_scenario", "shipped_airframes", "Trajectory", "simulate", "simulate_batch",
-           "InputError", "minimize", "OCP", "PathConstraint", "solve_cvp", "__version__"]
+           "InputError", "minimize", "OCP", "PathConstraint", "solve_cvp", "solve_collocation",
+           "__version__"]

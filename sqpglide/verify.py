@@ -23,7 +23,8 @@ def dense_verify(ocp: OCP, control, dt: float = DENSE_DT) -> dict:
 
     Returns ``t, X, u`` up to the stop, ``t_s``, ``x_f``, ``stopped`` and
     ``violations``: per path constraint the worst violation in reporting units
-    (e.g. degrees), relative to the bound's size, and the extreme values.
+    (e.g. degrees), relative to the bound's size (the constraint's scale for a zero bound, so
+    it stays finite), and the extreme values.
     """
     n = max(1, int(math.ceil(ocp.t_max / dt - 1e-9)))
     h = ocp.t_max / n
@@ -62,15 +63,25 @@ def dense_verify(ocp: OCP, control, dt: float = DENSE_DT) -> dict:
         lo = float(pc.report(np.array(pc.lower))) if np.isfinite(pc.lower) else -np.inf
         hi = float(pc.report(np.array(pc.upper))) if np.isfinite(pc.upper) else np.inf
         worst = float(max(np.max(lo - rep, initial=0.0), np.max(rep - hi, initial=0.0), 0.0))
-        size = (
-            max(abs(b) for b in (lo, hi) if np.isfinite(b)) if (np.isfinite(lo) or np.isfinite(hi)) else 1.0
-        )
+        size = _violation_scale(pc, lo, hi)
         i = int(np.argmax(np.maximum(lo - rep, rep - hi)))
         viol[pc.name] = {"max_violation": worst, "relative": worst / max(size, 1e-300), "unit": pc.unit,
                          "min": float(rep.min()), "max": float(rep.max()), "at_t": float(t[i]),
                          "bounds": [lo, hi]}
     return {"t": t, "X": X, "u": us, "t_s": float(t[-1]), "x_f": X[-1], "stopped": stopped,
             "dt": h, "violations": viol}
+
+
+def _violation_scale(pc, lo: float, hi: float) -> float:
+    """What a violation is relative to (reporting units): the size of the largest finite bound;
+    where that is zero (or there is none), the constraint's own scale, so relative violations
+    stay finite."""
+    size = max((abs(b) for b in (lo, hi) if np.isfinite(b)), default=0.0)
+    if size > 0.0:
+        return size
+    ref = pc.lower if np.isfinite(pc.lower) else (pc.upper if np.isfinite(pc.upper) else 0.0)
+    scale = abs(float(pc.report(np.array(ref + pc.scale))) - float(pc.report(np.array(ref))))
+    return scale if np.isfinite(scale) and scale > 0.0 else 1.0
 
 
 def worst_violation(report: dict) -> float:

@@ -119,19 +119,21 @@ def plot(rows, R_th, t_th, path):
                                (ax[1], "t_s", "t_s of the CVP optimum (s)", t_th)):
         v = np.array([r[key] for r in done])
         sc = a.scatter(k, c, c=v, s=160, cmap="viridis")
+        cb = fig.colorbar(sc, ax=a, label=label)
+        cb.ax.axhline(ref, color="r", lw=2)          # the thesis' value on the colour scale
         uncert = [r for r in done if not r["certificate"]]
         a.scatter([r["k"] for r in uncert], [r["CD0"] for r in uncert], s=260, facecolors="none",
                   edgecolors="r", label="optimum not certified")
         if uncert:
             a.legend(fontsize=7, loc="center right")
-        fig.colorbar(sc, ax=a, label=label)
         for r in done:
             a.annotate(f"{r[key]:.1f}", (r["k"], r["CD0"]), textcoords="offset points", xytext=(0, 9),
                        ha="center", fontsize=7)
         a.set_title(f"{label}; thesis {ref}", fontsize=9)
     hi = np.array([(r.get("PID_SMC_band") or [np.nan, np.nan])[1] for r in done])
     sc = ax[2].scatter(k, c, c=hi, s=160, cmap="plasma")
-    fig.colorbar(sc, ax=ax[2], label="upper end of the PID-SMC reachable band (km)")
+    cb = fig.colorbar(sc, ax=ax[2], label="upper end of the PID-SMC reachable band (km)")
+    cb.ax.axhline(125.0, color="r", lw=2)            # the thesis' case B
     for r, h in zip(done, hi):
         ax[2].annotate(f"{h:.0f}", (r["k"], r["CD0"]), textcoords="offset points", xytext=(0, 9),
                        ha="center", fontsize=7)
@@ -145,7 +147,8 @@ def plot(rows, R_th, t_th, path):
         a.set_ylabel("CD0")
         a.grid(alpha=0.3)
     fig.suptitle(
-        "the airframe family (every member refitted to the thesis' uncontrolled flight; x: refit failed)",
+        "the airframe family (every member refitted to the thesis' uncontrolled flight; x: refit failed; "
+        "red line on a colour bar: the thesis' value)",
         fontsize=10,
     )
     fig.tight_layout()

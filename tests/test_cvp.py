@@ -96,3 +96,17 @@ def test_transcription_input_errors(ocp):
         CVPTranscription(ocp, uniform_grid(0, 850, 5), kind="spline")
     with pytest.raises(ValueError, match="nlp_solver"):
         solve_cvp(ocp, uniform_grid(0, 850, 5), nlp_solver="ipopt")
+
+
+def test_dense_verification_of_a_zero_bound_is_relative_to_the_constraint_scale():
+    """A path bound of 0 used to give relative violations of about 1e295."""
+    from sqpglide.ocp import OCP, PathConstraint
+    from sqpglide.verify import dense_verify, worst_violation
+    ocp = OCP(dynamics=lambda x, u, t: u[..., :1], x0=np.zeros(1), t_max=1.0, u_lower=[-1.0], u_upper=[1.0],
+              objective=lambda xf, tf: xf[0],
+              path=[PathConstraint("x", lambda x, u, t: x[..., 0], -np.inf, 0.0, scale=0.5)])
+    rep = dense_verify(ocp, lambda t: np.full(np.shape(t), 0.2), dt=0.01)
+    v = rep["violations"]["x"]
+    assert v["max_violation"] == pytest.approx(0.2, rel=1e-9)          # x(1) = 0.2 over the bound 0
+    assert v["relative"] == pytest.approx(0.2 / 0.5, rel=1e-9)
+    assert worst_violation(rep) == pytest.approx(0.4, rel=1e-9)
