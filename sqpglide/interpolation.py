@@ -48,6 +48,8 @@ def pchip_slopes(t_nodes: np.ndarray, U: np.ndarray) -> np.ndarray:
 
 #: end-slope branches of PCHIP: the three-point value, zero, three times the end secant
 END_THREE_POINT, END_ZERO, END_CLIPPED = 0, 1, 2
+#: rows of :func:`branch_rows` per end slope (after the N-1 secant rows)
+ROWS_PER_END = 2
 
 
 @dataclass(frozen=True)
@@ -82,7 +84,7 @@ class PchipBranch:
         n_sec = len(self.sigma)
         if row < n_sec:
             return self.with_secant(row, -self.sigma[row])
-        e, r = divmod(row - n_sec, 2)
+        e, r = divmod(row - n_sec, ROWS_PER_END)
         ends = list(self.ends)
         if ends[e] == END_THREE_POINT:
             ends[e] = END_ZERO if r == 0 else END_CLIPPED
@@ -116,7 +118,7 @@ def pchip_branch(t_nodes, u) -> PchipBranch:
     # a zero end secant belongs to both signs: take the one whose piece holds u
     n_sec = len(sigma)
     for k, i in enumerate((0, n_sec - 1) if t.size >= 3 else ()):
-        end_rows = slice(n_sec + 2 * k, n_sec + 2 * k + 2)
+        end_rows = slice(n_sec + ROWS_PER_END * k, n_sec + ROWS_PER_END * (k + 1))
         if delta[i] == 0.0 and np.any(branch_rows(t, b)[end_rows] @ u < 0.0):
             b = b.flipped(i)
     return b

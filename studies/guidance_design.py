@@ -24,7 +24,7 @@ from pathlib import Path
 import numpy as np
 
 from sqpglide.guidance import ControllerConfig, simulate_guidance
-from sqpglide.guidance.design import (CASES, GAIN_MARGIN, Member, design, edge_fit, error_map,
+from sqpglide.guidance.design import (GAIN_MARGIN, Member, design, edge_fit, error_map,
                                       perturbed_members, stability_edge)
 from sqpglide.vehicle import get_airframe
 
@@ -34,8 +34,8 @@ REACH_M = 100.0
 XIS = tuple(np.geomspace(0.5, 24.0, 12))
 
 
-def errors(cfg, controller, af, **kw):
-    return [simulate_guidance(R, controller, af, config=cfg, **kw).R_h - R for R in CASES]
+def errors(cfg, controller, af, cases, **kw):
+    return [simulate_guidance(R, controller, af, config=cfg, **kw).R_h - R for R in cases]
 
 
 
@@ -56,51 +56,50 @@ def main(argv=None):
         help="store the nominal design as this airframe's default in sqpglide/data/guidance_design.json",
     )
     args = ap.parse_args(argv)
-    global CASES
-    CASES = tuple(float(v) * 1e3 for v in args.cases_km.split(","))
+    cases = tuple(float(v) * 1e3 for v in args.cases_km.split(","))
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     af = get_airframe(args.airframe)
     nominal = [Member(af)]
     t0 = time.perf_counter()
-    report = {"airframe": af.name, "cases_m": list(CASES), "gain_margin": GAIN_MARGIN}
+    report = {"airframe": af.name, "cases_m": list(cases), "gain_margin": GAIN_MARGIN}
 
     base = ControllerConfig(Xi=1.0, beta=1.0)     # the Table 5.1 gains; Xi, beta to be designed
-    edges = {b: stability_edge(replace(base, beta=b), nominal, cases=CASES) for b in BETAS}
+    edges = {b: stability_edge(replace(base, beta=b), nominal, cases=cases) for b in BETAS}
     report["xi_edge"] = edges
     print(f"airframe {af.name}: IA-SMC stability edge Xi_edge(beta) (1/s): "
           + ", ".join(f"beta {b:g}: {x:.2f}" for b, x in edges.items()))
     print(f"margin constraint: Xi <= Xi_edge(beta) / {GAIN_MARGIN:g}")
 
-    mp = error_map("ia-smc", {"Xi": XIS, "beta": BETAS}, nominal, base=base, cases=CASES)
+    mp = error_map("ia-smc", {"Xi": XIS, "beta": BETAS}, nominal, base=base, cases=cases)
     J = np.mean(mp["errors"] ** 2, axis=2)
     edge = edge_fit(edges)
     ok = np.array([[math.log(x) <= edge(math.log(b)) - math.log(GAIN_MARGIN) for b in BETAS] for x in XIS])
     i, j = np.unravel_index(np.argmin(np.where(ok, J, np.inf)), J.shape)
     start = replace(base, Xi=XIS[i], beta=BETAS[j])
     bounds = {"Xi": (0.1, 64.0), "beta": (0.1, 30.0)}
-    nom = design("ia-smc", ("Xi", "beta"), nominal, bounds, start=start, xi_edges=edges, cases=CASES)
+    nom = design("ia-smc", ("Xi", "beta"), nominal, bounds, start=start, xi_edges=edges, cases=cases)
     report["nominal_design"] = nom.summary()
     print(f"\nIA-SMC nominal design (SQP from the best admissible map point Xi {start.Xi:.2f}, "
           f"beta {start.beta:g}): Xi = {nom.values['Xi']:.3f} 1/s, beta = {nom.values['beta']:.3f} 1/deg")
     print(
-        f"  terminal errors ({' / '.join(f'{c / 1e3:g}' for c in CASES)} km): {fmt(nom.errors_m)};  "
+        f"  terminal errors ({' / '.join(f'{c / 1e3:g}' for c in cases)} km): {fmt(nom.errors_m)};  "
         f"{nom.nit} iterations, "
         f"success {nom.success}, KKT: stationarity {nom.kkt['stationarity']:.1e}, "
         f"feasibility {nom.kkt['feasibility']:.1e}, "
         f"complementarity {nom.kkt['complementarity']:.1e}"
     )
-    above = errors(replace(nom.config, Xi=nom.values["Xi"] * GAIN_MARGIN), "ia-smc", af)
+    above = errors(replace(nom.config, Xi=nom.values["Xi"] * GAIN_MARGIN), "ia-smc", af, cases)
     print(f"  stable at Xi x {GAIN_MARGIN:g}: {max(abs(e) for e in above):.2f} m worst error there")
 
     if args.robust > 1:
         # members that cannot reach a case at all would dominate the mean: keep reachable ones
         cands = perturbed_members(af, "thesis", 4 * args.robust)
         sample = [m for m in cands
-                  if max(abs(e) for e in errors(nom.config, "ia-smc", m.airframe, x0=m.x0)) <= REACH_M]
+                  if max(abs(e) for e in errors(nom.config, "ia-smc", m.airframe, cases, x0=m.x0)) <= REACH_M]
         sample = sample[:args.robust]
-        rob = design("ia-smc", ("Xi", "beta"), sample, bounds, start=nom.config, xi_edges=edges, cases=CASES)
-        e_nom = errors(rob.config, "ia-smc", af)
+        rob = design("ia-smc", ("Xi", "beta"), sample, bounds, start=nom.config, xi_edges=edges, cases=cases)
+        e_nom = errors(rob.config, "ia-smc", af, cases)
         report["robust_design"] = dict(rob.summary(), nominal_errors_m=e_nom, members=len(sample),
                                        drawn=len(cands), reach_m=REACH_M)
         rms = math.sqrt(rob.objective)
@@ -114,9 +113,9 @@ def main(argv=None):
         )
 
     pub = replace(base, beta=nom.values["beta"])    # Table 5.1 gains, the designed beta (5.24)
-    e_pub = errors(pub, "pid-smc", af)
+    e_pub = errors(pub, "pid-smc", af, cases)
     pid_bounds = {n: (getattr(pub, n) / 4, getattr(pub, n) * 4) for n in ("Kp", "Ki", "Kd")}
-    pid = design("pid-smc", ("Kp", "Ki", "Kd"), nominal, pid_bounds, start=pub, cases=CASES)
+    pid = design("pid-smc", ("Kp", "Ki", "Kd"), nominal, pid_bounds, start=pub, cases=cases)
     report["pid_published_errors_m"] = e_pub
     report["pid_design"] = pid.summary()
     print(f"\nPID-SMC, Table 5.1 gains: {fmt(e_pub)}")
@@ -134,7 +133,7 @@ def main(argv=None):
         ("lag 0.2 s and rate limit 5 deg/s", {"actuator_tau": 0.2, "rate_limit": math.radians(5.0)}),
         ("command from the current position", {"retarget": True}),
     ]:
-        ia_e, pid_e = errors(nom.config, "ia-smc", af, **kw), errors(pub, "pid-smc", af, **kw)
+        ia_e, pid_e = errors(nom.config, "ia-smc", af, cases, **kw), errors(pub, "pid-smc", af, cases, **kw)
         limits[label] = {"ia_smc_m": ia_e, "pid_smc_m": pid_e}
         print(f"  {label:36s} IA-SMC {fmt(ia_e):22s} PID-SMC {fmt(pid_e)}")
     report["limits"] = limits
@@ -147,7 +146,7 @@ def main(argv=None):
         store = Path(__file__).resolve().parents[1] / "sqpglide" / "data" / "guidance_design.json"
         table = json.loads(store.read_text()) if store.exists() else {}
         table[af.name] = {"Xi": round(nom.values["Xi"], 2), "beta": round(nom.values["beta"], 2),
-                          "cases_km": [c / 1e3 for c in CASES], "errors_m": nom.errors_m,
+                          "cases_km": [c / 1e3 for c in cases], "errors_m": nom.errors_m,
                           "kkt": nom.kkt, "gain_margin": GAIN_MARGIN,
                           "xi_edge": {str(k): v for k, v in edges.items()},
                           "command": f"python studies/guidance_design.py --airframe {af.name} "
@@ -166,7 +165,7 @@ def _plot_map(mp, edges, nom, path, name):
     worst = np.max(np.abs(mp["errors"]), axis=2)
     fig, ax = plt.subplots(figsize=(7, 5))
     c = ax.contourf(beta, xi, np.log10(worst), levels=20, cmap="viridis")
-    fig.colorbar(c, ax=ax, label="log10 worst terminal error of cases A, B (m)")
+    fig.colorbar(c, ax=ax, label="log10 worst terminal error of the design cases (m)")
     bb = np.geomspace(beta.min(), beta.max(), 50)
     fit = edge_fit(edges)
     ax.plot(bb, [math.exp(fit(math.log(b))) for b in bb], "r-", label="stability edge Xi_edge(beta)")

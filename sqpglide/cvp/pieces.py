@@ -19,6 +19,7 @@ from __future__ import annotations
 import numpy as np
 from scipy.optimize import OptimizeResult
 
+from ..interpolation import ROWS_PER_END
 from ..sqp import minimize
 from ..sqp.nonsmooth import NS_TOL, certify_off_pieces, lagrangian
 
@@ -40,8 +41,9 @@ def _secant_of(owner_row, n_sec: int, held: list[int]):
     r = owner_row
     if r < n_sec:
         return r
-    if r >= n_sec + 4:
-        return held[r - n_sec - 4]
+    ends = n_sec + 2 * ROWS_PER_END
+    if r >= ends:
+        return held[r - ends]
     return None
 
 

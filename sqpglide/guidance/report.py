@@ -74,13 +74,6 @@ def write_guidance(data: dict, out: Path, arrays: dict | None = None) -> list[Pa
     return written
 
 
-def run_guidance(airframe, scenario, out: Path, figures: bool = True, progress=None) -> dict:
-    """Compute and write Tables 5.3/5.4 (and the figures) for one airframe."""
-    data, flights = guidance_tables(airframe, scenario)
-    write_guidance(data, out, flight_arrays(flights) if figures else None)
-    return data
-
-
 def format_guidance(g: dict) -> str:
     lines = [
         "Table 5.3 (terminal error, m)",

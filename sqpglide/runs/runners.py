@@ -62,7 +62,6 @@ def run_guidance(af, sc, cfg: RunConfig, progress=None) -> Outcome:
 def _verified_summary(ver: dict, af, sc):
     """Trajectory and summary of a dense re-simulation, the worst violations (absolute and
     relative) and the acceptance test: every bound within 1e-3 relative, LF within 0.001."""
-    from ..simulate import Trajectory
     tr = Trajectory(t=ver["t"], x=ver["X"], de=ver["u"][:, 0],
                     stop_reason="ground" if ver["stopped"] else "t_max", p=af.parameter_vector(sc.g))
     viol = {k: v["max_violation"] for k, v in ver["violations"].items()}

@@ -74,18 +74,20 @@ def _atomic_write(path: Path, write) -> None:
         raise
 
 
-def check_writable(out) -> Path:
-    """``out`` as a directory that exists or can be made, and is writable (else InputError)."""
+def check_writable(out, create: bool = True) -> Path:
+    """``out`` as a directory that exists or can be made, and is writable (else InputError);
+    made when ``create``."""
     out = Path(out)
     if out.exists() and not out.is_dir():
         raise InputError(f"--out: {out} exists and is not a directory")
     parent = out if out.exists() else next((p for p in out.parents if p.exists()), Path("."))
-    if not os.access(parent, os.W_OK | os.X_OK):
+    if not parent.is_dir() or not os.access(parent, os.W_OK | os.X_OK):
         raise InputError(f"--out: {out} is not writable")
-    try:
-        out.mkdir(parents=True, exist_ok=True)
-    except OSError as exc:
-        raise InputError(f"--out: cannot create {out} ({exc.strerror or exc})") from None
+    if create:
+        try:
+            out.mkdir(parents=True, exist_ok=True)
+        except OSError as exc:
+            raise InputError(f"--out: cannot create {out} ({exc.strerror or exc})") from None
     return out
 
 

@@ -194,15 +194,10 @@ def run_sweep(spec_path, out, resume: bool = False, workers: int = 2, scheduler:
     spec = load_spec(spec_path)
     if not (isinstance(workers, int) and workers >= 1):
         raise InputError(f"--workers: must be at least 1, got {workers}")
-    out = Path(out)
-    if out.exists() and not out.is_dir():
-        raise InputError(f"--out: {out} exists and is not a directory")
-    check_parent = out if out.exists() else next((p for p in out.parents if p.exists()), Path("."))
-    if not check_parent.is_dir():
-        raise InputError(f"--out: {out} cannot be created")
+    out = check_writable(out, create=False)      # nothing is written before the scheduler answers
     client, cluster = connect(scheduler, workers)
     try:
-        store = RunStore(check_writable(out))
+        store = RunStore(out)
         todo = [t for t in spec.tasks if not (resume and store.has(t.id, t.inputs()))]
         t0 = time.perf_counter()
         failed = 0
