@@ -72,10 +72,25 @@ class OCP:
             self.u_scale = np.ones(self.n_u)
         self.x_scale = np.asarray(self.x_scale, dtype=float)
         self.u_scale = np.atleast_1d(np.asarray(self.u_scale, dtype=float))
+        if self.u_lower.shape != self.u_upper.shape:
+            raise ValueError(
+                f"OCP.u_lower/u_upper: shapes {self.u_lower.shape} and {self.u_upper.shape} differ"
+            )
+        if np.any(np.isnan(self.u_lower)) or np.any(np.isnan(self.u_upper)):
+            raise ValueError("OCP.u_lower/u_upper: NaN is not a bound (use -inf/inf)")
         if np.any(self.u_lower > self.u_upper):
-            raise ValueError("u_lower/u_upper: lower bound above upper bound")
-        if not self.t_max > 0:
-            raise ValueError("t_max: must be positive")
+            raise ValueError("OCP.u_lower/u_upper: lower bound above upper bound")
+        if not np.all(np.isfinite(self.x0)):
+            raise ValueError(f"OCP.x0: must be finite, got {self.x0.tolist()}")
+        if not (np.isfinite(self.t_max) and self.t_max > 0):
+            raise ValueError(f"OCP.t_max: must be a positive number, got {self.t_max!r}")
+
+    def default_control(self) -> np.ndarray:
+        """The middle of the control box, the initial guess when none is given."""
+        if not (np.all(np.isfinite(self.u_lower)) and np.all(np.isfinite(self.u_upper))):
+            raise ValueError(f"OCP.u_lower/u_upper: the control box is not finite ({self.u_lower.tolist()}, "
+                             f"{self.u_upper.tolist()}), so it has no middle: give an initial control guess")
+        return 0.5 * (self.u_lower + self.u_upper)
 
     @property
     def n_x(self) -> int:

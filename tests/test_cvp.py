@@ -110,3 +110,32 @@ def test_dense_verification_of_a_zero_bound_is_relative_to_the_constraint_scale(
     assert v["max_violation"] == pytest.approx(0.2, rel=1e-9)          # x(1) = 0.2 over the bound 0
     assert v["relative"] == pytest.approx(0.2 / 0.5, rel=1e-9)
     assert worst_violation(rep) == pytest.approx(0.4, rel=1e-9)
+
+
+def test_an_ocp_with_an_infinite_control_box_asks_for_a_guess_by_name():
+    from sqpglide.collocation import LGTranscription
+    from sqpglide.ocp import OCP
+    ocp = OCP(dynamics=lambda x, u, t: u[..., :1], x0=np.zeros(1), t_max=1.0, u_lower=[-np.inf],
+              u_upper=[np.inf], objective=lambda xf, tf: xf[0] ** 2)
+    with pytest.raises(ValueError, match=r"OCP.u_lower/u_upper: the control box is not finite"):
+        solve_cvp(ocp, uniform_grid(0, 1, 5))
+    with pytest.raises(ValueError, match=r"OCP.u_lower/u_upper"):
+        LGTranscription(ocp, np.linspace(0, 1, 3), 3).initial_guess()
+    with pytest.raises(ValueError, match=r"OCP.x0"):
+        OCP(
+            dynamics=ocp.dynamics,
+            x0=[np.nan],
+            t_max=1.0,
+            u_lower=[0.0],
+            u_upper=[1.0],
+            objective=ocp.objective,
+        )
+    with pytest.raises(ValueError, match=r"OCP.t_max"):
+        OCP(
+            dynamics=ocp.dynamics,
+            x0=[0.0],
+            t_max=np.inf,
+            u_lower=[0.0],
+            u_upper=[1.0],
+            objective=ocp.objective,
+        )

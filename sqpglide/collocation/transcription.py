@@ -141,7 +141,7 @@ class LGTranscription:
         ``u_const`` (default: mid-box), or ``control(t)`` -> (n,) or (n, n_u), e.g. the control
         of a CVP solution (clipped to the box)."""
         ocp = self.ocp
-        u = np.asarray(0.5 * (ocp.u_lower + ocp.u_upper) if u_const is None else u_const, dtype=float)
+        u = np.asarray(ocp.default_control() if u_const is None else u_const, dtype=float)
 
         def u_at(t):
             if control is None:

@@ -62,7 +62,7 @@ def solve_cvp(ocp: OCP, nodes, *, kind: str = "pchip", shooting="multiple", u_gu
                           dense_window=dense_window, samples=samples)
     if z0 is None:
         if u_guess is None:
-            u_guess = np.tile(0.5 * (ocp.u_lower + ocp.u_upper), (tr.nodes.size, 1))
+            u_guess = np.tile(ocp.default_control(), (tr.nodes.size, 1))
         u_guess = np.asarray(u_guess, dtype=float).reshape(tr.nodes.size, ocp.n_u)
         z0 = tr.initial_guess(u_guess)
     nlp = tr.nlp()
