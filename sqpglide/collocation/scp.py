@@ -25,6 +25,7 @@ import numpy as np
 from scipy.optimize import OptimizeResult
 
 from ..sqp.bfgs import damped_bfgs, initial_scaling
+from .scp_sparse import iteration_row
 
 
 def _factor(B: np.ndarray) -> np.ndarray:
@@ -128,29 +129,16 @@ def scp(
         cv = max(float(np.max(np.abs(e["ceq"]), initial=0.0)), float(np.max(-e["cin"], initial=0.0)))
         if pred <= tol * (1.0 + abs(phi0)) and cv <= feas_tol:
             status = 0
-            history.append(
-                {
-                    "iter": it,
-                    "f": e["f"],
-                    "cv": cv,
-                    "pred": pred,
-                    "ratio": np.nan,
-                    "accepted": False,
-                    "trust": delta,
-                    "step": 0.0,
-                    "qp_time": solve_time,
-                    "qp_status": prob.status,
-                }
-            )
+            history.append(iteration_row(it, e["f"], cv, pred, np.nan, False, delta, 0.0, solve_time,
+                                         prob.status))
             break
         zt = np.clip(z + d, lb, ub)
         et = tr.evaluate(zt)
         actual = phi0 - _merit(et, rho)
         ratio = actual / pred if pred > 0 else -np.inf
         accepted = ratio > 0.1
-        history.append({"iter": it, "f": e["f"], "cv": cv, "pred": pred, "ratio": ratio, "accepted": accepted,
-                        "trust": delta, "step": float(np.max(np.abs(d))), "qp_time": solve_time,
-                        "qp_status": prob.status})
+        history.append(iteration_row(it, e["f"], cv, pred, ratio, accepted, delta, float(np.max(np.abs(d))),
+                                     solve_time, prob.status))
         if accepted:
             gn, Jen, Jin = tr.jacobian(zt)
             gradL = lambda gg, JE, JI: gg + (JE.T @ nu if me else 0.0) - (JI.T @ lam if mi else 0.0)

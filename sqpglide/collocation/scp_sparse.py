@@ -78,6 +78,12 @@ def kkt_residuals(tr, z, g, Je, Ji, nu, lam, lb, ub, e) -> dict:
             "dual_sign": float(np.max(-lam, initial=0.0))}
 
 
+def iteration_row(it, f, cv, pred, ratio, accepted, trust, step, qp_time, qp_status, **extra) -> dict:
+    """One SCP iteration of the history (both SCP variants), with extra fields (KKT, soc)."""
+    return {"iter": it, "f": f, "cv": cv, "pred": pred, "ratio": ratio, "accepted": accepted, "trust": trust,
+            "step": step, "qp_time": qp_time, "qp_status": qp_status, **extra}
+
+
 def scp_sparse(
     tr,
     z0,
@@ -160,21 +166,8 @@ def scp_sparse(
                                or pred <= ftol * (1.0 + abs(phi0))):
             nu, lam = nu_new, lam_new
             status = 0
-            history.append(
-                {
-                    "iter": it,
-                    "f": e["f"],
-                    "cv": cv,
-                    "pred": pred,
-                    "ratio": np.nan,
-                    "accepted": False,
-                    "trust": delta,
-                    "step": step,
-                    "qp_time": sol.time,
-                    "qp_status": sol.status,
-                    **kkt,
-                }
-            )
+            history.append(iteration_row(it, e["f"], cv, pred, np.nan, False, delta, step, sol.time,
+                                         sol.status, **kkt))
             break
         zt = np.clip(z + d, lb, ub)
         et = tr.evaluate(zt)
@@ -195,22 +188,8 @@ def scp_sparse(
                 if ratio_c > ratio:
                     zt, et, ratio, soc = zc, ec, ratio_c, True
         accepted = ratio > 0.1
-        history.append(
-            {
-                "iter": it,
-                "f": e["f"],
-                "cv": cv,
-                "pred": pred,
-                "ratio": ratio,
-                "accepted": accepted,
-                "trust": delta,
-                "step": step,
-                "qp_time": sol.time,
-                "qp_status": sol.status,
-                "soc": soc,
-                **kkt,
-            }
-        )
+        history.append(iteration_row(it, e["f"], cv, pred, ratio, accepted, delta, step, sol.time, sol.status,
+                                     soc=soc, **kkt))
         if callback is not None:
             callback(history[-1])
         if accepted:
