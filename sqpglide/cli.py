@@ -154,6 +154,9 @@ def build_parser() -> argparse.ArgumentParser:
     r.add_argument("--colloc-splits", type=int, default=4,
                    help="rounds of check points and splits where the dense re-simulation violates a bound "
                         "(default at most 4)")
+    r.add_argument("--colloc-qp", default="qpsolvers", choices=("qpsolvers", "cvxpy"),
+                   help="how the collocation run states its QP subproblems: through qpsolvers with "
+                        "--qp-solver (default), or in cvxpy (same SCP, Clarabel behind cvxpy)")
     r.add_argument("--resume", action="store_true",
                    help="keep the runs whose record in OUT/runs has identical inputs; run the rest")
     r.add_argument("--hessian", default=None, choices=["bfgs", "block-bfgs", "block-sr1"],

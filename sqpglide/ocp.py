@@ -92,6 +92,30 @@ class OCP:
                              f"{self.u_upper.tolist()}), so it has no middle: give an initial control guess")
         return 0.5 * (self.u_lower + self.u_upper)
 
+    def check_functions(self, u=None) -> None:
+        """Evaluate every function of the problem once at x0 (two stacked points, the batched
+        convention every transcription uses) with the control ``u`` (default: the middle of the
+        box) and raise a ValueError naming the function, the expected and the received shape,
+        or the non-finite value: ``dynamics(X (2, n_x), U (2, n_u), t (2,)) -> (2, n_x)``, each
+        ``PathConstraint.fun -> (2,)``, ``stop(X) -> (2,)``, ``objective(x_f (n_x,), t_f)`` a
+        finite scalar."""
+        u = self.default_control() if u is None else np.broadcast_to(np.asarray(u, dtype=float), (self.n_u,))
+        X, U, t = np.tile(self.x0, (2, 1)), np.tile(u, (2, 1)), np.zeros(2)
+
+        def check(name, value, shape):
+            v = np.asarray(value, dtype=float)
+            if v.shape != shape:
+                raise ValueError(f"{name}: expected shape {shape} for 2 stacked points, got {v.shape}")
+            if not np.all(np.isfinite(v)):
+                raise ValueError(f"{name}: not finite at x0 and the initial control ({v.ravel().tolist()})")
+        with np.errstate(all="ignore"):         # a non-finite value is reported below, by name
+            check("OCP.dynamics", self.dynamics(X, U, t), (2, self.n_x))
+            for pc in self.path:
+                check(f"PathConstraint '{pc.name}'.fun", pc.fun(X, U, t), (2,))
+            if self.stop is not None:
+                check("OCP.stop", self.stop(X), (2,))
+            check("OCP.objective", self.objective(self.x0.copy(), float(self.t_max)), ())
+
     @property
     def n_x(self) -> int:
         return self.x0.size
@@ -113,6 +137,16 @@ class OCP:
         if self.integrator is not None:
             return self.integrator(x0, t0, dt, nsteps, u)
         return rk4_batch(self.dynamics, x0, t0, dt, nsteps, u)
+
+
+def control_at_start(ocp: OCP, u_guess):
+    """The control an initial guess ``u_guess`` gives at t = 0 (None when there is none): a
+    constant (n_u,), nodal values (N, n_u) or a callable of t."""
+    if u_guess is None:
+        return None
+    if callable(u_guess):
+        return np.asarray(u_guess(np.zeros(1)), dtype=float).reshape(-1)[:ocp.n_u]
+    return np.asarray(u_guess, dtype=float).reshape(-1, ocp.n_u)[0]
 
 
 def rk4_batch(dynamics, x0, t0, dt, nsteps, u) -> np.ndarray:

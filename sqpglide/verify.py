@@ -68,8 +68,32 @@ def dense_verify(ocp: OCP, control, dt: float = DENSE_DT) -> dict:
         viol[pc.name] = {"max_violation": worst, "relative": worst / max(size, 1e-300), "unit": pc.unit,
                          "min": float(rep.min()), "max": float(rep.max()), "at_t": float(t[i]),
                          "bounds": [lo, hi]}
-    return {"t": t, "X": X, "u": us, "t_s": float(t[-1]), "x_f": X[-1], "stopped": stopped,
+    return {"t": t, "X": X, "u": us, "t_s": float(t[-1]), "t_f": float(t[-1]), "x_f": X[-1],
+            "objective": float(ocp.objective(X[-1], float(t[-1]))), "stopped": stopped,
             "dt": h, "violations": viol}
+
+
+#: relative disagreement of the re-simulated objective or final time with the NLP's above which
+#: an optimum is not verified
+VERIFY_TOL = 1e-3
+
+
+def compare_with_nlp(ocp: OCP, report: dict, objective_nlp: float, t_f_nlp: float,
+                     tol: float = VERIFY_TOL) -> dict:
+    """The dense re-simulation's own final time and objective against the NLP's (user units).
+
+    With a stopping manifold the re-simulation stops where *it* first crosses the manifold,
+    which can be earlier than the NLP's t_f when the collocated state dips below it between
+    the collocation points (or never, when the NLP's stop is not reached); either shows as a
+    gap here.  Relative gaps: |J_dense - J_nlp| / max(|J_nlp|, 1e-12) and the same for t_f;
+    ``agrees`` when both are within ``tol`` and, with a stopping manifold, the re-simulation
+    stopped."""
+    obj_gap = abs(report["objective"] - objective_nlp) / max(abs(objective_nlp), 1e-12)
+    tf_gap = abs(report["t_f"] - t_f_nlp) / max(abs(t_f_nlp), 1e-12)
+    stop_ok = ocp.stop is None or bool(report["stopped"]) or t_f_nlp >= ocp.t_max * (1 - 1e-9)
+    return {"objective_nlp": float(objective_nlp), "t_f_nlp": float(t_f_nlp), "objective_gap": float(obj_gap),
+            "t_f_gap": float(tf_gap), "tol": float(tol),
+            "agrees": bool(obj_gap <= tol and tf_gap <= tol and stop_ok)}
 
 
 def _violation_scale(pc, lo: float, hi: float) -> float:

@@ -1,12 +1,15 @@
 """The SUGV collocation comparator: our sparse SCP and IPOPT on the identical LG NLP.
 
-    python studies/bench_collocation.py [--intervals 40] [--degree 4] [--refinements 1] [--ipopt-pipeline]
+    python studies/bench_collocation.py [--intervals 40] [--degree 4] [--refinements 1] [--per-mesh]
+                                        [--ipopt-pipeline]
 
 Runs the hp collocation (the ``collocation`` run of ``sqpglide reproduce``) with our SCP, then
 hands the final mesh's NLP, from the initial guess the SCP's last solve started from, to IPOPT
 (exact Hessian, through CasADi; ``pip install 'sqpglide[check]'``).  Prints, for both:
 iterations, mesh size, wall time, objective (glide range aleph(t_s)), t_f, and the relative
 difference of the optima (acceptance: within 1e-4), plus the dense re-simulation check of the SCP optimum.
+``--per-mesh``: the same for every mesh the SCP solved (identical NLP and start), with the wall-time
+ratio SCP / IPOPT.
 """
 import argparse
 import time
@@ -16,6 +19,7 @@ import numpy as np
 from sqpglide.collocation import LGTranscription
 from sqpglide.collocation.ipopt import solve_ipopt
 from sqpglide.collocation.mesh import transfer
+from sqpglide.collocation.scp_sparse import scp_sparse
 from sqpglide.collocation.solve import graded_mesh, solve_collocation
 from sqpglide.model import params as P
 from sqpglide.range_problem import range_ocp
@@ -38,16 +42,26 @@ def main():
                     help="also run the whole hp pipeline (same initial mesh and guess, same refinement "
                          "rules) with IPOPT in place of the SCP on every mesh (first mesh cold, later "
                          "meshes warm-started from IPOPT's own previous solution)")
+    ap.add_argument("--per-mesh", action="store_true",
+                    help="also hand every mesh's NLP, from the start the SCP had, to IPOPT and print "
+                         "iterations, wall time, objective and the wall-time ratio per mesh")
     args = ap.parse_args()
     ocp = range_ocp(args.airframe)
     guess = simulate(args.airframe, 5 * DEG)
     # the collocation run of `sqpglide reproduce`, with the mesh options of this script
     settings = dict(COLLOCATION, u_guess=[5 * DEG], t_guess=guess.t_s, n_intervals=args.intervals,
                     degrees=args.degree, max_refinements=args.refinements)
+    solved = []                              # (transcription, start, result) per mesh
+
+    def scp(tr_, z_, warm=None):
+        r = scp_sparse(tr_, z_, maxiter=300, warm=warm)
+        solved.append((tr_, z_, r))
+        return r
     t0 = time.perf_counter()
     res = solve_collocation(
         ocp,
         **settings,
+        solve=scp,
         progress=lambda h: print(
             f"  mesh {h['refinement']}: {h['intervals']} intervals, "
             f"{h['points']} points, {h['iterations']} SCP iterations, "
@@ -69,8 +83,8 @@ def main():
     # and from the SCP's optimum (barrier started small): does IPOPT accept it as a local optimum?
     ip_w = solve_ipopt(tr, res.z, warm=True)
     rows = [("SCP (ours, final mesh)", res.nlp.nit, res.nlp.success, res.nlp.wall_time, res.nlp.fun, res.t_f),
-            ("IPOPT, same start", ip.nit, ip.success, ip.wall_time, ip.fun, tr._tf(ip.x)),
-            ("IPOPT, from SCP optimum", ip_w.nit, ip_w.success, ip_w.wall_time, ip_w.fun, tr._tf(ip_w.x))]
+            ("IPOPT, same start", ip.nit, ip.success, ip.wall_time, ip.fun, tr.t_f(ip.x)),
+            ("IPOPT, from SCP optimum", ip_w.nit, ip_w.success, ip_w.wall_time, ip_w.fun, tr.t_f(ip_w.x))]
     others = [("same start", ip), ("from SCP optimum", ip_w)]
     if args.ipopt_pipeline:
         first = [True]
@@ -122,6 +136,8 @@ def main():
         )
         print(f"relative difference SCP vs IPOPT ({label}): {rel:.2e} "
               f"(acceptance 1e-4: {'met' if rel <= 1e-4 else 'NOT met'}); {dz}")
+    if args.per_mesh:
+        per_mesh(solved)
     ver = res.verification
     print(
         f"dense re-simulation of the SCP control (dt 0.02 s): t_s {ver['t_s']:.3f} s, "
@@ -134,6 +150,18 @@ def main():
             f"  {k:6s} range [{v['min']:.4f}, {v['max']:.4f}] "
             f"{v['unit']}, worst violation {v['max_violation']:.2e}"
         )
+
+
+def per_mesh(solved):
+    """SCP and IPOPT on every mesh's identical NLP from the SCP's start on that mesh."""
+    print("\nper mesh, identical NLP and start (IPOPT cold: its own multipliers from zero):")
+    print(f"{'mesh':>4s}{'points':>8s}{'checked':>8s}{'SCP it':>8s}{'SCP s':>8s}{'IPOPT it':>9s}"
+          f"{'IPOPT s':>9s}{'ratio':>7s}{'aleph SCP (km)':>16s}{'aleph IPOPT (km)':>18s}")
+    for m, (tr_, z_, r) in enumerate(solved):
+        ip = solve_ipopt(tr_, z_)
+        print(f"{m:>4d}{sum(tr_.degrees):>8d}{sum(tr_.path_checks):>8d}{r.nit:>8d}{r.wall_time:>8.1f}"
+              f"{ip.nit:>9d}{ip.wall_time:>9.1f}{r.wall_time / ip.wall_time:>7.1f}"
+              f"{-r.fun * 100:>16.6f}{-ip.fun * 100:>18.6f}", flush=True)
 
 
 if __name__ == "__main__":

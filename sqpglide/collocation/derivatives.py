@@ -23,16 +23,10 @@ import scipy.sparse as sp
 
 
 def point_layout(tr) -> dict:
-    """Index maps of the collocation points: interval, position, column of x_i and u_i in z."""
-    nx, nu = tr.ocp.n_x, tr.ocp.n_u
-    k_of, i_of, xcol, ucol = [], [], [], []
-    for k, ((_, Xs, Us), N) in enumerate(zip(tr.layout, tr.degrees)):
-        for i in range(N):
-            k_of.append(k)
-            i_of.append(i)
-            xcol.append(Xs.start + i * nx + np.arange(nx))
-            ucol.append(Us.start + i * nu + np.arange(nu))
-    return {"k": np.array(k_of), "i": np.array(i_of), "xcol": np.array(xcol), "ucol": np.array(ucol)}
+    """Index maps of the collocation points (a view of ``tr.layout``): interval, position,
+    column of x_i and u_i in z."""
+    lay = tr.layout
+    return {"k": lay.interval, "i": lay.index, "xcol": lay.xcol, "ucol": lay.ucol}
 
 
 def _points(tr, z):
@@ -116,212 +110,198 @@ def _grad_terminal(fun, xf, h=1e-6):
     return g
 
 
+def _point_data(tr, z):
+    """Per-point times and interval fractions: t (M,), dt (M,), ds (M,), quadrature weights w (M,)."""
+    lay = tr.layout
+    tf = tr.t_f(z)
+    ds = np.diff(tr.s)[lay.interval]
+    tau = np.concatenate([c["tau"] for c in tr.colloc])
+    w = np.concatenate([c["w"] for c in tr.colloc])
+    t = tf * tr.s[lay.interval] + (tau + 1) * ds * tf / 2
+    return t, ds * tf, ds, w
+
+
+def _defect_constant_triplets(tr):
+    """The differentiation-matrix entries of the defects (Eq. 11), which do not depend on z:
+    row (p, s) has D_k[i, 0] on interval k's start state s and D_k[i, 1 + j] on LG state (j, s)."""
+    lay = tr.layout
+    r, c, v = [], [], []
+    for k in range(lay.n_intervals):
+        D = tr.colloc[k]["D"]                                   # (N, N + 1)
+        sup = lay.support_cols(k)                               # (N + 1, nx)
+        rows = lay.defect_rows[lay.interval_points(k)]          # (N, nx)
+        keep = 0 if k > 0 else 1                                # x0 is not a variable
+        r.append(np.broadcast_to(rows[:, None, :], (D.shape[0], D.shape[1] - keep, lay.n_x)).ravel())
+        c.append(np.broadcast_to(sup[None, keep:, :], (D.shape[0], D.shape[1] - keep, lay.n_x)).ravel())
+        v.append(np.broadcast_to(D[:, keep:, None], (D.shape[0], D.shape[1] - keep, lay.n_x)).ravel())
+    return np.concatenate(r), np.concatenate(c), np.concatenate(v)
+
+
+def _end_state_terms(tr, dFz, dFtf, w):
+    """Derivatives of each interval's end state by quadrature (Eq. 12), x_end = start + sum_i
+    w_i dt/2 F_i, w.r.t. its point columns: (M, nx, nx + nu) and t_f (M, nx), per point."""
+    return w[:, None, None] * dFz, w[:, None] * dFtf
+
+
 def sparse_jacobian(tr, z, h: float = 1e-6):
-    """Objective gradient and sparse (CSR) Jacobians of ceq and cin, in evaluate's order."""
-    ocp = tr.ocp
+    """Objective gradient and sparse (CSR) Jacobians of ceq and cin, in evaluate's order
+    (rows and columns from :class:`.layout.LGLayout`)."""
+    ocp, lay = tr.ocp, tr.layout
     nx, nu = ocp.n_x, ocp.n_u
-    xs = ocp.x_scale
-    tmax = ocp.t_max
+    xs, tmax = ocp.x_scale, ocp.t_max
     z = np.asarray(z, dtype=float)
     base = tr.evaluate(z)
     F, G, JF, JG, Ft, Gt = point_jacobians(tr, z, h)
-    tf = tr._tf(z)
-    lay = point_layout(tr)
-    parts = tr.unpack(z)
-    GS = _stop_gradients(ocp.stop, np.vstack([p[1] for p in parts])) if ocp.stop is not None else None
-    # derivative of dt/2 F_i w.r.t. the scaled point variables and z_tf (per point)
-    dt_pt = np.concatenate([np.full(N, p[4]) for p, N in zip(parts, tr.degrees)])
-    ds_pt = np.concatenate([np.full(N, tr.s[k + 1] - tr.s[k]) for k, N in enumerate(tr.degrees)])
-    t_pt = np.concatenate([p[3] for p in parts])
+    tf = tr.t_f(z)
+    t_pt, dt_pt, ds_pt, w = _point_data(tr, z)
+    M = lay.n_points
+    pcols = np.hstack([lay.xcol, lay.ucol])                            # (M, nx + nu)
     half = 0.5 * dt_pt
     dFz = JF * half[:, None, None]                                     # d(dt/2 F)/d(scaled x, u)
     dFtf = (0.5 * ds_pt[:, None] * F + half[:, None] * Ft * (t_pt / tf)[:, None]) * tmax if tr.free_time \
         else np.zeros_like(F)
-    starts = np.cumsum([0] + list(tr.degrees))
-
-    re, ce, ve = [], [], []            # equality triplets
-    ri, ci, vi = [], [], []            # inequality triplets
-    row_e = 0
-    row_i = 0
-    dxf = {}                           # d x_f / d z, as {column: vector (nx,)} accumulated
-    for k, ((st, Xs, Us), c) in enumerate(zip(tr.layout, tr.colloc)):
-        N = tr.degrees[k]
-        pts = np.arange(starts[k], starts[k + 1])
-        D = c["D"]
-        # defects: rows (i, s), scaled by 1/xs_s
-        for i in range(N):
-            p = pts[i]
-            cols = np.r_[lay["xcol"][p], lay["ucol"][p]]
-            for s_ in range(nx):
-                r = row_e + i * nx + s_
-                if st is not None:
-                    re.append(r); ce.append(st.start + s_); ve.append(D[i, 0])
-                re.extend([r] * N)
-                ce.extend((Xs.start + np.arange(N) * nx + s_).tolist())
-                ve.extend(D[i, 1:].tolist())
-                re.extend([r] * (nx + nu))
-                ce.extend(cols.tolist())
-                ve.extend((-dFz[p, s_] / xs[s_]).tolist())
-                if tr.free_time:
-                    re.append(r); ce.append(tr.i_tf); ve.append(-dFtf[p, s_] / xs[s_])
-        row_e += N * nx
-        # the interval's end state by quadrature (Eq. 12): x_end = start + sum_i w_i dt/2 F_i
-        end = {}                                   # column -> d x_end (unscaled) / d z
-        if st is not None:
-            for s_ in range(nx):
-                end.setdefault(st.start + s_, np.zeros(nx))[s_] += xs[s_]
-        for i in range(N):
-            p = pts[i]
-            cols = np.r_[lay["xcol"][p], lay["ucol"][p]]
-            for j, col in enumerate(cols):
-                end.setdefault(col, np.zeros(nx))
-                end[col] += c["w"][i] * dFz[p, :, j]
-            if tr.free_time:
-                end.setdefault(tr.i_tf, np.zeros(nx))
-                end[tr.i_tf] += c["w"][i] * dFtf[p]
-        if k + 1 < len(tr.layout):
-            nxt = tr.layout[k + 1][0]
-            for s_ in range(nx):
-                re.append(row_e + s_); ce.append(nxt.start + s_); ve.append(1.0)
-            for col, vec in end.items():
-                for s_ in range(nx):
-                    if vec[s_] != 0.0:
-                        re.append(row_e + s_); ce.append(col); ve.append(-vec[s_] / xs[s_])
-            row_e += nx
-        else:
-            dxf = end
-        # path constraints at the points (Eq. 14)
-        for q, pc in enumerate(ocp.path):
-            for sign, bound in ((1.0, pc.lower), (-1.0, pc.upper)):
-                if not np.isfinite(bound):
-                    continue
-                for i in range(N):
-                    p = pts[i]
-                    cols = np.r_[lay["xcol"][p], lay["ucol"][p]]
-                    vals = sign * JG[p, q] / pc.scale
-                    nz = vals != 0.0
-                    ri.extend([row_i + i] * int(nz.sum()))
-                    ci.extend(cols[nz].tolist())
-                    vi.extend(vals[nz].tolist())
-                    if tr.free_time and Gt[p, q] != 0.0:
-                        ri.append(row_i + i); ci.append(tr.i_tf)
-                        vi.append(sign * Gt[p, q] * t_pt[p] / tf * tmax / pc.scale)
-                row_i += N
-        if ocp.stop is not None:
-            for i in range(N):
-                p = pts[i]
-                gs = GS[p]
-                for s_ in range(nx):
-                    if gs[s_] != 0.0:
-                        ri.append(row_i + i)
-                        ci.append(lay["xcol"][p][s_])
-                        vi.append(gs[s_] * xs[s_] / ocp.stop_scale)
-            row_i += N
-    row_i = _check_rows(tr, z, parts, row_i, ri, ci, vi, h)
+    Ez, Etf = _end_state_terms(tr, dFz, dFtf, w)
+    r0, c0, v0 = _defect_constant_triplets(tr)
+    re, ce, ve = [r0], [c0], [v0]
+    # defects: -d(dt/2 F_i)/d(point i), scaled by 1/xs
+    re.append(np.repeat(lay.defect_rows, nx + nu, axis=1).ravel())
+    ce.append(np.tile(pcols, (1, nx)).ravel())
+    ve.append((-dFz / xs[None, :, None]).ravel())
+    if tr.free_time:
+        re.append(lay.defect_rows.ravel()); ce.append(np.full(M * nx, lay.i_tf))
+        ve.append((-dFtf / xs).ravel())
+    # continuity: x_start(k+1) - x_end(k)
+    last = lay.n_intervals - 1
+    inner = lay.interval < last                                        # points of intervals 0..K-2
+    if last > 0:
+        cr = lay.continuity_rows                                       # (K-1, nx)
+        re.append(cr.ravel()); ce.append(lay.start_cols[1:].ravel()); ve.append(np.ones(cr.size))
+        re.append(cr[1:].ravel()); ce.append(lay.start_cols[1:last].ravel()); ve.append(-np.ones(cr[1:].size))
+        rows_p = cr[lay.interval[inner]]                               # (Mi, nx)
+        re.append(np.repeat(rows_p, nx + nu, axis=1).ravel())
+        ce.append(np.tile(pcols[inner], (1, nx)).ravel())
+        ve.append((-Ez[inner] / xs[None, :, None]).ravel())
+        if tr.free_time:
+            re.append(rows_p.ravel()); ce.append(np.full(rows_p.size, lay.i_tf))
+            ve.append((-Etf[inner] / xs).ravel())
+    # x_f = the last interval's end state: d x_f / d z as (columns, (n, nx) derivatives)
+    lp = ~inner
+    xf_cols = [pcols[lp].ravel()]
+    xf_der = [Ez[lp].transpose(0, 2, 1).reshape(-1, nx)]
+    if last > 0:
+        xf_cols.append(lay.start_cols[last]); xf_der.append(np.diag(xs))
+    if tr.free_time:
+        xf_cols.append(np.array([lay.i_tf])); xf_der.append(Etf[lp].sum(axis=0)[None])
+    xf_cols, xf_der = np.concatenate(xf_cols), np.vstack(xf_der)
     xf = base["x_f"]
     g = np.zeros(tr.n_var)
     gphi = _grad_terminal(lambda x: ocp.objective(x, tf), xf) / ocp.objective_scale
-    for col, vec in dxf.items():
-        g[col] += gphi @ vec
+    np.add.at(g, xf_cols, xf_der @ gphi)
     if tr.free_time:
         dphi_dtf = (float(ocp.objective(xf, tf * (1 + 1e-6))) - float(ocp.objective(xf, tf * (1 - 1e-6)))) / (
             2e-6 * tf
         )
-        g[tr.i_tf] += dphi_dtf * tmax / ocp.objective_scale
+        g[lay.i_tf] += dphi_dtf * tmax / ocp.objective_scale
+    gst = None
     if ocp.stop is not None:
         gst = _grad_terminal(lambda x: ocp.stop(x), xf) / ocp.stop_scale
-        for col, vec in dxf.items():
-            val = gst @ vec
-            if val != 0.0:
-                re.append(row_e); ce.append(col); ve.append(val)
-        row_e += 1
-    Je = sp.csr_matrix((ve, (re, ce)), shape=(base["ceq"].size, tr.n_var))
-    Ji = sp.csr_matrix((vi, (ri, ci)), shape=(base["cin"].size, tr.n_var))
-    Je.sum_duplicates()
-    Ji.sum_duplicates()
-    return g, Je, Ji, {"gphi": gphi, "gstop": gst if ocp.stop is not None else None}
+        re.append(np.full(xf_cols.size, lay.stop_row)); ce.append(xf_cols); ve.append(xf_der @ gst)
+    ri, ci, vi = _path_triplets(tr, JG, Gt, t_pt, tf, pcols)
+    if ocp.stop is not None:
+        parts = tr.unpack(z)
+        GS = _stop_gradients(ocp.stop, np.vstack([p[1] for p in parts]))
+        ri.append(np.repeat(lay.stop_rows, nx)); ci.append(lay.xcol.ravel())
+        vi.append((GS * xs / ocp.stop_scale).ravel())
+    _check_triplets(tr, z, ri, ci, vi, h)
+    Je = _csr(re, ce, ve, (base["ceq"].size, tr.n_var))
+    Ji = _csr(ri, ci, vi, (base["cin"].size, tr.n_var))
+    return g, Je, Ji, {"gphi": gphi, "gstop": gst}
 
 
-def _check_rows(tr, z, parts, row_i, ri, ci, vi, h):
-    """Append the Jacobian triplets of the check-point path rows (after all other inequality
-    rows): g(Lx S, Lu U, t) with the interval's interpolation matrices.  Returns the next row."""
-    if not tr.n_check_points:
-        return row_i
+def _csr(r, c, v, shape):
+    if not r:
+        return sp.csr_matrix(shape)
+    A = sp.csr_matrix((np.concatenate(v), (np.concatenate(r), np.concatenate(c))), shape=shape)
+    A.sum_duplicates()
+    A.eliminate_zeros()
+    return A
+
+
+def _path_triplets(tr, JG, Gt, t_pt, tf, pcols):
+    """Triplets of the path rows at the LG points (Eq. 14), as lists of arrays."""
+    ocp, lay = tr.ocp, tr.layout
+    if not lay.path_q.size:
+        return [], [], []
+    scale = np.array([pc.scale for pc in ocp.path])[lay.path_q]
+    fac = lay.path_sign / scale                                        # (n_prow,)
+    n = pcols.shape[1]
+    vals = JG[:, lay.path_q, :] * fac[None, :, None]                   # (M, n_prow, n)
+    ri = [np.repeat(lay.path_rows, n, axis=1).ravel()]
+    ci = [np.tile(pcols, (1, lay.path_q.size)).ravel()]
+    vi = [vals.ravel()]
+    if tr.free_time:
+        ri.append(lay.path_rows.ravel()); ci.append(np.full(lay.path_rows.size, lay.i_tf))
+        vi.append((Gt[:, lay.path_q] * fac[None] * (t_pt / tf * ocp.t_max)[:, None]).ravel())
+    return ri, ci, vi
+
+
+def _check_triplets(tr, z, ri, ci, vi, h):
+    """Append the Jacobian triplets of the check-point path rows: g(Lx S, Lu U, t) with the
+    interval's interpolation matrices."""
+    lay = tr.layout
+    if not lay.check_interval.size:
+        return
     ocp = tr.ocp
-    nx, nu = ocp.n_x, ocp.n_u
-    Xc, Uc, tc, kc = tr.check_points(z, parts)
+    nx = ocp.n_x
+    Xc, Uc, tc, kc = tr.check_points(z)
     _, _, _, JG, _, Gt = _derivatives_at(ocp, Xc, Uc, tc, h)
-    tf = tr._tf(z)
-    p0 = 0
+    scale = np.array([pc.scale for pc in ocp.path])[lay.path_q]
+    fac = lay.path_sign / scale
+    gx = JG[:, lay.path_q, :nx] * fac[None, :, None]                 # (C, n_prow, nx)
+    gu = JG[:, lay.path_q, nx:] * fac[None, :, None]                 # (C, n_prow, nu)
+    tf = tr.t_f(z)
     for k in np.unique(kc):
+        sel = np.flatnonzero(kc == k)
         ch = tr.checks[k]
-        st, Xs, Us = tr.layout[k]
-        n_c, N = ch["tau"].size, tr.degrees[k]
-        pts = np.arange(p0, p0 + n_c)
-        p0 += n_c
-        # columns of the interval's (scaled) support states and controls, and d(point)/d(column)
-        xcols = [] if st is None else [st.start + np.arange(nx)]
-        xcols += [Xs.start + i * nx + np.arange(nx) for i in range(N)]
-        Lx = ch["Lx"] if st is not None else ch["Lx"][:, 1:]
-        xcols = np.array(xcols)                                   # (n_support, nx)
-        ucols = np.array([Us.start + i * nu + np.arange(nu) for i in range(N)])
-        for q, pc in enumerate(ocp.path):
-            for sign, bound in ((1.0, pc.lower), (-1.0, pc.upper)):
-                if not np.isfinite(bound):
-                    continue
-                for a, p in enumerate(pts):
-                    r = row_i + a
-                    gx = sign * JG[p, q, :nx] / pc.scale
-                    gu = sign * JG[p, q, nx:] / pc.scale
-                    vx = Lx[a][:, None] * gx[None, :]                 # (n_support, nx)
-                    vu = ch["Lu"][a][:, None] * gu[None, :]
-                    ri.extend([r] * (vx.size + vu.size))
-                    ci.extend(xcols.ravel().tolist()); ci.extend(ucols.ravel().tolist())
-                    vi.extend(vx.ravel().tolist()); vi.extend(vu.ravel().tolist())
-                    if tr.free_time and Gt[p, q] != 0.0:
-                        ri.append(r); ci.append(tr.i_tf)
-                        vi.append(sign * Gt[p, q] * tc[p] / tf * ocp.t_max / pc.scale)
-                row_i += n_c
-    return row_i
+        rows = lay.check_rows[sel]                                    # (n_c, n_prow)
+        keep = 0 if k > 0 else 1
+        sup = lay.support_cols(k)[keep:]                              # (n_s, nx)
+        Lx = ch["Lx"][:, keep:]                                       # (n_c, n_s)
+        ucols = lay.ucol[lay.interval_points(k)]                      # (N, nu)
+        vx = Lx[:, None, :, None] * gx[sel][:, :, None, :]            # (n_c, npr, n_s, nx)
+        vu = ch["Lu"][:, None, :, None] * gu[sel][:, :, None, :]      # (n_c, npr, N, nu)
+        ri.append(np.repeat(rows.ravel(), sup.size)); ci.append(np.tile(sup.ravel(), rows.size))
+        vi.append(vx.ravel())
+        ri.append(np.repeat(rows.ravel(), ucols.size)); ci.append(np.tile(ucols.ravel(), rows.size))
+        vi.append(vu.ravel())
+        if tr.free_time:
+            ri.append(rows.ravel()); ci.append(np.full(rows.size, lay.i_tf))
+            vi.append((Gt[sel][:, lay.path_q] * fac[None] * (tc[sel] / tf * ocp.t_max)[:, None]).ravel())
 
 
 def point_weights(tr, nu_e, lam_i, gphi=None, gstop=None):
     """Multipliers folded onto each point: mu (M, nx) on f and eta (M, ng) on the path functions,
     for the Lagrangian f + nu'ceq - lam'cin.  The x_f terms use the objective gradient ``gphi``
     (scaled, w.r.t. unscaled x_f) and the final stop row's multiplier times ``gstop``, the scaled
-    gradient of the stop function at x_f (both as returned in ``sparse_jacobian``'s info)."""
-    ocp = tr.ocp
-    nx = ocp.n_x
+    gradient of the stop function at x_f (both as returned in ``sparse_jacobian``'s info).
+    The stop rows Delta(x_i) >= 0 carry no curvature (linear for the shipped problems)."""
+    ocp, lay = tr.ocp, tr.layout
     xs = ocp.x_scale
-    M = sum(tr.degrees)
-    mu = np.zeros((M, nx))
-    eta = np.zeros((M, len(ocp.path)))
-    re = ri = 0
-    p0 = 0
-    nk = len(tr.layout)
-    for k, (c, N) in enumerate(zip(tr.colloc, tr.degrees)):
-        nd = nu_e[re:re + N * nx].reshape(N, nx)
-        re += N * nx
-        mu[p0:p0 + N] -= nd / xs
-        if k + 1 < nk:
-            ncont = nu_e[re:re + nx]
-            re += nx
-            mu[p0:p0 + N] -= c["w"][:, None] * ncont[None, :] / xs
-        else:
-            wt = np.zeros(nx) if gphi is None else np.array(gphi, dtype=float)
-            if ocp.stop is not None and gstop is not None:
-                wt = wt + nu_e[-1] * np.asarray(gstop)
-            mu[p0:p0 + N] += c["w"][:, None] * wt[None, :]
-        for q, pc in enumerate(ocp.path):
-            if np.isfinite(pc.lower):
-                eta[p0:p0 + N, q] -= lam_i[ri:ri + N] / pc.scale
-                ri += N
-            if np.isfinite(pc.upper):
-                eta[p0:p0 + N, q] += lam_i[ri:ri + N] / pc.scale
-                ri += N
-        if ocp.stop is not None:
-            ri += N                     # Delta(x_i) >= 0 rows: linear for the shipped problems
-        p0 += N
+    w = np.concatenate([c["w"] for c in tr.colloc])
+    nu_e, lam_i = np.asarray(nu_e, dtype=float), np.asarray(lam_i, dtype=float)
+    mu = -nu_e[lay.defect_rows] / xs
+    last = lay.n_intervals - 1
+    inner = lay.interval < last
+    if last > 0:
+        mu[inner] -= w[inner, None] * nu_e[lay.continuity_rows[lay.interval[inner]]] / xs
+    wt = np.zeros(lay.n_x) if gphi is None else np.array(gphi, dtype=float)
+    if ocp.stop is not None and gstop is not None:
+        wt = wt + nu_e[lay.stop_row] * np.asarray(gstop)
+    mu[~inner] += w[~inner, None] * wt[None, :]
+    eta = np.zeros((lay.n_points, len(ocp.path)))
+    scale = np.array([pc.scale for pc in ocp.path])
+    for r, (q, sign) in enumerate(zip(lay.path_q, lay.path_sign)):
+        eta[:, q] -= sign * lam_i[lay.path_rows[:, r]] / scale[q]
     return mu, eta
 
 
@@ -334,13 +314,12 @@ def hessian_blocks(tr, z, mu, eta, h: float = 1e-4) -> np.ndarray:
     ocp = tr.ocp
     nx, nu = ocp.n_x, ocp.n_u
     _, X, U, t, dt, _ = _points(tr, z)
-    tf = tr._tf(z)
+    tf = tr.t_f(z)
     frac_t, frac_dt = t / tf, dt / tf
     cols = [X / ocp.x_scale, U / ocp.u_scale]
     if tr.free_time:
         cols.append(np.full((X.shape[0], 1), z[tr.i_tf]))
     Z0 = np.hstack(cols)
-    n = Z0.shape[1]
 
     def phi(Zs):
         Xp, Up = Zs[:, :nx] * ocp.x_scale, Zs[:, nx:nx + nu] * ocp.u_scale
@@ -348,6 +327,13 @@ def hessian_blocks(tr, z, mu, eta, h: float = 1e-4) -> np.ndarray:
         F, G = _point_functions(ocp, Xp, Up, frac_t * tfp)
         return np.sum(0.5 * (frac_dt * tfp)[:, None] * mu * F, axis=1) + np.sum(eta * G, axis=1)
 
+    return second_differences(phi, Z0, h)
+
+
+def second_differences(phi, Z0: np.ndarray, h: float) -> np.ndarray:
+    """Hessians of the row-wise function ``phi`` ((M, n) -> (M,)) at every row of Z0 by forward
+    second differences with steps h max(1, |Z0|), one vectorized evaluation per pair: (M, n, n)."""
+    n = Z0.shape[1]
     steps = h * np.maximum(1.0, np.abs(Z0))
     f0 = phi(Z0)
     f1 = np.empty((Z0.shape[0], n))
@@ -357,7 +343,62 @@ def hessian_blocks(tr, z, mu, eta, h: float = 1e-4) -> np.ndarray:
         f1[:, j] = phi(Z0 + E[j])
     H = np.empty((Z0.shape[0], n, n))
     for j in range(n):
-        for l in range(j, n):
-            f2 = phi(Z0 + E[j] + E[l])
-            H[:, j, l] = H[:, l, j] = (f2 - f1[:, j] - f1[:, l] + f0) / (steps[:, j] * steps[:, l])
+        for m in range(j, n):
+            f2 = phi(Z0 + E[j] + E[m])
+            H[:, j, m] = H[:, m, j] = (f2 - f1[:, j] - f1[:, m] + f0) / (steps[:, j] * steps[:, m])
     return H
+
+
+def check_weights(tr, lam_i) -> np.ndarray:
+    """The check rows' multipliers folded onto each check point, (C, ng), as ``eta`` of
+    :func:`point_weights` for the LG points."""
+    ocp, lay = tr.ocp, tr.layout
+    lam_i = np.asarray(lam_i, dtype=float)
+    eta = np.zeros((lay.check_interval.size, len(ocp.path)))
+    scale = np.array([pc.scale for pc in ocp.path])
+    for r, (q, sign) in enumerate(zip(lay.path_q, lay.path_sign)):
+        eta[:, q] -= sign * lam_i[lay.check_rows[:, r]] / scale[q]
+    return eta
+
+
+def check_hessian_blocks(tr, z, eta_c, h: float = 1e-4) -> list:
+    """Curvature of the check rows: for each checked interval k, the Hessian of
+    sum_c eta_c . g(Lx S, Lu U, t_c) w.r.t. the interval's scaled support states S (its start
+    state and LG states; not x0) and LG controls U, as (columns (n,), block (n, n)).
+
+    The second differences of eta_c . g are taken at every check point w.r.t. its scaled
+    (x, u) and mapped by the interpolation matrices, H_k = sum_c J_c' H_c J_c.  The dependence of
+    t_c on a free final time is left out (the path functions of the shipped problems do not
+    depend on t)."""
+    ocp, lay = tr.ocp, tr.layout
+    if not lay.check_interval.size or not ocp.path:
+        return []
+    nx, nu = ocp.n_x, ocp.n_u
+    Xc, Uc, tc, kc = tr.check_points(z)
+    Z0 = np.hstack([Xc / ocp.x_scale, Uc / ocp.u_scale])
+    n = nx + nu
+
+    def phi(Zs):
+        Xs_, Us_ = Zs[:, :nx] * ocp.x_scale, Zs[:, nx:] * ocp.u_scale
+        G = np.stack([pc.fun(Xs_, Us_, tc) for pc in ocp.path], axis=1)
+        return np.sum(eta_c * G, axis=1)
+
+    Hc = second_differences(phi, Z0, h)
+    out = []
+    for k in np.unique(kc):
+        sel = kc == k
+        ch = tr.checks[k]
+        keep = 0 if k > 0 else 1
+        sup = lay.support_cols(k)[keep:]                       # (n_s, nx)
+        ucols = lay.ucol[lay.interval_points(k)]               # (N, nu)
+        Lx, Lu = ch["Lx"][:, keep:], ch["Lu"]
+        # J_c: d(scaled x_c, u_c) / d(scaled S, U), (n_c, n, n_s*nx + N*nu)
+        n_c = Lx.shape[0]
+        J = np.zeros((n_c, n, sup.size + ucols.size))
+        for s_ in range(nx):
+            J[:, s_, s_:sup.size:nx] = Lx
+        for s_ in range(nu):
+            J[:, nx + s_, sup.size + s_::nu] = Lu
+        Hk = np.einsum("cia,cij,cjb->ab", J, Hc[sel], J)
+        out.append((np.r_[sup.ravel(), ucols.ravel()], 0.5 * (Hk + Hk.T)))
+    return out

@@ -36,18 +36,24 @@ def build_nlp(tr):
     if ocp.symbolic is None:
         raise ValueError(f"ocp: '{ocp.name}' has no CasADi twin (OCP.symbolic)")
     sym = ocp.symbolic()
-    nx, nu = ocp.n_x, ocp.n_u
     z = ca.SX.sym("z", tr.n_var)
     tf = z[tr.i_tf] * ocp.t_max if tr.free_time else ocp.t_max
     xs, us = ocp.x_scale, ocp.u_scale
     eq, ineq = [], []
     xf = None
-    for k, ((st, Xs, Us), c) in enumerate(zip(tr.layout, tr.colloc)):
+    lay = tr.layout
+
+    def support(k):
+        """Interval k's start state and LG states and controls, unscaled expressions."""
+        pts = lay.interval_points(k)
+        x0 = ca.DM(ocp.x0) if k == 0 else z[lay.start_cols[k].tolist()] * ca.DM(xs)
+        X = [z[lay.xcol[p].tolist()] * ca.DM(xs) for p in pts]
+        U = [z[lay.ucol[p].tolist()] * ca.DM(us) for p in pts]
+        return x0, X, U
+    for k, c in enumerate(tr.colloc):
         N = tr.degrees[k]
         dt = (tr.s[k + 1] - tr.s[k]) * tf
-        x0 = ca.DM(ocp.x0) if st is None else z[st.start:st.stop] * ca.DM(xs)
-        X = [z[Xs.start + i * nx: Xs.start + (i + 1) * nx] * ca.DM(xs) for i in range(N)]
-        U = [z[Us.start + i * nu: Us.start + (i + 1) * nu] * ca.DM(us) for i in range(N)]
+        x0, X, U = support(k)
         t = [tf * tr.s[k] + (c["tau"][i] + 1) * dt / 2 for i in range(N)]
         F = [sym["dynamics"](X[i], U[i], t[i]) for i in range(N)]
         S = [x0] + X
@@ -55,9 +61,8 @@ def build_nlp(tr):
             DS = sum(c["D"][i, j] * S[j] for j in range(N + 1))
             eq.append((DS - dt / 2 * F[i]) / ca.DM(xs))                     # (11)
         x_end = x0 + dt / 2 * sum(c["w"][i] * F[i] for i in range(N))       # (12)
-        if k + 1 < len(tr.layout):
-            nxt = tr.layout[k + 1][0]
-            eq.append((z[nxt.start:nxt.stop] * ca.DM(xs) - x_end) / ca.DM(xs))
+        if k + 1 < lay.n_intervals:
+            eq.append((z[lay.start_cols[k + 1].tolist()] * ca.DM(xs) - x_end) / ca.DM(xs))
         else:
             xf = x_end
         ineq += _bound_rows(ocp, sym, [(X[i], U[i], t[i]) for i in range(N)])   # (14)
@@ -66,12 +71,10 @@ def build_nlp(tr):
     for k, ch in enumerate(tr.checks):                                       # check points
         if ch is None:
             continue
-        st, Xs, Us = tr.layout[k]
         N = tr.degrees[k]
         dt = (tr.s[k + 1] - tr.s[k]) * tf
-        S = [ca.DM(ocp.x0) if st is None else z[st.start:st.stop] * ca.DM(xs)]
-        S += [z[Xs.start + i * nx: Xs.start + (i + 1) * nx] * ca.DM(xs) for i in range(N)]
-        U = [z[Us.start + i * nu: Us.start + (i + 1) * nu] * ca.DM(us) for i in range(N)]
+        x0, X, U = support(k)
+        S = [x0] + X
         pts = [
             (
                 sum(ch["Lx"][a, j] * S[j] for j in range(N + 1)),

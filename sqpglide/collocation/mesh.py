@@ -34,7 +34,7 @@ def interval_errors(tr: LGTranscription, z, n_check: int = 25) -> np.ndarray:
         Dx = lagrange_diff_matrix(c["support"], tau_c)
         Lu = lagrange_interp_matrix(c["tau"], tau_c) if c["tau"].size > 1 else np.ones((n_check, 1))
         Xc, Uc = Lx @ S, Lu @ U
-        tc = tr.s[k] * tr._tf(z) + (tau_c + 1) * dt / 2
+        tc = tr.s[k] * tr.t_f(z) + (tau_c + 1) * dt / 2
         dX = (Dx @ S) * 2 / dt
         res = np.abs(dX - ocp.dynamics(Xc, Uc, tc)) * dt / ocp.x_scale
         scale = 1.0 + np.max(np.abs(S / ocp.x_scale), axis=0)
@@ -69,7 +69,7 @@ def evaluate_polynomials(tr: LGTranscription, z, t) -> tuple[np.ndarray, np.ndar
     polynomials (Eqs. 7-8), the control clipped to its box; held constant beyond t_f."""
     ocp = tr.ocp
     t = np.atleast_1d(np.asarray(t, dtype=float))
-    tf = tr._tf(z)
+    tf = tr.t_f(z)
     parts = tr.unpack(z)
     tt = np.clip(t, 0.0, tf)
     k_of = np.clip(np.searchsorted(tr.s * tf, tt, side="right") - 1, 0, len(parts) - 1)
@@ -98,7 +98,7 @@ def transfer(old: LGTranscription, z_old, new: LGTranscription, how: str = "poly
     z = np.zeros(new.n_var)
     if new.free_time:
         z[new.i_tf] = z_old[old.i_tf]
-    tf = old._tf(z_old)
+    tf = old.t_f(z_old)
     if how == "simulate":
         n = int(np.ceil(tf / (dt or tf / 4000)))
         h = tf / n
@@ -114,14 +114,14 @@ def transfer(old: LGTranscription, z_old, new: LGTranscription, how: str = "poly
             return evaluate_polynomials(old, z_old, ts)[0]
     else:
         raise ValueError(f"how: 'polynomials' or 'simulate', got {how!r}")
-    for k, ((st, Xs, Us), c) in enumerate(zip(new.layout, new.colloc)):
-        dt = (new.s[k + 1] - new.s[k]) * tf
-        ts = new.s[k] * tf + (c["tau"] + 1) * dt / 2
-        Uv = evaluate_polynomials(old, z_old, ts)[1]
-        z[Xs] = (states(ts) / ocp.x_scale).ravel()
-        z[Us] = (Uv / ocp.u_scale).ravel()
-        if st is not None:
-            z[st] = states(np.array([new.s[k] * tf]))[0] / ocp.x_scale
+    lay = new.layout
+    tau = np.concatenate([c["tau"] for c in new.colloc])
+    ds = np.diff(new.s)[lay.interval]
+    ts = tf * (new.s[lay.interval] + (tau + 1) * ds / 2)
+    z[lay.xcol] = states(ts) / ocp.x_scale
+    z[lay.ucol] = evaluate_polynomials(old, z_old, ts)[1] / ocp.u_scale
+    if lay.n_intervals > 1:
+        z[lay.start_cols[1:]] = states(tf * new.s[1:-1]) / ocp.x_scale
     return z
 
 
@@ -133,9 +133,29 @@ def history_row(refinement: int, tr: LGTranscription, res, errs, **extra) -> dic
             "wall_time_s": float(getattr(res, "wall_time", np.nan)), **extra}
 
 
+def mesh_solver(solve, scp_options, callback):
+    """``solve(tr, z, warm)``: the sparse SCP (with ``warm``, see :func:`warm_start`) or a user's
+    ``solve(tr, z)`` (which gets the warm start only if it takes a ``warm`` keyword)."""
+    if solve is not None:
+        import inspect
+        try:
+            takes_warm = "warm" in inspect.signature(solve).parameters
+        except (TypeError, ValueError):
+            takes_warm = False
+        if takes_warm:
+            return solve
+        return lambda tr, z, warm=None: solve(tr, z)
+    from .scp_sparse import scp_sparse
+
+    def scp(tr, z, warm=None):
+        return scp_sparse(tr, z, **{"maxiter": 300, **(scp_options or {})}, callback=callback, warm=warm)
+    return scp
+
+
 def solve_hp(ocp, mesh=(0.0, 1.0), degrees=3, tol: float = 1e-6, max_refinements: int = 8,
              max_points: int = 400, solve=None, z0=None, t_guess: float | None = None, progress=None,
-             callback=None, scp_options: dict | None = None, transfer_how: str = "polynomials"):
+             callback=None, scp_options: dict | None = None, transfer_how: str = "polynomials",
+             warm_starts: bool = False):
     """Solve, estimate, refine until every interval error <= tol or the size limit.
 
     ``solve(transcription, z0) -> OptimizeResult`` defaults to the sparse SCP
@@ -144,18 +164,14 @@ def solve_hp(ocp, mesh=(0.0, 1.0), degrees=3, tol: float = 1e-6, max_refinements
     per-interval errors and the refinement history (one row per solved mesh); ``progress`` is
     called with each history row, ``callback`` with each SCP iteration record.
     """
-    from .scp_sparse import scp_sparse
-
-    if solve is None:
-        def solve(tr, z):
-            return scp_sparse(tr, z, **{"maxiter": 300, **(scp_options or {})}, callback=callback)
+    solve = mesh_solver(solve, scp_options, callback)
     mesh = np.asarray(mesh, dtype=float)
     degrees = list(np.broadcast_to(np.asarray(degrees, dtype=int), (mesh.size - 1,)))
     tr = LGTranscription(ocp, mesh, degrees, t_guess=t_guess)
     z = tr.initial_guess() if z0 is None else z0
-    history = []
+    history, warm = [], None
     for it in range(max_refinements + 1):
-        res = solve(tr, z)
+        res = solve(tr, z, warm)
         errs = interval_errors(tr, res.x)
         history.append(history_row(it, tr, res, errs))
         if progress is not None:
@@ -165,6 +181,93 @@ def solve_hp(ocp, mesh=(0.0, 1.0), degrees=3, tol: float = 1e-6, max_refinements
         new_mesh, new_deg = refine(mesh, degrees, errs, tol)
         new_tr = LGTranscription(ocp, new_mesh, new_deg, t_guess=t_guess)
         z = transfer(tr, res.x, new_tr, transfer_how)
+        warm = warm_start(tr, res, new_tr, z) if warm_starts else None
         tr, mesh, degrees = new_tr, new_mesh, new_deg
     return {"transcription": tr, "result": res, "mesh": mesh, "degrees": degrees, "errors": errs,
             "history": history, "converged": bool(errs.max() <= tol)}
+
+
+def _point_times(tr, z):
+    lay = tr.layout
+    tf = tr.t_f(z)
+    tau = np.concatenate([c["tau"] for c in tr.colloc])
+    ds = np.diff(tr.s)[lay.interval]
+    w = np.concatenate([c["w"] for c in tr.colloc])
+    return tf * (tr.s[lay.interval] + (tau + 1) * ds / 2), ds * tf, w
+
+
+def same_points(old: LGTranscription, new: LGTranscription) -> bool:
+    """Whether two transcriptions have the same mesh and LG points (they may differ in checks)."""
+    return (old.s.size == new.s.size and bool(np.all(old.s == new.s))
+            and list(old.degrees) == list(new.degrees))
+
+
+def transfer_multipliers(old: LGTranscription, z_old, mult: dict, new: LGTranscription, z_new) -> dict:
+    """Multipliers for the NLP of ``new`` from those of a solution of ``old`` (``{"eq", "ineq"}``).
+
+    Same points (a check-point round): the rows are copied through the layouts; new check rows
+    start at zero.  Another mesh: through the continuous multipliers the LG ones approximate
+    (Garg et al. 2010): the costate lambda(t_i) = mu_i / w_i of the points' weights on f
+    (:func:`.derivatives.point_weights`) and at the interval ends the continuity multipliers,
+    interpolated in time; the defect multipliers are then w_i x_s (lambda(t_end) - lambda(t_i))
+    per interval; the path multipliers through their density eta_i / (w_i dt_i / 2).
+    """
+    from .derivatives import point_weights, sparse_jacobian
+    nu, lam = np.asarray(mult["eq"], dtype=float), np.asarray(mult["ineq"], dtype=float)
+    lo, ln = old.layout, new.layout
+    if same_points(old, new):
+        lam_new = np.zeros(ln.m_ineq)
+        lam_new[ln.path_rows] = lam[lo.path_rows]
+        if lo.stop_rows is not None:
+            lam_new[ln.stop_rows] = lam[lo.stop_rows]
+        for k in np.unique(lo.check_interval):
+            rows_new = ln.interval_check_rows(k)
+            if rows_new.size:
+                lam_new[rows_new] = lam[lo.interval_check_rows(k)]
+        return {"eq": nu.copy(), "ineq": lam_new}
+    ocp = old.ocp
+    xs = ocp.x_scale
+    _, _, _, info = sparse_jacobian(old, z_old)
+    mu, eta = point_weights(old, nu, lam, info["gphi"], info["gstop"])
+    t_o, dt_o, w_o = _point_times(old, z_old)
+    tf_o = old.t_f(z_old)
+    wt = np.asarray(info["gphi"], dtype=float)
+    if ocp.stop is not None:
+        wt = wt + nu[lo.stop_row] * np.asarray(info["gstop"])
+    # costate samples: at the points and at the interval ends (the last: the terminal weight)
+    t_s = np.r_[t_o, tf_o * old.s[1:]]
+    C_s = np.vstack([mu / w_o[:, None], -nu[lo.continuity_rows] / xs, wt[None]])
+    order = np.argsort(t_s, kind="stable")
+    t_s, C_s = t_s[order], C_s[order]
+    t_n, dt_n, w_n = _point_times(new, z_new)
+    tf_n = new.t_f(z_new)
+    interp = lambda tq, V: np.stack([np.interp(tq, t_s, V[:, i]) for i in range(V.shape[1])], axis=1)
+    C_n = interp(t_n, C_s)
+    C_end = np.vstack([interp(tf_n * new.s[1:-1], C_s), wt[None]])        # (K_new, nx)
+    nu_new = np.zeros(ln.m_eq)
+    nu_new[ln.defect_rows] = w_n[:, None] * xs * (C_end[ln.interval] - C_n)
+    if ln.n_intervals > 1:
+        nu_new[ln.continuity_rows] = -xs * C_end[:-1]
+    if ocp.stop is not None:
+        nu_new[ln.stop_row] = nu[lo.stop_row]
+    lam_new = np.zeros(ln.m_ineq)
+    if ocp.path:
+        dens = eta / (0.5 * w_o * dt_o)[:, None]
+        dens_n = np.stack([np.interp(t_n, t_o, dens[:, q]) for q in range(dens.shape[1])], axis=1)
+        eta_n = dens_n * (0.5 * w_n * dt_n)[:, None]
+        scale = np.array([pc.scale for pc in ocp.path])
+        for r, (q, sign) in enumerate(zip(ln.path_q, ln.path_sign)):
+            lam_new[ln.path_rows[:, r]] = np.maximum(-sign * eta_n[:, q], 0.0) * scale[q]
+    return {"eq": nu_new, "ineq": lam_new}
+
+
+def warm_start(old: LGTranscription, res, new: LGTranscription, z_new) -> dict:
+    """A start for the SCP on ``new`` from the solve ``res`` on ``old``: its penalty and the
+    transferred multipliers (:func:`transfer_multipliers`); see :func:`.scp_sparse.scp_sparse`."""
+    mult = getattr(res, "multipliers", None)
+    out = {}
+    if getattr(res, "rho", None) is not None:
+        out["rho"] = float(res.rho)
+    if mult is not None:
+        out["multipliers"] = transfer_multipliers(old, res.x, mult, new, z_new)
+    return out

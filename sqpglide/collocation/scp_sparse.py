@@ -37,7 +37,7 @@ import scipy.sparse as sp
 from scipy.optimize import OptimizeResult
 
 from ..qp import QPProblem, solve_qp
-from .derivatives import hessian_blocks, point_layout, point_weights, sparse_jacobian
+from .derivatives import check_hessian_blocks, check_weights, hessian_blocks, point_weights, sparse_jacobian
 
 
 def _merit(e, rho):
@@ -54,16 +54,62 @@ def _convexify(H: np.ndarray, floor: float) -> np.ndarray:
     return np.einsum("mij,mj,mkj->mik", V, w, V)
 
 
-def _block_matrix(tr, blocks: np.ndarray, prox: float) -> sp.csc_matrix:
-    lay = point_layout(tr)
-    cols = np.hstack([lay["xcol"], lay["ucol"]])            # (M, nx+nu)
+def _block_matrix(tr, blocks: np.ndarray, prox: float, extra=()) -> sp.csc_matrix:
+    """The block Hessian: one (nx+nu(+1)) block per point at its columns (and t_f), plus the
+    ``extra`` (columns, block) pairs (the check rows' interval blocks), plus ``prox`` I."""
+    lay = tr.layout
+    cols = np.hstack([lay.xcol, lay.ucol])                  # (M, nx+nu)
     if blocks.shape[1] > cols.shape[1]:                     # the t_f column shared by all blocks
         cols = np.hstack([cols, np.full((cols.shape[0], 1), tr.i_tf)])
     n = cols.shape[1]
-    rows = np.repeat(cols, n, axis=1).ravel()
-    cc = np.tile(cols, (1, n)).ravel()
-    H = sp.coo_matrix((blocks.reshape(blocks.shape[0], -1).ravel(), (rows, cc)), shape=(tr.n_var, tr.n_var))
+    rows = [np.repeat(cols, n, axis=1).ravel()]
+    cc = [np.tile(cols, (1, n)).ravel()]
+    vals = [blocks.reshape(blocks.shape[0], -1).ravel()]
+    for c, B in extra:
+        rows.append(np.repeat(c, c.size)); cc.append(np.tile(c, c.size)); vals.append(B.ravel())
+    H = sp.coo_matrix((np.concatenate(vals), (np.concatenate(rows), np.concatenate(cc))),
+                      shape=(tr.n_var, tr.n_var))
     return (H + prox * sp.identity(tr.n_var)).tocsc()
+
+
+def _hessian_parts(tr, z, nu, lam, info):
+    """The point blocks and check-row interval blocks of the Lagrangian's Hessian at z for
+    multipliers (nu, lam), exact (second differences)."""
+    mu, eta = point_weights(tr, nu, lam, info["gphi"], info["gstop"])
+    return hessian_blocks(tr, z, mu, eta), check_hessian_blocks(tr, z, check_weights(tr, lam))
+
+
+def _convexified(parts, eig_floor):
+    blocks, extra = parts
+    return _convexify(blocks, eig_floor), [(c, _convexify(B[None], eig_floor)[0]) for c, B in extra]
+
+
+def _subproblem_solver(H, g, Je, Ji, lo, hi, rho, qp_solver, qp_settings):
+    """``solve(ceq, cin, try_plain)``: the convex subproblem at the current linearization for
+    constraint values (ceq, cin) -- the plain one first when ``try_plain`` (a third of the size),
+    the elastic one (slacks v_E+, v_E-, v_I weighted by rho) otherwise or when the plain one
+    fails.  The solution's x holds the step and the slacks (zero for the plain one)."""
+    me, mi = Je.shape[0], Ji.shape[0]
+    ns = 2 * me + mi
+    elastic = {}
+
+    def solve(ceq, cin, try_plain):
+        if try_plain:
+            qp0 = QPProblem(P=H, q=g, G=-Ji, h=np.array(cin), A=Je, b=-ceq, lb=lo, ub=hi)
+            s0 = solve_qp(qp0, qp_solver, fallback=False, settings=qp_settings)
+            if s0.ok:
+                s0.x = np.r_[s0.x, np.zeros(ns)]
+                return s0
+        if not elastic:
+            Ie, Ii = sp.identity(me, format="csc"), sp.identity(mi, format="csc")
+            elastic.update(
+                P=sp.block_diag([H, sp.csc_matrix((ns, ns))], format="csc"), q=np.r_[g, np.full(ns, rho)],
+                A=sp.hstack([Je, -Ie, Ie, sp.csc_matrix((me, mi))], format="csc"),
+                G=sp.hstack([-Ji, sp.csc_matrix((mi, 2 * me)), -Ii], format="csc"),
+                lb=np.r_[lo, np.zeros(ns)], ub=np.r_[hi, np.full(ns, np.inf)])
+        qp = QPProblem(h=np.array(cin), b=-ceq, **elastic)
+        return solve_qp(qp, qp_solver, fallback=False, settings=qp_settings)
+    return solve
 
 
 def kkt_residuals(tr, z, g, Je, Ji, nu, lam, lb, ub, e) -> dict:
@@ -103,8 +149,14 @@ def scp_sparse(
     qp_settings: dict | None = None,
     elastic_below: float = 1e-2,
     callback=None,
+    warm: dict | None = None,
 ) -> OptimizeResult:
-    """Minimize the collocation NLP of ``tr`` from z0; see the module docstring."""
+    """Minimize the collocation NLP of ``tr`` from z0; see the module docstring.
+
+    ``warm``: a start from an earlier solve (:func:`.mesh.warm_start`): ``multipliers``
+    (``{"eq", "ineq"}`` on this NLP's rows) give the first Hessian, ``rho`` the penalty and
+    ``trust`` the first trust radius.  Without it the first step has only the proximal term.
+    """
     z = np.asarray(z0, dtype=float).copy()
     bnds = tr.bounds()
     lb = np.array([-np.inf if b[0] is None else b[0] for b in bnds])
@@ -116,31 +168,24 @@ def scp_sparse(
     nu, lam = np.zeros(me), np.zeros(mi)
     M = sum(tr.degrees)
     nb = tr.ocp.n_x + tr.ocp.n_u + (1 if tr.free_time else 0)
-    blocks = np.zeros((M, nb, nb))
+    exact = (np.zeros((M, nb, nb)), [])
+    if warm is not None:
+        rho = float(warm.get("rho", rho))
+        trust = float(warm.get("trust", trust))
+        if warm.get("multipliers") is not None:
+            nu, lam = np.asarray(warm["multipliers"]["eq"]), np.asarray(warm["multipliers"]["ineq"])
+            exact = _hessian_parts(tr, z, nu, lam, info)
+    blocks, extra = _convexified(exact, eig_floor)
     history, status, nit, delta = [], 1, 0, float(trust)
     nfev, njev = 1, 1
     kkt = None
     t_start = time.perf_counter()
-    Ie, Ii = sp.identity(me, format="csc"), sp.identity(mi, format="csc")
     for it in range(maxiter):
-        H = _block_matrix(tr, _convexify(blocks, eig_floor), prox)
-        Pm = sp.block_diag([H, sp.csc_matrix((2 * me + mi, 2 * me + mi))], format="csc")
-        q = np.r_[g, np.full(2 * me + mi, rho)]
-        A = sp.hstack([Je, -Ie, Ie, sp.csc_matrix((me, mi))], format="csc")
-        G = sp.hstack([-Ji, sp.csc_matrix((mi, 2 * me)), -Ii], format="csc")
-        lo = np.r_[np.maximum(lb - z, -delta), np.zeros(2 * me + mi)]
-        hi = np.r_[np.minimum(ub - z, delta), np.full(2 * me + mi, np.inf)]
-        qp = QPProblem(P=Pm, q=q, G=G, h=e["cin"].copy(), A=A, b=-e["ceq"], lb=lo, ub=hi)
-        sol = None
-        if _viol(e) <= elastic_below:
-            # nearly feasible: first try the subproblem without slacks (a third of the size)
-            qp0 = QPProblem(P=H, q=g, G=-Ji, h=e["cin"].copy(), A=Je, b=-e["ceq"], lb=lo[:n], ub=hi[:n])
-            s0 = solve_qp(qp0, qp_solver, fallback=False, settings=qp_settings)
-            if s0.ok:
-                sol = s0
-                sol.x = np.r_[s0.x, np.zeros(2 * me + mi)]
-        if sol is None:
-            sol = solve_qp(qp, qp_solver, fallback=False, settings=qp_settings)
+        H = _block_matrix(tr, blocks, prox, extra)
+        lo = np.maximum(lb - z, -delta)
+        hi = np.minimum(ub - z, delta)
+        solve = _subproblem_solver(H, g, Je, Ji, lo, hi, rho, qp_solver, qp_settings)
+        sol = solve(e["ceq"], e["cin"], _viol(e) <= elastic_below)
         if sol.x is None:
             status = 5
             break
@@ -178,8 +223,9 @@ def scp_sparse(
         if ratio < 0.75 and _viol(et) > cv:
             # second-order correction (against the Maratos effect of the L1 merit): the same
             # subproblem with the constraint values of the trial point, c(z + d) - J d
-            qp_c = QPProblem(P=Pm, q=q, G=G, h=et["cin"] - Ji @ d, A=A, b=-(et["ceq"] - Je @ d), lb=lo, ub=hi)
-            sol_c = solve_qp(qp_c, qp_solver, fallback=False, settings=qp_settings)
+            # (always the elastic one: the plain one, which must meet the corrected
+            # linearization exactly, took 274 subproblems instead of 41 on the first SUGV mesh)
+            sol_c = solve(et["ceq"] - Je @ d, et["cin"] - Ji @ d, False)
             if sol_c.x is not None:
                 zc = np.clip(z + sol_c.x[:n], lb, ub)
                 ec = tr.evaluate(zc)
@@ -189,7 +235,7 @@ def scp_sparse(
                     zt, et, ratio, soc = zc, ec, ratio_c, True
         accepted = ratio > 0.1
         history.append(iteration_row(it, e["f"], cv, pred, ratio, accepted, delta, step, sol.time, sol.status,
-                                     soc=soc, **kkt))
+                                     soc=soc, step_at=int(np.argmax(np.abs(d))) if d.size else -1, **kkt))
         if callback is not None:
             callback(history[-1])
         if accepted:
@@ -197,8 +243,8 @@ def scp_sparse(
             nu, lam = nu_new, lam_new
             g, Je, Ji, info = sparse_jacobian(tr, z)
             njev += 1
-            mu, eta = point_weights(tr, nu, lam, info["gphi"], info["gstop"])
-            blocks = hessian_blocks(tr, z, mu, eta)
+            exact = _hessian_parts(tr, z, nu, lam, info)
+            blocks, extra = _convexified(exact, eig_floor)
             nit += 1
             if ratio > 0.5 and trust_bound:
                 delta = min(2.0 * delta, trust_max)
@@ -218,4 +264,4 @@ def scp_sparse(
     }
     return OptimizeResult(x=z, fun=e["f"], success=status == 0, status=status, message=msgs[status], nit=nit,
                           nfev=nfev, njev=njev, maxcv=_viol(e), kkt=kkt, multipliers={"eq": nu, "ineq": lam},
-                          history=history, rho=rho, wall_time=time.perf_counter() - t_start)
+                          history=history, rho=rho, trust=delta, wall_time=time.perf_counter() - t_start)

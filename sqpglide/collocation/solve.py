@@ -7,8 +7,8 @@ from dataclasses import dataclass, field
 import numpy as np
 from scipy.optimize import OptimizeResult
 
-from ..ocp import OCP
-from ..verify import DENSE_DT, dense_verify
+from ..ocp import OCP, control_at_start
+from ..verify import DENSE_DT, VERIFY_TOL, compare_with_nlp, dense_verify, worst_violation
 from .mesh import evaluate_polynomials, history_row, solve_hp, transfer
 from .transcription import LGTranscription
 
@@ -36,7 +36,7 @@ def violated_intervals(tr: LGTranscription, z, report: dict, rel_tol: float = 5e
         for b, sign in ((pc.lower, -1.0), (pc.upper, 1.0)):
             if np.isfinite(b):
                 bad |= sign * (v - b) > rel_tol * max(abs(b), pc.scale)
-    tf = tr._tf(z)
+    tf = tr.t_f(z)
     k = np.clip(np.searchsorted(tr.s * tf, t[bad], side="right") - 1, 0, len(tr.degrees) - 1)
     k = np.unique(np.r_[k, k - 1, k + 1])
     return k[(k >= 0) & (k < len(tr.degrees))]
@@ -55,7 +55,30 @@ class CollocationResult:
     t_f: float
     verification: dict               # dense_verify report of the re-simulated control
     wall_time: float
+    hp_converged: bool = False       # every interval's error estimate within the hp tolerance
     extra: dict = field(default_factory=dict)
+
+    @property
+    def objective(self) -> float:
+        """The NLP's objective in the OCP's units."""
+        return nlp_objective(self.transcription, self.z)
+
+    @property
+    def verified(self) -> bool:
+        """The dense re-simulation meets the path constraints and its own final time and
+        objective agree with the NLP's, all within ``verify_tol`` (relative; the refinement
+        rounds aim at the tighter ``feasibility_tol``)."""
+        return bool(self.verification.get("verified", False))
+
+    @property
+    def converged(self) -> bool:
+        """The last NLP converged, the hp error estimate is within its tolerance and the
+        optimum is verified by the dense re-simulation."""
+        return bool(self.nlp.success and self.hp_converged and self.verified)
+
+    @property
+    def kkt(self) -> dict | None:
+        return getattr(self.nlp, "kkt", None)
 
     @property
     def n_points(self) -> int:
@@ -80,7 +103,8 @@ def solve_collocation(ocp: OCP, *, mesh=None, degrees=4, n_intervals: int = 300,
                       max_points: int = 4000, scp_options: dict | None = None, solve=None, progress=None,
                       callback=None,
                       dense_dt: float = DENSE_DT, feasibility_refinements: int = 4,
-                      feasibility_tol: float = 2.5e-4) -> CollocationResult:
+                      feasibility_tol: float = 2.5e-4, warm_starts: bool = False,
+                      verify_tol: float = VERIFY_TOL) -> CollocationResult:
     """hp collocation of ``ocp`` (Appendix A.2) solved by :func:`.scp_sparse.scp_sparse`
     (or by ``solve(transcription, z0) -> OptimizeResult`` on every mesh, e.g. IPOPT).
 
@@ -98,7 +122,11 @@ def solve_collocation(ocp: OCP, *, mesh=None, degrees=4, n_intervals: int = 300,
     :class:`.transcription.LGTranscription`); checked intervals that still violate are split into
     pieces of 3 LG points; the NLP is re-solved from the previous solution.  The collocation
     constraints hold only at the LG points, and this is the refinement that sees what happens
-    between them.
+    between them.  ``warm_starts``: every solve after the first starts the SCP from the previous
+    solve's penalty and multipliers (:func:`.mesh.warm_start`), so that its first step is
+    already a Newton step.  Off by default: on the SUGV pipeline it saved no iterations and its
+    check-point rounds ended at points 1e-6 (relative) apart from the cold ones, one round
+    short of dense feasibility (docs/architecture.md).
     """
     mesh = (
         graded_mesh(n_intervals, n_graded, chi, graded_until)
@@ -106,40 +134,86 @@ def solve_collocation(ocp: OCP, *, mesh=None, degrees=4, n_intervals: int = 300,
         else np.asarray(mesh, dtype=float)
     )
     degs = list(np.broadcast_to(np.asarray(degrees, dtype=int), (mesh.size - 1,)))
+    ocp.check_functions(control_at_start(ocp, u_guess))
     tr0 = LGTranscription(ocp, mesh, degs, t_guess=t_guess)
     z0 = tr0.initial_guess(control=u_guess) if callable(u_guess) else tr0.initial_guess(u_const=u_guess)
-    from .mesh import interval_errors
-    from .scp_sparse import scp_sparse
-    if solve is None:
-        def solve(tr_, z_):
-            return scp_sparse(tr_, z_, **{"maxiter": 300, **(scp_options or {})}, callback=callback)
+    from .mesh import interval_errors, mesh_solver, warm_start
+    solve = mesh_solver(solve, scp_options, callback)
     t0 = time.perf_counter()
     out = solve_hp(ocp, mesh, degs, tol=tol, max_refinements=max_refinements, max_points=max_points, z0=z0,
-                   t_guess=t_guess, progress=progress, solve=solve, transfer_how="simulate")
+                   t_guess=t_guess, progress=progress, solve=solve, transfer_how="simulate",
+                   warm_starts=warm_starts)
     tr, res = out["transcription"], out["result"]
     mesh, degs, errs, history = out["mesh"], list(out["degrees"]), out["errors"], out["history"]
-    ver = dense_verify(ocp, lambda t: evaluate_polynomials(tr, res.x, t)[1], dense_dt)
+    ver = _verified(tr, res, dense_dt, verify_tol)
     z_start = None                           # the initial guess of the final mesh's solve
     checks = [False] * len(degs)
     for _ in range(int(feasibility_refinements)):
         ks = violated_intervals(tr, res.x, ver, feasibility_tol)
-        if ks.size == 0:
+        gap = np.zeros(0, dtype=int) if ver["agrees"] else deviating_intervals(tr, res.x, ver)
+        if ks.size == 0 and gap.size == 0:
             break
-        mesh, degs, checks, n_new, n_split = _feasibility_step(mesh, degs, checks, ks)
+        for k in gap:                        # split at once: check points do not hold a stop
+            checks[int(k)] = True
+        mesh, degs, checks, n_new, n_split = _feasibility_step(mesh, degs, checks, np.union1d(ks, gap))
         new_tr = LGTranscription(ocp, mesh, degs, t_guess=t_guess, path_checks=checks)
         z_new = transfer(tr, res.x, new_tr, "polynomials") if n_split else res.x
         z_start = z_new
-        res = solve(new_tr, z_new)
+        warm = warm_start(tr, res, new_tr, z_new) if warm_starts else None
+        res = solve(new_tr, z_new, warm)
         tr = new_tr
         errs = interval_errors(tr, res.x)
-        ver = dense_verify(ocp, lambda t: evaluate_polynomials(tr, res.x, t)[1], dense_dt)
+        ver = _verified(tr, res, dense_dt, verify_tol)
         history.append(history_row(len(history), tr, res, errs, kind="dense-violation checks/splits",
-                                    checked_intervals=int(n_new), split_intervals=int(n_split)))
+                                    checked_intervals=int(n_new), split_intervals=int(n_split),
+                                    objective_gap=ver["objective_gap"]))
         if progress is not None:
             progress(history[-1])
     wall = time.perf_counter() - t0
-    return CollocationResult(tr, res, np.asarray(res.x), mesh, degs, errs, history, tr._tf(res.x), ver, wall,
-                             extra={"z_start_final": z_start})
+    ver["verified"] = bool(ver["agrees"] and worst_violation(ver) <= verify_tol)
+    return CollocationResult(tr, res, np.asarray(res.x), mesh, degs, errs, history, tr.t_f(res.x), ver, wall,
+                             hp_converged=bool(np.max(errs) <= tol), extra={"z_start_final": z_start})
+
+
+def nlp_objective(tr: LGTranscription, z) -> float:
+    """The NLP's objective at z in the OCP's units (not divided by ``objective_scale``)."""
+    e = tr.evaluate(z)
+    return float(tr.ocp.objective(e["x_f"], e["t_f"]))
+
+
+def _verified(tr, res, dense_dt, verify_tol) -> dict:
+    """The dense re-simulation of the collocated control and its comparison with the NLP's
+    final time and objective (:func:`~sqpglide.verify.compare_with_nlp`), one dict."""
+    ocp = tr.ocp
+    ver = dense_verify(ocp, lambda t: evaluate_polynomials(tr, res.x, t)[1], dense_dt)
+    ver.update(compare_with_nlp(ocp, ver, nlp_objective(tr, res.x), tr.t_f(res.x), verify_tol))
+    return ver
+
+
+def deviating_intervals(tr: LGTranscription, z, report: dict, share: float = 0.1) -> np.ndarray:
+    """Mesh intervals where the dense re-simulation (``report``) departs from the collocated
+    state: each interval's growth of max_s |X_dense - X_coll| / x_scale, those with at least
+    ``share`` of the largest growth, plus the interval where the re-simulation stopped (when
+    before the NLP's t_f) and those where the collocated state is below the stopping manifold."""
+    ocp = tr.ocp
+    tf = tr.t_f(z)
+    t = report["t"]
+    keep = t <= tf
+    t, Xd = t[keep], report["X"][keep]
+    Xc = evaluate_polynomials(tr, z, t)[0]
+    dev = np.max(np.abs(Xd - Xc) / ocp.x_scale, axis=1)
+    K = len(tr.degrees)
+    k_of = np.clip(np.searchsorted(tr.s * tf, t, side="right") - 1, 0, K - 1)
+    growth = np.zeros(K)
+    for k in np.unique(k_of):
+        d = dev[k_of == k]
+        growth[k] = d.max() - d[0]
+    out = list(np.flatnonzero(growth >= share * max(growth.max(), 1e-300)))
+    if ocp.stop is not None:
+        if report["stopped"] and report["t_f"] < tf:
+            out.append(int(np.clip(np.searchsorted(tr.s * tf, report["t_f"], side="right") - 1, 0, K - 1)))
+        out += list(np.unique(k_of[ocp.stop(Xc) < 0]))
+    return np.unique(np.asarray(out, dtype=int))
 
 
 def _feasibility_step(mesh, degs, checks, ks):

@@ -21,6 +21,7 @@ from __future__ import annotations
 import numpy as np
 
 from ..ocp import OCP
+from .layout import LGLayout, build_layout
 from .legendre_gauss import lagrange_interp_matrix, lg_collocation
 
 
@@ -62,7 +63,7 @@ class LGTranscription:
         self.t_guess = ocp.t_max if t_guess is None else float(t_guess)
         self.colloc = [lg_collocation(N) for N in degrees]
         nx, nu = ocp.n_x, ocp.n_u
-        self.layout = []
+        self._slices = []
         i = 0
         for k, N in enumerate(degrees):
             start = None
@@ -70,7 +71,7 @@ class LGTranscription:
                 start = slice(i, i + nx); i += nx
             X = slice(i, i + N * nx); i += N * nx
             U = slice(i, i + N * nu); i += N * nu
-            self.layout.append((start, X, U))
+            self._slices.append((start, X, U))
         self.i_tf = i if self.free_time else None
         self.n_var = i + (1 if self.free_time else 0)
         self.fd_step = fd_step
@@ -81,6 +82,8 @@ class LGTranscription:
         checks = np.broadcast_to(checks.ravel(), (s.size - 1,))
         self.path_checks = [bool(c) for c in checks] if ocp.path else [False] * (s.size - 1)
         self.checks = [check_matrices(c) if on else None for c, on in zip(self.colloc, self.path_checks)]
+        self.layout: LGLayout = build_layout(
+            ocp, degrees, [0 if c is None else c["tau"].size for c in self.checks], self.free_time)
         self._cache = None
 
     @property
@@ -92,7 +95,7 @@ class LGTranscription:
         (interval order), and the interval of each: (X, U, t, k)."""
         ocp = self.ocp
         parts = self.unpack(z) if parts is None else parts
-        tf = self._tf(z)
+        tf = self.t_f(z)
         Xs, Us, ts, ks = [np.zeros((0, ocp.n_x))], [np.zeros((0, ocp.n_u))], [np.zeros(0)], [np.zeros(0, int)]
         for k, ch in enumerate(self.checks):
             if ch is None:
@@ -105,15 +108,16 @@ class LGTranscription:
         return np.vstack(Xs), np.vstack(Us), np.concatenate(ts), np.concatenate(ks)
 
     # -- variables --------------------------------------------------------------
-    def _tf(self, z):
-        return z[self.i_tf] * self.ocp.t_max if self.free_time else self.ocp.t_max
+    def t_f(self, z) -> float:
+        """The final time of the NLP point z (s)."""
+        return float(z[self.i_tf] * self.ocp.t_max) if self.free_time else float(self.ocp.t_max)
 
     def unpack(self, z):
         """Per interval: (start state, X (N, nx), U (N, nu), times (N,), dt)."""
         ocp, nx, nu = self.ocp, self.ocp.n_x, self.ocp.n_u
-        tf = self._tf(z)
+        tf = self.t_f(z)
         out = []
-        for k, ((st, Xs, Us), c) in enumerate(zip(self.layout, self.colloc)):
+        for k, ((st, Xs, Us), c) in enumerate(zip(self._slices, self.colloc)):
             x0 = ocp.x0 if st is None else z[st] * ocp.x_scale
             X = z[Xs].reshape(-1, nx) * ocp.x_scale
             U = z[Us].reshape(-1, nu) * ocp.u_scale
@@ -125,7 +129,7 @@ class LGTranscription:
     def bounds(self):
         lo = np.full(self.n_var, -np.inf)
         hi = np.full(self.n_var, np.inf)
-        for (_, _, Us) in self.layout:
+        for (_, _, Us) in self._slices:
             n = Us.stop - Us.start
             lo[Us] = np.tile(self.ocp.u_lower / self.ocp.u_scale, n // self.ocp.n_u)
             hi[Us] = np.tile(self.ocp.u_upper / self.ocp.u_scale, n // self.ocp.n_u)
@@ -159,7 +163,7 @@ class LGTranscription:
         X = ocp.integrate(ocp.x0[None], np.zeros(1), np.array([h]), np.array([n]),
                           u_at(0.5 * h * np.arange(2 * n + 1))[None])[0]
         tgrid = h * np.arange(n + 1)
-        for k, ((st, Xs, Us), c) in enumerate(zip(self.layout, self.colloc)):
+        for k, ((st, Xs, Us), c) in enumerate(zip(self._slices, self.colloc)):
             dt = (self.s[k + 1] - self.s[k]) * tf
             t = tf * self.s[k] + (c["tau"] + 1) * dt / 2
             Xk = np.stack([np.interp(t, tgrid, X[:, i]) for i in range(ocp.n_x)], axis=1)
@@ -197,7 +201,7 @@ class LGTranscription:
             for k in np.unique(kc):
                 sel = kc == k
                 cin += path_rows(ocp, Xc[sel], Uc[sel], tc[sel])
-        tf = self._tf(z)
+        tf = self.t_f(z)
         if ocp.stop is not None:
             ceq.append(np.atleast_1d(ocp.stop(xf) / ocp.stop_scale))
         out = {"f": float(ocp.objective(xf, tf)) / ocp.objective_scale, "ceq": np.concatenate(ceq),

@@ -9,9 +9,9 @@ import numpy as np
 from scipy.optimize import OptimizeResult
 from scipy.optimize import minimize as scipy_minimize
 
-from ..ocp import OCP
+from ..ocp import OCP, control_at_start
 from ..sqp import minimize
-from ..verify import DENSE_DT, dense_verify
+from ..verify import DENSE_DT, compare_with_nlp, dense_verify
 from .pieces import solve_on_pieces
 from .transcription import CVPTranscription
 
@@ -39,6 +39,20 @@ class CVPResult:
     def control(self):
         return self.transcription.control(self.z)
 
+    @property
+    def t_f(self) -> float:
+        """The NLP's final time (its stop time), s."""
+        return float(self.t_s)
+
+    @property
+    def objective(self) -> float:
+        """The NLP's objective in the OCP's units."""
+        return float(self.verification["objective_nlp"])
+
+    @property
+    def kkt(self) -> dict | None:
+        return getattr(self.nlp, "kkt", None)
+
 
 def solve_cvp(ocp: OCP, nodes, *, kind: str = "pchip", shooting="multiple", u_guess=None, z0=None,
               nlp_solver: str = "sqpglide", qp_solver: str = "clarabel", options: dict | None = None,
@@ -58,6 +72,8 @@ def solve_cvp(ocp: OCP, nodes, *, kind: str = "pchip", shooting="multiple", u_gu
     """
     if nlp_solver not in NLP_SOLVERS:
         raise ValueError(f"nlp_solver: choose from {', '.join(NLP_SOLVERS)}, got {nlp_solver!r}")
+    if z0 is None:
+        ocp.check_functions(control_at_start(ocp, u_guess))
     tr = CVPTranscription(ocp, nodes, kind=kind, shooting=shooting, dt_max=dt_max, sample_dt=sample_dt,
                           dense_window=dense_window, samples=samples)
     if z0 is None:
@@ -110,4 +126,6 @@ def solve_cvp(ocp: OCP, nodes, *, kind: str = "pchip", shooting="multiple", u_gu
     U, _ = tr.split(res.x)
     ev = tr.evaluate(res.x)
     ver = dense_verify(ocp, tr.control(res.x), dense_dt)
+    # the re-simulation's own stop and objective against the NLP's (user units)
+    ver.update(compare_with_nlp(ocp, ver, float(ocp.objective(ev["x_f"], ev["t_s"])), ev["t_s"]))
     return CVPResult(tr, res, np.asarray(res.x), tr.nodes, U, ev["t_s"], ver, wall, nlp_solver)

@@ -44,12 +44,19 @@ FALLBACKS = ("clarabel", "proxqp", "daqp", "osqp")
 
 
 def available() -> list[str]:
-    """Backends qpsolvers can run on this machine."""
-    return list(qpsolvers.available_solvers)
+    """Backends qpsolvers can run on this machine, and "cvxpy" (the QP stated in cvxpy)."""
+    return list(qpsolvers.available_solvers) + ["cvxpy"]
 
 
 def spec(name: str) -> dict:
-    """Settings entry for a backend (defaults for unknown-but-available ones)."""
+    """Settings entry for a backend (defaults for unknown-but-available ones); ``"cvxpy"`` or
+    ``"cvxpy:SOLVER"`` states the QP in cvxpy (:mod:`.cvxpy_backend`)."""
+    if name == "cvxpy" or name.startswith("cvxpy:"):
+        # the retry: on a 967-point SUGV subproblem Clarabel behind cvxpy (cvxpy's own
+        # canonical form) stopped with NumericalError where it solved the same QP through
+        # qpsolvers; a larger static regularization solved it
+        retry = {"static_regularization_constant": 1e-7} if name in ("cvxpy", "cvxpy:CLARABEL") else {}
+        return {"sparse": True, "warm_start": False, "settings": {}, **({"retry": retry} if retry else {})}
     if name not in qpsolvers.available_solvers:
         raise ValueError(f"qp_solver: '{name}' is not available "
                          f"(installed: {', '.join(qpsolvers.available_solvers)})")

@@ -12,6 +12,7 @@ import qpsolvers
 import scipy.sparse as sp
 
 from .backends import FALLBACKS, spec
+from .cvxpy_backend import is_cvxpy, solve_cvxpy
 from .problem import QPProblem, QPSolution
 
 #: scaled residual a QP answer must meet before the SQP uses it
@@ -38,6 +39,15 @@ def _silenced_stdout():
 
 
 def _attempt(problem: QPProblem, backend: str, settings: dict, initvals):
+    if is_cvxpy(backend):
+        t0 = time.perf_counter()
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            try:
+                sol = solve_cvxpy(problem, backend, settings)
+            except Exception as exc:  # a solver error is a failed attempt, not a crash
+                return None, time.perf_counter() - t0, str(exc)
+        return sol, time.perf_counter() - t0, None
     s = spec(backend)
     P, G, A = problem.P, problem.G, problem.A
     if s["sparse"]:

@@ -14,6 +14,11 @@ NLP_SOLVERS = ("sqpglide", "slsqp")
 HESSIANS = ("bfgs", "block-bfgs", "block-sr1")
 
 
+#: how the collocation run's SCP states its subproblems: through qpsolvers (the QP backend
+#: ``qp_solver``) or in cvxpy (rebuilt from scipy.sparse constants, Clarabel behind it)
+COLLOC_QP = ("qpsolvers", "cvxpy")
+
+
 @dataclass(frozen=True)
 class RunConfig:
     """What to run and with which settings (the ``--`` options of ``sqpglide reproduce``)."""
@@ -28,6 +33,7 @@ class RunConfig:
     colloc_intervals: int = 40
     colloc_refinements: int = 1
     colloc_splits: int = 4
+    colloc_qp: str = "qpsolvers"        # how the collocation SCP states its QPs: qpsolvers or cvxpy
     figures: bool = True
     quiet: bool = False
     extra: dict = field(default_factory=dict)
@@ -45,7 +51,8 @@ class RunConfig:
                   scenario=args.scenario, nlp_solver=args.nlp_solver, qp_solver=args.qp_solver,
                   maxiter=args.maxiter, interp=args.interp, hessian=getattr(args, "hessian", None),
                   colloc_intervals=args.colloc_intervals, colloc_refinements=args.colloc_refinements,
-                  colloc_splits=args.colloc_splits, figures=not args.no_figures, quiet=args.quiet)
+                  colloc_splits=args.colloc_splits, colloc_qp=getattr(args, "colloc_qp", "qpsolvers"),
+                  figures=not args.no_figures, quiet=args.quiet)
         cfg.validate()
         return cfg
 
@@ -60,6 +67,8 @@ class RunConfig:
         if self.qp_solver not in qpsolvers.available_solvers:
             raise InputError(f"--qp-solver: '{self.qp_solver}' is not available "
                              f"(installed: {', '.join(qpsolvers.available_solvers)})")
+        if self.colloc_qp not in COLLOC_QP:
+            raise InputError(f"--colloc-qp: choose from {', '.join(COLLOC_QP)}, got {self.colloc_qp!r}")
         if self.nlp_solver not in NLP_SOLVERS:
             raise InputError(f"--nlp-solver: choose from {', '.join(NLP_SOLVERS)}, got {self.nlp_solver!r}")
         if self.interp not in INTERPOLATIONS:
@@ -75,7 +84,8 @@ class RunConfig:
             return {}
         if name == "collocation":
             return {"qp_solver": self.qp_solver, "colloc_intervals": self.colloc_intervals,
-                    "colloc_refinements": self.colloc_refinements, "colloc_splits": self.colloc_splits}
+                    "colloc_refinements": self.colloc_refinements, "colloc_splits": self.colloc_splits,
+                    "colloc_qp": self.colloc_qp}
         return {"nlp_solver": self.nlp_solver, "qp_solver": self.qp_solver, "maxiter": self.maxiter,
                 "interp": self.interp, "hessian": self.hessian}
 

@@ -67,7 +67,11 @@ def _verified_summary(ver: dict, af, sc):
     viol = {k: v["max_violation"] for k, v in ver["violations"].items()}
     rel = {k: v["relative"] for k, v in ver["violations"].items()}
     feasible = all(r <= 1e-3 for k, r in rel.items() if k != "LF") and viol.get("LF", 0.0) <= 1e-3
-    return tr, tr.summary(), viol, rel, feasible
+    summary = tr.summary()
+    for key in ("objective_gap", "t_f_gap", "agrees"):       # the re-simulation against the NLP
+        if key in ver:
+            summary[f"resimulation_{key}"] = ver[key]
+    return tr, summary, viol, rel, feasible
 
 
 def _cvp_runner(grid: str, N: int, chi: float | None = None, samples: str = "nodes"):
@@ -168,7 +172,7 @@ def run_collocation(af, sc, cfg: RunConfig, progress=None) -> Outcome:
         feasibility_refinements=cfg.colloc_splits,
     )
     res = solve_collocation(ocp, u_guess=[de0], t_guess=t_guess, **settings,
-                            scp_options={"qp_solver": cfg.qp_solver},
+                            scp_options={"qp_solver": "cvxpy" if cfg.colloc_qp == "cvxpy" else cfg.qp_solver},
                             progress=mesh_row, callback=it_row)
     wall = time.perf_counter() - t0
     tr, s, viol, rel, feasible = _verified_summary(res.verification, af, sc)
@@ -198,6 +202,8 @@ def run_collocation(af, sc, cfg: RunConfig, progress=None) -> Outcome:
         mesh_history=res.history,
         mesh_degrees_histogram={int(k): int(v) for k, v in zip(*np.unique(res.degrees, return_counts=True))},
         nlp_solver="scp_sparse",
+        hp_converged=bool(res.hp_converged),
+        verified=bool(res.verified),
         checked_intervals=res.n_checked_intervals,
         constraint_samples=f"LG points; check points in {res.n_checked_intervals} of "
         f"{len(res.degrees)} intervals",
