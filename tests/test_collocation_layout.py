@@ -27,6 +27,8 @@ def test_layout_names_the_rows_and_columns_evaluate_uses():
     X, U = np.vstack([p[1] for p in parts]), np.vstack([p[2] for p in parts])
     t = np.concatenate([p[3] for p in parts])
     assert np.allclose(z[lay.xcol] * ocp.x_scale, X) and np.allclose(z[lay.ucol] * ocp.u_scale, U)
+    pts = tr.points(z)
+    assert np.allclose(pts["X"], X) and np.allclose(pts["U"], U) and np.allclose(pts["t"], t)
     for r, (q, sign) in enumerate(zip(lay.path_q, lay.path_sign)):
         pc = ocp.path[q]
         v = pc.fun(X, U, t)

@@ -29,17 +29,6 @@ def point_layout(tr) -> dict:
     return {"k": lay.interval, "i": lay.index, "xcol": lay.xcol, "ucol": lay.ucol}
 
 
-def _points(tr, z):
-    """All collocation points stacked: X (M, nx), U (M, nu), t (M,), dt (M,), w (M,) and x_f."""
-    parts = tr.unpack(z)
-    X = np.vstack([p[1] for p in parts])
-    U = np.vstack([p[2] for p in parts])
-    t = np.concatenate([p[3] for p in parts])
-    dt = np.concatenate([np.full(p[1].shape[0], p[4]) for p in parts])
-    w = np.concatenate([c["w"] for c in tr.colloc])
-    return parts, X, U, t, dt, w
-
-
 def _point_functions(ocp, X, U, t):
     """f and the path functions at every point: (M, nx) and (M, n_path)."""
     F = ocp.dynamics(X, U, t)
@@ -54,8 +43,8 @@ def point_jacobians(tr, z, h: float = 1e-6):
 
     Returns F (M, nx), G (M, ng), JF (M, nx, nx+nu), JG (M, ng, nx+nu), Ft (M, nx), Gt (M, ng).
     """
-    _, X, U, t, _, _ = _points(tr, z)
-    return _derivatives_at(tr.ocp, X, U, t, h)
+    pts = tr.points(z)
+    return _derivatives_at(tr.ocp, pts["X"], pts["U"], pts["t"], h)
 
 
 def _derivatives_at(ocp, X, U, t, h: float = 1e-6):
@@ -110,17 +99,6 @@ def _grad_terminal(fun, xf, h=1e-6):
     return g
 
 
-def _point_data(tr, z):
-    """Per-point times and interval fractions: t (M,), dt (M,), ds (M,), quadrature weights w (M,)."""
-    lay = tr.layout
-    tf = tr.t_f(z)
-    ds = np.diff(tr.s)[lay.interval]
-    tau = np.concatenate([c["tau"] for c in tr.colloc])
-    w = np.concatenate([c["w"] for c in tr.colloc])
-    t = tf * tr.s[lay.interval] + (tau + 1) * ds * tf / 2
-    return t, ds * tf, ds, w
-
-
 def _defect_constant_triplets(tr):
     """The differentiation-matrix entries of the defects (Eq. 11), which do not depend on z:
     row (p, s) has D_k[i, 0] on interval k's start state s and D_k[i, 1 + j] on LG state (j, s)."""
@@ -153,7 +131,8 @@ def sparse_jacobian(tr, z, h: float = 1e-6):
     base = tr.evaluate(z)
     F, G, JF, JG, Ft, Gt = point_jacobians(tr, z, h)
     tf = tr.t_f(z)
-    t_pt, dt_pt, ds_pt, w = _point_data(tr, z)
+    pts = tr.points(z)
+    t_pt, dt_pt, ds_pt, w = pts["t"], pts["dt"], pts["ds"], pts["w"]
     M = lay.n_points
     pcols = np.hstack([lay.xcol, lay.ucol])                            # (M, nx + nu)
     half = 0.5 * dt_pt
@@ -208,8 +187,7 @@ def sparse_jacobian(tr, z, h: float = 1e-6):
         re.append(np.full(xf_cols.size, lay.stop_row)); ce.append(xf_cols); ve.append(xf_der @ gst)
     ri, ci, vi = _path_triplets(tr, JG, Gt, t_pt, tf, pcols)
     if ocp.stop is not None:
-        parts = tr.unpack(z)
-        GS = _stop_gradients(ocp.stop, np.vstack([p[1] for p in parts]))
+        GS = _stop_gradients(ocp.stop, pts["X"])
         ri.append(np.repeat(lay.stop_rows, nx)); ci.append(lay.xcol.ravel())
         vi.append((GS * xs / ocp.stop_scale).ravel())
     _check_triplets(tr, z, ri, ci, vi, h)
@@ -313,7 +291,8 @@ def hessian_blocks(tr, z, mu, eta, h: float = 1e-4) -> np.ndarray:
     keeps the sum convex (partially separable convexification)."""
     ocp = tr.ocp
     nx, nu = ocp.n_x, ocp.n_u
-    _, X, U, t, dt, _ = _points(tr, z)
+    pts = tr.points(z)
+    X, U, t, dt = pts["X"], pts["U"], pts["t"], pts["dt"]
     tf = tr.t_f(z)
     frac_t, frac_dt = t / tf, dt / tf
     cols = [X / ocp.x_scale, U / ocp.u_scale]

@@ -115,9 +115,7 @@ def transfer(old: LGTranscription, z_old, new: LGTranscription, how: str = "poly
     else:
         raise ValueError(f"how: 'polynomials' or 'simulate', got {how!r}")
     lay = new.layout
-    tau = np.concatenate([c["tau"] for c in new.colloc])
-    ds = np.diff(new.s)[lay.interval]
-    ts = tf * (new.s[lay.interval] + (tau + 1) * ds / 2)
+    ts = new.points(z)["t"]                  # z holds t_f already: the point times
     z[lay.xcol] = states(ts) / ocp.x_scale
     z[lay.ucol] = evaluate_polynomials(old, z_old, ts)[1] / ocp.u_scale
     if lay.n_intervals > 1:
@@ -187,15 +185,6 @@ def solve_hp(ocp, mesh=(0.0, 1.0), degrees=3, tol: float = 1e-6, max_refinements
             "history": history, "converged": bool(errs.max() <= tol)}
 
 
-def _point_times(tr, z):
-    lay = tr.layout
-    tf = tr.t_f(z)
-    tau = np.concatenate([c["tau"] for c in tr.colloc])
-    ds = np.diff(tr.s)[lay.interval]
-    w = np.concatenate([c["w"] for c in tr.colloc])
-    return tf * (tr.s[lay.interval] + (tau + 1) * ds / 2), ds * tf, w
-
-
 def same_points(old: LGTranscription, new: LGTranscription) -> bool:
     """Whether two transcriptions have the same mesh and LG points (they may differ in checks)."""
     return (old.s.size == new.s.size and bool(np.all(old.s == new.s))
@@ -229,7 +218,8 @@ def transfer_multipliers(old: LGTranscription, z_old, mult: dict, new: LGTranscr
     xs = ocp.x_scale
     _, _, _, info = sparse_jacobian(old, z_old)
     mu, eta = point_weights(old, nu, lam, info["gphi"], info["gstop"])
-    t_o, dt_o, w_o = _point_times(old, z_old)
+    po = old.points(z_old)
+    t_o, dt_o, w_o = po["t"], po["dt"], po["w"]
     tf_o = old.t_f(z_old)
     wt = np.asarray(info["gphi"], dtype=float)
     if ocp.stop is not None:
@@ -239,7 +229,8 @@ def transfer_multipliers(old: LGTranscription, z_old, mult: dict, new: LGTranscr
     C_s = np.vstack([mu / w_o[:, None], -nu[lo.continuity_rows] / xs, wt[None]])
     order = np.argsort(t_s, kind="stable")
     t_s, C_s = t_s[order], C_s[order]
-    t_n, dt_n, w_n = _point_times(new, z_new)
+    pn = new.points(z_new)
+    t_n, dt_n, w_n = pn["t"], pn["dt"], pn["w"]
     tf_n = new.t_f(z_new)
     interp = lambda tq, V: np.stack([np.interp(tq, t_s, V[:, i]) for i in range(V.shape[1])], axis=1)
     C_n = interp(t_n, C_s)

@@ -112,6 +112,18 @@ class LGTranscription:
         """The final time of the NLP point z (s)."""
         return float(z[self.i_tf] * self.ocp.t_max) if self.free_time else float(self.ocp.t_max)
 
+    def points(self, z) -> dict:
+        """All collocation points, stacked interval by interval (the layout's point order):
+        states ``X`` (M, n_x) and controls ``U`` (M, n_u) unscaled, times ``t`` (M,), their
+        interval's length ``dt`` (M,, s) and fraction ``ds`` of t_f, quadrature weights ``w``."""
+        lay, ocp = self.layout, self.ocp
+        tf = self.t_f(z)
+        ds = np.diff(self.s)[lay.interval]
+        tau = np.concatenate([c["tau"] for c in self.colloc])
+        return {"X": z[lay.xcol] * ocp.x_scale, "U": z[lay.ucol] * ocp.u_scale,
+                "t": tf * (self.s[lay.interval] + (tau + 1) * ds / 2), "dt": ds * tf, "ds": ds,
+                "w": np.concatenate([c["w"] for c in self.colloc])}
+
     def unpack(self, z):
         """Per interval: (start state, X (N, nx), U (N, nu), times (N,), dt)."""
         ocp, nx, nu = self.ocp, self.ocp.n_x, self.ocp.n_u
