@@ -72,7 +72,7 @@ def evaluate_polynomials(tr: LGTranscription, z, t) -> tuple[np.ndarray, np.ndar
     tf = tr.t_f(z)
     parts = tr.unpack(z)
     tt = np.clip(t, 0.0, tf)
-    k_of = np.clip(np.searchsorted(tr.s * tf, tt, side="right") - 1, 0, len(parts) - 1)
+    k_of = tr.interval_of(tt, z)
     X = np.empty((t.size, ocp.n_x))
     U = np.empty((t.size, ocp.n_u))
     for k in np.unique(k_of):

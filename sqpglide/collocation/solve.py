@@ -36,8 +36,7 @@ def violated_intervals(tr: LGTranscription, z, report: dict, rel_tol: float = 5e
         for b, sign in ((pc.lower, -1.0), (pc.upper, 1.0)):
             if np.isfinite(b):
                 bad |= sign * (v - b) > rel_tol * max(abs(b), pc.scale)
-    tf = tr.t_f(z)
-    k = np.clip(np.searchsorted(tr.s * tf, t[bad], side="right") - 1, 0, len(tr.degrees) - 1)
+    k = tr.interval_of(t[bad], z)
     k = np.unique(np.r_[k, k - 1, k + 1])
     return k[(k >= 0) & (k < len(tr.degrees))]
 
@@ -203,7 +202,7 @@ def deviating_intervals(tr: LGTranscription, z, report: dict, share: float = 0.1
     Xc = evaluate_polynomials(tr, z, t)[0]
     dev = np.max(np.abs(Xd - Xc) / ocp.x_scale, axis=1)
     K = len(tr.degrees)
-    k_of = np.clip(np.searchsorted(tr.s * tf, t, side="right") - 1, 0, K - 1)
+    k_of = tr.interval_of(t, z)
     growth = np.zeros(K)
     for k in np.unique(k_of):
         d = dev[k_of == k]
@@ -211,7 +210,7 @@ def deviating_intervals(tr: LGTranscription, z, report: dict, share: float = 0.1
     out = list(np.flatnonzero(growth >= share * max(growth.max(), 1e-300)))
     if ocp.stop is not None:
         if report["stopped"] and report["t_f"] < tf:
-            out.append(int(np.clip(np.searchsorted(tr.s * tf, report["t_f"], side="right") - 1, 0, K - 1)))
+            out.append(int(tr.interval_of(report["t_f"], z)))
         out += list(np.unique(k_of[ocp.stop(Xc) < 0]))
     return np.unique(np.asarray(out, dtype=int))
 

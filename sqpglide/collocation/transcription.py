@@ -62,18 +62,6 @@ class LGTranscription:
         self.free_time = ocp.stop is not None
         self.t_guess = ocp.t_max if t_guess is None else float(t_guess)
         self.colloc = [lg_collocation(N) for N in degrees]
-        nx, nu = ocp.n_x, ocp.n_u
-        self._slices = []
-        i = 0
-        for k, N in enumerate(degrees):
-            start = None
-            if k > 0:
-                start = slice(i, i + nx); i += nx
-            X = slice(i, i + N * nx); i += N * nx
-            U = slice(i, i + N * nu); i += N * nu
-            self._slices.append((start, X, U))
-        self.i_tf = i if self.free_time else None
-        self.n_var = i + (1 if self.free_time else 0)
         self.fd_step = fd_step
         checks = np.asarray(path_checks, dtype=bool)
         if checks.ndim > 1 or checks.size not in (1, s.size - 1):
@@ -84,6 +72,7 @@ class LGTranscription:
         self.checks = [check_matrices(c) if on else None for c, on in zip(self.colloc, self.path_checks)]
         self.layout: LGLayout = build_layout(
             ocp, degrees, [0 if c is None else c["tau"].size for c in self.checks], self.free_time)
+        self.i_tf, self.n_var = self.layout.i_tf, self.layout.n_var
         self._cache = None
 
     @property
@@ -112,6 +101,11 @@ class LGTranscription:
         """The final time of the NLP point z (s)."""
         return float(z[self.i_tf] * self.ocp.t_max) if self.free_time else float(self.ocp.t_max)
 
+    def interval_of(self, t, z) -> np.ndarray:
+        """The mesh interval of each time t (s) for the NLP point z (clipped to the mesh)."""
+        k = np.searchsorted(self.s * self.t_f(z), t, side="right") - 1
+        return np.clip(k, 0, len(self.degrees) - 1)
+
     def points(self, z) -> dict:
         """All collocation points, stacked interval by interval (the layout's point order):
         states ``X`` (M, n_x) and controls ``U`` (M, n_u) unscaled, times ``t`` (M,), their
@@ -126,13 +120,14 @@ class LGTranscription:
 
     def unpack(self, z):
         """Per interval: (start state, X (N, nx), U (N, nu), times (N,), dt)."""
-        ocp, nx, nu = self.ocp, self.ocp.n_x, self.ocp.n_u
+        ocp, lay = self.ocp, self.layout
         tf = self.t_f(z)
         out = []
-        for k, ((st, Xs, Us), c) in enumerate(zip(self._slices, self.colloc)):
-            x0 = ocp.x0 if st is None else z[st] * ocp.x_scale
-            X = z[Xs].reshape(-1, nx) * ocp.x_scale
-            U = z[Us].reshape(-1, nu) * ocp.u_scale
+        for k, c in enumerate(self.colloc):
+            pts = lay.interval_points(k)
+            x0 = ocp.x0 if k == 0 else z[lay.start_cols[k]] * ocp.x_scale
+            X = z[lay.xcol[pts]] * ocp.x_scale
+            U = z[lay.ucol[pts]] * ocp.u_scale
             dt = (self.s[k + 1] - self.s[k]) * tf
             t = tf * self.s[k] + (c["tau"] + 1) * dt / 2
             out.append((x0, X, U, t, dt))
@@ -141,10 +136,8 @@ class LGTranscription:
     def bounds(self):
         lo = np.full(self.n_var, -np.inf)
         hi = np.full(self.n_var, np.inf)
-        for (_, _, Us) in self._slices:
-            n = Us.stop - Us.start
-            lo[Us] = np.tile(self.ocp.u_lower / self.ocp.u_scale, n // self.ocp.n_u)
-            hi[Us] = np.tile(self.ocp.u_upper / self.ocp.u_scale, n // self.ocp.n_u)
+        lo[self.layout.ucol] = self.ocp.u_lower / self.ocp.u_scale
+        hi[self.layout.ucol] = self.ocp.u_upper / self.ocp.u_scale
         if self.free_time:
             lo[self.i_tf], hi[self.i_tf] = 1e-3, 1.0
         return [
@@ -175,15 +168,15 @@ class LGTranscription:
         X = ocp.integrate(ocp.x0[None], np.zeros(1), np.array([h]), np.array([n]),
                           u_at(0.5 * h * np.arange(2 * n + 1))[None])[0]
         tgrid = h * np.arange(n + 1)
-        for k, ((st, Xs, Us), c) in enumerate(zip(self._slices, self.colloc)):
-            dt = (self.s[k + 1] - self.s[k]) * tf
-            t = tf * self.s[k] + (c["tau"] + 1) * dt / 2
-            Xk = np.stack([np.interp(t, tgrid, X[:, i]) for i in range(ocp.n_x)], axis=1)
-            z[Xs] = (Xk / ocp.x_scale).ravel()
-            z[Us] = (u_at(t) / ocp.u_scale).ravel()
-            if st is not None:
-                x0 = np.array([np.interp(tf * self.s[k], tgrid, X[:, i]) for i in range(ocp.n_x)])
-                z[st] = x0 / ocp.x_scale
+
+        def states(ts):
+            return np.stack([np.interp(ts, tgrid, X[:, i]) for i in range(ocp.n_x)], axis=1)
+        lay = self.layout
+        t = self.points(z)["t"]                # z holds t_f already: the point times
+        z[lay.xcol] = states(t) / ocp.x_scale
+        z[lay.ucol] = u_at(t) / ocp.u_scale
+        if lay.n_intervals > 1:
+            z[lay.start_cols[1:]] = states(tf * self.s[1:-1]) / ocp.x_scale
         return z
 
     # -- NLP ----------------------------------------------------------------------
