@@ -125,7 +125,8 @@ def kkt_residuals(tr, z, g, Je, Ji, nu, lam, lb, ub, e) -> dict:
 
 
 def iteration_row(it, f, cv, pred, ratio, accepted, trust, step, qp_time, qp_status, **extra) -> dict:
-    """One SCP iteration of the history (both SCP variants), with extra fields (KKT, soc)."""
+    """One SCP iteration of the history (both SCP variants), with extra fields (KKT, ``soc``,
+    ``step_at``: the variable with the largest step component)."""
     return {"iter": it, "f": f, "cv": cv, "pred": pred, "ratio": ratio, "accepted": accepted, "trust": trust,
             "step": step, "qp_time": qp_time, "qp_status": qp_status, **extra}
 
@@ -168,14 +169,13 @@ def scp_sparse(
     nu, lam = np.zeros(me), np.zeros(mi)
     M = sum(tr.degrees)
     nb = tr.ocp.n_x + tr.ocp.n_u + (1 if tr.free_time else 0)
-    exact = (np.zeros((M, nb, nb)), [])
+    blocks, extra = _convexified((np.zeros((M, nb, nb)), []), eig_floor)
     if warm is not None:
         rho = float(warm.get("rho", rho))
         trust = float(warm.get("trust", trust))
         if warm.get("multipliers") is not None:
             nu, lam = np.asarray(warm["multipliers"]["eq"]), np.asarray(warm["multipliers"]["ineq"])
-            exact = _hessian_parts(tr, z, nu, lam, info)
-    blocks, extra = _convexified(exact, eig_floor)
+            blocks, extra = _convexified(_hessian_parts(tr, z, nu, lam, info), eig_floor)
     history, status, nit, delta = [], 1, 0, float(trust)
     nfev, njev = 1, 1
     kkt = None
@@ -243,8 +243,7 @@ def scp_sparse(
             nu, lam = nu_new, lam_new
             g, Je, Ji, info = sparse_jacobian(tr, z)
             njev += 1
-            exact = _hessian_parts(tr, z, nu, lam, info)
-            blocks, extra = _convexified(exact, eig_floor)
+            blocks, extra = _convexified(_hessian_parts(tr, z, nu, lam, info), eig_floor)
             nit += 1
             if ratio > 0.5 and trust_bound:
                 delta = min(2.0 * delta, trust_max)
