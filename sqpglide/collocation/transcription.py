@@ -172,7 +172,11 @@ class LGTranscription:
         def states(ts):
             return np.stack([np.interp(ts, tgrid, X[:, i]) for i in range(ocp.n_x)], axis=1)
         lay = self.layout
-        t = self.points(z)["t"]                # z holds t_f already: the point times
+        # the point times in the same arithmetic as unpack (the refinement that follows is
+        # sensitive to the last bit of the initial guess)
+        tau = np.concatenate([c["tau"] for c in self.colloc])
+        dt = ((self.s[1:] - self.s[:-1]) * tf)[lay.interval]
+        t = tf * self.s[lay.interval] + (tau + 1) * dt / 2
         z[lay.xcol] = states(t) / ocp.x_scale
         z[lay.ucol] = u_at(t) / ocp.u_scale
         if lay.n_intervals > 1:
