@@ -48,6 +48,26 @@ def test_structured_jacobian_matches_central_differences(ocp):
         np.testing.assert_allclose(Ji[:, v], (ep["cin"] - em["cin"]) / (2 * h), atol=1e-3)
 
 
+def test_structured_jacobian_when_intervals_follow_the_stop(ocp):
+    """Rows sampled after the stop take the stopping state: their derivatives with respect to
+    the controls shared by the stop's interval and the next one come from both integrations."""
+    nodes = uniform_grid(0, 850, 20)
+    tr = CVPTranscription(ocp, nodes, samples="nodes")
+    z = tr.initial_guess(np.deg2rad(np.full(20, 4.0)))
+    e = tr.evaluate(z)
+    assert e["stopped"] and e["j_s"] < tr.M - 2          # intervals after the stop exist
+    g, Je, Ji = tr.jacobian(z)
+    shared = [e["j_s"] + k for k in range(3)]     # nodal controls both intervals reach (n_u = 1)
+    for v in shared:
+        h = 1e-6
+        zp, zm = z.copy(), z.copy()
+        zp[v] += h
+        zm[v] -= h
+        fd = (tr.evaluate(zp)["cin"] - tr.evaluate(zm)["cin"]) / (2 * h)
+        scale = max(1.0, float(np.max(np.abs(fd))))
+        np.testing.assert_allclose(Ji[:, v], fd, atol=1e-3 * scale)
+
+
 def test_objective_is_continuous_when_the_stop_crosses_a_node(ocp):
     # move the stop through the node at t = 755.6 s of the uniform N=10 grid
     nodes = uniform_grid(0, 850, 10)

@@ -474,7 +474,9 @@ class CVPTranscription:
                     )
                     g[vs] += (fv - base["f"]) / hv
             vals = self._sample_values(iv, X, u, clip, np.repeat(offsets[j][None], len(vs), 0))
-            Ji[row_start[j] : row_start[j + 1], vs] = (
+            # += : a row of an interval after the stop also depends, through the stopping
+            # state, on the variables of the stop's interval (added below or above)
+            Ji[row_start[j] : row_start[j + 1], vs] += (
                 (vals - cin0[row_start[j] : row_start[j + 1]][None]) / hv[:, None]
             ).T
             # clipped rows of later intervals follow the stopping state of interval j_s
@@ -484,7 +486,7 @@ class CVPTranscription:
                     vals_j = self._sample_values(ivj, np.repeat(base["X"][jj], len(vs), 0),
                                                  np.repeat(base["u"][jj], len(vs), 0), clip,
                                                  np.repeat(offsets[jj][None], len(vs), 0))
-                    Ji[row_start[jj] : row_start[jj + 1], vs] = (
+                    Ji[row_start[jj] : row_start[jj + 1], vs] += (
                         (vals_j - cin0[row_start[jj] : row_start[jj + 1]][None]) / hv[:, None]
                     ).T
             if j == M - 1 and ocp.stop is not None:
