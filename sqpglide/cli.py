@@ -10,6 +10,7 @@ import math
 import sys
 
 from .errors import InputError
+from .runs.config import HESSIANS
 
 DEG = math.pi / 180.0
 
@@ -159,8 +160,9 @@ def build_parser() -> argparse.ArgumentParser:
                         "--qp-solver (default), or in cvxpy (same SCP, Clarabel behind cvxpy)")
     r.add_argument("--resume", action="store_true",
                    help="keep the runs whose record in OUT/runs has identical inputs; run the rest")
-    r.add_argument("--hessian", default=None, choices=["bfgs", "block-bfgs", "block-sr1"],
-                   help="quasi-Newton Hessian of the SQP on the CVP runs (default: block-sr1)")
+    r.add_argument("--hessian", default=None, choices=list(HESSIANS),
+                   help="Hessian of the SQP on the CVP runs (default: partitioned-sr1, seeded by "
+                        "finite differences; fd: finite differences at every point)")
     r.add_argument("--no-figures", action="store_true", help="skip the PNG figures")
     r.add_argument("--quiet", action="store_true", help="no progress output")
     r.set_defaults(func=_cmd_reproduce)

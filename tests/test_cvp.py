@@ -97,6 +97,52 @@ def test_cstr_sqp_and_slsqp_agree_and_shooting_variants_agree():
     assert 0.026 < vals.mean() < 0.0275          # Kirk's CSTR: J* ~ 0.027 on t in [0, 0.8]
 
 
+def test_elements_add_up_to_the_jacobian_and_the_sparse_one_equals_it(ocp):
+    nodes = uniform_grid(0, 850, 20)
+    tr = CVPTranscription(ocp, nodes, samples="nodes")
+    z = tr.initial_guess(np.deg2rad(np.full(20, 4.0)))
+    z = z + 1e-3 * np.random.default_rng(0).standard_normal(z.size)
+    g, Je, Ji = tr.jacobian(z)
+    els = tr.elements(z)
+    assert len(els) == tr.M
+    gs, Js = np.zeros_like(g), np.zeros_like(Ji)
+    for e in els:
+        gs[e.variables] += e.grad
+        Js[np.ix_(e.ineq_rows, e.variables)] += e.jac_ineq
+    np.testing.assert_allclose(gs, g, atol=1e-12)
+    np.testing.assert_allclose(Js, Ji, atol=1e-12)
+    Se, Si = tr.sparse_jacobian(z)
+    np.testing.assert_array_equal(Se.toarray(), Je)
+    np.testing.assert_array_equal(Si.toarray(), Ji)
+    assert Se.nnz < 0.1 * Je.size                    # the multiple-shooting sparsity
+
+
+def test_element_pieces_change_only_next_to_a_secant_that_changes_sign(ocp):
+    nodes = uniform_grid(0, 850, 12)
+    tr = CVPTranscription(ocp, nodes, samples="nodes")
+    u = np.deg2rad(np.linspace(5.0, 4.0, 12))
+    p0 = tr.element_pieces(tr.join(u, np.zeros((tr.M - 1, tr.dyn.size))))
+    u2 = u.copy()
+    u2[6] = u[5] + 1e-4          # secant 5 (nodes 5-6) turns positive
+    p1 = tr.element_pieces(tr.join(u2, np.zeros((tr.M - 1, tr.dyn.size))))
+    changed = [j for j in range(tr.M) if p0[j] != p1[j]]
+    assert changed == [4, 5, 6]  # the intervals whose slopes use secant 5
+    linear = CVPTranscription(ocp, nodes, kind="linear", samples="nodes")
+    assert linear.element_pieces(tr.join(u, np.zeros((tr.M - 1, tr.dyn.size)))) == [None] * tr.M
+
+
+def test_cstr_sparse_and_partitioned_give_the_same_optimum():
+    ocp = cstr_ocp()
+    grid = uniform_grid(0, 0.8, 11)
+    ref = solve_cvp(ocp, grid, kind="linear", qp_solver="clarabel", dt_max=0.01, sample_dt=0.01)
+    for opts in ({"sparse": True}, {"hessian": "partitioned-sr1"}, {"hessian": "partitioned-bfgs"},
+                 {"hessian": "fd"}):
+        r = solve_cvp(ocp, grid, kind="linear", qp_solver="clarabel", dt_max=0.01, sample_dt=0.01,
+                      options=opts)
+        assert r.nlp.success, opts
+        assert r.nlp.fun == pytest.approx(ref.nlp.fun, rel=1e-7), opts
+
+
 def test_dense_verification_reports_violations(ocp):
     from sqpglide.verify import dense_verify
     rep = dense_verify(ocp, lambda t: np.full(np.shape(t), 6 * DEG))

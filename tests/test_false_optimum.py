@@ -40,7 +40,8 @@ def test_cvp_reports_the_same_comparison():
     which only the comparison with the re-simulation (stopping at the first crossing) shows."""
     from sqpglide import solve_cvp
     r = solve_cvp(skim_ocp(), np.linspace(0.0, 3.0, 13), kind="linear", u_guess=np.full((13, 1), -0.2),
-                  sample_dt=0.05, dense_window=3.0, dt_max=0.01, dense_dt=1e-3, options={"maxiter": 60})
+                  sample_dt=0.05, dense_window=3.0, dt_max=0.01, dense_dt=1e-3,
+                  options={"maxiter": 60, "hessian": "block-sr1"})   # the path that finds the false point
     v = r.verification
     assert {"objective", "t_f", "objective_nlp", "t_f_nlp", "objective_gap", "t_f_gap", "agrees"} <= set(v)
     assert v["objective_gap"] == pytest.approx(abs(v["objective"] - r.objective) / abs(r.objective))

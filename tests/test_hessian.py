@@ -3,7 +3,8 @@ import numpy as np
 import pytest
 
 import sqpglide as sg
-from sqpglide.sqp.hessian import BlockBFGS, check_blocks, make_hessian
+from sqpglide.sqp.hessian import (BlockBFGS, Element, FiniteDifferenceHessian, PartitionedQN, check_blocks,
+                                  colouring, make_hessian)
 
 
 def _chain(x):
@@ -57,3 +58,107 @@ def test_block_options_are_validated():
         sg.minimize(_chain, np.zeros(2), options={"hessian": "newton"})
     with pytest.raises(ValueError, match="hessian_init"):
         make_hessian("bfgs", 3, init=np.eye(2))
+
+
+# -- overlapping elements: the chained Rosenbrock function ------------------------------------
+N_CHAIN = 8
+
+
+def _chained(x):
+    """sum_i 100 (x_{i+1} - x_i^2)^2 + (1 - x_i)^2: elements over (x_i, x_{i+1}) that overlap."""
+    x = np.asarray(x)
+    return float(np.sum(100.0 * (x[1:] - x[:-1] ** 2) ** 2 + (1.0 - x[:-1]) ** 2))
+
+
+def _chained_grad_of(i, x):
+    a, b = x[i], x[i + 1]
+    return np.array([-400.0 * a * (b - a * a) - 2.0 * (1.0 - a), 200.0 * (b - a * a)])
+
+
+def _chained_elements(x):
+    x = np.asarray(x, dtype=float)
+    none = np.zeros(0, dtype=int)
+    return [Element(np.array([i, i + 1]), _chained_grad_of(i, x), none, np.zeros((0, 2)), none,
+                    np.zeros((0, 2))) for i in range(N_CHAIN - 1)]
+
+
+def _chained_hessian(x):
+    H = np.zeros((N_CHAIN, N_CHAIN))
+    for i in range(N_CHAIN - 1):
+        a, b = x[i], x[i + 1]
+        H[i, i] += 1200.0 * a * a - 400.0 * b + 2.0
+        H[i, i + 1] += -400.0 * a
+        H[i + 1, i] += -400.0 * a
+        H[i + 1, i + 1] += 200.0
+    return H
+
+
+def test_element_gradients_add_up_to_the_gradient():
+    x = np.linspace(-1.0, 1.2, N_CHAIN)
+    g = np.zeros(N_CHAIN)
+    for e in _chained_elements(x):
+        g[e.variables] += e.lagrangian_gradient(np.zeros(0), np.zeros(0))
+    h = 1e-6
+    fd = np.array([(_chained(x + h * np.eye(N_CHAIN)[i]) - _chained(x - h * np.eye(N_CHAIN)[i])) / (2 * h)
+                   for i in range(N_CHAIN)])
+    np.testing.assert_allclose(g, fd, rtol=1e-6, atol=1e-6)
+
+
+@pytest.mark.parametrize("hessian", ["partitioned-sr1", "partitioned-bfgs", "fd"])
+def test_element_hessians_find_the_optimum_with_fewer_iterations_than_dense_bfgs(hessian):
+    x0 = np.full(N_CHAIN, -0.5)
+    jac = _grad
+    dense = sg.minimize(_chained, x0, jac=jac, options={"maxiter": 500})
+    r = sg.minimize(_chained, x0, jac=jac, options={"hessian": hessian, "elements": _chained_elements,
+                                                  "maxiter": 500})
+    assert dense.success and r.success, r.message
+    np.testing.assert_allclose(r.x, np.ones(N_CHAIN), atol=1e-4)
+    assert r.nit < dense.nit
+    assert {h["hessian"] for h in r.history} == {hessian}
+
+
+def _grad(x):
+    g = np.zeros(N_CHAIN)
+    for e in _chained_elements(x):
+        g[e.variables] += e.grad
+    return g
+
+
+def test_the_colouring_separates_the_variables_of_every_element():
+    variables = [np.array([i, i + 1, i + 2]) for i in range(N_CHAIN - 2)]
+    groups = colouring(variables, N_CHAIN)
+    assert sorted(np.concatenate(groups).tolist()) == list(range(N_CHAIN))
+    for v in variables:
+        for g in groups:
+            assert np.intersect1d(v, g).size <= 1
+    assert len(groups) == 3                  # a band of width 3 needs exactly 3 colours
+
+
+def test_the_finite_difference_hessian_matches_the_analytic_one_where_it_is_convex():
+    x = np.linspace(0.8, 1.1, N_CHAIN)
+    H = _chained_hessian(x)
+    assert np.linalg.eigvalsh(H).min() > 0            # no clipping at this point
+    fd = FiniteDifferenceHessian(N_CHAIN, _chained_elements)
+    B = fd.compute(x, _chained_elements(x), np.zeros(0), np.zeros(0))
+    np.testing.assert_allclose(B, H, rtol=1e-3, atol=1e-2)
+    assert fd.evaluations == 2                        # two colours for a band of width 2
+
+
+def test_the_partitioned_matrix_is_positive_definite_after_indefinite_pairs():
+    h = PartitionedQN(N_CHAIN, update="sr1")
+    rng = np.random.default_rng(1)
+    x = rng.normal(size=N_CHAIN)
+    old = _chained_elements(x)
+    for _ in range(4):
+        x_new = x + 0.1 * rng.normal(size=N_CHAIN)
+        new = _chained_elements(x_new)
+        h.update_elements(x_new - x, old, new, np.zeros(0), np.zeros(0))
+        x, old = x_new, new
+    B = h.matrix()
+    assert np.linalg.eigvalsh(B).min() > 0.0
+    assert np.all(B[np.abs(np.subtract.outer(np.arange(N_CHAIN), np.arange(N_CHAIN))) > 1] == 0.0)
+
+
+def test_partitioned_options_are_validated():
+    with pytest.raises(ValueError, match="needs 'elements'"):
+        sg.minimize(_chained, np.zeros(N_CHAIN), options={"hessian": "partitioned-sr1"})

@@ -193,3 +193,29 @@ def test_a_callback_raising_stopiteration_stops_cleanly_with_its_own_status():
     r = sg.minimize(_rosen, np.zeros(3), callback=cb)
     assert r.status == 7 and not r.success and "StopIteration" in r.message
     assert len(calls) == 2 and np.array_equal(r.x, calls[-1])
+
+
+@pytest.mark.parametrize("name", ["hs071", "hs043", "hs035", "hs014", "tank"])
+@pytest.mark.parametrize("backend", ["clarabel", "osqp", "daqp", "quadprog"])
+def test_sparse_jacobians_and_qps_give_the_dense_optimum(name, backend):
+    """options['sparse']: Jacobians and QPs in CSC form (dense-only backends get them dense)."""
+    p = get(name)
+    dense = sg.minimize(**p.kwargs(), qp_solver=backend, options={"qp_fallback": False})
+    r = sg.minimize(**p.kwargs(), qp_solver=backend, options={"qp_fallback": False, "sparse": True})
+    assert solved(p, r), (backend, r.message)
+    np.testing.assert_allclose(r.x, dense.x, atol=1e-6)
+    assert abs(r.nit - dense.nit) <= 2
+
+
+def test_a_sparse_constraint_jacobian_is_taken_as_it_is():
+    import scipy.sparse as sparse
+    seen = []
+
+    def jac(x):
+        J = sparse.csr_matrix(np.array([[2 * x[0], 2 * x[1], 0.0]]))
+        seen.append(J)
+        return J
+    con = {"type": "eq", "fun": lambda x: np.array([x[0] ** 2 + x[1] ** 2 - 1.0]), "jac": jac}
+    r = sg.minimize(lambda x: x[0] + x[1] + x[2] ** 2, np.array([1.0, 0.5, 1.0]), constraints=[con])
+    assert r.success and seen
+    np.testing.assert_allclose(r.x, [-np.sqrt(0.5), -np.sqrt(0.5), 0.0], atol=1e-5)

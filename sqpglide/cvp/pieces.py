@@ -11,8 +11,11 @@ inequalities, the slope formulas extended smoothly beyond it), and at the soluti
 piece rows that are on the boundary.  None: the point is inside a piece, where the NLP is
 smooth, and the SQP's KKT test is the certificate (``"kkt"``).  Otherwise the one-sided test of
 :mod:`sqpglide.sqp.nonsmooth` across those rows with the true PCHIP decides: it holds
-(``"nonsmooth"``: stationary on the kink), or the failing rows are crossed (their branches
-flipped) and the SQP continues from the point on the neighbouring piece.
+(``"nonsmooth"``: stationary on the kink), or the failing row with the steepest one-sided
+descent is crossed (its branch flipped; one row at a time, as an active-set method drops one
+constraint) and the SQP continues from the point on the neighbouring piece.  A piece is
+entered at most once: when every failing row leads back to a visited piece the search stops,
+without a certificate (event ``cycle``).
 """
 from __future__ import annotations
 
@@ -78,7 +81,7 @@ def solve_on_pieces(tr, z0, *, qp_solver: str = "clarabel", options: dict | None
     """
     opts = dict(options or {})
     maxiter = int(opts.get("maxiter", 200))
-    nlp = tr.nlp()
+    nlp = tr.nlp(sparse=bool(opts.get("sparse", False)))
     history, events = [], []
     hess0, cert, nonsmooth = None, None, None
     # exploration: the SQP on PCHIP itself, free to cross pieces, for at most ``explore`` iterations
@@ -86,10 +89,11 @@ def solve_on_pieces(tr, z0, *, qp_solver: str = "clarabel", options: dict | None
                    qp_solver=qp_solver, callback=callback, options={**opts, "maxiter": min(explore, maxiter)})
     nit, nfev, njev = res.nit, res.nfev, res.njev
     history += [{**row, "piece": -1, "kink_event": ""} for row in res.history]
-    z, hess0 = res.x, res.hess
+    z, hess0 = res.x, res.quasi_newton
     branches = tr.natural_branch(z)
     if res.status == 6 or res.status == 7:
         return _pieces_result(res, None, None, events, history, nit, nfev, njev, branches)
+    visited = {_signature(branches)}
     try:
         for piece in range(MAX_PIECES):
             tr.set_branch(branches)
@@ -112,11 +116,12 @@ def solve_on_pieces(tr, z0, *, qp_solver: str = "clarabel", options: dict | None
                     break
                 for c, i in near:
                     branches[c] = branches[c].with_secant(i, 0)
+                visited.add(_signature(branches))
                 z = res.x
                 for c in {c for c, _ in near}:
                     z = _hold(tr, z, c, [i for cc, i in near if cc == c])
                 _event(events, history, nit, piece, "hold", near, progress)
-                hess0 = res.hess
+                hess0 = res.quasi_newton
                 continue
             # one row per secant on the boundary (its sign row; a held secant's second row adds nothing)
             on = np.array([k for k in np.flatnonzero(gap <= ON_BOUNDARY)
@@ -133,21 +138,31 @@ def solve_on_pieces(tr, z0, *, qp_solver: str = "clarabel", options: dict | None
             if nonsmooth["holds"]:
                 cert = "nonsmooth"
                 break
+            # cross one row, the steepest descent first (an active-set step), into a piece not
+            # visited before; when every such piece was visited, the search cycles: stop
+            failing = sorted((r["worst"], k, r) for k, r in zip(on, nonsmooth["rows"]) if not r["passes"])
             crossed = []
-            for k, r in zip(on, nonsmooth["rows"]):
-                if r["passes"]:
-                    continue
+            for _, k, r in failing:
                 c, row = owner[k]
                 i = secant[k]
                 if i is None:
-                    branches[c] = branches[c].flipped(row)
+                    cand = branches[c].flipped(row)
                 else:
                     a = np.zeros(tr.n_var)
                     a[(i + 1) * tr.ocp.n_u + c], a[i * tr.ocp.n_u + c] = 1.0, -1.0
-                    branches[c] = branches[c].with_secant(i, int(np.sign(a @ r["direction"])) or 1)
-                crossed.append((c, row if i is None else i))
+                    cand = branches[c].with_secant(i, int(np.sign(a @ r["direction"])) or 1)
+                trial = list(branches)
+                trial[c] = cand
+                if _signature(trial) not in visited:
+                    branches = trial
+                    crossed.append((c, row if i is None else i))
+                    break
+            if not crossed:
+                _event(events, history, nit, piece, "cycle", [owner[k] for _, k, _ in failing], progress)
+                break
+            visited.add(_signature(branches))
             _event(events, history, nit, piece, "cross", crossed, progress)
-            z, hess0 = res.x, res.hess
+            z, hess0 = res.x, res.quasi_newton
     finally:
         tr.set_branch(None)
     return _pieces_result(res, cert, nonsmooth, events, history, nit, nfev, njev, branches)
@@ -179,6 +194,10 @@ def _stall_watch(callback):
             if abs(f0 - f1) <= STALL_DECREASE * (1 + abs(f1)) and best > 0.5 * s0:
                 raise StopIteration
     return watch
+
+
+def _signature(branches) -> tuple:
+    return tuple((tuple(b.sigma), tuple(b.ends)) for b in branches)
 
 
 def _held(branch) -> list[int]:

@@ -16,9 +16,13 @@ from .pieces import solve_on_pieces
 from .transcription import CVPTranscription
 
 NLP_SOLVERS = ("sqpglide", "slsqp")
-#: the quasi-Newton Hessian of our SQP on CVP NLPs: SR1 per block of the multiple-shooting
-#: structure (one block per node: its control and its shooting state), convexified
-DEFAULT_HESSIAN = "block-sr1"
+#: the quasi-Newton Hessian of our SQP on CVP NLPs: partitioned SR1 over the shooting
+#: intervals (each element: its shooting state and the nodal controls its interpolant reaches),
+#: each element convexified (docs/reproduction.md, "5. Convergence", for the measurements)
+DEFAULT_HESSIAN = "partitioned-sr1"
+#: a partitioned Hessian starts from finite-difference element Hessians (one colour per
+#: Jacobian, at the first accepted point)
+DEFAULT_SEED = "fd"
 
 
 @dataclass
@@ -64,11 +68,14 @@ def solve_cvp(ocp: OCP, nodes, *, kind: str = "pchip", shooting="multiple", u_gu
     The initial guess is ``z0`` (scaled variables) or nodal controls ``u_guess``
     (default: the middle of the control box) with shooting states from one
     forward simulation.  ``nlp_solver``: ``"sqpglide"`` (our SQP with
-    ``qp_solver``) or ``"slsqp"`` (scipy, same NLP).  Our SQP uses the block-SR1 Hessian over
-    :meth:`CVPTranscription.blocks` unless ``options`` names another, and with PCHIP controls
+    ``qp_solver``) or ``"slsqp"`` (scipy, same NLP).  Our SQP uses the partitioned SR1 Hessian
+    over :meth:`CVPTranscription.elements`, seeded with finite-difference element Hessians
+    (``DEFAULT_HESSIAN``, ``DEFAULT_SEED``), unless ``options`` names another (block kinds get
+    :meth:`CVPTranscription.blocks`); ``options={"sparse": True}`` passes the Jacobians as
+    :meth:`CVPTranscription.sparse_jacobian`.  With PCHIP controls
     it solves piece by piece (:func:`sqpglide.cvp.pieces.solve_on_pieces`); its result carries
-    ``certificate`` ("kkt", "nonsmooth" or None; None for SLSQP) and ``hessian`` (block-SR1 for
-    multiple shooting, dense BFGS for single shooting unless ``options`` says otherwise).
+    ``certificate`` ("kkt", "nonsmooth" or None; None for SLSQP) and ``hessian`` (partitioned
+    SR1 for multiple shooting, dense BFGS for single shooting unless ``options`` says otherwise).
     """
     if nlp_solver not in NLP_SOLVERS:
         raise ValueError(f"nlp_solver: choose from {', '.join(NLP_SOLVERS)}, got {nlp_solver!r}")
@@ -81,15 +88,20 @@ def solve_cvp(ocp: OCP, nodes, *, kind: str = "pchip", shooting="multiple", u_gu
             u_guess = np.tile(ocp.default_control(), (tr.nodes.size, 1))
         u_guess = np.asarray(u_guess, dtype=float).reshape(tr.nodes.size, ocp.n_u)
         z0 = tr.initial_guess(u_guess)
-    nlp = tr.nlp()
     opts = dict(options or {})
+    nlp = tr.nlp(sparse=bool(opts.get("sparse", False)) and nlp_solver == "sqpglide")
     t0 = time.perf_counter()
     if nlp_solver == "sqpglide":
         if "hessian" not in opts:
             # single shooting has no state blocks: one dense matrix over the controls
             opts["hessian"] = DEFAULT_HESSIAN if tr.M > 1 else "bfgs"
+        if opts["hessian"].startswith("partitioned") and "hessian_seed" not in opts:
+            opts["hessian_seed"] = DEFAULT_SEED
         if opts["hessian"].startswith("block") and opts.get("blocks") is None:
             opts["blocks"] = tr.blocks()
+        needs_elements = opts["hessian"].startswith("partitioned") or opts["hessian"] == "fd"
+        if needs_elements and opts.get("elements") is None:
+            opts["elements"] = tr.elements
         if kind == "pchip":
             res = solve_on_pieces(tr, z0, qp_solver=qp_solver, options=opts, callback=callback,
                                   progress=progress)

@@ -31,13 +31,26 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
+import scipy.sparse as sp
 
 from ..interpolation import KINDS, branch_rows, hermite_state as _hermite, interpolate, pchip_branch
 from ..ocp import OCP
+from ..sqp.hessian import Element
 
 #: smoothing of "pchip_smooth" relative to a typical secant (control scale over a mean interval):
 #: secants well below it get the centred-secant Hermite slope (smooth), larger ones PCHIP's
 EPS_FACTOR = 0.3
+
+
+def _element(variables, grad, rows, piece=None) -> Element:
+    """One interval's :class:`Element` from its gradient share and its (rows, block) lists."""
+    def stack(parts, k):
+        if not parts:
+            return np.zeros(0, dtype=int), np.zeros((0, k))
+        return np.concatenate([r for r, _ in parts]), np.vstack([b for _, b in parts])
+    eq_rows, jac_eq = stack(rows["eq"], variables.size)
+    ineq_rows, jac_ineq = stack(rows["ineq"], variables.size)
+    return Element(variables, grad, eq_rows, jac_eq, ineq_rows, jac_ineq, piece)
 
 
 def _quad_u(u0, um, u1, s):
@@ -426,6 +439,8 @@ class CVPTranscription:
             for c in range(nd):
                 Je[j * nd + c, self.n_u_vars + j * nd + c] = 1.0
         row_start = np.cumsum([0] + [iv.samples.size * len(self._rows_per_sample) for iv in self.intervals])
+        elements = []
+        pieces = self.element_pieces(z)
         j_s = base["j_s"]
         cin0 = base["cin"]
         offsets = base["offsets"]
@@ -435,10 +450,13 @@ class CVPTranscription:
                 continue
             X, u = results[j]
             hv = h[vs]
+            g_before = g[vs].copy()
+            el = {"eq": [], "ineq": []}
             # continuity row j
             if j < M - 1:
                 dend = (X[:, -1][:, self.dyn] - base["X"][j][0, -1, self.dyn]) / ocp.x_scale[self.dyn]
                 Je[j * nd:(j + 1) * nd, vs] -= (dend / hv[:, None]).T
+                el["eq"].append((np.arange(j * nd, (j + 1) * nd), -(dend / hv[:, None]).T))
             # objective and the stopping state
             if j == j_s and base["stopped"]:
                 _, (tau, t_s, xf, uf) = self._crossing(iv, X, u, require=True)
@@ -476,9 +494,9 @@ class CVPTranscription:
             vals = self._sample_values(iv, X, u, clip, np.repeat(offsets[j][None], len(vs), 0))
             # += : a row of an interval after the stop also depends, through the stopping
             # state, on the variables of the stop's interval (added below or above)
-            Ji[row_start[j] : row_start[j + 1], vs] += (
-                (vals - cin0[row_start[j] : row_start[j + 1]][None]) / hv[:, None]
-            ).T
+            own = ((vals - cin0[row_start[j] : row_start[j + 1]][None]) / hv[:, None]).T
+            Ji[row_start[j] : row_start[j + 1], vs] += own
+            el["ineq"].append((np.arange(row_start[j], row_start[j + 1]), own))
             # clipped rows of later intervals follow the stopping state of interval j_s
             if j == j_s and base["stopped"]:
                 for jj in range(j + 1, M):
@@ -486,26 +504,90 @@ class CVPTranscription:
                     vals_j = self._sample_values(ivj, np.repeat(base["X"][jj], len(vs), 0),
                                                  np.repeat(base["u"][jj], len(vs), 0), clip,
                                                  np.repeat(offsets[jj][None], len(vs), 0))
-                    Ji[row_start[jj] : row_start[jj + 1], vs] += (
-                        (vals_j - cin0[row_start[jj] : row_start[jj + 1]][None]) / hv[:, None]
-                    ).T
+                    later = ((vals_j - cin0[row_start[jj] : row_start[jj + 1]][None]) / hv[:, None]).T
+                    Ji[row_start[jj] : row_start[jj + 1], vs] += later
+                    el["ineq"].append((np.arange(row_start[jj], row_start[jj + 1]), later))
             if j == M - 1 and ocp.stop is not None:
                 dv = -ocp.stop(X[:, -1]) / ocp.stop_scale
                 Ji[-1, vs] = (dv - cin0[-1]) / hv
+                el["ineq"].append((np.array([self.m_ineq - 1]), ((dv - cin0[-1]) / hv)[None]))
+            elements.append(_element(np.asarray(vs), g[vs] - g_before, el, pieces[j]))
         out = (g, Je, Ji)
-        self._cache_jac = (z.copy(), out)
+        self._cache_jac = (z.copy(), out, elements)
         return out
 
+    def element_pieces(self, z) -> list:
+        """Per shooting interval, the PCHIP formulas (Eqs. 4.53-4.57) its interpolant uses at z:
+        the signs of the secants its slopes depend on, and the end branches it reaches (the
+        fixed branch when one is set).  None for the smooth kinds."""
+        if self.kind != "pchip":
+            return [None] * self.M
+        branches = self.branch if self.branch is not None else self.natural_branch(z)
+        N = self.nodes.size
+        out = []
+        for j in range(self.M):
+            a, b = int(self.bidx[j]), int(self.bidx[j + 1])
+            lo, hi = max(0, a - 1), min(N - 1, b + 1)     # secants lo..hi-1 reach its slopes
+            lo = 0 if a == 0 else lo
+            hi = N - 1 if b == N - 1 else hi
+            key = []
+            for br in branches:
+                sec = tuple(br.sigma[lo:hi])
+                ends = (br.ends[0] if a == 0 and br.ends else None,
+                        br.ends[1] if b == N - 1 and br.ends else None)
+                key.append((sec, ends))
+            out.append(tuple(key))
+        return out
+
+    def elements(self, z) -> list:
+        """The element functions of the NLP at z, one per shooting interval
+        (:class:`sqpglide.sqp.hessian.Element`): the variables its integration depends on (its
+        shooting state, the nodal controls its interpolant reaches) and its share of the
+        objective gradient and of the constraint Jacobians.  The shares sum to
+        :meth:`jacobian`, up to the continuity rows' identity part, which is linear."""
+        self.jacobian(z)
+        return self._cache_jac[2]
+
+    def sparse_jacobian(self, z) -> tuple:
+        """(J_eq, J_ineq) as scipy.sparse CSC matrices, assembled from the elements' blocks
+        (:meth:`elements`) and the continuity rows' identity part: the same values as
+        :meth:`jacobian`, with the multiple-shooting sparsity."""
+        els = self.elements(z)
+        nd = self.dyn.size
+        parts = {"eq": ([], [], []), "ineq": ([], [], [])}
+        for e in els:
+            for kind, rows, block in (("eq", e.eq_rows, e.jac_eq), ("ineq", e.ineq_rows, e.jac_ineq)):
+                if rows.size:
+                    r, c = np.meshgrid(rows, e.variables, indexing="ij")
+                    parts[kind][0].append(r.ravel())
+                    parts[kind][1].append(c.ravel())
+                    parts[kind][2].append(block.ravel())
+        if self.m_eq:           # d(continuity_j)/d(S_{j+1}) = I (scaled)
+            k = np.arange(self.m_eq)
+            parts["eq"][0].append(k)
+            parts["eq"][1].append(self.n_u_vars + (k // nd) * nd + k % nd)
+            parts["eq"][2].append(np.ones(k.size))
+        out = []
+        for kind, m in (("eq", self.m_eq), ("ineq", self.m_ineq)):
+            r, c, v = parts[kind]
+            if not r:
+                out.append(sp.csc_matrix((m, self.n_var)))
+                continue
+            out.append(sp.csc_matrix((np.concatenate(v), (np.concatenate(r), np.concatenate(c))),
+                                     shape=(m, self.n_var)))     # duplicates are summed
+        return tuple(out)
+
     # -- NLP in scipy's convention ------------------------------------------------
-    def nlp(self) -> dict:
-        """``fun, jac, bounds, constraints`` for sqpglide.minimize or scipy SLSQP (same inputs)."""
+    def nlp(self, sparse: bool = False) -> dict:
+        """``fun, jac, bounds, constraints`` for sqpglide.minimize or scipy SLSQP (same inputs);
+        ``sparse``: the constraint Jacobians as scipy.sparse CSC (:meth:`sparse_jacobian`)."""
         cons = []
+        jac_eq = (lambda z: self.sparse_jacobian(z)[0]) if sparse else (lambda z: self.jacobian(z)[1])
+        jac_in = (lambda z: self.sparse_jacobian(z)[1]) if sparse else (lambda z: self.jacobian(z)[2])
         if self.m_eq:
-            cons.append({"type": "eq", "fun": lambda z: self.evaluate(z)["ceq"],
-                         "jac": lambda z: self.jacobian(z)[1]})
+            cons.append({"type": "eq", "fun": lambda z: self.evaluate(z)["ceq"], "jac": jac_eq})
         if self.m_ineq:
-            cons.append({"type": "ineq", "fun": lambda z: self.evaluate(z)["cin"],
-                         "jac": lambda z: self.jacobian(z)[2]})
+            cons.append({"type": "ineq", "fun": lambda z: self.evaluate(z)["cin"], "jac": jac_in})
         return {"fun": lambda z: self.evaluate(z)["f"], "jac": lambda z: self.jacobian(z)[0],
                 "bounds": self.bounds(), "constraints": cons}
 

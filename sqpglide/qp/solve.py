@@ -54,6 +54,8 @@ def _attempt(problem: QPProblem, backend: str, settings: dict, initvals):
         P = sp.csc_matrix(P)
         G = None if G is None else sp.csc_matrix(G)
         A = None if A is None else sp.csc_matrix(A)
+    else:             # a dense-only backend gets a sparse problem dense
+        P, G, A = (M.toarray() if sp.issparse(M) else M for M in (P, G, A))
     qp = qpsolvers.Problem(P, problem.q, G, problem.h, A, problem.b, problem.lb, problem.ub)
     t0 = time.perf_counter()
     with warnings.catch_warnings(), _silenced_stdout():

@@ -11,7 +11,7 @@ RUN_NAMES = ("max_de", "uniform_N10", "uniform_N15", "uniform_N20", "nonuniform_
              "nonuniform_N20", "nonuniform_N20_chi400", "collocation", "guidance")
 INTERPOLATIONS = ("pchip", "pchip_smooth", "linear", "constant")
 NLP_SOLVERS = ("sqpglide", "slsqp")
-HESSIANS = ("bfgs", "block-bfgs", "block-sr1")
+HESSIANS = ("bfgs", "block-bfgs", "block-sr1", "partitioned-bfgs", "partitioned-sr1", "fd")
 
 
 #: how the collocation run's SCP states its subproblems: through qpsolvers (the QP backend

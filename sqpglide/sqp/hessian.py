@@ -9,20 +9,47 @@
   (Powell), ``update="sr1"`` uses the symmetric rank-one update per block, convexified by
   clipping the block's eigenvalues at a floor before it enters the QP.
 
+* :class:`PartitionedQN`: the partitioned quasi-Newton update of Griewank and Toint (1982)
+  for a partially separable Lagrangian L = sum_e L_e(P_e x) whose element functions may share
+  variables (the CVP intervals share the nodal controls their PCHIP interpolants reach).  Each
+  element keeps its own small matrix H_e, updated with s_e = P_e s and the difference of the
+  element's own Lagrangian gradient, y_e = grad L_e(x+) - grad L_e(x) at the same
+  multipliers; the QP gets B = sum_e P_e' H_e P_e.  ``update="bfgs"`` damps each element
+  (Powell; B stays positive definite), ``update="sr1"`` keeps the SR1 elements as they are
+  and clips each element's eigenvalues at a floor before the sum (the convexification that
+  keeps the QP convex, per block as in blockSQP; B keeps the element sparsity).  It needs
+  the elements at every accepted point: the ``elements`` option of ``minimize``, a callable
+  x -> list of :class:`Element`.  A step across pieces of a piecewise-smooth element
+  (``Element.piece`` differs) does not update it.
+
+* :class:`FiniteDifferenceHessian` (``"fd"``, for studies): the Hessian of the Lagrangian at
+  every accepted point, by forward differences of the elements' Lagrangian gradients (of the
+  whole gradient when the NLP names no elements).  Variables that share no element are
+  perturbed together (a greedy colouring of the element graph, as in Curtis, Powell and Reid
+  1974), so a CVP Hessian costs about a dozen Jacobians rather than one per variable; its
+  eigenvalues are clipped at a floor before it enters the QP.
+
 Each approximation has ``matrix()`` (what the QP gets), ``update(s, y) -> theta`` (the
-smallest damping factor of the update, 1 = undamped), ``reset()`` and ``name``.
+smallest damping factor of the update, 1 = undamped), ``reset()`` and ``name``; the
+partitioned one is updated by ``update_elements(s, old, new, y_eq, z_in)`` instead, the
+finite-difference one recomputed by ``compute(x, elements, y_eq, z_in)``.
 """
 from __future__ import annotations
+
+from dataclasses import dataclass
 
 import numpy as np
 
 from .bfgs import damped_bfgs, initial_scaling
 
-HESSIANS = ("bfgs", "block-bfgs", "block-sr1")
+HESSIANS = ("bfgs", "block-bfgs", "block-sr1", "partitioned-bfgs", "partitioned-sr1", "fd")
 #: eigenvalue floor of a convexified SR1 block, relative to the block's largest eigenvalue
 SR1_FLOOR = 1e-4
 #: SR1 skip rule: update only when |s'(y - Bs)| >= SR1_SKIP ||s|| ||y - Bs||
 SR1_SKIP = 1e-8
+#: a partitioned element is not updated when its step ||s_e||_inf is below this: with
+#: finite-difference gradients (step 1e-7) its y_e would be mostly noise
+QN_MIN_STEP = 0.0
 
 
 class DenseBFGS:
@@ -87,9 +114,7 @@ class BlockBFGS:
 
     @staticmethod
     def _convex(H):
-        w, V = np.linalg.eigh(0.5 * (H + H.T))
-        floor = SR1_FLOOR * max(float(np.max(np.abs(w))), 1e-12)
-        return (V * np.maximum(np.abs(w), floor)) @ V.T
+        return convexified(H)
 
     def update(self, s, y) -> float:
         theta_min = 1.0
@@ -123,11 +148,231 @@ class BlockBFGS:
         self.scaled = [False] * len(self.blocks)
 
 
+@dataclass
+class Element:
+    """One element function of a partially separable NLP, with its share of the derivatives.
+
+    ``variables`` (k,): the indices of x it depends on; ``grad`` (k,): its share of grad f;
+    ``eq_rows``/``ineq_rows``: the rows of the stacked c_E / c_I (the order of ``minimize``'s
+    constraints) it contributes to, and ``jac_eq``/``jac_ineq`` (rows, k): its share of their
+    Jacobians.  Shares of different elements add up to the NLP's derivatives (linear parts,
+    which carry no curvature, may be left out).  ``piece`` names the smooth piece of a piecewise
+    smooth element at this point (any comparable value): a partitioned update does not learn
+    from a step across pieces (the gradient jumps there; the curvature on either side is
+    kept).
+    """
+    variables: np.ndarray
+    grad: np.ndarray
+    eq_rows: np.ndarray
+    jac_eq: np.ndarray
+    ineq_rows: np.ndarray
+    jac_ineq: np.ndarray
+    piece: object = None     # the smooth piece it was evaluated on (None: smooth everywhere)
+
+    def lagrangian_gradient(self, y_eq, z_in) -> np.ndarray:
+        """Its share of grad f + J_E'y - J_I'z (the SQP's QP multipliers y, z)."""
+        out = np.array(self.grad, dtype=float)
+        if self.eq_rows.size:
+            out = out + self.jac_eq.T @ y_eq[self.eq_rows]
+        if self.ineq_rows.size:
+            out = out - self.jac_ineq.T @ z_in[self.ineq_rows]
+        return out
+
+
+def convexified(H, floor_rel: float = SR1_FLOOR):
+    """H with its eigenvalues replaced by max(|w|, floor_rel max|w|) (symmetric part)."""
+    w, V = np.linalg.eigh(0.5 * (H + H.T))
+    floor = floor_rel * max(float(np.max(np.abs(w), initial=0.0)), 1e-12)
+    return (V * np.maximum(np.abs(w), floor)) @ V.T
+
+
+class PartitionedQN:
+    """Partitioned quasi-Newton matrix over overlapping elements (module docstring)."""
+
+    def __init__(self, n: int, damping: float = 0.2, update: str = "sr1", min_step: float = QN_MIN_STEP):
+        if update not in ("bfgs", "sr1"):
+            raise ValueError(f"update: 'bfgs' or 'sr1', got {update!r}")
+        self.n, self.damping, self.kind, self.min_step = n, damping, update, min_step
+        self.name = f"partitioned-{update}"
+        self.variables: list[np.ndarray] | None = None
+        self.H: list[np.ndarray] = []
+        self.scaled: list[bool] = []
+        self.skipped_across = 0       # element updates skipped because the step crossed pieces
+
+    def _layout(self, elements):
+        """Fix the element variables at the first update (they must stay the same)."""
+        vs = [np.asarray(e.variables, dtype=int) for e in elements]
+        if self.variables is None:
+            for i, v in enumerate(vs):
+                if v.size == 0 or v.min() < 0 or v.max() >= self.n:
+                    raise ValueError(f"elements[{i}]: variables must lie in [0, {self.n})")
+            self.variables = vs
+            self.H = [np.eye(v.size) for v in vs]
+            self.scaled = [False] * len(vs)
+        elif len(vs) != len(self.variables) or any(
+                a.size != b.size or np.any(a != b) for a, b in zip(vs, self.variables)):
+            raise ValueError("elements: the element variables changed between iterations")
+
+    def matrix(self) -> np.ndarray:
+        B = np.zeros((self.n, self.n))
+        if self.variables is None:
+            return np.eye(self.n)
+        for v, H in zip(self.variables, self.H):
+            B[np.ix_(v, v)] += convexified(H) if self.kind == "sr1" else H
+        covered = np.zeros(self.n, dtype=bool)
+        for v in self.variables:
+            covered[v] = True
+        B[~covered, ~covered] = 1.0          # variables no element depends on: linear
+        return B
+
+    def update(self, s, y) -> float:
+        raise TypeError("partitioned quasi-Newton: use update_elements (it needs the elements)")
+
+    def seed(self, elements, H) -> None:
+        """Set the element matrices (e.g. finite-difference Hessians) in place of the updates so far."""
+        self._layout(elements)
+        # BFGS needs positive definite elements to stay so; SR1 elements are clipped in matrix()
+        self.H = [convexified(h) if self.kind == "bfgs" else np.array(h, dtype=float) for h in H]
+        self.scaled = [True] * len(self.H)
+
+    def update_elements(self, s, old, new, y_eq, z_in) -> float:
+        """Update every element with its own step and Lagrangian gradient difference."""
+        self._layout(old)
+        theta_min = 1.0
+        for i, (v, eo, en) in enumerate(zip(self.variables, old, new)):
+            if en.piece != eo.piece:
+                self.skipped_across += 1        # the gradient jumps across a kink: no curvature
+                continue
+            se = s[v]
+            if float(np.max(np.abs(se))) <= self.min_step:
+                continue
+            ye = en.lagrangian_gradient(y_eq, z_in) - eo.lagrangian_gradient(y_eq, z_in)
+            if not self.scaled[i]:
+                sy = float(se @ ye)
+                if sy > 0:
+                    self.H[i] = np.eye(v.size) * initial_scaling(se, ye)
+                    self.scaled[i] = True
+            if self.kind == "bfgs":
+                self.H[i], theta = damped_bfgs(self.H[i], se, ye, self.damping)
+                theta_min = min(theta_min, theta)
+            else:
+                r = ye - self.H[i] @ se
+                den = float(se @ r)
+                if abs(den) >= SR1_SKIP * np.linalg.norm(se) * np.linalg.norm(r) and abs(den) > 1e-300:
+                    self.H[i] = self.H[i] + np.outer(r, r) / den
+        return theta_min
+
+    def start_from(self, B0):
+        """Continue from another partitioned approximation's elements; a matrix (a sum does not
+        split back into elements) leaves the identity start."""
+        if isinstance(B0, PartitionedQN):
+            self.variables = None if B0.variables is None else [v.copy() for v in B0.variables]
+            self.H = [H.copy() for H in B0.H]
+            self.scaled = list(B0.scaled)
+
+    def reset(self):
+        if self.variables is not None:
+            self.H = [np.eye(v.size) for v in self.variables]
+            self.scaled = [False] * len(self.variables)
+
+
+#: forward-difference step of the "fd" Hessian (relative to max(1, |x_i|))
+FD_HESSIAN_STEP = 1e-4
+
+
+def colouring(variables, n: int) -> list[np.ndarray]:
+    """Groups of variables no two of which share an element (greedy, in index order)."""
+    members = [[] for _ in range(n)]
+    for e, v in enumerate(variables):
+        for i in v:
+            members[i].append(e)
+    colour = np.full(n, -1)
+    used_in = [set() for _ in variables]          # colours present in each element
+    for i in range(n):
+        if not members[i]:
+            continue
+        taken = set().union(*(used_in[e] for e in members[i]))
+        c = 0
+        while c in taken:
+            c += 1
+        colour[i] = c
+        for e in members[i]:
+            used_in[e].add(c)
+    return [np.flatnonzero(colour == c) for c in range(int(colour.max()) + 1)] if colour.max() >= 0 else []
+
+
+class FiniteDifferenceHessian:
+    """The Hessian of the Lagrangian by coloured forward differences of element gradients."""
+    name = "fd"
+
+    def __init__(self, n: int, elements, lb=None, ub=None, step: float = FD_HESSIAN_STEP):
+        self.n, self.elements, self.step = n, elements, step
+        self.lb = np.full(n, -np.inf) if lb is None else np.asarray(lb, dtype=float)
+        self.ub = np.full(n, np.inf) if ub is None else np.asarray(ub, dtype=float)
+        self.B = np.eye(n)
+        self.groups = None
+        self.evaluations = 0           # element evaluations (Jacobians) spent on Hessians
+
+    def matrix(self) -> np.ndarray:
+        return self.B
+
+    def update(self, s, y) -> float:
+        raise TypeError("finite-difference Hessian: use update_elements")
+
+    def element_hessians(self, x, base, y_eq, z_in) -> list[np.ndarray]:
+        """The elements' Lagrangian Hessians at x (symmetrized), from ``base`` (the elements at
+        x) and one element evaluation per colour."""
+        variables = [np.asarray(e.variables, dtype=int) for e in base]
+        if self.groups is None:
+            self.groups = colouring(variables, self.n)
+        g0 = [e.lagrangian_gradient(y_eq, z_in) for e in base]
+        H = [np.zeros((v.size, v.size)) for v in variables]
+        where = [{int(i): k for k, i in enumerate(v)} for v in variables]
+        for group in self.groups:
+            h = self.step * np.maximum(1.0, np.abs(x[group]))
+            h = np.where(x[group] + h > self.ub[group], -h, h)      # stay inside the bounds
+            xp = x.copy()
+            xp[group] += h
+            pert = self.elements(xp)
+            self.evaluations += 1
+            step_of = dict(zip(group.tolist(), h))
+            for e, (v, el) in enumerate(zip(variables, pert)):
+                hit = [i for i in where[e] if i in step_of]
+                if not hit:
+                    continue
+                i = hit[0]                                # the colouring leaves at most one
+                H[e][:, where[e][i]] = (el.lagrangian_gradient(y_eq, z_in) - g0[e]) / step_of[i]
+        return [0.5 * (He + He.T) for He in H]
+
+    def compute(self, x, base, y_eq, z_in) -> np.ndarray:
+        """B at x from the elements ``base`` at x and the multipliers (y_eq, z_in)."""
+        variables = [np.asarray(e.variables, dtype=int) for e in base]
+        H = self.element_hessians(x, base, y_eq, z_in)
+        B = np.zeros((self.n, self.n))
+        for v, He in zip(variables, H):
+            B[np.ix_(v, v)] += He
+        covered = np.zeros(self.n, dtype=bool)
+        for v in variables:
+            covered[v] = True
+        B[~covered, ~covered] = 1.0
+        self.B = convexified(B)
+        return self.B
+
+    def reset(self):
+        """A multiple of the identity until the next point (after a failed line search)."""
+        tr = np.trace(self.B)
+        self.B = np.eye(self.n) * (tr / self.n if np.isfinite(tr) and tr > 0 else 1.0)
+
+    def start_from(self, B0):
+        pass
+
+
 def make_hessian(kind: str, n: int, blocks=None, damping: float = 0.2, init=None):
     """The approximation named ``kind`` (see ``HESSIANS``); block kinds need ``blocks``.
 
-    ``init``: an (n, n) matrix to start from (e.g. the ``hess`` of an earlier result); block
-    kinds take its diagonal blocks.
+    ``init``: an (n, n) matrix to start from (e.g. the ``hess`` of an earlier result; block
+    kinds take its diagonal blocks), or an earlier result's ``quasi_newton`` (a partitioned
+    approximation continues from its elements; other kinds take its matrix).
     """
     if kind == "bfgs":
         h = DenseBFGS(n, damping)
@@ -135,8 +380,17 @@ def make_hessian(kind: str, n: int, blocks=None, damping: float = 0.2, init=None
         if blocks is None:
             raise ValueError(f"options: hessian '{kind}' needs 'blocks' (a partition of the variables)")
         h = BlockBFGS(n, blocks, damping, update=kind.split("-")[1])
+    elif kind in ("partitioned-bfgs", "partitioned-sr1"):
+        h = PartitionedQN(n, damping, update=kind.split("-")[1])
+    elif kind == "fd":
+        return FiniteDifferenceHessian(n, None)
     else:
         raise ValueError(f"options: unknown hessian {kind!r} (choose from {', '.join(HESSIANS)})")
+    if hasattr(init, "matrix"):        # an earlier approximation: its state, or its matrix
+        if isinstance(init, PartitionedQN) and isinstance(h, PartitionedQN):
+            h.start_from(init)
+            return h
+        init = init.matrix()
     if init is not None:
         init = np.asarray(init, dtype=float)
         if init.shape != (n, n) or not np.all(np.isfinite(init)):

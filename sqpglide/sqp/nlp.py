@@ -20,6 +20,7 @@ from dataclasses import dataclass, field
 from typing import Callable
 
 import numpy as np
+import scipy.sparse as sp
 from scipy.optimize import Bounds
 
 EPS = np.finfo(float).eps
@@ -103,6 +104,7 @@ class NLP:
     n: int
     fd: str = "forward"
     batch: Callable | None = None
+    sparse: bool = False          # constraint Jacobians as scipy.sparse CSC matrices
     nfev: int = 0
     njev: int = 0
     ncev: int = 0
@@ -205,8 +207,12 @@ class NLP:
             for c in self.cons:
                 if c.kind != kind:
                     continue
-                if c.jac is not None:
-                    J = np.atleast_2d(np.asarray(c.jac(x, *c.args), dtype=float))
+                if c.jac is not None and sp.issparse(J := c.jac(x, *c.args)):
+                    if J.shape != (c.m, n):
+                        raise ValueError(f"constraint jac: must return shape ({c.m}, {n}), got {J.shape}")
+                    J = sp.csr_matrix(J, dtype=float)
+                elif c.jac is not None:
+                    J = np.atleast_2d(np.asarray(J, dtype=float))
                     if J.shape != (c.m, n):
                         J = J.reshape(c.m, n) if J.size == c.m * n else J
                     if J.shape != (c.m, n):
@@ -222,7 +228,11 @@ class NLP:
                     )
                 blocks.append(J)
                 row += c.m
-            out[kind] = np.vstack(blocks) if blocks else np.zeros((0, n))
+            if self.sparse or any(sp.issparse(J) for J in blocks):
+                out[kind] = (sp.vstack([sp.csr_matrix(J) for J in blocks], format="csc") if blocks
+                             else sp.csc_matrix((0, n)))
+            else:
+                out[kind] = np.vstack(blocks) if blocks else np.zeros((0, n))
         return g, out["eq"], out["ineq"]
 
     def _fd(self, func, x, v0) -> np.ndarray:
@@ -267,7 +277,8 @@ def build_nlp(fun, x0, jac=None, bounds=None, constraints=(), args=(), options=N
         raise ValueError("options['batch']: must be callable X (k, n) -> (f, c_eq, c_ineq)")
     nlp = NLP(fun=fun, grad_fun=grad_fun, fun_returns_grad=returns_grad,
               args=tuple(args) if isinstance(args, (list, tuple)) else (args,),
-              cons=_constraints(constraints), lb=lb, ub=ub, n=n, fd=fd, batch=batch)
+              cons=_constraints(constraints), lb=lb, ub=ub, n=n, fd=fd, batch=batch,
+              sparse=bool(options.get("sparse", False)))
     x0 = np.clip(x0, lb, ub)
     for i, c in enumerate(nlp.cons):
         v = np.atleast_1d(np.asarray(c.fun(x0, *c.args), dtype=float))

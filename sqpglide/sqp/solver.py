@@ -24,11 +24,12 @@ import time
 from dataclasses import dataclass
 
 import numpy as np
+import scipy.sparse as sp
 from scipy.optimize import OptimizeResult
 
 from ..qp import QPProblem, solve_qp
 from ..qp.backends import spec
-from .hessian import make_hessian
+from .hessian import Element, FiniteDifferenceHessian, make_hessian
 from .history import HEADER, IterationRecord, format_record
 from .merit import l1_violation, max_violation, merit, update_penalty
 from .nlp import build_nlp
@@ -49,9 +50,15 @@ DEFAULTS = {
     "qp_fallback": True,     # on a failed QP check, retry and try other backends
     "qp_tol": 1e-7,          # scaled residual a QP answer must meet
     "elastic_penalty": None, # initial weight of the elastic slacks (default 100 max(1, |grad f|))
-    "hessian": "bfgs",       # 'bfgs' (dense), 'block-bfgs' or 'block-sr1' (needs 'blocks')
+    "hessian": "bfgs",       # 'bfgs' (dense), 'block-bfgs'/'block-sr1' (need 'blocks'),
+                             # 'partitioned-bfgs'/'partitioned-sr1' (need 'elements')
     "blocks": None,          # disjoint variable index blocks of a block-diagonal Hessian
-    "hessian_init": None,    # (n, n) matrix to start the quasi-Newton approximation from
+    "elements": None,        # x -> list of hessian.Element (partially separable NLPs)
+    "hessian_init": None,    # (n, n) matrix, or an earlier result's quasi_newton, to start from
+    "hessian_seed": None,    # 'fd': a partitioned approximation takes finite-difference element
+                             # Hessians at its first accepted point instead of the first update
+    "sparse": False,         # Jacobians and QP matrices as scipy.sparse CSC (dense-only QP
+                             # backends get them dense); on by itself when a jac is sparse
 }
 
 STATUS = {0: "Optimization terminated successfully (KKT conditions satisfied)",
@@ -64,7 +71,13 @@ STATUS = {0: "Optimization terminated successfully (KKT conditions satisfied)",
           7: "Stopped by the callback (StopIteration)"}
 
 
+def _sparse(*mats) -> bool:
+    return any(sp.issparse(M) for M in mats)
+
+
 def _qp(B, g, ce, Je, ci, Ji, lo, hi) -> QPProblem:
+    if _sparse(Je, Ji):
+        B = sp.csc_matrix(B)
     return QPProblem(P=B, q=g, G=-Ji if Ji.shape[0] else None, h=ci if Ji.shape[0] else None,
                      A=Je if Je.shape[0] else None, b=-ce if Je.shape[0] else None,
                      lb=lo if np.any(np.isfinite(lo)) else None, ub=hi if np.any(np.isfinite(hi)) else None)
@@ -80,6 +93,8 @@ def _elastic_qp(B, g, ce, Je, ci, Ji, lo, hi, rho, relax=None) -> QPProblem:
     relax = np.ones(mi, dtype=bool) if relax is None else np.asarray(relax, dtype=bool)
     ms = int(relax.sum())
     N = n + 2 * me + ms
+    if _sparse(Je, Ji):
+        return _elastic_qp_sparse(B, g, ce, Je, ci, Ji, lo, hi, rho, relax)
     P = np.zeros((N, N))
     P[:n, :n] = B
     P[n:, n:] = 1e-8 * np.eye(N - n)
@@ -89,6 +104,25 @@ def _elastic_qp(B, g, ce, Je, ci, Ji, lo, hi, rho, relax=None) -> QPProblem:
         S = np.zeros((mi, ms))
         S[np.flatnonzero(relax), np.arange(ms)] = -1.0
         G = np.hstack([-Ji, np.zeros((mi, 2 * me)), S])
+    else:
+        G = None
+    lb = np.concatenate([lo, np.zeros(N - n)])
+    ub = np.concatenate([hi, np.full(N - n, np.inf)])
+    return QPProblem(P=P, q=q, G=G, h=ci if mi else None, A=A, b=-ce if me else None, lb=lb, ub=ub)
+
+
+def _elastic_qp_sparse(B, g, ce, Je, ci, Ji, lo, hi, rho, relax) -> QPProblem:
+    """:func:`_elastic_qp` with scipy.sparse blocks (same variables and rows)."""
+    n, me, mi = g.size, ce.size, ci.size
+    ms = int(relax.sum())
+    N = n + 2 * me + ms
+    P = sp.block_diag([sp.csc_matrix(B), 1e-8 * sp.identity(N - n)], format="csc")
+    q = np.concatenate([g, np.full(N - n, rho)])
+    A = (sp.hstack([Je, -sp.identity(me), sp.identity(me), sp.csc_matrix((me, ms))], format="csc")
+         if me else None)
+    if mi:
+        S = sp.csc_matrix((-np.ones(ms), (np.flatnonzero(relax), np.arange(ms))), shape=(mi, ms))
+        G = sp.hstack([-Ji, sp.csc_matrix((mi, 2 * me)), S], format="csc")
     else:
         G = None
     lb = np.concatenate([lo, np.zeros(N - n)])
@@ -136,8 +170,12 @@ class Iterate:
     Je: np.ndarray | None = None
     Ji: np.ndarray | None = None
 
-    def with_derivatives(self, nlp) -> "Iterate":
+    elements: list | None = None
+
+    def with_derivatives(self, nlp, elements=None) -> "Iterate":
         self.g, self.Je, self.Ji = nlp.derivatives(self.x, self.f, self.ce, self.ci)
+        if elements is not None:
+            self.elements = elements(self.x)
         return self
 
 
@@ -265,7 +303,17 @@ def _line_search(nlp, it: Iterate, d, D, B, mu, lo, hi, qp_solver, opts, maxfev,
 
 
 def _quasi_newton_update(hess, it: Iterate, new: Iterate, y, z) -> float:
-    """Update ``hess`` with the step and the Lagrangian gradient difference (same multipliers)."""
+    """Update ``hess`` with the step and the Lagrangian gradient difference (same multipliers);
+    a partitioned approximation takes each element's own difference."""
+    if hasattr(hess, "compute"):
+        hess.compute(new.x, new.elements, y, z)
+        return 1.0
+    if getattr(hess, "seeder", None) is not None:
+        seeder, hess.seeder = hess.seeder, None
+        hess.seed(new.elements, seeder.element_hessians(new.x, new.elements, y, z))
+        return 1.0
+    if hasattr(hess, "update_elements"):
+        return hess.update_elements(new.x - it.x, it.elements, new.elements, y, z)
     me, mi = it.ce.size, it.ci.size
     lag = lambda p: p.g + (p.Je.T @ y if me else 0.0) - (p.Ji.T @ z if mi else 0.0)
     return hess.update(new.x - it.x, lag(new) - lag(it))
@@ -308,12 +356,32 @@ def _multipliers(nlp, y, z, zb) -> dict:
     return mult
 
 
-def _start(nlp, x) -> Iterate:
+def _elements_of(hess, opts, nlp):
+    """The element callable the Hessian approximation needs (None for the others); the
+    finite-difference Hessian without ``elements`` takes the whole NLP as one element."""
+    if hasattr(hess, "compute"):
+        if opts["elements"] is not None:
+            return opts["elements"]
+
+        def whole(x):
+            f, ce, ci = nlp.f(x), nlp.c_eq(x), nlp.c_ineq(x)
+            g, Je, Ji = nlp.derivatives(x, f, ce, ci)
+            return [Element(np.arange(nlp.n), g, np.arange(ce.size), Je, np.arange(ci.size), Ji)]
+        return whole
+    if hasattr(hess, "update_elements"):
+        if not callable(opts["elements"]):
+            raise ValueError(f"options: hessian '{opts['hessian']}' needs 'elements' (x -> list of Element)")
+        return opts["elements"]
+    return None
+
+
+def _start(nlp, x, elements=None) -> Iterate:
     it = _evaluate(nlp, x)
     if not np.isfinite(it.f):
         raise ValueError("fun: non-finite value at x0")
-    it.with_derivatives(nlp)
-    if not (np.all(np.isfinite(it.g)) and np.all(np.isfinite(it.Je)) and np.all(np.isfinite(it.Ji))):
+    it.with_derivatives(nlp, elements)
+    finite = lambda J: np.all(np.isfinite(J.data if sp.issparse(J) else J))
+    if not (np.all(np.isfinite(it.g)) and finite(it.Je) and finite(it.Ji)):
         raise ValueError("jac: non-finite derivatives at x0")
     return it
 
@@ -330,7 +398,8 @@ def minimize(fun, x0, jac=None, bounds=None, constraints=(), qp_solver: str = "o
     accepted step; returning True stops (status 6), raising ``StopIteration`` stops (status 7).
 
     Returns an ``OptimizeResult`` with ``x, fun, jac, success, status, message,
-    nit, nfev, njev, maxcv, kkt, multipliers, history, hess`` where the
+    nit, nfev, njev, maxcv, kkt, multipliers, history, hess, quasi_newton`` (the
+    approximation itself, to start another solve from with ``hessian_init``) where the
     multipliers satisfy grad f = J_E' l_eq + J_I' l_ineq + l_lower - l_upper,
     l_ineq, l_lower, l_upper >= 0.
     """
@@ -344,10 +413,20 @@ def minimize(fun, x0, jac=None, bounds=None, constraints=(), qp_solver: str = "o
     n = nlp.n
     maxfev = opts["maxfev"] or 200 * (n + 1) + 1000
     t_start = time.perf_counter()
-    it = _start(nlp, x)
-    me, mi = it.ce.size, it.ci.size
-
     hess = make_hessian(opts["hessian"], n, opts["blocks"], opts["damping"], opts["hessian_init"])
+    elements = _elements_of(hess, opts, nlp)
+    it = _start(nlp, x, elements)
+    me, mi = it.ce.size, it.ci.size
+    if hasattr(hess, "compute"):
+        hess.lb, hess.ub, hess.elements = nlp.lb, nlp.ub, elements
+        hess.compute(it.x, it.elements, np.zeros(me), np.zeros(mi))
+    hess.seeder = None
+    if opts["hessian_seed"] is not None:
+        if opts["hessian_seed"] != "fd" or not hasattr(hess, "seed"):
+            raise ValueError("options: hessian_seed 'fd' is for the partitioned hessians")
+        if hess.variables is None:        # not continued from an earlier approximation
+            hess.seeder = FiniteDifferenceHessian(n, elements, nlp.lb, nlp.ub)
+
     B = hess.matrix()
     rho_el = opts["elastic_penalty"] or 100.0 * max(1.0, float(np.max(np.abs(it.g), initial=0.0)))
     mu = None
@@ -431,7 +510,7 @@ def minimize(fun, x0, jac=None, bounds=None, constraints=(), qp_solver: str = "o
             history.append(IterationRecord(**rec))
             break
         just_reset = False
-        new = ls.accepted.with_derivatives(nlp)
+        new = ls.accepted.with_derivatives(nlp, elements)
         theta = _quasi_newton_update(hess, it, new, y, z)
         B = hess.matrix()
         rec.update(step=float(np.max(np.abs(new.x - it.x)) / d_norm) if d_norm > 0 else 0.0,
@@ -447,7 +526,9 @@ def minimize(fun, x0, jac=None, bounds=None, constraints=(), qp_solver: str = "o
         if nlp.nfev >= maxfev:
             status = 2
             break
-    return _result(it, nlp, status, precision_limit, y, z, zb, kkt, history, B, qp_solver, t_start, opts)
+    res = _result(it, nlp, status, precision_limit, y, z, zb, kkt, history, B, qp_solver, t_start, opts)
+    res.quasi_newton = hess
+    return res
 
 
 def _result(it: Iterate, nlp, status, precision_limit, y, z, zb, kkt, history, B, qp_solver, t_start,
