@@ -80,6 +80,22 @@ class DenseBFGS:
         self.B = np.eye(self.n) * (tr / self.n if np.isfinite(tr) else 1.0)
 
 
+def update_block(H, scaled: bool, s, y, kind: str, damping: float):
+    """One block's (or element's) update: (H+, scaled+, theta).  Before its first update with
+    s'y > 0 the block is rescaled to y'y/s'y I; then damped BFGS (Powell) or SR1 with the skip
+    rule |s'r| >= SR1_SKIP ||s|| ||r||, r = y - Hs."""
+    if not scaled and float(s @ y) > 0:
+        H, scaled = np.eye(s.size) * initial_scaling(s, y), True
+    if kind == "bfgs":
+        H, theta = damped_bfgs(H, s, y, damping)
+        return H, scaled, theta
+    r = y - H @ s
+    den = float(s @ r)
+    if abs(den) >= SR1_SKIP * np.linalg.norm(s) * np.linalg.norm(r) and abs(den) > 1e-300:
+        H = H + np.outer(r, r) / den
+    return H, scaled, 1.0
+
+
 def check_blocks(blocks, n: int) -> list[np.ndarray]:
     """Validate a partition of range(n) into disjoint index blocks."""
     out = [np.asarray(b, dtype=int).ravel() for b in blocks]
@@ -122,19 +138,9 @@ class BlockBFGS:
             sb, yb = s[b], y[b]
             if float(sb @ sb) <= 1e-300:
                 continue
-            if not self.scaled[i]:
-                sy = float(sb @ yb)
-                if sy > 0:
-                    self.H[i] = np.eye(b.size) * initial_scaling(sb, yb)
-                    self.scaled[i] = True
-            if self.kind == "bfgs":
-                self.H[i], theta = damped_bfgs(self.H[i], sb, yb, self.damping)
-                theta_min = min(theta_min, theta)
-            else:
-                r = yb - self.H[i] @ sb
-                den = float(sb @ r)
-                if abs(den) >= SR1_SKIP * np.linalg.norm(sb) * np.linalg.norm(r) and abs(den) > 1e-300:
-                    self.H[i] = self.H[i] + np.outer(r, r) / den
+            self.H[i], self.scaled[i], theta = update_block(self.H[i], self.scaled[i], sb, yb, self.kind,
+                                                            self.damping)
+            theta_min = min(theta_min, theta)
         return theta_min
 
     def start_from(self, B0):
@@ -247,19 +253,9 @@ class PartitionedQN:
             if float(np.max(np.abs(se))) <= self.min_step:
                 continue
             ye = en.lagrangian_gradient(y_eq, z_in) - eo.lagrangian_gradient(y_eq, z_in)
-            if not self.scaled[i]:
-                sy = float(se @ ye)
-                if sy > 0:
-                    self.H[i] = np.eye(v.size) * initial_scaling(se, ye)
-                    self.scaled[i] = True
-            if self.kind == "bfgs":
-                self.H[i], theta = damped_bfgs(self.H[i], se, ye, self.damping)
-                theta_min = min(theta_min, theta)
-            else:
-                r = ye - self.H[i] @ se
-                den = float(se @ r)
-                if abs(den) >= SR1_SKIP * np.linalg.norm(se) * np.linalg.norm(r) and abs(den) > 1e-300:
-                    self.H[i] = self.H[i] + np.outer(r, r) / den
+            self.H[i], self.scaled[i], theta = update_block(self.H[i], self.scaled[i], se, ye, self.kind,
+                                                            self.damping)
+            theta_min = min(theta_min, theta)
         return theta_min
 
     def start_from(self, B0):
