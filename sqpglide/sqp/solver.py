@@ -87,44 +87,28 @@ def _elastic_qp(B, g, ce, Je, ci, Ji, lo, hi, rho, relax=None) -> QPProblem:
     """Relaxed QP: c_E + J_E d = v - w, c_I + J_I d + s >= 0 (rows in ``relax``), v, w, s >= 0.
 
     ``relax`` (a boolean mask over the inequalities; default all) limits the
-    slacks to the rows that need them, which keeps large QPs small.
+    slacks to the rows that need them, which keeps large QPs small.  Sparse Jacobians give
+    a sparse QP, with the same variables and rows.
     """
     n, me, mi = g.size, ce.size, ci.size
     relax = np.ones(mi, dtype=bool) if relax is None else np.asarray(relax, dtype=bool)
     ms = int(relax.sum())
     N = n + 2 * me + ms
     if _sparse(Je, Ji):
-        return _elastic_qp_sparse(B, g, ce, Je, ci, Ji, lo, hi, rho, relax)
-    P = np.zeros((N, N))
-    P[:n, :n] = B
-    P[n:, n:] = 1e-8 * np.eye(N - n)
-    q = np.concatenate([g, np.full(N - n, rho)])
-    A = np.hstack([Je, -np.eye(me), np.eye(me), np.zeros((me, ms))]) if me else None
-    if mi:
+        eye, zeros = (lambda k: sp.identity(k, format="csc")), (lambda r, c: sp.csc_matrix((r, c)))
+        hstack = lambda blocks: sp.hstack(blocks, format="csc")
+        P = sp.block_diag([sp.csc_matrix(B), 1e-8 * eye(N - n)], format="csc")
+        S = sp.csc_matrix((-np.ones(ms), (np.flatnonzero(relax), np.arange(ms))), shape=(mi, ms))
+    else:
+        eye, zeros, hstack = np.eye, (lambda r, c: np.zeros((r, c))), np.hstack
+        P = np.zeros((N, N))
+        P[:n, :n] = B
+        P[n:, n:] = 1e-8 * np.eye(N - n)
         S = np.zeros((mi, ms))
         S[np.flatnonzero(relax), np.arange(ms)] = -1.0
-        G = np.hstack([-Ji, np.zeros((mi, 2 * me)), S])
-    else:
-        G = None
-    lb = np.concatenate([lo, np.zeros(N - n)])
-    ub = np.concatenate([hi, np.full(N - n, np.inf)])
-    return QPProblem(P=P, q=q, G=G, h=ci if mi else None, A=A, b=-ce if me else None, lb=lb, ub=ub)
-
-
-def _elastic_qp_sparse(B, g, ce, Je, ci, Ji, lo, hi, rho, relax) -> QPProblem:
-    """:func:`_elastic_qp` with scipy.sparse blocks (same variables and rows)."""
-    n, me, mi = g.size, ce.size, ci.size
-    ms = int(relax.sum())
-    N = n + 2 * me + ms
-    P = sp.block_diag([sp.csc_matrix(B), 1e-8 * sp.identity(N - n)], format="csc")
     q = np.concatenate([g, np.full(N - n, rho)])
-    A = (sp.hstack([Je, -sp.identity(me), sp.identity(me), sp.csc_matrix((me, ms))], format="csc")
-         if me else None)
-    if mi:
-        S = sp.csc_matrix((-np.ones(ms), (np.flatnonzero(relax), np.arange(ms))), shape=(mi, ms))
-        G = sp.hstack([-Ji, sp.csc_matrix((mi, 2 * me)), S], format="csc")
-    else:
-        G = None
+    A = hstack([Je, -eye(me), eye(me), zeros(me, ms)]) if me else None
+    G = hstack([-Ji, zeros(mi, 2 * me), S]) if mi else None
     lb = np.concatenate([lo, np.zeros(N - n)])
     ub = np.concatenate([hi, np.full(N - n, np.inf)])
     return QPProblem(P=P, q=q, G=G, h=ci if mi else None, A=A, b=-ce if me else None, lb=lb, ub=ub)
@@ -302,14 +286,14 @@ def _line_search(nlp, it: Iterate, d, D, B, mu, lo, hi, qp_solver, opts, maxfev,
     return ls
 
 
-def _quasi_newton_update(hess, it: Iterate, new: Iterate, y, z) -> float:
+def _quasi_newton_update(hess, it: Iterate, new: Iterate, y, z, seeder=None) -> float:
     """Update ``hess`` with the step and the Lagrangian gradient difference (same multipliers);
-    a partitioned approximation takes each element's own difference."""
+    a partitioned approximation takes each element's own difference, or, with a ``seeder``
+    (a :class:`FiniteDifferenceHessian`), its finite-difference element Hessians at new.x."""
     if hasattr(hess, "compute"):
         hess.compute(new.x, new.elements, y, z)
         return 1.0
-    if getattr(hess, "seeder", None) is not None:
-        seeder, hess.seeder = hess.seeder, None
+    if seeder is not None:
         hess.seed(new.elements, seeder.element_hessians(new.x, new.elements, y, z))
         return 1.0
     if hasattr(hess, "update_elements"):
@@ -420,12 +404,12 @@ def minimize(fun, x0, jac=None, bounds=None, constraints=(), qp_solver: str = "o
     if hasattr(hess, "compute"):
         hess.lb, hess.ub, hess.elements = nlp.lb, nlp.ub, elements
         hess.compute(it.x, it.elements, np.zeros(me), np.zeros(mi))
-    hess.seeder = None
+    seeder = None
     if opts["hessian_seed"] is not None:
         if opts["hessian_seed"] != "fd" or not hasattr(hess, "seed"):
             raise ValueError("options: hessian_seed 'fd' is for the partitioned hessians")
         if hess.variables is None:        # not continued from an earlier approximation
-            hess.seeder = FiniteDifferenceHessian(n, elements, nlp.lb, nlp.ub)
+            seeder = FiniteDifferenceHessian(n, elements, nlp.lb, nlp.ub)
 
     B = hess.matrix()
     rho_el = opts["elastic_penalty"] or 100.0 * max(1.0, float(np.max(np.abs(it.g), initial=0.0)))
@@ -511,7 +495,8 @@ def minimize(fun, x0, jac=None, bounds=None, constraints=(), qp_solver: str = "o
             break
         just_reset = False
         new = ls.accepted.with_derivatives(nlp, elements)
-        theta = _quasi_newton_update(hess, it, new, y, z)
+        theta = _quasi_newton_update(hess, it, new, y, z, seeder)
+        seeder = None
         B = hess.matrix()
         rec.update(step=float(np.max(np.abs(new.x - it.x)) / d_norm) if d_norm > 0 else 0.0,
                    damping=theta, soc=ls.soc)
