@@ -528,8 +528,6 @@ class CVPTranscription:
         for j in range(self.M):
             a, b = int(self.bidx[j]), int(self.bidx[j + 1])
             lo, hi = max(0, a - 1), min(N - 1, b + 1)     # secants lo..hi-1 reach its slopes
-            lo = 0 if a == 0 else lo
-            hi = N - 1 if b == N - 1 else hi
             key = []
             for br in branches:
                 sec = tuple(br.sigma[lo:hi])

@@ -47,9 +47,6 @@ HESSIANS = ("bfgs", "block-bfgs", "block-sr1", "partitioned-bfgs", "partitioned-
 SR1_FLOOR = 1e-4
 #: SR1 skip rule: update only when |s'(y - Bs)| >= SR1_SKIP ||s|| ||y - Bs||
 SR1_SKIP = 1e-8
-#: a partitioned element is not updated when its step ||s_e||_inf is below this: with
-#: finite-difference gradients (step 1e-7) its y_e would be mostly noise
-QN_MIN_STEP = 0.0
 
 
 class DenseBFGS:
@@ -195,15 +192,14 @@ def convexified(H, floor_rel: float = SR1_FLOOR):
 class PartitionedQN:
     """Partitioned quasi-Newton matrix over overlapping elements (module docstring)."""
 
-    def __init__(self, n: int, damping: float = 0.2, update: str = "sr1", min_step: float = QN_MIN_STEP):
+    def __init__(self, n: int, damping: float = 0.2, update: str = "sr1"):
         if update not in ("bfgs", "sr1"):
             raise ValueError(f"update: 'bfgs' or 'sr1', got {update!r}")
-        self.n, self.damping, self.kind, self.min_step = n, damping, update, min_step
+        self.n, self.damping, self.kind = n, damping, update
         self.name = f"partitioned-{update}"
         self.variables: list[np.ndarray] | None = None
         self.H: list[np.ndarray] = []
         self.scaled: list[bool] = []
-        self.skipped_across = 0       # element updates skipped because the step crossed pieces
 
     def _layout(self, elements):
         """Fix the element variables at the first update (they must stay the same)."""
@@ -246,11 +242,10 @@ class PartitionedQN:
         self._layout(old)
         theta_min = 1.0
         for i, (v, eo, en) in enumerate(zip(self.variables, old, new)):
-            if en.piece != eo.piece:
-                self.skipped_across += 1        # the gradient jumps across a kink: no curvature
+            if en.piece != eo.piece:        # the gradient jumps across a kink: no curvature
                 continue
             se = s[v]
-            if float(np.max(np.abs(se))) <= self.min_step:
+            if not np.any(se):
                 continue
             ye = en.lagrangian_gradient(y_eq, z_in) - eo.lagrangian_gradient(y_eq, z_in)
             self.H[i], self.scaled[i], theta = update_block(self.H[i], self.scaled[i], se, ye, self.kind,
