@@ -5,7 +5,7 @@ from .vehicle import (Airframe, Scenario, get_airframe, get_scenario, load_airfr
 from .simulate import Trajectory, simulate, simulate_batch
 from .errors import InputError
 from .sqp import minimize
-from .ocp import OCP, PathConstraint
+from .ocp import OCP, BoundaryConstraint, PathConstraint
 from .cvp.solve import solve_cvp
 from .collocation.solve import solve_collocation
 
@@ -13,5 +13,5 @@ __version__ = "0.1.0"
 
 __all__ = ["Airframe", "Scenario", "get_airframe", "get_scenario", "load_airframe",
            "load_scenario", "shipped_airframes", "Trajectory", "simulate", "simulate_batch",
-           "InputError", "minimize", "OCP", "PathConstraint", "solve_cvp", "solve_collocation",
-           "__version__"]
+           "InputError", "minimize", "OCP", "PathConstraint", "BoundaryConstraint", "solve_cvp",
+           "solve_collocation", "__version__"]

@@ -1,18 +1,31 @@
 """A generic optimal control problem, described once and handed to any transcription.
 
-    minimize   phi(x(t_f), t_f)                                  (Mayer, 4.4 / 4.40)
-    subject to dx/dt = f(x, u, t),  x(0) = x0                    (4.13, 4.29-4.30)
-               u_lo <= u(t) <= u_hi                              (4.37, 4.44)
-               lo_k <= g_k(x, u, t) <= hi_k                      (path, 4.36, 4.41-4.43)
-    with either t_f = t_max fixed, or a stopping manifold Delta(x) = 0 (4.31):
+    minimize   phi(x(t_f), t_f [, p])                             (Mayer, 4.4 / 4.40)
+    subject to dx/dt = f(x, u, t [, p]),  x(0) = x0               (4.13, 4.29-4.30)
+               x0_lower <= x(0) <= x0_upper                       (free initial states)
+               u_lo <= u(t) <= u_hi                               (4.37, 4.44)
+               lo_k <= g_k(x, u, t [, p]) <= hi_k                 (path, 4.36, 4.41-4.43)
+               lo_b <= b(x(0), x(t_f), t_f [, p]) <= hi_b         (boundary conditions)
+               p_lower <= p <= p_upper                            (static parameters)
+    with t_f fixed (``final_time`` a number), free in an interval (``final_time=(lo, hi)``), or
+    given by a stopping manifold Delta(x) = 0 (4.31):
                t_f = t_s = first crossing of Delta = 0 from above, t_s <= t_max  (4.32-4.34)
 
 A Lagrange objective is written through an augmented state (as aleph in
 4.39): add a state with derivative equal to the integrand, list it in
 ``quadrature`` (it does not feed back into f) and read it in ``objective``.
+
+Static parameters (``p0`` given): every function of the problem receives p as its last
+argument -- ``dynamics(x, u, t, p)``, ``PathConstraint.fun(x, u, t, p)``, ``stop(x, p)``,
+``objective(x_f, t_f, p)``, ``BoundaryConstraint.fun(x0, x_f, t_f, p)`` -- with p broadcast like
+x ((..., n_p) where x is (..., n_x)).  Without parameters they take the arguments without p.
+
+Scales left unset (None) are chosen by the solvers from the bounds, the initial guess and a
+first evaluation along it (:func:`autoscaled`); a transcription built directly uses 1 for them.
 """
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import dataclass, field
 from typing import Callable, Sequence
 
@@ -21,15 +34,39 @@ import numpy as np
 
 @dataclass
 class PathConstraint:
-    """lower <= fun(x, u, t) <= upper along the trajectory; ``scale`` is a typical size."""
+    """lower <= fun(x, u, t) <= upper along the trajectory; ``scale`` is a typical size (None:
+    chosen by :func:`autoscaled`)."""
     name: str
     fun: Callable[[np.ndarray, np.ndarray, np.ndarray], np.ndarray]
     lower: float = -np.inf
     upper: float = np.inf
-    scale: float = 1.0
+    scale: float | None = None
     #: convert to user units (e.g. degrees) when reporting, and the unit's name
     report: Callable[[np.ndarray], np.ndarray] = field(default=lambda v: v)
     unit: str = ""
+
+
+@dataclass
+class BoundaryConstraint:
+    """lower <= fun(x0, x_f, t_f) <= upper, an array of m conditions on the initial and the final
+    state and the final time (``fun(x0, xf, tf, p)`` with static parameters).  x0 and x_f are
+    (n_x,) vectors, t_f a float; ``lower``/``upper``/``scale`` are scalars or (m,) arrays.  The
+    default bounds 0, 0 make it the equality fun = 0.  ``scale``: a typical size (None: chosen
+    by :func:`autoscaled`)."""
+    name: str
+    fun: Callable
+    lower: float | np.ndarray = 0.0
+    upper: float | np.ndarray = 0.0
+    scale: float | np.ndarray | None = None
+
+
+def _vector(value, n: int, name: str) -> np.ndarray:
+    v = np.asarray(value, dtype=float)
+    if v.ndim == 0:
+        v = np.full(n, float(v))
+    if v.shape != (n,):
+        raise ValueError(f"{name}: expected {n} values, got shape {v.shape}")
+    return v
 
 
 @dataclass
@@ -40,20 +77,29 @@ class OCP:
     ``integrator``, if given, replaces the generic RK4 (same signature as
     :func:`rk4_batch` without the dynamics argument) -- the SUGV problem passes
     its compiled kernel.
+
+    Time: ``final_time`` a number (fixed t_f) or a ``(lower, upper)`` pair (free t_f, ``t_max``
+    becomes ``upper``); without it, ``t_max`` is the fixed horizon, or with ``stop`` the latest
+    stop.  ``x0`` is the initial state, or with ``x0_lower``/``x0_upper`` the guess of a free
+    one (bounds per component, equal bounds fix it).  ``p0`` (with ``p_lower``, ``p_upper``,
+    ``p_scale``, ``parameter_names``) adds static parameters.  ``defaults``: transcription
+    settings this problem recommends (``dt_max``, ``sample_dt``, ``dense_window``, ``dense_dt``,
+    ``n_intervals``, ``n_graded``, ``chi``, ``graded_until``, ``degrees``); what it does not
+    name is set relative to the horizon (:meth:`setting`).
     """
     dynamics: Callable
     x0: np.ndarray
-    t_max: float
-    u_lower: np.ndarray
-    u_upper: np.ndarray
-    objective: Callable[[np.ndarray, float], float]
+    t_max: float | None = None
+    u_lower: np.ndarray = None
+    u_upper: np.ndarray = None
+    objective: Callable[[np.ndarray, float], float] = None
     path: Sequence[PathConstraint] = ()
     stop: Callable[[np.ndarray], np.ndarray] | None = None
-    stop_scale: float = 1.0
+    stop_scale: float | None = None
     quadrature: tuple = ()
     x_scale: np.ndarray | None = None
     u_scale: np.ndarray | None = None
-    objective_scale: float = 1.0
+    objective_scale: float | None = None
     integrator: Callable | None = None
     state_names: tuple = ()
     name: str = "ocp"
@@ -61,17 +107,41 @@ class OCP:
     #: ``dynamics(x, u, t)``, ``path`` (one function per PathConstraint), ``stop(x)`` and
     #: ``objective(xf, tf)``, all on CasADi column vectors
     symbolic: Callable | None = None
+    final_time: float | tuple | None = None
+    boundary: Sequence[BoundaryConstraint] = ()
+    x0_lower: np.ndarray | None = None
+    x0_upper: np.ndarray | None = None
+    p0: np.ndarray | None = None
+    p_lower: np.ndarray | None = None
+    p_upper: np.ndarray | None = None
+    p_scale: np.ndarray | None = None
+    parameter_names: tuple = ()
+    defaults: dict = field(default_factory=dict)
+    #: the scales that were left unset (filled with 1 here, chosen by :func:`autoscaled`)
+    unset_scales: frozenset = field(default=frozenset(), repr=False)
 
     def __post_init__(self):
-        self.x0 = np.asarray(self.x0, dtype=float)
+        self.x0 = np.atleast_1d(np.asarray(self.x0, dtype=float))
+        if self.u_lower is None or self.u_upper is None:
+            raise ValueError("OCP.u_lower/u_upper: the control bounds are required (use -inf/inf)")
+        if self.objective is None:
+            raise ValueError("OCP.objective: required")
         self.u_lower = np.atleast_1d(np.asarray(self.u_lower, dtype=float))
         self.u_upper = np.atleast_1d(np.asarray(self.u_upper, dtype=float))
-        if self.x_scale is None:
-            self.x_scale = np.ones(self.n_x)
-        if self.u_scale is None:
-            self.u_scale = np.ones(self.n_u)
-        self.x_scale = np.asarray(self.x_scale, dtype=float)
-        self.u_scale = np.atleast_1d(np.asarray(self.u_scale, dtype=float))
+        self._check_controls()
+        if not np.all(np.isfinite(self.x0)):
+            raise ValueError(f"OCP.x0: must be finite, got {self.x0.tolist()}")
+        self._resolve_time()
+        self._resolve_initial_state()
+        self._resolve_parameters()
+        self._resolve_scales()
+        self.boundary = tuple(self.boundary)
+        for b in self.boundary:
+            if not isinstance(b, BoundaryConstraint):
+                raise ValueError(f"OCP.boundary: expected BoundaryConstraint entries, got {type(b).__name__}")
+
+    # -- validation, one field group at a time ------------------------------------------
+    def _check_controls(self):
         if self.u_lower.shape != self.u_upper.shape:
             raise ValueError(
                 f"OCP.u_lower/u_upper: shapes {self.u_lower.shape} and {self.u_upper.shape} differ"
@@ -80,10 +150,133 @@ class OCP:
             raise ValueError("OCP.u_lower/u_upper: NaN is not a bound (use -inf/inf)")
         if np.any(self.u_lower > self.u_upper):
             raise ValueError("OCP.u_lower/u_upper: lower bound above upper bound")
-        if not np.all(np.isfinite(self.x0)):
-            raise ValueError(f"OCP.x0: must be finite, got {self.x0.tolist()}")
+
+    def _resolve_time(self):
+        ft = self.final_time
+        if ft is None:
+            if self.t_max is None:
+                raise ValueError("OCP.t_max: give t_max or final_time")
+        elif np.ndim(ft) == 0:
+            ft = float(ft)
+            if self.t_max is not None and not np.isclose(self.t_max, ft):
+                raise ValueError(f"OCP.final_time: {ft} differs from t_max {self.t_max}")
+            if self.stop is not None:
+                raise ValueError("OCP.final_time: a fixed final time and a stopping manifold exclude "
+                                 "each other")
+            self.final_time, self.t_max = ft, ft
+        else:
+            if len(ft) != 2:
+                raise ValueError(f"OCP.final_time: a number or a (lower, upper) pair, got {ft!r}")
+            lo, hi = float(ft[0]), float(ft[1])
+            if not (np.isfinite(lo) and np.isfinite(hi) and 0.0 <= lo < hi):
+                raise ValueError(f"OCP.final_time: need finite 0 <= lower < upper, got ({lo}, {hi}) "
+                                 "(an empty or unbounded interval)")
+            if self.stop is not None:
+                raise ValueError("OCP.final_time: a free final time and a stopping manifold exclude "
+                                 "each other (the stop already frees t_f)")
+            self.final_time, self.t_max = (lo, hi), hi
         if not (np.isfinite(self.t_max) and self.t_max > 0):
             raise ValueError(f"OCP.t_max: must be a positive number, got {self.t_max!r}")
+
+    def _resolve_initial_state(self):
+        n = self.n_x
+        lo = self.x0.copy() if self.x0_lower is None else _vector(self.x0_lower, n, "OCP.x0_lower")
+        hi = self.x0.copy() if self.x0_upper is None else _vector(self.x0_upper, n, "OCP.x0_upper")
+        if np.any(np.isnan(lo)) or np.any(np.isnan(hi)) or np.any(lo > hi):
+            raise ValueError("OCP.x0_lower/x0_upper: NaN or a lower bound above the upper one")
+        if np.any(self.x0 < lo) or np.any(self.x0 > hi):
+            raise ValueError(f"OCP.x0: the guess {self.x0.tolist()} is outside x0_lower/x0_upper")
+        if any(i in self.quadrature for i in np.flatnonzero(lo < hi)):
+            raise ValueError("OCP.x0_lower/x0_upper: a quadrature state starts at its given value")
+        self.x0_lower, self.x0_upper = lo, hi
+
+    def _resolve_parameters(self):
+        if self.p0 is None:
+            if any(v is not None for v in (self.p_lower, self.p_upper, self.p_scale)):
+                raise ValueError("OCP.p0: parameter bounds or scales without p0")
+            self.p0 = np.zeros(0)
+            self.p_lower = self.p_upper = self.p_scale = np.zeros(0)
+            return
+        self.p0 = np.atleast_1d(np.asarray(self.p0, dtype=float))
+        n = self.p0.size
+        if not np.all(np.isfinite(self.p0)):
+            raise ValueError(f"OCP.p0: must be finite, got {self.p0.tolist()}")
+        self.p_lower = np.full(n, -np.inf)\
+            if self.p_lower is None else _vector(self.p_lower, n, "OCP.p_lower")
+        self.p_upper = np.full(n, np.inf)\
+            if self.p_upper is None else _vector(self.p_upper, n, "OCP.p_upper")
+        if np.any(self.p0 < self.p_lower) or np.any(self.p0 > self.p_upper):
+            raise ValueError(f"OCP.p0: the guess {self.p0.tolist()} is outside p_lower/p_upper")
+        if self.p_scale is None:
+            self.unset_scales = self.unset_scales | {"p_scale"}
+            self.p_scale = np.ones(n)
+        self.p_scale = _vector(self.p_scale, n, "OCP.p_scale")
+        if self.integrator is not None:
+            raise ValueError("OCP.integrator: a compiled integrator cannot take static parameters")
+
+    def _resolve_scales(self):
+        unset = set(self.unset_scales)
+        if self.x_scale is None:
+            unset.add("x_scale")
+            self.x_scale = np.ones(self.n_x)
+        if self.u_scale is None:
+            unset.add("u_scale")
+            self.u_scale = np.ones(self.n_u)
+        if self.objective_scale is None:
+            unset.add("objective_scale")
+            self.objective_scale = 1.0
+        if self.stop_scale is None:
+            unset.add("stop_scale")
+            self.stop_scale = 1.0
+        self.x_scale = _vector(self.x_scale, self.n_x, "OCP.x_scale")
+        self.u_scale = _vector(self.u_scale, self.n_u, "OCP.u_scale")
+        path = []
+        for pc in self.path:
+            if pc.scale is None:
+                unset.add(f"path:{pc.name}")
+                pc = dataclasses.replace(pc, scale=1.0)
+            path.append(pc)
+        self.path = tuple(path)
+        for name, s in (("x_scale", self.x_scale), ("u_scale", self.u_scale),
+                        ("objective_scale", np.atleast_1d(self.objective_scale)),
+                        ("stop_scale", np.atleast_1d(self.stop_scale)),
+                        ("p_scale", self.p_scale)):
+            if not np.all(np.isfinite(s) & (s > 0)):
+                raise ValueError(f"OCP.{name}: scales must be positive and finite, "
+                                 f"got {np.ravel(s).tolist()}")
+        self.unset_scales = frozenset(unset)
+
+    # -- the problem's shape ------------------------------------------------------------
+    @property
+    def n_x(self) -> int:
+        return self.x0.size
+
+    @property
+    def n_u(self) -> int:
+        return self.u_lower.size
+
+    @property
+    def n_p(self) -> int:
+        return self.p0.size
+
+    @property
+    def free_final_time(self) -> bool:
+        """t_f free in ``final_time = (lower, upper)`` (not through a stop)."""
+        return isinstance(self.final_time, tuple)
+
+    @property
+    def free_initial(self) -> np.ndarray:
+        """Indices of the initial states that are free (x0_lower < x0_upper)."""
+        return np.flatnonzero(self.x0_lower < self.x0_upper)
+
+    @property
+    def dynamic_states(self) -> np.ndarray:
+        """Indices of the states that feed back (the ones shooting nodes carry)."""
+        return np.array([i for i in range(self.n_x) if i not in self.quadrature], dtype=int)
+
+    def setting(self, key: str, default):
+        """A transcription setting: the problem's own (``defaults``), else ``default``."""
+        return self.defaults.get(key, default)
 
     def default_control(self) -> np.ndarray:
         """The middle of the control box, the initial guess when none is given."""
@@ -98,36 +291,39 @@ class OCP:
         box) and raise a ValueError naming the function, the expected and the received shape,
         or the non-finite value: ``dynamics(X (2, n_x), U (2, n_u), t (2,)) -> (2, n_x)``, each
         ``PathConstraint.fun -> (2,)``, ``stop(X) -> (2,)``, ``objective(x_f (n_x,), t_f)`` a
-        finite scalar."""
+        finite scalar, each ``BoundaryConstraint.fun(x0, x_f, t_f)`` -> (m,) finite, m the size of
+        its bounds when they are arrays.  With parameters each also receives p."""
         u = self.default_control() if u is None else np.broadcast_to(np.asarray(u, dtype=float), (self.n_u,))
         X, U, t = np.tile(self.x0, (2, 1)), np.tile(u, (2, 1)), np.zeros(2)
+        extra = (np.tile(self.p0, (2, 1)),) if self.n_p else ()
+        tf = float(self.t_max)
 
         def check(name, value, shape):
             v = np.asarray(value, dtype=float)
-            if v.shape != shape:
+            if shape is not None and v.shape != shape:
                 raise ValueError(f"{name}: expected shape {shape} for 2 stacked points, got {v.shape}")
             if not np.all(np.isfinite(v)):
                 raise ValueError(f"{name}: not finite at x0 and the initial control ({v.ravel().tolist()})")
+            return v
         with np.errstate(all="ignore"):         # a non-finite value is reported below, by name
-            check("OCP.dynamics", self.dynamics(X, U, t), (2, self.n_x))
+            check("OCP.dynamics", self.dynamics(X, U, t, *extra), (2, self.n_x))
             for pc in self.path:
-                check(f"PathConstraint '{pc.name}'.fun", pc.fun(X, U, t), (2,))
+                check(f"PathConstraint '{pc.name}'.fun", pc.fun(X, U, t, *extra), (2,))
             if self.stop is not None:
-                check("OCP.stop", self.stop(X), (2,))
-            check("OCP.objective", self.objective(self.x0.copy(), float(self.t_max)), ())
-
-    @property
-    def n_x(self) -> int:
-        return self.x0.size
-
-    @property
-    def n_u(self) -> int:
-        return self.u_lower.size
-
-    @property
-    def dynamic_states(self) -> np.ndarray:
-        """Indices of the states that feed back (the ones shooting nodes carry)."""
-        return np.array([i for i in range(self.n_x) if i not in self.quadrature], dtype=int)
+                check("OCP.stop", self.stop(X, *extra), (2,))
+            p = (self.p0.copy(),) if self.n_p else ()
+            check("OCP.objective", self.objective(self.x0.copy(), tf, *p), ())
+            for b in self.boundary:
+                v = np.atleast_1d(np.asarray(b.fun(self.x0.copy(), self.x0.copy(), tf, *p), dtype=float))
+                if v.ndim != 1:
+                    raise ValueError(f"BoundaryConstraint '{b.name}'.fun: expected a vector (m,), got shape "
+                                     f"{v.shape}")
+                for attr in ("lower", "upper", "scale"):
+                    val = getattr(b, attr)
+                    if val is not None and np.ndim(val) and np.size(val) != v.size:
+                        raise ValueError(f"BoundaryConstraint '{b.name}'.{attr}: {np.size(val)} values for "
+                                         f"{v.size} conditions")
+                check(f"BoundaryConstraint '{b.name}'.fun", v, None)
 
     def integrate(self, x0, t0, dt, nsteps, u):
         """Batched fixed-step RK4.

@@ -52,7 +52,16 @@ def range_ocp(airframe: Airframe | str = "reference", scenario: Scenario | str =
                objective=lambda xf, tf: -xf[P.ALEPH], objective_scale=1e5,
                path=path, stop=lambda x: x[..., P.H], stop_scale=1e4,
                quadrature=(P.R, P.ALEPH), x_scale=X_SCALE, u_scale=U_SCALE, integrator=fast,
-               state_names=P.STATE_NAMES, name=f"sugv_range[{af.name}]", symbolic=lambda: _symbolic(p))
+               state_names=P.STATE_NAMES, name=f"sugv_range[{af.name}]", symbolic=lambda: _symbolic(p),
+               defaults=SUGV_SETTINGS)
+
+
+#: the transcription settings of the range problem: RK4 steps of 0.1 s, path samples every
+#: step in the first 20 s (the short period of the release transient) and every second after,
+#: a dense check at 0.02 s, and a collocation mesh graded towards the release
+SUGV_SETTINGS = {"dt_max": 0.1, "sample_dt": 1.0, "dense_window": 20.0, "dense_dt": 0.02,
+                 "n_intervals": 300, "n_graded": 60, "chi": 1000.0, "graded_until": 0.02, "degrees": 4,
+                 "max_refinements": 2}
 
 
 def _symbolic(p) -> dict:

@@ -18,19 +18,30 @@ from .ocp import OCP
 DENSE_DT = 0.02
 
 
-def dense_verify(ocp: OCP, control, dt: float = DENSE_DT) -> dict:
-    """Re-simulate ``control`` (callable of t -> (..., n_u) or (...,) for n_u = 1) densely.
+def dense_step(ocp: OCP, dt: float | None = None) -> float:
+    """The re-simulation step: ``dt``, else the problem's own (``defaults["dense_dt"]``), else
+    1/5000 of the horizon."""
+    return float(dt) if dt is not None else float(ocp.setting("dense_dt", ocp.t_max / 5000.0))
+
+
+def dense_verify(ocp: OCP, control, dt: float | None = None, *, x0=None, t_f: float | None = None) -> dict:
+    """Re-simulate ``control`` (callable of t -> (..., n_u) or (...,) for n_u = 1) densely from
+    ``x0`` (default ``ocp.x0``) over ``t_f`` (default ``t_max``; with a stop, up to it).
 
     Returns ``t, X, u`` up to the stop, ``t_s``, ``x_f``, ``stopped`` and
     ``violations``: per path constraint the worst violation in reporting units
     (e.g. degrees), relative to the bound's size (the constraint's scale for a zero bound, so
-    it stays finite), and the extreme values.
+    it stays finite), and the extreme values; per boundary constraint (``boundary:NAME``) the
+    worst violation of its bounds at the re-simulated ends, relative to its scale.
     """
-    n = max(1, int(math.ceil(ocp.t_max / dt - 1e-9)))
-    h = ocp.t_max / n
+    dt = dense_step(ocp, dt)
+    T = float(ocp.t_max if t_f is None else t_f)
+    x0 = ocp.x0 if x0 is None else np.asarray(x0, dtype=float)
+    n = max(1, int(math.ceil(T / dt - 1e-9)))
+    h = T / n
     th = 0.5 * h * np.arange(2 * n + 1)
     u = np.asarray(control(th), dtype=float).reshape(2 * n + 1, ocp.n_u)
-    X = ocp.integrate(ocp.x0[None], np.zeros(1), np.array([h]), np.array([n]), u[None])[0]
+    X = ocp.integrate(x0[None], np.zeros(1), np.array([h]), np.array([n]), u[None])[0]
     t = h * np.arange(n + 1)
     us = u[::2]
     stopped = False
@@ -68,6 +79,7 @@ def dense_verify(ocp: OCP, control, dt: float = DENSE_DT) -> dict:
         viol[pc.name] = {"max_violation": worst, "relative": worst / max(size, 1e-300), "unit": pc.unit,
                          "min": float(rep.min()), "max": float(rep.max()), "at_t": float(t[i]),
                          "bounds": [lo, hi]}
+    viol.update(_boundary_violations(ocp, x0, X[-1], float(t[-1])))
     return {"t": t, "X": X, "u": us, "t_s": float(t[-1]), "t_f": float(t[-1]), "x_f": X[-1],
             "objective": float(ocp.objective(X[-1], float(t[-1]))), "stopped": stopped,
             "dt": h, "violations": viol}
@@ -94,6 +106,24 @@ def compare_with_nlp(ocp: OCP, report: dict, objective_nlp: float, t_f_nlp: floa
     return {"objective_nlp": float(objective_nlp), "t_f_nlp": float(t_f_nlp), "objective_gap": float(obj_gap),
             "t_f_gap": float(tf_gap), "tol": float(tol),
             "agrees": bool(obj_gap <= tol and tf_gap <= tol and stop_ok)}
+
+
+def _boundary_violations(ocp: OCP, x0, xf, tf) -> dict:
+    """Per boundary constraint of ``ocp`` (without parameters), its worst violation at the
+    ends, absolute and relative to its scale."""
+    out = {}
+    for b in ocp.boundary:
+        v = np.atleast_1d(np.asarray(b.fun(x0, xf, tf), dtype=float))
+        lo = np.broadcast_to(np.asarray(b.lower, dtype=float), v.shape)
+        hi = np.broadcast_to(np.asarray(b.upper, dtype=float), v.shape)
+        sc = np.broadcast_to(np.asarray(1.0 if b.scale is None else b.scale, dtype=float), v.shape)
+        over = np.maximum(np.maximum(lo - v, v - hi), 0.0)
+        out[f"boundary:{b.name}"] = {"max_violation": float(over.max(initial=0.0)),
+                                     "relative": float((over / sc).max(initial=0.0)), "unit": "",
+                                     "min": float(v.min(initial=np.inf)),
+                                     "max": float(v.max(initial=-np.inf)),
+                                     "at_t": float(tf), "bounds": [lo.tolist(), hi.tolist()]}
+    return out
 
 
 def _violation_scale(pc, lo: float, hi: float) -> float:

@@ -178,7 +178,7 @@ def _lq_riding_a_bound():
     """The LQ problem with x >= 0.7: the optimum decays onto the bound and rides it."""
     from sqpglide.ocp import PathConstraint
     ocp = lq_with_twin()
-    ocp.path = (PathConstraint("x", lambda x, u, t: x[..., 0], lower=0.7),)
+    ocp.path = (PathConstraint("x", lambda x, u, t: x[..., 0], lower=0.7, scale=1.0),)
     twin = ocp.symbolic
 
     def twin_with_path():

@@ -108,11 +108,13 @@ def _defect_constant_triplets(tr):
         D = tr.colloc[k]["D"]                                   # (N, N + 1)
         sup = lay.support_cols(k)                               # (N + 1, nx)
         rows = lay.defect_rows[lay.interval_points(k)]          # (N, nx)
-        keep = 0 if k > 0 else 1                                # x0 is not a variable
-        r.append(np.broadcast_to(rows[:, None, :], (D.shape[0], D.shape[1] - keep, lay.n_x)).ravel())
-        c.append(np.broadcast_to(sup[None, keep:, :], (D.shape[0], D.shape[1] - keep, lay.n_x)).ravel())
-        v.append(np.broadcast_to(D[:, keep:, None], (D.shape[0], D.shape[1] - keep, lay.n_x)).ravel())
-    return np.concatenate(r), np.concatenate(c), np.concatenate(v)
+        shape = (D.shape[0], D.shape[1], lay.n_x)
+        r.append(np.broadcast_to(rows[:, None, :], shape).ravel())
+        c.append(np.broadcast_to(sup[None, :, :], shape).ravel())
+        v.append(np.broadcast_to(D[:, :, None], shape).ravel())
+    r, c, v = np.concatenate(r), np.concatenate(c), np.concatenate(v)
+    keep = c >= 0                                               # a given x0 is not a variable
+    return r[keep], c[keep], v[keep]
 
 
 def _end_state_terms(tr, dFz, dFtf, w):
@@ -156,6 +158,8 @@ def sparse_jacobian(tr, z, h: float = 1e-6):
         cr = lay.continuity_rows                                       # (K-1, nx)
         re.append(cr.ravel()); ce.append(lay.start_cols[1:].ravel()); ve.append(np.ones(cr.size))
         re.append(cr[1:].ravel()); ce.append(lay.start_cols[1:last].ravel()); ve.append(-np.ones(cr[1:].size))
+        if lay.x0_cols.size:                                           # x_end(0) on a free x0
+            re.append(cr[0][lay.x0_free]); ce.append(lay.x0_cols); ve.append(-np.ones(lay.x0_cols.size))
         rows_p = cr[lay.interval[inner]]                               # (Mi, nx)
         re.append(np.repeat(rows_p, nx + nu, axis=1).ravel())
         ce.append(np.tile(pcols[inner], (1, nx)).ravel())
@@ -167,8 +171,8 @@ def sparse_jacobian(tr, z, h: float = 1e-6):
     lp = ~inner
     xf_cols = [pcols[lp].ravel()]
     xf_der = [Ez[lp].transpose(0, 2, 1).reshape(-1, nx)]
-    if last > 0:
-        xf_cols.append(lay.start_cols[last]); xf_der.append(np.diag(xs))
+    start = lay.start_cols[last]
+    xf_cols.append(start[start >= 0]); xf_der.append(np.diag(xs)[start >= 0])
     if tr.free_time:
         xf_cols.append(np.array([lay.i_tf])); xf_der.append(Etf[lp].sum(axis=0)[None])
     xf_cols, xf_der = np.concatenate(xf_cols), np.vstack(xf_der)
@@ -191,9 +195,58 @@ def sparse_jacobian(tr, z, h: float = 1e-6):
         ri.append(np.repeat(lay.stop_rows, nx)); ci.append(lay.xcol.ravel())
         vi.append((GS * xs / ocp.stop_scale).ravel())
     _check_triplets(tr, z, ri, ci, vi, h)
+    gb = _boundary_triplets(tr, base, xf_cols, xf_der, (re, ce, ve), (ri, ci, vi), h)
     Je = _csr(re, ce, ve, (base["ceq"].size, tr.n_var))
     Ji = _csr(ri, ci, vi, (base["cin"].size, tr.n_var))
-    return g, Je, Ji, {"gphi": gphi, "gstop": gst}
+    return g, Je, Ji, {"gphi": gphi, "gstop": gst, "gboundary": gb}
+
+
+def _boundary_rows_derivatives(tr, x0, xf, tf, h):
+    """Central differences of the stacked boundary rows (equalities, then inequalities) w.r.t.
+    x0 (m, nx), x_f (m, nx) and t_f (m,)."""
+    def rows(a, b, t):
+        e, i = tr.bnd.rows(a, b, t)
+        return np.r_[e, i]
+    nx = x0.size
+    D0, Df = np.zeros((tr.bnd.m_eq + tr.bnd.m_ineq, nx)), np.zeros((tr.bnd.m_eq + tr.bnd.m_ineq, nx))
+    for j in range(nx):
+        for D, base, which in ((D0, x0, 0), (Df, xf, 1)):
+            s = h * max(1.0, abs(base[j]))
+            p, m = base.copy(), base.copy()
+            p[j] += s
+            m[j] -= s
+            args_p = (p, xf) if which == 0 else (x0, p)
+            args_m = (m, xf) if which == 0 else (x0, m)
+            D[:, j] = (rows(*args_p, tf) - rows(*args_m, tf)) / (2 * s)
+    st = h * max(1.0, abs(tf))
+    Dt = (rows(x0, xf, tf + st) - rows(x0, xf, tf - st)) / (2 * st)
+    return D0, Df, Dt
+
+
+def _boundary_triplets(tr, base, xf_cols, xf_der, eq, ineq, h):
+    """Append the Jacobian triplets of the boundary rows (on the free x0 columns, on x_f
+    through ``xf_cols``/``xf_der`` and on t_f); returns their derivatives w.r.t. x_f
+    (m, nx), or None without boundary rows."""
+    lay, ocp = tr.layout, tr.ocp
+    m_e, m = tr.bnd.m_eq, tr.bnd.m_eq + tr.bnd.m_ineq
+    if not m:
+        return None
+    D0, Df, Dt = _boundary_rows_derivatives(tr, base["x_0"], base["x_f"], base["t_f"], h)
+    rows = np.r_[lay.boundary_eq_rows, lay.boundary_ineq_rows]
+    for part, sel in ((eq, slice(0, m_e)), (ineq, slice(m_e, m))):
+        r = rows[sel]
+        if not r.size:
+            continue
+        vf = xf_der @ Df[sel].T                                       # (n_cols, m_part)
+        part[0].append(np.tile(r, xf_cols.size)); part[1].append(np.repeat(xf_cols, r.size))
+        part[2].append(vf.ravel())
+        if lay.x0_cols.size:
+            v0 = D0[sel][:, lay.x0_free] * ocp.x_scale[lay.x0_free]     # (m_part, n_free)
+            part[0].append(np.repeat(r, lay.x0_cols.size)); part[1].append(np.tile(lay.x0_cols, r.size))
+            part[2].append(v0.ravel())
+        if tr.free_time:
+            part[0].append(r); part[1].append(np.full(r.size, lay.i_tf)); part[2].append(Dt[sel] * ocp.t_max)
+    return Df
 
 
 def _csr(r, c, v, shape):
@@ -242,14 +295,15 @@ def _check_triplets(tr, z, ri, ci, vi, h):
         sel = np.flatnonzero(kc == k)
         ch = tr.checks[k]
         rows = lay.check_rows[sel]                                    # (n_c, n_prow)
-        keep = 0 if k > 0 else 1
-        sup = lay.support_cols(k)[keep:]                              # (n_s, nx)
-        Lx = ch["Lx"][:, keep:]                                       # (n_c, n_s)
+        sup = lay.support_cols(k)                                     # (n_s, nx)
+        Lx = ch["Lx"]                                                 # (n_c, n_s)
         ucols = lay.ucol[lay.interval_points(k)]                      # (N, nu)
         vx = Lx[:, None, :, None] * gx[sel][:, :, None, :]            # (n_c, npr, n_s, nx)
         vu = ch["Lu"][:, None, :, None] * gu[sel][:, :, None, :]      # (n_c, npr, N, nu)
-        ri.append(np.repeat(rows.ravel(), sup.size)); ci.append(np.tile(sup.ravel(), rows.size))
-        vi.append(vx.ravel())
+        cx = np.tile(sup.ravel(), rows.size)
+        keep = cx >= 0                                                # a given x0 is not a variable
+        ri.append(np.repeat(rows.ravel(), sup.size)[keep]); ci.append(cx[keep])
+        vi.append(vx.ravel()[keep])
         ri.append(np.repeat(rows.ravel(), ucols.size)); ci.append(np.tile(ucols.ravel(), rows.size))
         vi.append(vu.ravel())
         if tr.free_time:
@@ -257,12 +311,13 @@ def _check_triplets(tr, z, ri, ci, vi, h):
             vi.append((Gt[sel][:, lay.path_q] * fac[None] * (tc[sel] / tf * ocp.t_max)[:, None]).ravel())
 
 
-def point_weights(tr, nu_e, lam_i, gphi=None, gstop=None):
+def point_weights(tr, nu_e, lam_i, gphi=None, gstop=None, gboundary=None):
     """Multipliers folded onto each point: mu (M, nx) on f and eta (M, ng) on the path functions,
     for the Lagrangian f + nu'ceq - lam'cin.  The x_f terms use the objective gradient ``gphi``
-    (scaled, w.r.t. unscaled x_f) and the final stop row's multiplier times ``gstop``, the scaled
-    gradient of the stop function at x_f (both as returned in ``sparse_jacobian``'s info).
-    The stop rows Delta(x_i) >= 0 carry no curvature (linear for the shipped problems)."""
+    (scaled, w.r.t. unscaled x_f), the final stop row's multiplier times ``gstop``, the scaled
+    gradient of the stop function at x_f, and the boundary rows' multipliers times their
+    derivatives ``gboundary`` w.r.t. x_f (all as returned in ``sparse_jacobian``'s info).
+    The stop rows Delta(x_i) >= 0 and the boundary rows carry no curvature of their own."""
     ocp, lay = tr.ocp, tr.layout
     xs = ocp.x_scale
     w = np.concatenate([c["w"] for c in tr.colloc])
@@ -275,12 +330,24 @@ def point_weights(tr, nu_e, lam_i, gphi=None, gstop=None):
     wt = np.zeros(lay.n_x) if gphi is None else np.array(gphi, dtype=float)
     if ocp.stop is not None and gstop is not None:
         wt = wt + nu_e[lay.stop_row] * np.asarray(gstop)
+    wt = wt + boundary_weight(tr, nu_e, lam_i, gboundary)
     mu[~inner] += w[~inner, None] * wt[None, :]
     eta = np.zeros((lay.n_points, len(ocp.path)))
     scale = np.array([pc.scale for pc in ocp.path])
     for r, (q, sign) in enumerate(zip(lay.path_q, lay.path_sign)):
         eta[:, q] -= sign * lam_i[lay.path_rows[:, r]] / scale[q]
     return mu, eta
+
+
+def boundary_weight(tr, nu_e, lam_i, gboundary) -> np.ndarray:
+    """The boundary rows' share of the Lagrangian's gradient w.r.t. x_f, (nx,): nu' dB_eq/dx_f
+    - lam' dB_in/dx_f (zero without boundary rows)."""
+    lay = tr.layout
+    if gboundary is None:
+        return np.zeros(lay.n_x)
+    m_e = lay.boundary_eq_rows.size
+    return (np.asarray(nu_e)[lay.boundary_eq_rows] @ gboundary[:m_e]
+            - np.asarray(lam_i)[lay.boundary_ineq_rows] @ gboundary[m_e:])
 
 
 def hessian_blocks(tr, z, mu, eta, h: float = 1e-4) -> np.ndarray:
@@ -367,10 +434,9 @@ def check_hessian_blocks(tr, z, eta_c, h: float = 1e-4) -> list:
     for k in np.unique(kc):
         sel = kc == k
         ch = tr.checks[k]
-        keep = 0 if k > 0 else 1
-        sup = lay.support_cols(k)[keep:]                       # (n_s, nx)
+        sup = lay.support_cols(k)                              # (n_s, nx)
         ucols = lay.ucol[lay.interval_points(k)]               # (N, nu)
-        Lx, Lu = ch["Lx"][:, keep:], ch["Lu"]
+        Lx, Lu = ch["Lx"], ch["Lu"]
         # J_c: d(scaled x_c, u_c) / d(scaled S, U), (n_c, n, n_s*nx + N*nu)
         n_c = Lx.shape[0]
         J = np.zeros((n_c, n, sup.size + ucols.size))
@@ -379,5 +445,7 @@ def check_hessian_blocks(tr, z, eta_c, h: float = 1e-4) -> list:
         for s_ in range(nu):
             J[:, nx + s_, sup.size + s_::nu] = Lu
         Hk = np.einsum("cia,cij,cjb->ab", J, Hc[sel], J)
-        out.append((np.r_[sup.ravel(), ucols.ravel()], 0.5 * (Hk + Hk.T)))
+        cols = np.r_[sup.ravel(), ucols.ravel()]
+        keep = cols >= 0                                       # a given x0 is not a variable
+        out.append((cols[keep], 0.5 * (Hk + Hk.T)[np.ix_(keep, keep)]))
     return out

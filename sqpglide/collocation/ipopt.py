@@ -28,6 +28,23 @@ def _bound_rows(ocp, sym, pts) -> list:
     return rows
 
 
+def _boundary_rows(tr, sym, x0, xf, tf) -> tuple[list, list]:
+    """The boundary rows as in :meth:`sqpglide.lowering.BoundaryRows.rows`, from the twin's
+    ``boundary`` functions (one per BoundaryConstraint, on CasADi vectors)."""
+    import casadi as ca
+    b = tr.bnd
+    if not b.constraints:
+        return [], []
+    if len(sym.get("boundary", ())) != len(b.constraints):
+        raise ValueError(f"OCP.symbolic: the twin of '{tr.ocp.name}' needs one 'boundary' function per "
+                         f"BoundaryConstraint ({len(b.constraints)})")
+    v = ca.vertcat(*[fun(x0, xf, tf) for fun in sym["boundary"]])
+    eq = [(v[int(i)] - b.lower[i]) / b.scale[i] for i in b.eq]
+    ineq = [(v[int(i)] - b.lower[i]) / b.scale[i] for i in b.lo] + \
+        [(b.upper[i] - v[int(i)]) / b.scale[i] for i in b.hi]
+    return eq, ineq
+
+
 def build_nlp(tr):
     """(z, f, g, lbg, ubg) CasADi expressions of the collocation NLP, rows as in ``evaluate``."""
     import casadi as ca
@@ -46,7 +63,11 @@ def build_nlp(tr):
     def support(k):
         """Interval k's start state and LG states and controls, unscaled expressions."""
         pts = lay.interval_points(k)
-        x0 = ca.DM(ocp.x0) if k == 0 else z[lay.start_cols[k].tolist()] * ca.DM(xs)
+        if k == 0:
+            x0 = ca.vertcat(*[z[int(c)] * xs[i] if c >= 0 else ca.DM(ocp.x0[i])
+                              for i, c in enumerate(lay.start_cols[0])])
+        else:
+            x0 = z[lay.start_cols[k].tolist()] * ca.DM(xs)
         X = [z[lay.xcol[p].tolist()] * ca.DM(xs) for p in pts]
         U = [z[lay.ucol[p].tolist()] * ca.DM(us) for p in pts]
         return x0, X, U
@@ -86,6 +107,9 @@ def build_nlp(tr):
         ineq += _bound_rows(ocp, sym, pts)
     if ocp.stop is not None:
         eq.append(sym["stop"](xf) / ocp.stop_scale)
+    beq, bin_ = _boundary_rows(tr, sym, support(0)[0], xf, tf)
+    eq += beq
+    ineq += bin_
     f = sym["objective"](xf, tf) / ocp.objective_scale
     ge, gi = ca.vertcat(*eq), ca.vertcat(*ineq) if ineq else ca.SX(0, 1)
     g = ca.vertcat(ge, gi)
@@ -128,9 +152,10 @@ def solve_ipopt(tr, z0, *, tol: float = 1e-10, max_iter: int = 3000, print_level
         message=str(stats["return_status"]),
         nit=int(stats["iter_count"]),
         maxcv=cv,
+        # CasADi's lam_g belongs to f + lam_g' g: minimize's convention is its negative
         multipliers={
             "eq": -np.asarray(out["lam_g"]).ravel()[:me],
-            "ineq": np.asarray(out["lam_g"]).ravel()[me:],
+            "ineq": -np.asarray(out["lam_g"]).ravel()[me:],
         },
         wall_time=wall,
     )

@@ -7,17 +7,18 @@ everything that indexes its NLP: ``evaluate``, the sparse Jacobian and the block
 interval (K), or per check point; row numbers are positions in ``evaluate``'s ``ceq``/``cin``.
 
 Variables (scaled: x / x_scale, u / u_scale, t_f / t_max), interval by interval: the start state
-(not for the first interval: it is x0), then the N_k LG states, then the N_k LG controls; last,
-with a stopping manifold, t_f.
+(for the first interval only its free components, x0 being given), then the N_k LG states, then
+the N_k LG controls; last, with a stopping manifold or a free final time, t_f.
 
 Equality rows, interval by interval: the N_k x n_x collocation defects (Eq. 11, point-major),
-then (not after the last interval) the n_x continuity rows x_start(k+1) - x_end(k) (Eq. 12); last,
-with a stopping manifold, the stop Delta(x_f) = 0.
+then (not after the last interval) the n_x continuity rows x_start(k+1) - x_end(k) (Eq. 12); then,
+with a stopping manifold, the stop Delta(x_f) = 0; last the boundary equalities
+(:class:`sqpglide.lowering.BoundaryRows`).
 
 Inequality rows, interval by interval: for each path constraint its lower-bound rows at the N_k
 points, then its upper-bound rows (finite bounds only, Eq. 14); with a stopping manifold the N_k
 rows Delta(x_i) >= 0.  After all intervals, the check-point rows of the checked intervals,
-interval by interval, in the same per-constraint order.
+interval by interval, in the same per-constraint order; last the boundary inequalities.
 """
 from __future__ import annotations
 
@@ -46,9 +47,11 @@ class LGLayout:
     ``ucol`` (M, n_u) columns, ``defect_rows`` (M, n_x), ``path_rows`` (M, n_prow) with
     ``path_q``/``path_sign`` (n_prow,) naming the constraint and side of each, ``stop_rows`` (M,)
     (or None).  Per interval (K): ``first_point``, ``degree``, ``start_cols`` (K, n_x; row 0 is
-    -1: x0 is fixed), ``continuity_rows`` (K - 1, n_x).  Check points (C, interval by interval):
+    -1 where x0 is fixed), ``continuity_rows`` (K - 1, n_x).  Check points (C, interval by interval):
     ``check_interval`` (C,), ``check_rows`` (C, n_prow).  Scalars: ``i_tf`` (or None),
     ``stop_row`` (the terminal stop's equality row, or None), ``n_var``, ``m_eq``, ``m_ineq``.
+    Boundary rows: ``boundary_eq_rows`` and ``boundary_ineq_rows`` (in the order of
+    :meth:`sqpglide.lowering.BoundaryRows.rows`).
     """
     n_x: int
     n_u: int
@@ -72,6 +75,18 @@ class LGLayout:
     n_var: int
     m_eq: int
     m_ineq: int
+    boundary_eq_rows: np.ndarray
+    boundary_ineq_rows: np.ndarray
+
+    @property
+    def x0_cols(self) -> np.ndarray:
+        """Columns of the free initial states (the first interval's start state where not -1)."""
+        return self.start_cols[0][self.start_cols[0] >= 0]
+
+    @property
+    def x0_free(self) -> np.ndarray:
+        """The state components of :attr:`x0_cols`."""
+        return np.flatnonzero(self.start_cols[0] >= 0)
 
     @property
     def n_points(self) -> int:
@@ -87,7 +102,7 @@ class LGLayout:
 
     def support_cols(self, k: int) -> np.ndarray:
         """Columns of interval k's state support (start state, then the LG states), (N + 1, n_x);
-        the first interval's start row is -1 (x0 is not a variable)."""
+        in the first interval's start row -1 where x0 is not a variable."""
         return np.vstack([self.start_cols[k][None], self.xcol[self.interval_points(k)]])
 
     def interval_check_rows(self, k: int) -> np.ndarray:
@@ -95,9 +110,10 @@ class LGLayout:
         return self.check_rows[self.check_interval == k]
 
 
-def build_layout(ocp, degrees, n_checks, free_time: bool) -> LGLayout:
+def build_layout(ocp, degrees, n_checks, free_time: bool, n_boundary=(0, 0)) -> LGLayout:
     """The layout of a mesh with LG points per interval ``degrees`` and ``n_checks`` check
-    points per interval (0 for an unchecked one)."""
+    points per interval (0 for an unchecked one); ``n_boundary``: the numbers of boundary
+    equality and inequality rows."""
     nx, nu = ocp.n_x, ocp.n_u
     deg = np.asarray(degrees, dtype=int)
     K, M = deg.size, int(deg.sum())
@@ -118,6 +134,9 @@ def build_layout(ocp, degrees, n_checks, free_time: bool) -> LGLayout:
         N, pts = int(deg[k]), np.arange(first[k], first[k] + deg[k])
         if k > 0:
             start_cols[k] = col + np.arange(nx); col += nx
+        else:
+            free = ocp.free_initial
+            start_cols[0, free] = col + np.arange(free.size); col += free.size
         xcol[pts] = col + np.arange(N * nx).reshape(N, nx); col += N * nx
         ucol[pts] = col + np.arange(N * nu).reshape(N, nu); col += N * nu
         defect_rows[pts] = row_e + np.arange(N * nx).reshape(N, nx); row_e += N * nx
@@ -131,6 +150,7 @@ def build_layout(ocp, degrees, n_checks, free_time: bool) -> LGLayout:
     stop_row = None
     if has_stop:
         stop_row = row_e; row_e += 1
+    bnd_eq = row_e + np.arange(int(n_boundary[0])); row_e += int(n_boundary[0])
     n_checks = np.asarray(n_checks, dtype=int)
     check_interval = np.repeat(np.arange(K), n_checks)
     check_rows = np.empty((check_interval.size, npr), dtype=int)
@@ -140,6 +160,7 @@ def build_layout(ocp, degrees, n_checks, free_time: bool) -> LGLayout:
         check_rows[c0:c0 + n_c] = row_i + np.arange(npr * n_c).reshape(npr, n_c).T
         row_i += npr * n_c
         c0 += n_c
+    bnd_in = row_i + np.arange(int(n_boundary[1])); row_i += int(n_boundary[1])
     return LGLayout(nx, nu, deg, first, interval, index, xcol, ucol, start_cols, i_tf, defect_rows,
                     continuity_rows, stop_row, q, sign, path_rows, stop_rows, check_interval, check_rows,
-                    n_var, row_e, row_i)
+                    n_var, row_e, row_i, bnd_eq, bnd_in)

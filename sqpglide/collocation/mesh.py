@@ -99,12 +99,14 @@ def transfer(old: LGTranscription, z_old, new: LGTranscription, how: str = "poly
     if new.free_time:
         z[new.i_tf] = z_old[old.i_tf]
     tf = old.t_f(z_old)
+    x0 = old.initial_state(z_old)
+    z[new.layout.x0_cols] = z_old[old.layout.x0_cols]
     if how == "simulate":
         n = int(np.ceil(tf / (dt or tf / 4000)))
         h = tf / n
         th = 0.5 * h * np.arange(2 * n + 1)
         u = evaluate_polynomials(old, z_old, th)[1]
-        Xsim = ocp.integrate(ocp.x0[None], np.zeros(1), np.array([h]), np.array([n]), u[None])[0]
+        Xsim = ocp.integrate(x0[None], np.zeros(1), np.array([h]), np.array([n]), u[None])[0]
         tg = h * np.arange(n + 1)
 
         def states(ts):
@@ -192,7 +194,8 @@ def same_points(old: LGTranscription, new: LGTranscription) -> bool:
 
 
 def transfer_multipliers(old: LGTranscription, z_old, mult: dict, new: LGTranscription, z_new) -> dict:
-    """Multipliers for the NLP of ``new`` from those of a solution of ``old`` (``{"eq", "ineq"}``).
+    """Multipliers for the NLP of ``new`` from those of a solution of ``old`` (``{"eq", "ineq"}``,
+    both in :func:`sqpglide.minimize`'s sign convention).
 
     Same points (a check-point round): the rows are copied through the layouts; new check rows
     start at zero.  Another mesh: through the continuous multipliers the LG ones approximate
@@ -201,29 +204,32 @@ def transfer_multipliers(old: LGTranscription, z_old, mult: dict, new: LGTranscr
     interpolated in time; the defect multipliers are then w_i x_s (lambda(t_end) - lambda(t_i))
     per interval; the path multipliers through their density eta_i / (w_i dt_i / 2).
     """
-    from .derivatives import point_weights, sparse_jacobian
-    nu, lam = np.asarray(mult["eq"], dtype=float), np.asarray(mult["ineq"], dtype=float)
+    from .derivatives import boundary_weight, point_weights, sparse_jacobian
+    from .scp_sparse import _documented, _internal
+    nu, lam = _internal(mult)
     lo, ln = old.layout, new.layout
     if same_points(old, new):
         lam_new = np.zeros(ln.m_ineq)
         lam_new[ln.path_rows] = lam[lo.path_rows]
         if lo.stop_rows is not None:
             lam_new[ln.stop_rows] = lam[lo.stop_rows]
+        lam_new[ln.boundary_ineq_rows] = lam[lo.boundary_ineq_rows]
         for k in np.unique(lo.check_interval):
             rows_new = ln.interval_check_rows(k)
             if rows_new.size:
                 lam_new[rows_new] = lam[lo.interval_check_rows(k)]
-        return {"eq": nu.copy(), "ineq": lam_new}
+        return _documented(nu, lam_new)
     ocp = old.ocp
     xs = ocp.x_scale
     _, _, _, info = sparse_jacobian(old, z_old)
-    mu, eta = point_weights(old, nu, lam, info["gphi"], info["gstop"])
+    mu, eta = point_weights(old, nu, lam, info["gphi"], info["gstop"], info.get("gboundary"))
     po = old.points(z_old)
     t_o, dt_o, w_o = po["t"], po["dt"], po["w"]
     tf_o = old.t_f(z_old)
     wt = np.asarray(info["gphi"], dtype=float)
     if ocp.stop is not None:
         wt = wt + nu[lo.stop_row] * np.asarray(info["gstop"])
+    wt = wt + boundary_weight(old, nu, lam, info.get("gboundary"))
     # costate samples: at the points and at the interval ends (the last: the terminal weight)
     t_s = np.r_[t_o, tf_o * old.s[1:]]
     C_s = np.vstack([mu / w_o[:, None], -nu[lo.continuity_rows] / xs, wt[None]])
@@ -241,7 +247,9 @@ def transfer_multipliers(old: LGTranscription, z_old, mult: dict, new: LGTranscr
         nu_new[ln.continuity_rows] = -xs * C_end[:-1]
     if ocp.stop is not None:
         nu_new[ln.stop_row] = nu[lo.stop_row]
+    nu_new[ln.boundary_eq_rows] = nu[lo.boundary_eq_rows]
     lam_new = np.zeros(ln.m_ineq)
+    lam_new[ln.boundary_ineq_rows] = lam[lo.boundary_ineq_rows]
     if ocp.path:
         dens = eta / (0.5 * w_o * dt_o)[:, None]
         dens_n = np.stack([np.interp(t_n, t_o, dens[:, q]) for q in range(dens.shape[1])], axis=1)
@@ -249,7 +257,7 @@ def transfer_multipliers(old: LGTranscription, z_old, mult: dict, new: LGTranscr
         scale = np.array([pc.scale for pc in ocp.path])
         for r, (q, sign) in enumerate(zip(ln.path_q, ln.path_sign)):
             lam_new[ln.path_rows[:, r]] = np.maximum(-sign * eta_n[:, q], 0.0) * scale[q]
-    return {"eq": nu_new, "ineq": lam_new}
+    return _documented(nu_new, lam_new)
 
 
 def warm_start(old: LGTranscription, res, new: LGTranscription, z_new) -> dict:

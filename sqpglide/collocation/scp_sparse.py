@@ -40,6 +40,21 @@ from ..qp import QPProblem, solve_qp
 from .derivatives import check_hessian_blocks, check_weights, hessian_blocks, point_weights, sparse_jacobian
 
 
+def _documented(nu, lam) -> dict:
+    """The multipliers in the convention of :func:`sqpglide.minimize` (grad f = J_eq' l_eq +
+    J_ineq' l_ineq, l_ineq >= 0) from the SCP's own (nu, lam) of f + nu' c_eq - lam' c_ineq."""
+    return {"eq": -np.asarray(nu, dtype=float), "ineq": np.asarray(lam, dtype=float)}
+
+
+def _internal(mult: dict) -> tuple:
+    """(nu, lam) of the SCP from multipliers in the documented convention."""
+    return -np.asarray(mult["eq"], dtype=float), np.asarray(mult["ineq"], dtype=float)
+
+
+#: factor on the penalty when an infeasible point is stationary for the L1 merit
+PENALTY_RAISE = 10.0
+
+
 def _merit(e, rho):
     return e["f"] + rho * (np.sum(np.abs(e["ceq"])) + np.sum(np.maximum(-e["cin"], 0.0)))
 
@@ -75,7 +90,7 @@ def _block_matrix(tr, blocks: np.ndarray, prox: float, extra=()) -> sp.csc_matri
 def _hessian_parts(tr, z, nu, lam, info):
     """The point blocks and check-row interval blocks of the Lagrangian's Hessian at z for
     multipliers (nu, lam), exact (second differences)."""
-    mu, eta = point_weights(tr, nu, lam, info["gphi"], info["gstop"])
+    mu, eta = point_weights(tr, nu, lam, info["gphi"], info["gstop"], info.get("gboundary"))
     return hessian_blocks(tr, z, mu, eta), check_hessian_blocks(tr, z, check_weights(tr, lam))
 
 
@@ -174,7 +189,7 @@ def scp_sparse(
         rho = float(warm.get("rho", rho))
         trust = float(warm.get("trust", trust))
         if warm.get("multipliers") is not None:
-            nu, lam = np.asarray(warm["multipliers"]["eq"]), np.asarray(warm["multipliers"]["ineq"])
+            nu, lam = _internal(warm["multipliers"])
             blocks, extra = _convexified(_hessian_parts(tr, z, nu, lam, info), eig_floor)
     history, status, nit, delta = [], 1, 0, float(trust)
     nfev, njev = 1, 1
@@ -214,6 +229,12 @@ def scp_sparse(
             history.append(iteration_row(it, e["f"], cv, pred, np.nan, False, delta, step, sol.time,
                                          sol.status, **kkt))
             break
+        if cv > feas_tol and pred <= ftol * (1.0 + abs(phi0)) and rho < rho_max:
+            # an infeasible point where the subproblem predicts no decrease of the L1 merit is a
+            # minimizer of the penalty function, not of the NLP: rho is below a multiplier
+            rho = min(PENALTY_RAISE * rho, rho_max)
+            delta = max(delta, trust)
+            continue
         zt = np.clip(z + d, lb, ub)
         et = tr.evaluate(zt)
         nfev += 1
@@ -262,5 +283,5 @@ def scp_sparse(
         5: "Convex subproblem failed",
     }
     return OptimizeResult(x=z, fun=e["f"], success=status == 0, status=status, message=msgs[status], nit=nit,
-                          nfev=nfev, njev=njev, maxcv=_viol(e), kkt=kkt, multipliers={"eq": nu, "ineq": lam},
+                          nfev=nfev, njev=njev, maxcv=_viol(e), kkt=kkt, multipliers=_documented(nu, lam),
                           history=history, rho=rho, trust=delta, wall_time=time.perf_counter() - t_start)

@@ -8,7 +8,8 @@ import numpy as np
 from scipy.optimize import OptimizeResult
 
 from ..ocp import OCP, control_at_start
-from ..verify import DENSE_DT, VERIFY_TOL, compare_with_nlp, dense_verify, worst_violation
+from ..lowering import Lowering, autoscaled, guess_trajectory, lower
+from ..verify import VERIFY_TOL, compare_with_nlp, dense_verify, worst_violation
 from .mesh import evaluate_polynomials, history_row, solve_hp, transfer
 from .transcription import LGTranscription
 
@@ -56,6 +57,20 @@ class CollocationResult:
     wall_time: float
     hp_converged: bool = False       # every interval's error estimate within the hp tolerance
     extra: dict = field(default_factory=dict)
+    lowering: Lowering | None = None
+
+    @property
+    def x0(self) -> np.ndarray:
+        """The initial state (free components as optimized), the problem's states only."""
+        x = self.transcription.initial_state(self.z)
+        return x[:self.lowering.n_x] if self.lowering is not None else x
+
+    @property
+    def parameters(self) -> np.ndarray:
+        """The static parameters (empty without)."""
+        if self.lowering is None:
+            return np.zeros(0)
+        return self.lowering.parameters(self.transcription.initial_state(self.z))
 
     @property
     def objective(self) -> float:
@@ -80,6 +95,13 @@ class CollocationResult:
         return getattr(self.nlp, "kkt", None)
 
     @property
+    def multipliers(self) -> dict | None:
+        """The final NLP's multipliers in :func:`sqpglide.minimize`'s convention (grad f =
+        J_eq' l_eq + J_ineq' l_ineq + l_lower - l_upper, l_ineq >= 0), rows as in
+        ``transcription.layout``."""
+        return getattr(self.nlp, "multipliers", None)
+
+    @property
     def n_points(self) -> int:
         return int(sum(self.degrees))
 
@@ -96,12 +118,20 @@ class CollocationResult:
         return evaluate_polynomials(self.transcription, self.z, t)[0]
 
 
-def solve_collocation(ocp: OCP, *, mesh=None, degrees=4, n_intervals: int = 300, n_graded: int = 60,
-                      chi: float = 1000.0, graded_until: float = 0.02, u_guess=None,
-                      t_guess: float | None = None, tol: float = 1e-6, max_refinements: int = 2,
+#: the mesh of a problem that names none (``OCP.defaults``): 10 equal intervals of 4 LG points,
+#: up to 10 hp refinements (each splits or raises the degree of the intervals over the tolerance)
+MESH_DEFAULTS = {"n_intervals": 10, "n_graded": 0, "chi": 1000.0, "graded_until": 0.02, "degrees": 4,
+                 "max_refinements": 10}
+
+
+def solve_collocation(ocp: OCP, *, mesh=None, degrees=None, n_intervals: int | None = None,
+                      n_graded: int | None = None, chi: float | None = None,
+                      graded_until: float | None = None, u_guess=None,
+                      t_guess: float | None = None, tol: float = 1e-6,
+                      max_refinements: int | None = None,
                       max_points: int = 4000, scp_options: dict | None = None, solve=None, progress=None,
                       callback=None,
-                      dense_dt: float = DENSE_DT, feasibility_refinements: int = 4,
+                      dense_dt: float | None = None, feasibility_refinements: int = 4,
                       feasibility_tol: float = 2.5e-4, warm_starts: bool = False,
                       verify_tol: float = VERIFY_TOL) -> CollocationResult:
     """hp collocation of ``ocp`` (Appendix A.2) solved by :func:`.scp_sparse.scp_sparse`
@@ -126,14 +156,29 @@ def solve_collocation(ocp: OCP, *, mesh=None, degrees=4, n_intervals: int = 300,
     already a Newton step.  Off by default: on the SUGV pipeline it saved no iterations and its
     check-point rounds ended at points 1e-6 (relative) apart from the cold ones, one round
     short of dense feasibility (docs/architecture.md).
+
+    Mesh settings left as None come from the problem (``OCP.defaults``), else
+    ``MESH_DEFAULTS``; the dense step from ``defaults["dense_dt"]``, else 1/5000 of the horizon.
+    Static parameters become constant states with free initial values
+    (:func:`sqpglide.lowering.parameters_as_states`); scales the problem leaves unset are chosen
+    along the initial guess (:func:`sqpglide.lowering.autoscaled`).
     """
+    ocp.check_functions(control_at_start(ocp, u_guess))
+    low = lower(ocp, normalize_time=False)
+    ocp = low.ocp
+    given = {"n_intervals": n_intervals, "n_graded": n_graded, "chi": chi, "graded_until": graded_until,
+             "degrees": degrees, "max_refinements": max_refinements}
+    opt = {k: (v if v is not None else ocp.setting(k, MESH_DEFAULTS[k])) for k, v in given.items()}
+    max_refinements = int(opt["max_refinements"])
     mesh = (
-        graded_mesh(n_intervals, n_graded, chi, graded_until)
+        graded_mesh(opt["n_intervals"], opt["n_graded"], opt["chi"], opt["graded_until"])
         if mesh is None
         else np.asarray(mesh, dtype=float)
     )
-    degs = list(np.broadcast_to(np.asarray(degrees, dtype=int), (mesh.size - 1,)))
-    ocp.check_functions(control_at_start(ocp, u_guess))
+    degs = list(np.broadcast_to(np.asarray(opt["degrees"], dtype=int), (mesh.size - 1,)))
+    if ocp.unset_scales:
+        ocp = autoscaled(ocp, *_guess(ocp, u_guess, t_guess))
+        low = Lowering(low.user, ocp, low.n_x, low.p_cols, low.tf_col)
     tr0 = LGTranscription(ocp, mesh, degs, t_guess=t_guess)
     z0 = tr0.initial_guess(control=u_guess) if callable(u_guess) else tr0.initial_guess(u_const=u_guess)
     from .mesh import interval_errors, mesh_solver, warm_start
@@ -171,7 +216,22 @@ def solve_collocation(ocp: OCP, *, mesh=None, degrees=4, n_intervals: int = 300,
     wall = time.perf_counter() - t0
     ver["verified"] = bool(ver["agrees"] and worst_violation(ver) <= verify_tol)
     return CollocationResult(tr, res, np.asarray(res.x), mesh, degs, errs, history, tr.t_f(res.x), ver, wall,
-                             hp_converged=bool(np.max(errs) <= tol), extra={"z_start_final": z_start})
+                             hp_converged=bool(np.max(errs) <= tol), extra={"z_start_final": z_start},
+                             lowering=low)
+
+
+def _guess(ocp: OCP, u_guess, t_guess):
+    """The initial guess's trajectory (t, X, U) for the automatic scales: the control held at
+    ``u_guess`` (or the callable), over t_guess (default: as the transcription takes it)."""
+    if t_guess is None:
+        t_guess = 0.5 * sum(ocp.final_time) if ocp.free_final_time else ocp.t_max
+    if callable(u_guess):
+        control = u_guess
+    else:
+        u = np.asarray(ocp.default_control() if u_guess is None else u_guess, dtype=float).reshape(ocp.n_u)
+        def control(t):
+            return np.tile(u, (np.size(t), 1))
+    return guess_trajectory(ocp, control, t_guess)
 
 
 def nlp_objective(tr: LGTranscription, z) -> float:
@@ -184,7 +244,8 @@ def _verified(tr, res, dense_dt, verify_tol) -> dict:
     """The dense re-simulation of the collocated control and its comparison with the NLP's
     final time and objective (:func:`~sqpglide.verify.compare_with_nlp`), one dict."""
     ocp = tr.ocp
-    ver = dense_verify(ocp, lambda t: evaluate_polynomials(tr, res.x, t)[1], dense_dt)
+    ver = dense_verify(ocp, lambda t: evaluate_polynomials(tr, res.x, t)[1], dense_dt,
+                       x0=tr.initial_state(res.x), t_f=tr.t_f(res.x) if ocp.free_final_time else None)
     ver.update(compare_with_nlp(ocp, ver, nlp_objective(tr, res.x), tr.t_f(res.x), verify_tol))
     return ver
 

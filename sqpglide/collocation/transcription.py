@@ -20,6 +20,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from ..lowering import boundary_rows
 from ..ocp import OCP
 from .layout import LGLayout, build_layout
 from .legendre_gauss import lagrange_interp_matrix, lg_collocation
@@ -59,8 +60,11 @@ class LGTranscription:
         if min(degrees) < 1:
             raise ValueError("degrees: at least one LG point per interval")
         self.ocp, self.s, self.degrees = ocp, s, degrees
-        self.free_time = ocp.stop is not None
-        self.t_guess = ocp.t_max if t_guess is None else float(t_guess)
+        self.free_time = ocp.stop is not None or ocp.free_final_time
+        if t_guess is None:
+            t_guess = 0.5 * sum(ocp.final_time) if ocp.free_final_time else ocp.t_max
+        self.t_guess = float(t_guess)
+        self.bnd = boundary_rows(ocp)
         self.colloc = [lg_collocation(N) for N in degrees]
         self.fd_step = fd_step
         checks = np.asarray(path_checks, dtype=bool)
@@ -71,7 +75,8 @@ class LGTranscription:
         self.path_checks = [bool(c) for c in checks] if ocp.path else [False] * (s.size - 1)
         self.checks = [check_matrices(c) if on else None for c, on in zip(self.colloc, self.path_checks)]
         self.layout: LGLayout = build_layout(
-            ocp, degrees, [0 if c is None else c["tau"].size for c in self.checks], self.free_time)
+            ocp, degrees, [0 if c is None else c["tau"].size for c in self.checks], self.free_time,
+            (self.bnd.m_eq, self.bnd.m_ineq))
         self.i_tf, self.n_var = self.layout.i_tf, self.layout.n_var
         self._cache = None
 
@@ -101,6 +106,13 @@ class LGTranscription:
         """The final time of the NLP point z (s)."""
         return float(z[self.i_tf] * self.ocp.t_max) if self.free_time else float(self.ocp.t_max)
 
+    def initial_state(self, z) -> np.ndarray:
+        """x(0) at z: ``ocp.x0`` with its free components from z."""
+        lay = self.layout
+        x = self.ocp.x0.copy()
+        x[lay.x0_free] = np.asarray(z, dtype=float)[lay.x0_cols] * self.ocp.x_scale[lay.x0_free]
+        return x
+
     def interval_of(self, t, z) -> np.ndarray:
         """The mesh interval of each time t (s) for the NLP point z (clipped to the mesh)."""
         k = np.searchsorted(self.s * self.t_f(z), t, side="right") - 1
@@ -125,7 +137,7 @@ class LGTranscription:
         out = []
         for k, c in enumerate(self.colloc):
             pts = lay.interval_points(k)
-            x0 = ocp.x0 if k == 0 else z[lay.start_cols[k]] * ocp.x_scale
+            x0 = self.initial_state(z) if k == 0 else z[lay.start_cols[k]] * ocp.x_scale
             X = z[lay.xcol[pts]] * ocp.x_scale
             U = z[lay.ucol[pts]] * ocp.u_scale
             dt = (self.s[k + 1] - self.s[k]) * tf
@@ -136,10 +148,15 @@ class LGTranscription:
     def bounds(self):
         lo = np.full(self.n_var, -np.inf)
         hi = np.full(self.n_var, np.inf)
-        lo[self.layout.ucol] = self.ocp.u_lower / self.ocp.u_scale
-        hi[self.layout.ucol] = self.ocp.u_upper / self.ocp.u_scale
+        ocp, lay = self.ocp, self.layout
+        lo[lay.ucol] = ocp.u_lower / ocp.u_scale
+        hi[lay.ucol] = ocp.u_upper / ocp.u_scale
+        lo[lay.x0_cols] = ocp.x0_lower[lay.x0_free] / ocp.x_scale[lay.x0_free]
+        hi[lay.x0_cols] = ocp.x0_upper[lay.x0_free] / ocp.x_scale[lay.x0_free]
         if self.free_time:
             lo[self.i_tf], hi[self.i_tf] = 1e-3, 1.0
+            if ocp.free_final_time:
+                lo[self.i_tf] = max(ocp.final_time[0] / ocp.t_max, 1e-3)
         return [
             (None if not np.isfinite(a) else float(a), None if not np.isfinite(b) else float(b))
             for a, b in zip(lo, hi)
@@ -163,6 +180,8 @@ class LGTranscription:
         z = np.zeros(self.n_var)
         if self.free_time:
             z[self.i_tf] = tf / ocp.t_max
+        lay = self.layout
+        z[lay.x0_cols] = ocp.x0[lay.x0_free] / ocp.x_scale[lay.x0_free]
         n = 2000
         h = tf / n
         X = ocp.integrate(ocp.x0[None], np.zeros(1), np.array([h]), np.array([n]),
@@ -171,7 +190,6 @@ class LGTranscription:
 
         def states(ts):
             return np.stack([np.interp(ts, tgrid, X[:, i]) for i in range(ocp.n_x)], axis=1)
-        lay = self.layout
         # the point times in the same arithmetic as unpack (the refinement that follows is
         # sensitive to the last bit of the initial guess)
         tau = np.concatenate([c["tau"] for c in self.colloc])
@@ -213,8 +231,12 @@ class LGTranscription:
         tf = self.t_f(z)
         if ocp.stop is not None:
             ceq.append(np.atleast_1d(ocp.stop(xf) / ocp.stop_scale))
+        x0 = parts[0][0]
+        beq, bin_ = self.bnd.rows(x0, xf, tf)
+        ceq.append(beq)
+        cin.append(bin_)
         out = {"f": float(ocp.objective(xf, tf)) / ocp.objective_scale, "ceq": np.concatenate(ceq),
-               "cin": np.concatenate(cin) if cin else np.zeros(0), "x_f": xf, "t_f": tf}
+               "cin": np.concatenate(cin), "x_f": xf, "t_f": tf, "x_0": x0}
         self._cache = (z.copy(), out)
         return out
 

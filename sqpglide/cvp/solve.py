@@ -9,9 +9,10 @@ import numpy as np
 from scipy.optimize import OptimizeResult
 from scipy.optimize import minimize as scipy_minimize
 
+from ..lowering import Lowering, autoscaled, guess_trajectory, lower
 from ..ocp import OCP, control_at_start
 from ..sqp import minimize
-from ..verify import DENSE_DT, compare_with_nlp, dense_verify
+from ..verify import compare_with_nlp, dense_verify
 from .pieces import solve_on_pieces
 from .transcription import CVPTranscription
 
@@ -27,26 +28,51 @@ DEFAULT_SEED = "fd"
 
 @dataclass
 class CVPResult:
-    """A CVP solve: the NLP result, the control, and the dense verification."""
+    """A CVP solve: the NLP result, the control, and the dense verification.
+
+    With a free final time the transcription works on the normalized horizon s = t / t_f
+    (:func:`sqpglide.lowering.time_scaled`): ``nodes`` and ``t_s`` are then fractions of t_f,
+    while ``t_f``, ``control`` and the verification's ``t``/``t_f`` are in the problem's time."""
     transcription: CVPTranscription
     nlp: OptimizeResult
     z: np.ndarray
     nodes: np.ndarray
     U: np.ndarray                    # nodal controls (physical units), (N, n_u)
-    t_s: float                       # stop time of the NLP
+    t_s: float                       # stop (final) time of the NLP on the transcription's horizon
     verification: dict               # dense_verify report
     wall_time: float
     nlp_solver: str
     extra: dict = field(default_factory=dict)
+    lowering: Lowering | None = None
 
     @property
     def control(self):
-        return self.transcription.control(self.z)
+        """The control as a function of the problem's time."""
+        u = self.transcription.control(self.z)
+        if self.lowering is None or self.lowering.tf_col is None:
+            return u
+        tf = self.t_f
+        return lambda t: u(np.asarray(t, dtype=float) / tf)
 
     @property
     def t_f(self) -> float:
-        """The NLP's final time (its stop time), s."""
-        return float(self.t_s)
+        """The NLP's final time (its stop time, or the free final time), in the problem's time."""
+        if self.lowering is None:
+            return float(self.t_s)
+        return self.lowering.t_f(self.transcription.evaluate(self.z)["x_f"], self.t_s)
+
+    @property
+    def x0(self) -> np.ndarray:
+        """The initial state (free components as optimized), the problem's states only."""
+        x = self.transcription.initial_state(self.z)
+        return x[:self.lowering.n_x] if self.lowering is not None else x
+
+    @property
+    def parameters(self) -> np.ndarray:
+        """The static parameters (empty without)."""
+        if self.lowering is None:
+            return np.zeros(0)
+        return self.lowering.parameters(self.transcription.initial_state(self.z))
 
     @property
     def objective(self) -> float:
@@ -57,13 +83,47 @@ class CVPResult:
     def kkt(self) -> dict | None:
         return getattr(self.nlp, "kkt", None)
 
+    @property
+    def converged(self) -> bool:
+        """The NLP converged with a certificate ("kkt" or "nonsmooth") and the dense
+        re-simulation agrees with it (final time, objective, the stop)."""
+        return bool(self.nlp.success and getattr(self.nlp, "certificate", None) is not None
+                    and self.verification.get("agrees", False))
+
+    @property
+    def multipliers(self) -> dict | None:
+        """The NLP's multipliers in :func:`sqpglide.minimize`'s convention (grad f = J_eq' l_eq
+        + J_ineq' l_ineq + l_lower - l_upper, l_ineq >= 0); None for SLSQP."""
+        return getattr(self.nlp, "multipliers", None)
+
+
+def cvp_settings(ocp: OCP, N: int, dt_max=None, sample_dt=None, dense_window=None) -> dict:
+    """The integration and sampling settings of a CVP transcription with N nodes: the given
+    ones, else the problem's own (``OCP.defaults``), else relative to the horizon T: RK4 steps
+    of at most T/500 and at least 20 per node interval, path samples every T/200, no dense
+    window."""
+    T = float(ocp.t_max)
+    return {"dt_max": float(dt_max if dt_max is not None
+                            else ocp.setting("dt_max", min(T / 500.0, T / (20.0 * max(N - 1, 1))))),
+            "sample_dt": float(sample_dt if sample_dt is not None else ocp.setting("sample_dt", T / 200.0)),
+            "dense_window": float(dense_window if dense_window is not None
+                                  else ocp.setting("dense_window", 0.0))}
+
 
 def solve_cvp(ocp: OCP, nodes, *, kind: str = "pchip", shooting="multiple", u_guess=None, z0=None,
               nlp_solver: str = "sqpglide", qp_solver: str = "clarabel", options: dict | None = None,
-              callback=None,
-              sample_dt: float = 1.0, dense_window: float = 20.0, samples: str = "dense", dt_max: float = 0.1,
-              dense_dt: float = DENSE_DT, progress=None) -> CVPResult:
+              callback=None, sample_dt: float | None = None, dense_window: float | None = None,
+              samples: str = "dense", dt_max: float | None = None, dense_dt: float | None = None,
+              t_guess: float | None = None, progress=None) -> CVPResult:
     """Transcribe ``ocp`` on ``nodes`` by CVP, solve, and re-simulate densely.
+
+    ``nodes``: node times spanning [0, t_max], or an integer N for N uniform nodes; with a free
+    final time (``final_time=(lo, hi)``) fractions of t_f spanning [0, 1] (the transcription
+    works on s = t / t_f, its guess ``t_guess``, default the interval's middle).  Static
+    parameters and free initial states are variables of the NLP; boundary constraints are rows.
+    Scales the problem leaves unset are chosen along the initial guess
+    (:func:`sqpglide.lowering.autoscaled`); ``dt_max``, ``sample_dt``, ``dense_window`` and
+    ``dense_dt`` default to the problem's own or to fractions of the horizon (:func:`cvp_settings`).
 
     The initial guess is ``z0`` (scaled variables) or nodal controls ``u_guess``
     (default: the middle of the control box) with shooting states from one
@@ -81,11 +141,26 @@ def solve_cvp(ocp: OCP, nodes, *, kind: str = "pchip", shooting="multiple", u_gu
         raise ValueError(f"nlp_solver: choose from {', '.join(NLP_SOLVERS)}, got {nlp_solver!r}")
     if z0 is None:
         ocp.check_functions(control_at_start(ocp, u_guess))
-    tr = CVPTranscription(ocp, nodes, kind=kind, shooting=shooting, dt_max=dt_max, sample_dt=sample_dt,
-                          dense_window=dense_window, samples=samples)
+    user = ocp
+    low = lower(user, normalize_time=True, t_guess=t_guess)
+    ocp = low.ocp
+    if isinstance(nodes, (int, np.integer)):
+        if nodes < 2:
+            raise ValueError(f"nodes: at least 2, got {nodes}")
+        nodes = np.linspace(0.0, ocp.t_max, int(nodes))
+    nodes = np.asarray(nodes, dtype=float)
+    if u_guess is None and z0 is None:
+        u_guess = ocp.default_control()
+    if u_guess is not None:         # a constant (n_u,) or nodal values (N, n_u)
+        u_guess = np.asarray(u_guess, dtype=float).reshape(-1, ocp.n_u)
+        if u_guess.shape[0] == 1:
+            u_guess = np.tile(u_guess, (nodes.size, 1))
+    if ocp.unset_scales and z0 is None:
+        ocp = autoscaled(ocp, *guess_trajectory(ocp, _guess_control(nodes, u_guess, ocp.n_u)))
+        low = Lowering(low.user, ocp, low.n_x, low.p_cols, low.tf_col)
+    settings = cvp_settings(ocp, nodes.size, dt_max, sample_dt, dense_window)
+    tr = CVPTranscription(ocp, nodes, kind=kind, shooting=shooting, samples=samples, **settings)
     if z0 is None:
-        if u_guess is None:
-            u_guess = np.tile(ocp.default_control(), (tr.nodes.size, 1))
         u_guess = np.asarray(u_guess, dtype=float).reshape(tr.nodes.size, ocp.n_u)
         z0 = tr.initial_guess(u_guess)
     opts = dict(options or {})
@@ -137,7 +212,18 @@ def solve_cvp(ocp: OCP, nodes, *, kind: str = "pchip", shooting="multiple", u_gu
     wall = time.perf_counter() - t0
     U, _ = tr.split(res.x)
     ev = tr.evaluate(res.x)
-    ver = dense_verify(ocp, tr.control(res.x), dense_dt)
-    # the re-simulation's own stop and objective against the NLP's (user units)
-    ver.update(compare_with_nlp(ocp, ver, float(ocp.objective(ev["x_f"], ev["t_s"])), ev["t_s"]))
-    return CVPResult(tr, res, np.asarray(res.x), tr.nodes, U, ev["t_s"], ver, wall, nlp_solver)
+    ver = dense_verify(ocp, tr.control(res.x), dense_dt, x0=tr.initial_state(res.x))
+    ver["t"] = low.times(ver["t"], ver["x_f"])
+    ver["t_f"] = ver["t_s"] = low.t_f(ver["x_f"], ver["t_f"])
+    # the re-simulation's own stop and objective against the NLP's (the problem's units)
+    ver.update(compare_with_nlp(ocp, ver, float(ocp.objective(ev["x_f"], ev["t_s"])),
+                                low.t_f(ev["x_f"], ev["t_s"])))
+    return CVPResult(tr, res, np.asarray(res.x), tr.nodes, U, ev["t_s"], ver, wall, nlp_solver, lowering=low)
+
+
+def _guess_control(nodes, u_guess, n_u):
+    """The guess's control as a function of time: nodal values interpolated linearly."""
+    U = np.asarray(u_guess, dtype=float).reshape(-1, n_u)
+    if U.shape[0] != nodes.size:
+        U = np.broadcast_to(U[:1], (nodes.size, n_u))
+    return lambda t: np.stack([np.interp(t, nodes, U[:, c]) for c in range(n_u)], axis=-1)

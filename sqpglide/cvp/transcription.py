@@ -34,6 +34,7 @@ import numpy as np
 import scipy.sparse as sp
 
 from ..interpolation import KINDS, branch_rows, hermite_state as _hermite, interpolate, pchip_branch
+from ..lowering import boundary_rows
 from ..ocp import OCP
 from ..sqp.hessian import Element
 
@@ -133,16 +134,25 @@ class CVPTranscription:
                                             T0 + 0.5 * dt * np.arange(2 * n + 1)))
         self.M = len(self.intervals)
         self.n_u_vars = N * ocp.n_u
-        self.n_var = self.n_u_vars + self.dyn.size * (self.M - 1)
+        #: free initial states: their columns come after the shooting states
+        self.free0 = ocp.free_initial
+        self.i_x0 = self.n_u_vars + self.dyn.size * (self.M - 1)
+        self.n_var = self.i_x0 + self.free0.size
+        self.bnd = boundary_rows(ocp)
         self._rows_per_sample = [
             (k, lohi)
             for k, pc in enumerate(ocp.path)
             for lohi in ("lo", "hi")
             if np.isfinite(pc.lower if lohi == "lo" else pc.upper)
         ]
-        self.m_eq = self.dyn.size * (self.M - 1)
-        self.m_ineq = (sum(iv.samples.size for iv in self.intervals) * len(self._rows_per_sample)
-                       + (1 if ocp.stop is not None else 0))
+        # equality rows: continuity, then the boundary equalities; inequality rows: the path
+        # samples, the stop within the horizon, then the boundary inequalities
+        self.m_cont = self.dyn.size * (self.M - 1)
+        self.m_eq = self.m_cont + self.bnd.m_eq
+        n_path = sum(iv.samples.size for iv in self.intervals) * len(self._rows_per_sample)
+        self.i_stop_row = n_path if ocp.stop is not None else None
+        self.i_bnd_ineq = n_path + (1 if ocp.stop is not None else 0)
+        self.m_ineq = self.i_bnd_ineq + self.bnd.m_ineq
         self._cache_eval = None
         self._cache_jac = None
         self.branch = None
@@ -154,15 +164,23 @@ class CVPTranscription:
         z = np.asarray(z, dtype=float)
         N, nu = self.nodes.size, self.ocp.n_u
         U = z[:self.n_u_vars].reshape(N, nu) * self.ocp.u_scale
-        S = z[self.n_u_vars:].reshape(self.M - 1, self.dyn.size) * self.ocp.x_scale[self.dyn]
+        S = z[self.n_u_vars:self.i_x0].reshape(self.M - 1, self.dyn.size) * self.ocp.x_scale[self.dyn]
         return U, S
 
-    def join(self, U, S=None) -> np.ndarray:
+    def initial_state(self, z) -> np.ndarray:
+        """x(0) at scaled variables z: ``ocp.x0`` with its free components from z."""
+        x = self.ocp.x0.copy()
+        x[self.free0] = np.asarray(z, dtype=float)[self.i_x0:] * self.ocp.x_scale[self.free0]
+        return x
+
+    def join(self, U, S=None, x0=None) -> np.ndarray:
+        """Scaled variables of nodal controls U, shooting states S and initial state x0 (default
+        ``ocp.x0``)."""
         U = np.asarray(U, dtype=float).reshape(self.nodes.size, self.ocp.n_u)
         zu = (U / self.ocp.u_scale).ravel()
-        if self.M == 1:
-            return zu
-        return np.r_[zu, (np.asarray(S) / self.ocp.x_scale[self.dyn]).ravel()]
+        zs = (np.asarray(S) / self.ocp.x_scale[self.dyn]).ravel() if self.M > 1 else np.zeros(0)
+        x0 = self.ocp.x0 if x0 is None else np.asarray(x0, dtype=float)
+        return np.r_[zu, zs, x0[self.free0] / self.ocp.x_scale[self.free0]]
 
     def blocks(self) -> list[np.ndarray]:
         """Disjoint variable blocks, one per CVP node: its nodal controls and, at a shooting node,
@@ -171,6 +189,7 @@ class CVPTranscription:
         out = [list(range(i * nu, (i + 1) * nu)) for i in range(self.nodes.size)]
         for j in range(1, self.M):
             out[self.bidx[j]] += list(range(self.n_u_vars + (j - 1) * nd, self.n_u_vars + j * nd))
+        out[0] += list(range(self.i_x0, self.n_var))           # free initial states: the first node
         return [np.array(b, dtype=int) for b in out]
 
     # -- PCHIP pieces ------------------------------------------------------------
@@ -209,21 +228,30 @@ class CVPTranscription:
         return (np.array(rows) if rows else np.zeros((0, self.n_var))), owner
 
     def bounds(self) -> list:
-        lo = np.tile(self.ocp.u_lower / self.ocp.u_scale, self.nodes.size)
-        hi = np.tile(self.ocp.u_upper / self.ocp.u_scale, self.nodes.size)
-        return [(float(a), float(b)) for a, b in zip(lo, hi)] + [(None, None)] * (self.n_var - self.n_u_vars)
+        ocp = self.ocp
+        lo = np.tile(ocp.u_lower / ocp.u_scale, self.nodes.size)
+        hi = np.tile(ocp.u_upper / ocp.u_scale, self.nodes.size)
+        lo0 = ocp.x0_lower[self.free0] / ocp.x_scale[self.free0]
+        hi0 = ocp.x0_upper[self.free0] / ocp.x_scale[self.free0]
 
-    def initial_guess(self, U) -> np.ndarray:
-        """Scaled variables for nodal controls ``U`` with consistent shooting states (one forward pass)."""
+        def b(v):
+            return float(v) if np.isfinite(v) else None
+        return ([(float(a), float(c)) for a, c in zip(lo, hi)] + [(None, None)] * (self.i_x0 - self.n_u_vars)
+                + [(b(a), b(c)) for a, c in zip(lo0, hi0)])
+
+    def initial_guess(self, U, x0=None) -> np.ndarray:
+        """Scaled variables for nodal controls ``U`` and initial state ``x0`` (default
+        ``ocp.x0``) with consistent shooting states (one forward pass)."""
         U = np.asarray(U, dtype=float).reshape(self.nodes.size, self.ocp.n_u)
-        x = self.ocp.x0.copy()
+        x0 = self.ocp.x0.copy() if x0 is None else np.asarray(x0, dtype=float).copy()
+        x = x0.copy()
         S = []
         for iv in self.intervals[:-1]:
             Xs, _ = self._integrate([iv], x[None], U[None])
             x = Xs[0][0, iv.n].copy()
             x[self.quad] = 0.0
             S.append(x[self.dyn])
-        return self.join(U, np.array(S) if S else None)
+        return self.join(U, np.array(S) if S else None, x0)
 
     # -- integration -----------------------------------------------------------
     def _controls(self, iv: _Interval, U):
@@ -338,7 +366,7 @@ class CVPTranscription:
             return self._cache_eval[1]
         ocp = self.ocp
         U, S = self.split(z)
-        starts = [ocp.x0.copy()]
+        starts = [self.initial_state(z)]
         for j in range(self.M - 1):
             x = np.zeros(ocp.n_x)
             x[self.dyn] = S[j]
@@ -346,12 +374,23 @@ class CVPTranscription:
         res = self._integrate_groups([(iv, starts[j][None], U[None]) for j, iv in enumerate(self.intervals)])
         Xs = [r[0] for r in res]
         us = [r[1] for r in res]
-        out = self._assemble(U, S, Xs, us)
+        out = self._assemble(U, S, Xs, us, starts[0])
         out["X"], out["u"] = Xs, us
         self._cache_eval = (z.copy(), out)
         return out
 
-    def _assemble(self, U, S, Xs, us, j_star=None):
+    def terminal(self, x0, xf, tf) -> np.ndarray:
+        """The functions of the ends, for B items: (B, 1 + m_beq + m_bineq) -- the scaled
+        objective, then the boundary equality and inequality rows at (x0, x_f, t_f)."""
+        ocp = self.ocp
+        out = np.empty((xf.shape[0], 1 + self.bnd.m_eq + self.bnd.m_ineq))
+        for b in range(xf.shape[0]):
+            out[b, 0] = ocp.objective(xf[b], float(tf[b])) / ocp.objective_scale
+            e, i = self.bnd.rows(x0[b], xf[b], float(tf[b]))
+            out[b, 1:] = np.r_[e, i]
+        return out
+
+    def _assemble(self, U, S, Xs, us, x0):
         ocp = self.ocp
         M = self.M
         quad_inc = np.array([X[0, -1, self.quad] for X in Xs]) if self.quad.size else np.zeros((M, 0))
@@ -376,7 +415,8 @@ class CVPTranscription:
         xf_full = xf.copy()
         if self.quad.size:
             xf_full[:, self.quad] += offsets[j_s]
-        f = ocp.objective(xf_full[0], float(t_s[0])) / ocp.objective_scale
+        term = self.terminal(x0[None], xf_full, t_s)[0]
+        f = term[0]
         clip = (t_s, xf_full, uf)
         cin = [
             self._sample_values(iv, Xs[j], us[j], clip, offsets[j][None])
@@ -384,14 +424,12 @@ class CVPTranscription:
         ]
         if ocp.stop is not None:
             cin.append(np.array([[-float(ocp.stop(Xs[-1][0, -1])) / ocp.stop_scale]]))
-        ceq = (
-            np.concatenate([(S[j] - Xs[j][0, -1, self.dyn]) / ocp.x_scale[self.dyn] for j in range(M - 1)])
-            if M > 1
-            else np.zeros(0)
-        )
-        return {"f": f, "ceq": ceq, "cin": np.concatenate([c.ravel() for c in cin]), "t_s": float(t_s[0]),
-                "x_f": xf_full[0], "u_f": uf[0], "stopped": stopped, "j_s": j_s, "offsets": offsets,
-                "quad_inc": quad_inc}
+        cin.append(term[1 + self.bnd.m_eq:])
+        ceq = [(S[j] - Xs[j][0, -1, self.dyn]) / ocp.x_scale[self.dyn] for j in range(M - 1)]
+        ceq.append(term[1:1 + self.bnd.m_eq])
+        return {"f": f, "ceq": np.concatenate(ceq), "cin": np.concatenate([c.ravel() for c in cin]),
+                "t_s": float(t_s[0]), "x_f": xf_full[0], "x_0": x0, "u_f": uf[0], "stopped": stopped,
+                "j_s": j_s, "offsets": offsets, "quad_inc": quad_inc, "terminal": term}
 
     # -- Jacobian ---------------------------------------------------------------
     def jacobian(self, z) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -414,6 +452,7 @@ class CVPTranscription:
         for j in range(1, M):
             for c in range(nd):
                 per_interval[j].append(self.n_u_vars + (j - 1) * nd + c)
+        per_interval[0] += list(range(self.i_x0, self.n_var))      # free initial states
         groups = []
         for j, iv in enumerate(self.intervals):
             vs = per_interval[j]
@@ -425,7 +464,7 @@ class CVPTranscription:
                 Up, Sp = self.split(zp)
                 Uv[b] = Up
                 if j == 0:
-                    xst[b] = ocp.x0
+                    xst[b] = self.initial_state(zp)
                 else:
                     xst[b] = 0.0
                     xst[b, self.dyn] = Sp[j - 1]
@@ -444,6 +483,18 @@ class CVPTranscription:
         j_s = base["j_s"]
         cin0 = base["cin"]
         offsets = base["offsets"]
+        nbe = self.bnd.m_eq
+        rows_be, rows_bi = np.arange(self.m_cont, self.m_eq), np.arange(self.i_bnd_ineq, self.m_ineq)
+
+        def add_terminal(vs, hv, x0s, xfs, tfs, el):
+            """Objective and boundary rows of perturbed ends: gradient, Jacobian, element."""
+            d = (self.terminal(x0s, xfs, tfs) - base["terminal"][None]) / hv[:, None]
+            g[vs] += d[:, 0]
+            for J, rows, block, kind in ((Je, rows_be, d[:, 1:1 + nbe].T, "eq"),
+                                         (Ji, rows_bi, d[:, 1 + nbe:].T, "ineq")):
+                if rows.size:
+                    J[np.ix_(rows, vs)] += block
+                    el[kind].append((rows, block))
         for j, iv in enumerate(self.intervals):
             vs = per_interval[j]
             if not vs:
@@ -452,6 +503,7 @@ class CVPTranscription:
             hv = h[vs]
             g_before = g[vs].copy()
             el = {"eq": [], "ineq": []}
+            x0s = groups[j][1] if j == 0 else np.repeat(base["x_0"][None], len(vs), 0)
             # continuity row j
             if j < M - 1:
                 dend = (X[:, -1][:, self.dyn] - base["X"][j][0, -1, self.dyn]) / ocp.x_scale[self.dyn]
@@ -463,34 +515,24 @@ class CVPTranscription:
                 xf_full = xf.copy()
                 if self.quad.size:
                     xf_full[:, self.quad] += offsets[j][None]
-                fv = (
-                    np.array([ocp.objective(xf_full[b], float(t_s[b])) for b in range(len(vs))])
-                    / ocp.objective_scale
-                )
-                g[vs] += (fv - base["f"]) / hv
+                add_terminal(vs, hv, x0s, xf_full, t_s, el)
                 clip = (t_s, xf_full, uf)
             elif j == j_s:          # no stop: the final state of the last interval
                 xf_full = X[:, -1].copy()
                 if self.quad.size:
                     xf_full[:, self.quad] += offsets[j][None]
-                fv = (
-                    np.array([ocp.objective(xf_full[b], ocp.t_max) for b in range(len(vs))])
-                    / ocp.objective_scale
-                )
-                g[vs] += (fv - base["f"]) / hv
+                add_terminal(vs, hv, x0s, xf_full, np.full(len(vs), ocp.t_max), el)
                 clip = None
             else:
                 clip = (np.full(len(vs), base["t_s"]), np.repeat(base["x_f"][None], len(vs), 0),
                         np.repeat(base["u_f"][None], len(vs), 0))
-                if j < j_s and self.quad.size:
-                    dq = X[:, -1][:, self.quad] - base["quad_inc"][j][None]
+                # the ends see interval j < j_s through the quadrature states, and interval 0
+                # through the free initial states
+                if (j < j_s and self.quad.size) or (j == 0 and self.free0.size):
                     xfp = np.repeat(base["x_f"][None], len(vs), 0)
-                    xfp[:, self.quad] += dq
-                    fv = (
-                        np.array([ocp.objective(xfp[b], base["t_s"]) for b in range(len(vs))])
-                        / ocp.objective_scale
-                    )
-                    g[vs] += (fv - base["f"]) / hv
+                    if j < j_s and self.quad.size:
+                        xfp[:, self.quad] += X[:, -1][:, self.quad] - base["quad_inc"][j][None]
+                    add_terminal(vs, hv, x0s, xfp, np.full(len(vs), base["t_s"]), el)
             vals = self._sample_values(iv, X, u, clip, np.repeat(offsets[j][None], len(vs), 0))
             # += : a row of an interval after the stop also depends, through the stopping
             # state, on the variables of the stop's interval (added below or above)
@@ -508,9 +550,10 @@ class CVPTranscription:
                     Ji[row_start[jj] : row_start[jj + 1], vs] += later
                     el["ineq"].append((np.arange(row_start[jj], row_start[jj + 1]), later))
             if j == M - 1 and ocp.stop is not None:
+                r = self.i_stop_row
                 dv = -ocp.stop(X[:, -1]) / ocp.stop_scale
-                Ji[-1, vs] = (dv - cin0[-1]) / hv
-                el["ineq"].append((np.array([self.m_ineq - 1]), ((dv - cin0[-1]) / hv)[None]))
+                Ji[r, vs] += (dv - cin0[r]) / hv
+                el["ineq"].append((np.array([r]), ((dv - cin0[r]) / hv)[None]))
             elements.append(_element(np.asarray(vs), g[vs] - g_before, el, pieces[j]))
         out = (g, Je, Ji)
         self._cache_jac = (z.copy(), out, elements)
@@ -560,8 +603,8 @@ class CVPTranscription:
                     parts[kind][0].append(r.ravel())
                     parts[kind][1].append(c.ravel())
                     parts[kind][2].append(block.ravel())
-        if self.m_eq:           # d(continuity_j)/d(S_{j+1}) = I (scaled)
-            k = np.arange(self.m_eq)
+        if self.m_cont:         # d(continuity_j)/d(S_{j+1}) = I (scaled)
+            k = np.arange(self.m_cont)
             parts["eq"][0].append(k)
             parts["eq"][1].append(self.n_u_vars + (k // nd) * nd + k % nd)
             parts["eq"][2].append(np.ones(k.size))

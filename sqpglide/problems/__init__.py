@@ -1,8 +1,22 @@
 """Test problems with known optima (Hock-Schittkowski collection, the thesis' tank, the CSTR,
-a stopping-manifold problem whose optimum skims the manifold)."""
+a stopping-manifold problem whose optimum skims the manifold) and the OCP gallery: the
+brachistochrone, the minimum-time double integrator, Goddard's rocket and a design-parameter
+problem (:data:`GALLERY`)."""
+from . import brachistochrone, design_parameter, goddard, min_time
 from .cstr import cstr_dynamics, cstr_ocp
 from .hock_schittkowski import PROBLEMS, Problem, get, tank
 from .skim import SKIM_RANGE, SKIM_T_S, skim_ocp
 
-__all__ = ["PROBLEMS", "Problem", "get", "tank", "cstr_ocp", "cstr_dynamics", "skim_ocp", "SKIM_RANGE",
+#: the gallery: name -> (problem factory, known optimum of the objective, initial guess, reference)
+GALLERY = {
+    "brachistochrone": (brachistochrone.brachistochrone_ocp, brachistochrone.brachistochrone_time(),
+                        brachistochrone.GUESS, "cycloid (analytic)"),
+    "min_time": (min_time.min_time_ocp, min_time.min_time(), min_time.GUESS, "bang-bang (analytic)"),
+    "goddard": (goddard.goddard_ocp, -goddard.H_F_PUBLISHED, goddard.GUESS, "COPS, 5 digits"),
+    "design_parameter": (design_parameter.design_parameter_ocp, design_parameter.OPTIMUM["objective"],
+                         design_parameter.GUESS, "analytic"),
+}
+
+__all__ = ["GALLERY", "brachistochrone", "design_parameter", "goddard", "min_time", "PROBLEMS",
+           "Problem", "get", "tank", "cstr_ocp", "cstr_dynamics", "skim_ocp", "SKIM_RANGE",
            "SKIM_T_S"]

@@ -1,0 +1,213 @@
+"""OCP features: boundary conditions, free final time, free initial states, static parameters,
+automatic scaling, horizon-relative defaults, and the errors of malformed problems."""
+import numpy as np
+import pytest
+
+from sqpglide import BoundaryConstraint, OCP, solve_collocation, solve_cvp
+from sqpglide.collocation import LGTranscription
+from sqpglide.collocation.derivatives import sparse_jacobian
+from sqpglide.cvp.transcription import CVPTranscription
+from sqpglide.lowering import autoscaled, guess_trajectory, lower
+
+
+def _energy_ocp(**kw):
+    """x'' = u from (1, 0) to (0, 0) in t_f = 1, min 1/2 int u^2: u = 12 t - 6, J = 6."""
+    base = dict(dynamics=lambda x, u, t: np.stack([x[..., 1], u[..., 0], 0.5 * u[..., 0] ** 2], -1),
+                x0=[1.0, 0.0, 0.0], final_time=1.0, u_lower=[-20.0], u_upper=[20.0],
+                objective=lambda xf, tf: xf[2], quadrature=(2,),
+                boundary=[BoundaryConstraint("rest", lambda x0, xf, tf: xf[:2])])
+    base.update(kw)
+    return OCP(**base)
+
+
+def test_terminal_conditions_by_both_methods():
+    col = solve_collocation(_energy_ocp(), u_guess=[0.0])
+    assert col.converged and col.objective == pytest.approx(6.0, rel=1e-6)
+    cvp = solve_cvp(_energy_ocp(), 11, kind="linear", u_guess=[0.0])
+    # the optimal control is linear in t: linear interpolation represents it exactly
+    assert cvp.nlp.certificate == "kkt" and cvp.objective == pytest.approx(6.0, rel=1e-6)
+    np.testing.assert_allclose(cvp.U[:, 0], 12 * cvp.nodes - 6, atol=1e-4)
+
+
+def _free_start_ocp(lo, hi):
+    """x' = u, x(0) free in [lo, hi], x(1) = 2, min 1/2 int u^2: with 2 inside the bounds the
+    flight starts at 2 and rests (J = 0); with hi = 1.5 it starts at 1.5 and u = 0.5 (J = 1/8)."""
+    return OCP(dynamics=lambda x, u, t: np.stack([u[..., 0], 0.5 * u[..., 0] ** 2], -1), x0=[0.0, 0.0],
+               x0_lower=[lo, 0.0], x0_upper=[hi, 0.0], final_time=1.0, u_lower=[-10.0], u_upper=[10.0],
+               objective=lambda xf, tf: xf[1], quadrature=(1,),
+               boundary=[BoundaryConstraint("end", lambda x0, xf, tf: xf[:1] - 2.0)])
+
+
+@pytest.mark.parametrize("method", ["collocation", "cvp"])
+def test_a_free_initial_state_inside_its_bounds_and_on_one(method):
+    def solve(ocp):
+        if method == "collocation":
+            return solve_collocation(ocp, u_guess=[1.0])
+        return solve_cvp(ocp, 6, kind="linear", u_guess=[1.0])
+    r = solve(_free_start_ocp(-5.0, 5.0))
+    assert r.objective == pytest.approx(0.0, abs=1e-9) and r.x0[0] == pytest.approx(2.0, abs=1e-5)
+    r = solve(_free_start_ocp(-5.0, 1.5))
+    assert r.objective == pytest.approx(0.125, rel=1e-6) and r.x0[0] == pytest.approx(1.5, abs=1e-8)
+
+
+def _jacobian_case(**kw):
+    return OCP(dynamics=lambda x, u, t: np.stack([x[..., 1] * np.cos(x[..., 0]), u[..., 0] - x[..., 1] ** 2,
+                                                  0.5 * (u[..., 0] ** 2 + x[..., 0] ** 2)], -1),
+               x0=[1.0, 0.0, 0.0], u_lower=[-20.0], u_upper=[20.0], quadrature=(2,),
+               objective=lambda xf, tf: xf[2] + xf[0] * tf,
+               boundary=[BoundaryConstraint("mixed", lambda x0, xf, tf: np.r_[xf[:2] * tf, x0[0] + xf[1]],
+                                            lower=[0, 0, -1], upper=[0, 0, 1])], **kw)
+
+
+@pytest.mark.parametrize("kw", [dict(final_time=1.0), dict(final_time=(0.5, 2.0)),
+                                dict(final_time=1.0, x0_lower=[0, -1, 0], x0_upper=[2, 1, 0])])
+def test_collocation_sparse_jacobian_with_boundary_rows_equals_forward_differences(kw):
+    tr = LGTranscription(_jacobian_case(**kw), np.linspace(0, 1, 4), 3)
+    z = tr.initial_guess(u_const=[0.3]) + 0.01 * np.random.default_rng(0).standard_normal(tr.n_var)
+    g, Je, Ji = tr.jacobian(z)
+    g2, Je2, Ji2, _ = sparse_jacobian(tr, z)
+    assert tr.layout.boundary_eq_rows.size == 2 and tr.layout.boundary_ineq_rows.size == 2
+    np.testing.assert_allclose(g2, g, atol=1e-6)
+    np.testing.assert_allclose(Je2.toarray(), Je, atol=1e-6)
+    np.testing.assert_allclose(Ji2.toarray(), Ji, atol=1e-6)
+
+
+@pytest.mark.parametrize("shooting", ["multiple", "single"])
+def test_cvp_jacobian_with_boundary_rows_and_a_free_start_equals_central_differences(shooting):
+    ocp = _jacobian_case(final_time=1.0, x0_lower=[0, -1, 0], x0_upper=[2, 1, 0])
+    tr = CVPTranscription(ocp, np.linspace(0, 1, 5), kind="linear", shooting=shooting, dt_max=0.01,
+                          sample_dt=0.1)
+    z = tr.initial_guess(np.full(5, 0.3), x0=[1.2, 0.1, 0.0])
+    z = z + 0.01 * np.random.default_rng(1).standard_normal(z.size)
+    g, Je, Ji = tr.jacobian(z)
+    assert tr.free0.tolist() == [0, 1] and tr.bnd.m_eq == 2 and tr.bnd.m_ineq == 2
+    for v in range(z.size):
+        zp, zm = z.copy(), z.copy()
+        zp[v] += 1e-6
+        zm[v] -= 1e-6
+        ep, em = tr.evaluate(zp), tr.evaluate(zm)
+        np.testing.assert_allclose(g[v], (ep["f"] - em["f"]) / 2e-6, atol=1e-5)
+        np.testing.assert_allclose(Je[:, v], (ep["ceq"] - em["ceq"]) / 2e-6, atol=1e-5)
+        np.testing.assert_allclose(Ji[:, v], (ep["cin"] - em["cin"]) / 2e-6, atol=1e-5)
+    if shooting == "multiple":
+        Jse, Jsi = tr.sparse_jacobian(z)
+        np.testing.assert_allclose(Jse.toarray(), Je, atol=1e-12)
+        np.testing.assert_allclose(Jsi.toarray(), Ji, atol=1e-12)
+
+
+def test_free_final_time_is_a_state_on_the_normalized_horizon_for_cvp():
+    ocp = _energy_ocp(final_time=(0.5, 2.0))
+    low = lower(ocp, normalize_time=True, t_guess=1.5)
+    assert low.ocp.t_max == 1.0 and low.tf_col == 3 and low.ocp.x0[3] == 1.5
+    assert (low.ocp.x0_lower[3], low.ocp.x0_upper[3]) == (0.5, 2.0)
+    # dx/ds = t_f f: the same flight on either clock
+    x = np.array([[1.0, 0.3, 0.0, 1.5]])
+    np.testing.assert_allclose(low.ocp.dynamics(x, np.array([[2.0]]), np.array([0.5])),
+                               [[0.45, 3.0, 3.0, 0.0]])
+    assert not lower(ocp, normalize_time=False).ocp.x0.size == 4
+
+
+def test_unset_scales_are_chosen_and_given_ones_kept():
+    ocp = _energy_ocp(x_scale=[2.0, 1.0, 1.0])
+    assert {"u_scale", "objective_scale", "stop_scale"} <= ocp.unset_scales
+    assert "x_scale" not in ocp.unset_scales
+    t, X, U = guess_trajectory(ocp, lambda t: np.full((np.size(t), 1), -1.0))
+    s = autoscaled(ocp, t, X, U)
+    np.testing.assert_allclose(s.x_scale, [2.0, 1.0, 1.0])          # kept
+    assert s.u_scale[0] == 20.0                                      # the control bound
+    assert s.objective_scale == pytest.approx(0.5, rel=1e-9)         # J at the guess: 1/2 * 1^2 * 1
+    assert s.boundary[0].scale.tolist() == pytest.approx([0.5, 1.0], rel=1e-6)   # |x_f| at the guess
+    assert not s.unset_scales
+    # a state that is zero along the guess falls back to 1
+    assert autoscaled(_energy_ocp(), t, np.zeros_like(X), U).x_scale.tolist() == [1.0, 1.0, 1.0]
+
+
+def test_cvp_defaults_follow_the_horizon_and_the_problem():
+    from sqpglide.cvp.solve import cvp_settings
+    short = cvp_settings(_energy_ocp(), 11)
+    assert short["dt_max"] == pytest.approx(1.0 / 500) and short["sample_dt"] == pytest.approx(1 / 200)
+    own = cvp_settings(_energy_ocp(defaults={"dt_max": 0.01}), 11)
+    assert own["dt_max"] == 0.01
+    from sqpglide.range_problem import SUGV_SETTINGS, range_ocp
+    sugv = cvp_settings(range_ocp("reference", "thesis"), 20)
+    assert sugv == {k: SUGV_SETTINGS[k] for k in ("dt_max", "sample_dt", "dense_window")}
+
+
+@pytest.mark.parametrize("kw, match", [
+    (dict(final_time=(2.0, 1.0)), r"OCP.final_time: need finite 0 <= lower < upper"),
+    (dict(final_time=(0.0, np.inf)), r"OCP.final_time"),
+    (dict(final_time=(0.5, 2.0), stop=lambda x: x[..., 0]),
+     r"OCP.final_time: a free final time and a stopping"),
+    (dict(x0_lower=[2.0, 0.0, 0.0], x0_upper=[3.0, 0.0, 0.0]), r"OCP.x0: the guess .* outside x0_lower"),
+    (dict(x0_lower=[0.0, 0.0]), r"OCP.x0_lower: expected 3 values"),
+    (dict(p_lower=[0.0]), r"OCP.p0: parameter bounds or scales without p0"),
+    (dict(x0_lower=[0.0, 0.0, -1.0], x0_upper=[1.0, 0.0, 1.0]), r"quadrature state"),
+])
+def test_malformed_problem_fields_are_named(kw, match):
+    with pytest.raises(ValueError, match=match):
+        _energy_ocp(**kw)
+
+
+@pytest.mark.parametrize("boundary, match", [
+    (BoundaryConstraint("end", lambda x0, xf, tf: np.ones((2, 2))),
+     r"BoundaryConstraint 'end'.fun: expected a vector"),
+    (BoundaryConstraint("end", lambda x0, xf, tf: xf[:2], lower=[0, 0, 0]),
+     r"BoundaryConstraint 'end'.lower: 3 values for 2 conditions"),
+    (BoundaryConstraint("end", lambda x0, xf, tf: np.log(xf[:2] - 5)),
+     r"BoundaryConstraint 'end'.fun: not finite"),
+])
+def test_malformed_boundary_functions_are_named_before_any_transcription(boundary, match):
+    ocp = _energy_ocp(boundary=[boundary])
+    with pytest.raises(ValueError, match=match):
+        solve_collocation(ocp, u_guess=[0.0])
+    with pytest.raises(ValueError, match=match):
+        solve_cvp(ocp, 5, u_guess=[0.0])
+
+
+def test_ipopt_twin_with_boundary_rows_agrees_with_the_scp():
+    pytest.importorskip("casadi")
+    from sqpglide.collocation.ipopt import solve_ipopt
+    from sqpglide.problems.brachistochrone import GUESS, brachistochrone_ocp
+    col = solve_collocation(brachistochrone_ocp(), **GUESS)
+    ip = solve_ipopt(col.transcription, col.z)
+    assert ip.success
+    assert ip.fun == pytest.approx(col.nlp.fun, rel=1e-8)
+
+
+def test_one_multiplier_sign_convention_for_sqp_scp_and_ipopt():
+    """grad f = J_eq' l_eq + J_ineq' l_ineq + l_lower - l_upper with l_ineq >= 0, whichever
+    solver answered: the SQP, the SCP and (if installed) IPOPT give the same multipliers."""
+    import sqpglide as sg
+    from sqpglide.collocation.scp_sparse import scp_sparse
+    from test_collocation_sparse import _lq_riding_a_bound
+    tr = LGTranscription(_lq_riding_a_bound(), np.linspace(0, 1, 5), 4)
+    z0 = tr.initial_guess(u_const=[0.0])
+    sqp = sg.minimize(**tr.nlp(), x0=z0)
+    scp = scp_sparse(tr, z0)
+    g, Je, Ji = tr.jacobian(scp.x)
+    m = scp.multipliers
+    assert np.max(np.abs(g - Je.T @ m["eq"] - Ji.T @ m["ineq"])) < 1e-5
+    assert m["ineq"].min() >= 0 and m["ineq"].max() > 1e-2           # the bound is active
+    np.testing.assert_allclose(m["eq"], sqp.multipliers["eq"], atol=1e-5)
+    np.testing.assert_allclose(m["ineq"], sqp.multipliers["ineq"], atol=1e-5)
+    try:
+        from sqpglide.collocation.ipopt import solve_ipopt
+        ip = solve_ipopt(tr, z0)
+    except ImportError:
+        return
+    np.testing.assert_allclose(ip.multipliers["eq"], sqp.multipliers["eq"], atol=1e-5)
+    np.testing.assert_allclose(ip.multipliers["ineq"], sqp.multipliers["ineq"], atol=1e-5)
+
+
+def test_status_codes_mean_the_same_in_every_solver():
+    import sqpglide as sg
+    from sqpglide.collocation.scp_sparse import scp_sparse
+    from sqpglide.sqp.solver import STATUS
+    from sqpglide.status import MEANINGS
+    from test_collocation_sparse import _lq_riding_a_bound
+    assert set(STATUS) == set(MEANINGS)
+    tr = LGTranscription(_lq_riding_a_bound(), np.linspace(0, 1, 5), 4)
+    z0 = tr.initial_guess(u_const=[0.0])
+    sqp = sg.minimize(**tr.nlp(), x0=z0, options={"maxiter": 2})
+    scp = scp_sparse(tr, z0, maxiter=2)
+    assert sqp.status == scp.status == 1 and not (sqp.success or scp.success)
