@@ -19,7 +19,7 @@ import time
 
 from sqpglide import solve_collocation, solve_cvp
 from sqpglide.collocation.solve import nlp_objective
-from sqpglide.problems import GALLERY
+from sqpglide.problems import GALLERY, known_optimum
 
 
 def _row(problem, method, objective, optimum, nit, wall, converged, note=""):
@@ -29,7 +29,8 @@ def _row(problem, method, objective, optimum, nit, wall, converged, note=""):
 
 
 def run(name: str, cvp_nodes: int) -> list:
-    make, optimum, guess, _ = GALLERY[name]
+    make, _, guess, _ = GALLERY[name]
+    optimum = known_optimum(name)
     rows = []
     t0 = time.perf_counter()
     col = solve_collocation(make(), **guess)

@@ -15,8 +15,22 @@ GALLERY = {
     "goddard": (goddard.goddard_ocp, -goddard.H_F_PUBLISHED, goddard.GUESS, "COPS, 5 digits"),
     "design_parameter": (design_parameter.design_parameter_ocp, design_parameter.OPTIMUM["objective"],
                          design_parameter.GUESS, "analytic"),
+    "cstr": (cstr_ocp, lambda: _cstr_reference(), {"u_guess": [0.5]}, "Pontryagin (CVI, 161 nodes)"),
 }
 
-__all__ = ["GALLERY", "brachistochrone", "design_parameter", "goddard", "min_time", "PROBLEMS",
-           "Problem", "get", "tank", "cstr_ocp", "cstr_dynamics", "skim_ocp", "SKIM_RANGE",
+
+def _cstr_reference() -> float:
+    """The CSTR's cost by control vector iteration (Pontryagin, Eq. 4.26), an independent method."""
+    from ..pontryagin import control_vector_iteration
+    return float(control_vector_iteration(cstr_ocp(), n_grid=161, W=0.5, tol=1e-7, maxiter=600).cost)
+
+
+def known_optimum(name: str) -> float:
+    """The gallery problem's known optimum (computed for the CSTR)."""
+    opt = GALLERY[name][1]
+    return float(opt() if callable(opt) else opt)
+
+
+__all__ = ["GALLERY", "known_optimum", "brachistochrone", "design_parameter", "goddard", "min_time",
+           "PROBLEMS", "Problem", "get", "tank", "cstr_ocp", "cstr_dynamics", "skim_ocp", "SKIM_RANGE",
            "SKIM_T_S"]
