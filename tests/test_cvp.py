@@ -205,3 +205,17 @@ def test_an_ocp_with_an_infinite_control_box_asks_for_a_guess_by_name():
             u_upper=[1.0],
             objective=ocp.objective,
         )
+
+
+def test_a_dip_below_the_manifold_between_two_steps_is_a_stop():
+    """h(t) = (t - 0.55)^2 - 1e-4 is positive at every 0.1 s step point but touches zero at
+    t = 0.54: the first crossing is there, as the dense re-simulation sees it, not at the end."""
+    from sqpglide.ocp import OCP
+    ocp = OCP(dynamics=lambda x, u, t: (2.0 * (t - 0.55))[..., None] + 0.0 * u[..., :1],
+              x0=[0.55 ** 2 - 1e-4], t_max=1.0, u_lower=[-1.0], u_upper=[1.0], objective=lambda xf, tf: -tf,
+              stop=lambda x: x[..., 0])
+    tr = CVPTranscription(ocp, np.linspace(0.0, 1.0, 3), kind="linear", dt_max=0.1, sample_dt=0.1)
+    h_steps = (0.1 * np.arange(11) - 0.55) ** 2 - 1e-4
+    assert np.all(h_steps > 0)                      # no sign change at the step points
+    e = tr.evaluate(tr.initial_guess(np.zeros(3)))
+    assert e["stopped"] and e["t_s"] == pytest.approx(0.54, abs=1e-9)

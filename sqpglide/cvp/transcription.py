@@ -54,6 +54,22 @@ def _element(variables, grad, rows, piece=None) -> Element:
     return Element(variables, grad, eq_rows, jac_eq, ineq_rows, jac_ineq, piece)
 
 
+#: inner points of a step at which the stop function's Hermite interpolant is examined for a dip
+DIP_SAMPLES = 7
+
+
+def _first_root(stop, x0, x1, f0, f1, dt, tau_neg, rows, iters: int = 40):
+    """Bisection for the zero of the stop function along the Hermite interpolant on
+    [0, tau_neg] (>= 0 at 0, < 0 at tau_neg), for the items ``rows``; tau_neg elsewhere."""
+    lo, hi = np.zeros(tau_neg.size), np.array(tau_neg, dtype=float)
+    for _ in range(iters):
+        mid = 0.5 * (lo + hi)
+        neg = stop(_hermite(x0, x1, f0, f1, dt, mid)) < 0
+        hi = np.where(neg & rows, mid, hi)
+        lo = np.where(~neg & rows, mid, lo)
+    return hi
+
+
 def _quad_u(u0, um, u1, s):
     s = s[:, None]
     return 2 * (s - 0.5) * (s - 1) * u0 - 4 * s * (s - 1) * um + 2 * s * (s - 0.5) * u1
@@ -298,14 +314,51 @@ class CVPTranscription:
         return out
 
     # -- per-interval quantities ---------------------------------------------
+    def _dips(self, iv, X, u, D):
+        """Crossings the step points do not show: steps where the stop function is >= 0 at both
+        ends but its cubic Hermite interpolant dips below zero (a touch of the manifold).  Only
+        the steps next to a discrete local minimum of D smaller than its change to the
+        neighbours are examined, at DIP_SAMPLES inner points.  Per item: (found, step k, the
+        first negative sample's tau)."""
+        ocp = self.ocp
+        B, n1 = D.shape
+        found = np.zeros(B, dtype=bool)
+        k_out, tau_out = np.zeros(B, dtype=int), np.ones(B)
+        if n1 < 3:
+            return found, k_out, tau_out
+        inner = D[:, 1:-1]
+        change = np.maximum(np.abs(D[:, :-2] - inner), np.abs(D[:, 2:] - inner))
+        cand = (inner >= 0) & (inner <= D[:, :-2]) & (inner <= D[:, 2:]) & (inner < change)
+        taus = (np.arange(DIP_SAMPLES) + 1.0) / (DIP_SAMPLES + 1.0)
+        for b, km in zip(*np.nonzero(cand)):
+            if found[b] and km + 1 >= k_out[b]:
+                continue
+            for k in (km, km + 1):                  # the steps before and after the minimum
+                x0, x1 = X[b, k], X[b, k + 1]
+                t0 = iv.T0 + k * iv.dt
+                f0 = ocp.dynamics(x0[None], u[b, 2 * k][None], np.array([t0]))[0]
+                f1 = ocp.dynamics(x1[None], u[b, 2 * k + 2][None], np.array([t0 + iv.dt]))[0]
+                xs = _hermite(x0[None], x1[None], f0[None], f1[None], np.full(taus.size, iv.dt), taus)
+                neg = np.flatnonzero(ocp.stop(xs) < 0)
+                if neg.size:
+                    found[b], k_out[b], tau_out[b] = True, k, taus[neg[0]]
+                    break
+        return found, k_out, tau_out
+
     def _crossing(self, iv, X, u, require=False):
-        """Stop inside interval ``iv`` for each item: (found, tau-step, t_s, x_f, u_f)."""
+        """Stop inside interval ``iv`` for each item: (found, tau-step, t_s, x_f, u_f).  A
+        crossing is a sign change of the stop function between two steps, or a dip below zero
+        between them (:meth:`_dips`); the first of them along the interval counts."""
         ocp = self.ocp
         D = ocp.stop(X)                                    # (B, n+1)
         B = X.shape[0]
         cross = (D[:, :-1] >= 0) & (D[:, 1:] < 0)
         found = cross.any(axis=1)
         k = np.where(found, np.argmax(cross, axis=1), np.where(D[:, -1] >= 0, iv.n - 1, 0))
+        dip, k_dip, tau_dip = self._dips(iv, X, u, D)
+        use_dip = dip & (~found | (k_dip < k))
+        found = found | dip
+        k = np.where(use_dip, k_dip, k)
         if not require and not found.any():
             return found, None
         rows = np.arange(B)
@@ -317,6 +370,8 @@ class CVPTranscription:
         dtv = np.full(B, iv.dt)
         d0, d1 = D[rows, k], D[rows, k + 1]
         tau = np.where(np.abs(d0 - d1) > 0, d0 / np.where(d0 != d1, d0 - d1, 1.0), 0.5)
+        if use_dip.any():                   # the first root of a dip: bisection on [0, tau_neg]
+            tau = np.where(use_dip, _first_root(ocp.stop, x0, x1, f0, f1, dtv, tau_dip, use_dip), tau)
         for _ in range(30):
             g = ocp.stop(_hermite(x0, x1, f0, f1, dtv, tau))
             eps = 1e-6
