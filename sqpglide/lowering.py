@@ -52,6 +52,24 @@ class Lowering:
         return t * float(x_f[self.tf_col]) if self.tf_col is not None else t
 
 
+class LoweredResult:
+    """The initial state and the parameters of a solve on a lowered problem, in the user's
+    terms (a mixin of the result classes: they hold ``transcription``, ``z`` and ``lowering``)."""
+
+    @property
+    def x0(self) -> np.ndarray:
+        """The initial state (free components as optimized), the problem's states only."""
+        x = self.transcription.initial_state(self.z)
+        return x[:self.lowering.n_x] if self.lowering is not None else x
+
+    @property
+    def parameters(self) -> np.ndarray:
+        """The static parameters (empty without)."""
+        if self.lowering is None:
+            return np.zeros(0)
+        return self.lowering.parameters(self.transcription.initial_state(self.z))
+
+
 def lower(ocp: OCP, *, normalize_time: bool, t_guess: float | None = None) -> Lowering:
     """The lowered form of ``ocp``: parameters as states, and with ``normalize_time`` a free
     final time as a state on s in [0, 1] (its guess ``t_guess``, default the middle of the
@@ -232,6 +250,18 @@ def boundary_rows(ocp: OCP) -> BoundaryRows:
 
 
 # -- automatic scaling -----------------------------------------------------------------------
+def guess_control(ocp: OCP, u_guess, nodes=None):
+    """An initial guess's control as a function of time: ``u_guess`` a callable of t, a
+    constant (n_u,), or nodal values (N, n_u) on ``nodes`` (linear between them); None: the
+    middle of the control box."""
+    if callable(u_guess):
+        return u_guess
+    U = np.asarray(ocp.default_control() if u_guess is None else u_guess, dtype=float).reshape(-1, ocp.n_u)
+    if nodes is None or U.shape[0] != np.size(nodes):
+        return lambda t: np.tile(U[0], (np.size(t), 1))
+    return lambda t: np.stack([np.interp(t, nodes, U[:, c]) for c in range(ocp.n_u)], axis=-1)
+
+
 def guess_trajectory(ocp: OCP, control, horizon: float | None = None, n: int = 400):
     """One forward RK4 pass from x0 with ``control(t) -> (k, n_u)`` over ``horizon`` (default
     t_max): times (n+1,), states (n+1, n_x), controls (n+1, n_u)."""
@@ -312,5 +342,6 @@ def autoscaled(ocp: OCP, t, X, U) -> OCP:
     return dataclasses.replace(ocp, **changes)
 
 
-__all__ = ["Lowering", "lower", "parameters_as_states", "time_scaled", "BoundaryRows", "boundary_rows",
-           "guess_trajectory", "autoscaled", "BoundaryConstraint", "PathConstraint"]
+__all__ = ["Lowering", "LoweredResult", "lower", "guess_control", "parameters_as_states", "time_scaled",
+           "BoundaryRows", "boundary_rows", "guess_trajectory", "autoscaled", "BoundaryConstraint",
+           "PathConstraint"]

@@ -8,7 +8,7 @@ import numpy as np
 from scipy.optimize import OptimizeResult
 
 from ..ocp import OCP, control_at_start
-from ..lowering import Lowering, autoscaled, guess_trajectory, lower
+from ..lowering import Lowering, LoweredResult, autoscaled, guess_control, guess_trajectory, lower
 from ..verify import VERIFY_TOL, compare_with_nlp, dense_verify, worst_violation
 from .mesh import evaluate_polynomials, history_row, solve_hp, transfer
 from .transcription import LGTranscription
@@ -43,7 +43,7 @@ def violated_intervals(tr: LGTranscription, z, report: dict, rel_tol: float = 5e
 
 
 @dataclass
-class CollocationResult:
+class CollocationResult(LoweredResult):
     """An hp collocation solve: the final mesh's NLP result, the mesh history, the dense check."""
     transcription: LGTranscription
     nlp: OptimizeResult
@@ -58,19 +58,6 @@ class CollocationResult:
     hp_converged: bool = False       # every interval's error estimate within the hp tolerance
     extra: dict = field(default_factory=dict)
     lowering: Lowering | None = None
-
-    @property
-    def x0(self) -> np.ndarray:
-        """The initial state (free components as optimized), the problem's states only."""
-        x = self.transcription.initial_state(self.z)
-        return x[:self.lowering.n_x] if self.lowering is not None else x
-
-    @property
-    def parameters(self) -> np.ndarray:
-        """The static parameters (empty without)."""
-        if self.lowering is None:
-            return np.zeros(0)
-        return self.lowering.parameters(self.transcription.initial_state(self.z))
 
     @property
     def objective(self) -> float:
@@ -225,12 +212,7 @@ def _guess(ocp: OCP, u_guess, t_guess):
     ``u_guess`` (or the callable), over t_guess (default: as the transcription takes it)."""
     if t_guess is None:
         t_guess = 0.5 * sum(ocp.final_time) if ocp.free_final_time else ocp.t_max
-    if callable(u_guess):
-        control = u_guess
-    else:
-        u = np.asarray(ocp.default_control() if u_guess is None else u_guess, dtype=float).reshape(ocp.n_u)
-        def control(t):
-            return np.tile(u, (np.size(t), 1))
+    control = guess_control(ocp, u_guess)
     return guess_trajectory(ocp, control, t_guess)
 
 

@@ -9,7 +9,7 @@ import numpy as np
 from scipy.optimize import OptimizeResult
 from scipy.optimize import minimize as scipy_minimize
 
-from ..lowering import Lowering, autoscaled, guess_trajectory, lower
+from ..lowering import Lowering, LoweredResult, autoscaled, guess_control, guess_trajectory, lower
 from ..ocp import OCP, control_at_start
 from ..sqp import minimize
 from ..verify import compare_with_nlp, dense_verify
@@ -27,7 +27,7 @@ DEFAULT_SEED = "fd"
 
 
 @dataclass
-class CVPResult:
+class CVPResult(LoweredResult):
     """A CVP solve: the NLP result, the control, and the dense verification.
 
     With a free final time the transcription works on the normalized horizon s = t / t_f
@@ -60,19 +60,6 @@ class CVPResult:
         if self.lowering is None:
             return float(self.t_s)
         return self.lowering.t_f(self.transcription.evaluate(self.z)["x_f"], self.t_s)
-
-    @property
-    def x0(self) -> np.ndarray:
-        """The initial state (free components as optimized), the problem's states only."""
-        x = self.transcription.initial_state(self.z)
-        return x[:self.lowering.n_x] if self.lowering is not None else x
-
-    @property
-    def parameters(self) -> np.ndarray:
-        """The static parameters (empty without)."""
-        if self.lowering is None:
-            return np.zeros(0)
-        return self.lowering.parameters(self.transcription.initial_state(self.z))
 
     @property
     def objective(self) -> float:
@@ -156,7 +143,7 @@ def solve_cvp(ocp: OCP, nodes, *, kind: str = "pchip", shooting="multiple", u_gu
         if u_guess.shape[0] == 1:
             u_guess = np.tile(u_guess, (nodes.size, 1))
     if ocp.unset_scales and z0 is None:
-        ocp = autoscaled(ocp, *guess_trajectory(ocp, _guess_control(nodes, u_guess, ocp.n_u)))
+        ocp = autoscaled(ocp, *guess_trajectory(ocp, guess_control(ocp, u_guess, nodes)))
         low = Lowering(low.user, ocp, low.n_x, low.p_cols, low.tf_col)
     settings = cvp_settings(ocp, nodes.size, dt_max, sample_dt, dense_window)
     tr = CVPTranscription(ocp, nodes, kind=kind, shooting=shooting, samples=samples, **settings)
@@ -220,10 +207,3 @@ def solve_cvp(ocp: OCP, nodes, *, kind: str = "pchip", shooting="multiple", u_gu
                                 low.t_f(ev["x_f"], ev["t_s"])))
     return CVPResult(tr, res, np.asarray(res.x), tr.nodes, U, ev["t_s"], ver, wall, nlp_solver, lowering=low)
 
-
-def _guess_control(nodes, u_guess, n_u):
-    """The guess's control as a function of time: nodal values interpolated linearly."""
-    U = np.asarray(u_guess, dtype=float).reshape(-1, n_u)
-    if U.shape[0] != nodes.size:
-        U = np.broadcast_to(U[:1], (nodes.size, n_u))
-    return lambda t: np.stack([np.interp(t, nodes, U[:, c]) for c in range(n_u)], axis=-1)
