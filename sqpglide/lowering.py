@@ -142,9 +142,10 @@ def _boundary_with_p(fun, n):
 
 
 def time_scaled(ocp: OCP, t_guess: float | None = None) -> OCP:
-    """A free-final-time problem on the normalized horizon s = t / t_f in [0, 1], t_f appended
-    to the state as a constant with free initial value in ``final_time``: dx/ds = t_f f(x, u,
-    t_f s).  Its objective, path and boundary functions see the physical time."""
+    """The thesis' time scaling (Eqs. 4.27-4.28): a free-final-time problem on the normalized
+    horizon s = t / t_f in [0, 1] with dt/ds = t_f, t_f appended to the state as a constant with
+    free initial value in ``final_time``: dx/ds = t_f f(x, u, t_f s).  Its objective, path and
+    boundary functions see the physical time."""
     lo, hi = ocp.final_time
     guess = 0.5 * (lo + hi) if t_guess is None else float(t_guess)
     if not lo <= guess <= hi:
