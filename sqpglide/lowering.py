@@ -147,7 +147,7 @@ def time_scaled(ocp: OCP, t_guess: float | None = None) -> OCP:
     free initial value in ``final_time``: dx/ds = t_f f(x, u, t_f s).  Its objective, path and
     boundary functions see the physical time."""
     lo, hi = ocp.final_time
-    guess = 0.5 * (lo + hi) if t_guess is None else float(t_guess)
+    guess = ocp.final_time_guess() if t_guess is None else float(t_guess)
     if not lo <= guess <= hi:
         raise ValueError(f"t_guess: {guess} is outside final_time ({lo}, {hi})")
     n = ocp.n_x

@@ -274,6 +274,11 @@ class OCP:
         """Indices of the states that feed back (the ones shooting nodes carry)."""
         return np.array([i for i in range(self.n_x) if i not in self.quadrature], dtype=int)
 
+    def final_time_guess(self) -> float:
+        """The final time a guess starts from when none is given: the middle of a free
+        ``final_time`` interval, else ``t_max``."""
+        return 0.5 * sum(self.final_time) if self.free_final_time else float(self.t_max)
+
     def setting(self, key: str, default):
         """A transcription setting: the problem's own (``defaults``), else ``default``."""
         return self.defaults.get(key, default)

@@ -210,10 +210,8 @@ def solve_collocation(ocp: OCP, *, mesh=None, degrees=None, n_intervals: int | N
 def _guess(ocp: OCP, u_guess, t_guess):
     """The initial guess's trajectory (t, X, U) for the automatic scales: the control held at
     ``u_guess`` (or the callable), over t_guess (default: as the transcription takes it)."""
-    if t_guess is None:
-        t_guess = 0.5 * sum(ocp.final_time) if ocp.free_final_time else ocp.t_max
-    control = guess_control(ocp, u_guess)
-    return guess_trajectory(ocp, control, t_guess)
+    horizon = ocp.final_time_guess() if t_guess is None else t_guess
+    return guess_trajectory(ocp, guess_control(ocp, u_guess), horizon)
 
 
 def nlp_objective(tr: LGTranscription, z) -> float:

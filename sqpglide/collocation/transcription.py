@@ -61,9 +61,7 @@ class LGTranscription:
             raise ValueError("degrees: at least one LG point per interval")
         self.ocp, self.s, self.degrees = ocp, s, degrees
         self.free_time = ocp.stop is not None or ocp.free_final_time
-        if t_guess is None:
-            t_guess = 0.5 * sum(ocp.final_time) if ocp.free_final_time else ocp.t_max
-        self.t_guess = float(t_guess)
+        self.t_guess = ocp.final_time_guess() if t_guess is None else float(t_guess)
         self.bnd = boundary_rows(ocp)
         self.colloc = [lg_collocation(N) for N in degrees]
         self.fd_step = fd_step
