@@ -32,7 +32,8 @@ def pchip_slopes(t_nodes: np.ndarray, U: np.ndarray) -> np.ndarray:
     w2 = h[1:] + 2.0 * h[:-1]
     dl, dr = delta[:, :-1], delta[:, 1:]
     same = (dl * dr) > 0.0
-    with np.errstate(divide="ignore", invalid="ignore"):
+    # a secant near zero (or below the smallest normal) sends w/d to inf: the harmonic mean is 0
+    with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
         hm = (w1 + w2) / (w1 / dl + w2 / dr)
     D[:, 1:-1] = np.where(same, hm, 0.0)
 
