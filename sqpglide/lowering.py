@@ -105,7 +105,6 @@ def parameters_as_states(ocp: OCP) -> OCP:
         unset |= {f"x_scale[{i}]" for i in range(n)}
     if "p_scale" in ocp.unset_scales:
         unset |= {f"x_scale[{n + i}]" for i in range(ocp.n_p)}
-    unset |= {s for s in ocp.unset_scales if s.startswith("x_scale[")}
     names = tuple(ocp.state_names) + tuple(ocp.parameter_names or (f"p{i}" for i in range(ocp.n_p))) \
         if ocp.state_names else ()
     return dataclasses.replace(

@@ -2,7 +2,7 @@
 from __future__ import annotations
 
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 from scipy.optimize import OptimizeResult
@@ -165,7 +165,7 @@ def solve_collocation(ocp: OCP, *, mesh=None, degrees=None, n_intervals: int | N
     degs = list(np.broadcast_to(np.asarray(opt["degrees"], dtype=int), (mesh.size - 1,)))
     if ocp.unset_scales:
         ocp = autoscaled(ocp, *_guess(ocp, u_guess, t_guess))
-        low = Lowering(low.user, ocp, low.n_x, low.p_cols, low.tf_col)
+        low = replace(low, ocp=ocp)
     tr0 = LGTranscription(ocp, mesh, degs, t_guess=t_guess)
     z0 = tr0.initial_guess(control=u_guess) if callable(u_guess) else tr0.initial_guess(u_const=u_guess)
     from .mesh import interval_errors, mesh_solver, warm_start

@@ -3,7 +3,7 @@ from __future__ import annotations
 
 import time
 import warnings
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 from scipy.optimize import OptimizeResult
@@ -144,7 +144,7 @@ def solve_cvp(ocp: OCP, nodes, *, kind: str = "pchip", shooting="multiple", u_gu
             u_guess = np.tile(u_guess, (nodes.size, 1))
     if ocp.unset_scales and z0 is None:
         ocp = autoscaled(ocp, *guess_trajectory(ocp, guess_control(ocp, u_guess, nodes)))
-        low = Lowering(low.user, ocp, low.n_x, low.p_cols, low.tf_col)
+        low = replace(low, ocp=ocp)
     settings = cvp_settings(ocp, nodes.size, dt_max, sample_dt, dense_window)
     tr = CVPTranscription(ocp, nodes, kind=kind, shooting=shooting, samples=samples, **settings)
     if z0 is None:
