@@ -155,9 +155,11 @@ def build_parser() -> argparse.ArgumentParser:
     r.add_argument("--colloc-splits", type=int, default=4,
                    help="rounds of check points and splits where the dense re-simulation violates a bound "
                         "(default at most 4)")
-    r.add_argument("--colloc-qp", default="qpsolvers", choices=("qpsolvers", "cvxpy"),
-                   help="how the collocation run states its QP subproblems: through qpsolvers with "
-                        "--qp-solver (default), or in cvxpy (same SCP, Clarabel behind cvxpy)")
+    r.add_argument("--colloc-qp", default="piqp",
+                   help="QP backend of the collocation run's SCP: a qpsolvers backend (default piqp, "
+                        "which takes the trust box natively; clarabel about three times slower, see "
+                        "docs/architecture.md) or cvxpy (the subproblems stated in cvxpy, Clarabel "
+                        "behind it)")
     r.add_argument("--resume", action="store_true",
                    help="keep the runs whose record in OUT/runs has identical inputs; run the rest")
     r.add_argument("--hessian", default=None, choices=list(HESSIANS),

@@ -1,6 +1,7 @@
 """The SUGV collocation comparator: our sparse SCP and IPOPT on the identical LG NLP.
 
     python studies/bench_collocation.py [--intervals 40] [--degree 4] [--refinements 1] [--per-mesh]
+                                        [--qp-solver piqp]
                                         [--ipopt-pipeline]
 
 Runs the hp collocation (the ``collocation`` run of ``sqpglide reproduce``) with our SCP, then
@@ -23,6 +24,7 @@ from sqpglide.collocation.scp_sparse import scp_sparse
 from sqpglide.collocation.solve import graded_mesh, solve_collocation
 from sqpglide.model import params as P
 from sqpglide.range_problem import range_ocp
+from sqpglide.runs.config import RunConfig
 from sqpglide.runs.runners import COLLOCATION
 from sqpglide.simulate import simulate
 from sqpglide.verify import worst_violation
@@ -36,6 +38,8 @@ def main():
     ap.add_argument("--degree", type=int, default=COLLOCATION["degrees"])
     ap.add_argument("--refinements", type=int, default=COLLOCATION["max_refinements"])
     ap.add_argument("--airframe", default="reference")
+    ap.add_argument("--qp-solver", default=RunConfig().colloc_qp,
+                    help="QP backend of the SCP (default: that of `sqpglide reproduce`, --colloc-qp)")
     ap.add_argument("--cold", action="store_true",
                     help="start IPOPT from the constant-elevator guess instead of the SCP's last start")
     ap.add_argument("--ipopt-pipeline", action="store_true",
@@ -54,7 +58,7 @@ def main():
     solved = []                              # (transcription, start, result) per mesh
 
     def scp(tr_, z_, warm=None):
-        r = scp_sparse(tr_, z_, maxiter=300, warm=warm)
+        r = scp_sparse(tr_, z_, maxiter=300, warm=warm, qp_solver=args.qp_solver)
         solved.append((tr_, z_, r))
         return r
     t0 = time.perf_counter()

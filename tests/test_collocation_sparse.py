@@ -233,10 +233,13 @@ def test_check_points_hold_the_bound_between_the_lg_points():
 def test_feasibility_step_checks_first_then_splits():
     from sqpglide.collocation.solve import _feasibility_step
     mesh = np.linspace(0, 1, 5)
-    m, d, c, n_new, n_split = _feasibility_step(mesh, [4, 4, 6, 4], [False, False, True, False], [1, 2])
+    margins = np.array([[0.0], [0.0], [0.2], [0.0]])
+    m, d, c, mg, n_new, n_split = _feasibility_step(mesh, [4, 4, 6, 4], [False, False, True, False], margins,
+                                                    [1, 2])
     assert (n_new, n_split) == (1, 1)
     assert np.allclose(m, [0, 0.25, 0.5, 0.625, 0.75, 1.0])       # interval 2 halved (6 -> 2 x 3)
     assert d == [4, 4, 3, 3, 4] and c == [False, True, True, True, False]
+    assert np.allclose(mg[:, 0], [0, 0, 0.2, 0.2, 0])               # its pieces keep its margin
 
 
 def test_solve_collocation_takes_any_nlp_solver_and_both_reach_the_same_optimum():
@@ -292,3 +295,97 @@ def test_every_qp_of_the_sparse_scp_gets_the_callers_settings(monkeypatch):
     r = scp_sparse(tr, tr.initial_guess(u_const=[0.0]), qp_settings=settings)
     assert r.success and any(h["soc"] for h in r.history)
     assert seen and all(s == settings for s in seen)
+
+
+def test_an_unchecked_qp_answer_never_ends_the_sparse_scp(monkeypatch):
+    """The same answers with their check flag cleared: steps still go through the merit test,
+    but no subproblem that failed our QP check may certify convergence."""
+    from sqpglide.collocation import scp_sparse as mod
+    real = mod.solve_qp
+
+    def unchecked(problem, backend, **kw):
+        sol = real(problem, backend, **kw)
+        sol.ok = False
+        return sol
+
+    tr = LGTranscription(lq_ocp(), np.linspace(0, 1, 3), 4)
+    z0 = tr.initial_guess(u_const=[0.0])
+    ref = scp_sparse(tr, z0)
+    monkeypatch.setattr(mod, "solve_qp", unchecked)
+    r = scp_sparse(tr, z0, maxiter=15)
+    assert ref.success and ref.nit < 15
+    assert not r.success and r.status in (1, 3)          # iteration limit or collapsed trust region
+    assert all(h["qp_ok"] is False for h in r.history)
+    assert r.fun == pytest.approx(EXACT, rel=1e-6)          # the steps themselves were fine
+
+
+def test_sugv_collocation_scp_reaches_the_same_optimum_with_piqp_and_clarabel():
+    """The backend of ``--colloc-qp``: the proximal interior point (bounds natively) and the
+    conic interior point (bounds as rows) give the same SCP optimum on a coarse SUGV mesh."""
+    import qpsolvers
+    if "piqp" not in qpsolvers.available_solvers:
+        pytest.skip("piqp not installed")
+    from sqpglide.cvp.grids import exponential_grid
+    tr = LGTranscription(range_ocp(), exponential_grid(0.0, 1.0, 31, 1000.0), 4, t_guess=766.0)
+    z0 = tr.initial_guess(u_const=[5 * np.pi / 180])
+    a, b = scp_sparse(tr, z0, qp_solver="piqp"), scp_sparse(tr, z0, qp_solver="clarabel")
+    assert a.success and b.success
+    assert all(h["qp_ok"] for h in a.history[-3:])
+    assert a.fun == pytest.approx(b.fun, rel=1e-6)
+    assert a.maxcv < 1e-6 and a.kkt["stationarity"] < 1e-5
+
+
+def test_path_margins_tighten_exactly_their_intervals_rows_in_both_nlps():
+    """A back-off shifts the rows of its interval (LG and check points) by the margin, nothing
+    else; the IPOPT twin states the same rows."""
+    K = 4
+    margins = np.zeros((K, len(range_ocp().path)))
+    margins[2, 1] = 0.01
+    kw = dict(t_guess=810.0, path_checks=[True, False, True, True])
+    tr = LGTranscription(range_ocp(), np.linspace(0, 1, K + 1), [3, 4, 2, 5], path_margins=margins, **kw)
+    plain = LGTranscription(range_ocp(), np.linspace(0, 1, K + 1), [3, 4, 2, 5], **kw)
+    z = _perturbed(tr)
+    diff = tr.evaluate(z)["cin"] - plain.evaluate(z)["cin"]
+    shifted = np.flatnonzero(diff != 0)
+    assert np.allclose(diff[shifted], -0.01)
+    # the LG-point rows of constraint 1 in interval 2 and its check rows, both bounds it has
+    pc = tr.ocp.path[1]
+    n_sides = int(np.isfinite(pc.lower)) + int(np.isfinite(pc.upper))
+    n_check = tr.checks[2]["tau"].size
+    assert shifted.size == n_sides * (tr.degrees[2] + n_check)
+    casadi = pytest.importorskip("casadi")
+    from sqpglide.collocation.ipopt import build_nlp
+    zs, _, g, _, _, _ = build_nlp(tr)
+    G = np.asarray(casadi.Function("g", [zs], [g])(z)).ravel()
+    e = tr.evaluate(z)
+    assert np.allclose(G, np.r_[e["ceq"], e["cin"]], atol=1e-10)
+
+
+def test_path_margins_are_validated():
+    with pytest.raises(ValueError, match="path_margins"):
+        LGTranscription(_lq_riding_a_bound(), np.linspace(0, 1, 3), 3, path_margins=[[0.1]])
+    with pytest.raises(ValueError, match="path_margins"):
+        LGTranscription(_lq_riding_a_bound(), np.linspace(0, 1, 3), 3, path_margins=[[0.1], [-0.1]])
+
+
+def test_a_backed_off_interval_holds_its_bound_by_the_margin():
+    """On the LQ problem riding x >= 0.7: the collocated state keeps 0.7 + margin in the
+    backed-off intervals and rides 0.7 elsewhere; ``backed_off`` raises a margin, and its
+    neighbours', by the dense excess it is shown."""
+    from sqpglide.collocation.solve import BACKOFF_FACTOR, backed_off
+    ocp = _lq_riding_a_bound()
+    margins = np.array([[0.0], [0.0], [0.0], [0.02], [0.02]])
+    tr = LGTranscription(ocp, np.linspace(0, 1, 6), 4, path_checks=True, path_margins=margins)
+    r = scp_sparse(tr, tr.initial_guess(u_const=[0.0]))
+    assert r.success and r.maxcv < 1e-7
+    pts = tr.points(r.x)
+    k = tr.layout.interval
+    x = pts["X"][:, 0]
+    assert x[k >= 3].min() >= 0.72 - 1e-7 and x[k >= 3].min() < 0.72 + 1e-3      # rides 0.7 + margin
+    t = np.linspace(0.61, 0.79, 10)                       # inside interval 3: a synthetic report
+    report = {"t": t, "X": np.full((t.size, 1), 0.69), "u": np.zeros((t.size, 1))}
+    m = backed_off(tr, r.x, report, np.array([3]))
+    raised = BACKOFF_FACTOR * 0.01
+    assert m[3, 0] == pytest.approx(0.02 + raised)
+    assert m[2, 0] == pytest.approx(raised) and m[4, 0] == pytest.approx(0.02 + raised)   # its neighbours
+    assert np.array_equal(m[:2], margins[:2])

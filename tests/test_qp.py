@@ -83,3 +83,18 @@ def test_an_attempt_that_passed_its_check_is_returned_before_a_closer_failed_one
     sol = solve_qp(qp, "osqp", fallback=False)
     assert [a["ok"] for a in sol.attempts] == [False, True]
     assert sol.ok and sol.residuals["primal_scaled"] == 1e-9
+
+
+def test_quadprog_gets_a_singular_hessian_regularized_and_the_answer_checked_on_the_original():
+    """Goldfarb-Idnani needs P positive definite; a PSD P with a zero eigenvalue (what rounding
+    can make of a long BFGS run) is retried on P + delta I and checked against the original."""
+    v = np.array([1.0, 2.0])
+    P = np.outer(v, v)                      # rank one, as rounding left a BFGS matrix of a tank run
+    qp = QPProblem(P=P, q=np.array([1.0, -0.3]), A=np.array([[2.0, -1.0]]), b=np.array([0.2]),
+                   lb=np.array([-1.0, -2.0]), ub=np.array([np.inf, np.inf]))
+    sol = solve_qp(qp, "quadprog", fallback=False)
+    ref = solve_qp(qp, "clarabel", fallback=False)
+    assert [a["settings"] for a in sol.attempts] == ["tight", "regularized"]
+    assert sol.attempts[0]["error"] and sol.ok and ref.ok
+    obj = lambda x: 0.5 * x @ P @ x + qp.q @ x
+    assert obj(sol.x) == pytest.approx(obj(ref.x), rel=1e-7, abs=1e-9)

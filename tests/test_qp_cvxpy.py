@@ -46,3 +46,6 @@ def test_the_collocation_qp_option_is_validated_by_name():
     with pytest.raises(InputError, match="--colloc-qp"):
         RunConfig(colloc_qp="cvxopt").validate()
     assert RunConfig(colloc_qp="cvxpy").solver_inputs("collocation")["colloc_qp"] == "cvxpy"
+    # the collocation run's backend is its own option: --qp-solver (the CVP runs') does not decide it
+    inputs = RunConfig(colloc_qp="osqp", qp_solver="daqp").solver_inputs("collocation")
+    assert inputs["colloc_qp"] == "osqp" and "qp_solver" not in inputs

@@ -15,16 +15,17 @@ import numpy as np
 from scipy.optimize import OptimizeResult
 
 
-def _bound_rows(ocp, sym, pts) -> list:
+def _bound_rows(ocp, sym, pts, margins) -> list:
     """Path-constraint rows at the points ``pts`` [(x, u, t), ...] in ``evaluate``'s order:
-    per constraint all lower-bound rows, then all upper-bound rows."""
+    per constraint all lower-bound rows, then all upper-bound rows, less the interval's margins."""
     rows = []
     for q, pc in enumerate(ocp.path):
         v = [sym["path"][q](*p) for p in pts]
+        m = float(margins[q])
         if np.isfinite(pc.lower):
-            rows += [(vi - pc.lower) / pc.scale for vi in v]
+            rows += [(vi - pc.lower) / pc.scale - m for vi in v]
         if np.isfinite(pc.upper):
-            rows += [(pc.upper - vi) / pc.scale for vi in v]
+            rows += [(pc.upper - vi) / pc.scale - m for vi in v]
     return rows
 
 
@@ -86,7 +87,7 @@ def build_nlp(tr):
             eq.append((z[lay.start_cols[k + 1].tolist()] * ca.DM(xs) - x_end) / ca.DM(xs))
         else:
             xf = x_end
-        ineq += _bound_rows(ocp, sym, [(X[i], U[i], t[i]) for i in range(N)])   # (14)
+        ineq += _bound_rows(ocp, sym, [(X[i], U[i], t[i]) for i in range(N)], tr.path_margins[k])   # (14)
         if ocp.stop is not None:
             ineq.extend([sym["stop"](X[i]) / ocp.stop_scale for i in range(N)])
     for k, ch in enumerate(tr.checks):                                       # check points
@@ -104,7 +105,7 @@ def build_nlp(tr):
             )
             for a in range(ch["tau"].size)
         ]
-        ineq += _bound_rows(ocp, sym, pts)
+        ineq += _bound_rows(ocp, sym, pts, tr.path_margins[k])
     if ocp.stop is not None:
         eq.append(sym["stop"](xf) / ocp.stop_scale)
     beq, bin_ = _boundary_rows(tr, sym, support(0)[0], xf, tf)

@@ -13,7 +13,8 @@ The same convex subproblem as :func:`sqpglide.collocation.scp.scp` (linearized c
   so the plain clip stays),
 
 and the subproblem is assembled as a sparse :class:`~sqpglide.qp.QPProblem` and solved through
-our QP layer (Clarabel by default).  Why not cvxpy here: cvxpy's DPP compilation of this
+our QP layer (Clarabel by default; any qpsolvers backend or ``"cvxpy"`` by ``qp_solver``).
+Why not cvxpy with Parameters here: cvxpy's DPP compilation of this
 subproblem with ``Parameter``s holds dense (variables x parameters) coefficient tensors; at
 2000 collocation points it took 6 minutes and 2.4 GB to compile, so for meshes of thousands of
 points the subproblem is stated directly in the form the QP solvers take.  The cvxpy-built
@@ -22,6 +23,9 @@ problems where both run (tests).
 
 When the current violation is below ``elastic_below`` the subproblem is first tried without
 slacks (a third of the size on collocation meshes); the elastic one is the fallback.
+
+A subproblem answer that fails our QP check (:func:`sqpglide.qp.solve_qp`; ``qp_ok`` in the
+history) may still give a step, which the merit test judges, but never a convergence decision.
 
 Stops with success when the constraint violation is below ``feas_tol`` and either the step is
 below ``xtol`` (inf-norm, scaled variables) or the KKT residuals below ``kkt_tol`` with the trust
@@ -221,13 +225,12 @@ def scp_sparse(
         cv = _viol(e)
         kkt = kkt_residuals(tr, z, g, Je, Ji, nu_new, lam_new, lb, ub, e)
         trust_bound = step >= 0.99 * delta
-        if cv <= feas_tol and ((not trust_bound and (step <= xtol or (kkt["stationarity"] <= kkt_tol
-                                                                     and kkt["complementarity"] <= kkt_tol)))
-                               or pred <= ftol * (1.0 + abs(phi0))):
+        small = step <= xtol or (kkt["stationarity"] <= kkt_tol and kkt["complementarity"] <= kkt_tol)
+        if sol.ok and cv <= feas_tol and ((not trust_bound and small) or pred <= ftol * (1.0 + abs(phi0))):
             nu, lam = nu_new, lam_new
             status = 0
             history.append(iteration_row(it, e["f"], cv, pred, np.nan, False, delta, step, sol.time,
-                                         sol.status, **kkt))
+                                         sol.status, qp_ok=True, **kkt))
             break
         if cv > feas_tol and pred <= ftol * (1.0 + abs(phi0)) and rho < rho_max:
             # an infeasible point where the subproblem predicts no decrease of the L1 merit is a
@@ -256,7 +259,8 @@ def scp_sparse(
                     zt, et, ratio, soc = zc, ec, ratio_c, True
         accepted = ratio > 0.1
         history.append(iteration_row(it, e["f"], cv, pred, ratio, accepted, delta, step, sol.time, sol.status,
-                                     soc=soc, step_at=int(np.argmax(np.abs(d))) if d.size else -1, **kkt))
+                                     qp_ok=bool(sol.ok), soc=soc,
+                                     step_at=int(np.argmax(np.abs(d))) if d.size else -1, **kkt))
         if callback is not None:
             callback(history[-1])
         if accepted:

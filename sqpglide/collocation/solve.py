@@ -179,15 +179,22 @@ def solve_collocation(ocp: OCP, *, mesh=None, degrees=None, n_intervals: int | N
     ver = _verified(tr, res, dense_dt, verify_tol)
     z_start = None                           # the initial guess of the final mesh's solve
     checks = [False] * len(degs)
+    margins = tr.path_margins
     for _ in range(int(feasibility_refinements)):
         ks = violated_intervals(tr, res.x, ver, feasibility_tol)
         gap = np.zeros(0, dtype=int) if ver["agrees"] else deviating_intervals(tr, res.x, ver)
         if ks.size == 0 and gap.size == 0:
             break
+        # checked intervals that still violate although their own defect is within the hp
+        # tolerance: the error is inherited from the intervals before, which no split of theirs
+        # removes, so they are backed off instead; the others are checked or split
+        held = np.array([k for k in ks if checks[k] and errs[k] <= tol], dtype=int)
+        margins = backed_off(tr, res.x, ver, held)
         for k in gap:                        # split at once: check points do not hold a stop
             checks[int(k)] = True
-        mesh, degs, checks, n_new, n_split = _feasibility_step(mesh, degs, checks, np.union1d(ks, gap))
-        new_tr = LGTranscription(ocp, mesh, degs, t_guess=t_guess, path_checks=checks)
+        mesh, degs, checks, margins, n_new, n_split = _feasibility_step(
+            mesh, degs, checks, margins, np.union1d(np.setdiff1d(ks, held), gap))
+        new_tr = LGTranscription(ocp, mesh, degs, t_guess=t_guess, path_checks=checks, path_margins=margins)
         z_new = transfer(tr, res.x, new_tr, "polynomials") if n_split else res.x
         z_start = z_new
         warm = warm_start(tr, res, new_tr, z_new) if warm_starts else None
@@ -197,7 +204,11 @@ def solve_collocation(ocp: OCP, *, mesh=None, degrees=None, n_intervals: int | N
         ver = _verified(tr, res, dense_dt, verify_tol)
         history.append(history_row(len(history), tr, res, errs, kind="dense-violation checks/splits",
                                     checked_intervals=int(n_new), split_intervals=int(n_split),
-                                    objective_gap=ver["objective_gap"]))
+                                    backed_off_intervals=int(held.size),
+                                    max_margin=float(np.max(margins, initial=0.0)),
+                                    objective_gap=ver["objective_gap"],
+                                    violations={q: {"relative": v.get("relative"), "at_t": v.get("at_t")}
+                                                for q, v in ver["violations"].items()}))
         if progress is not None:
             progress(history[-1])
     wall = time.perf_counter() - t0
@@ -256,13 +267,13 @@ def deviating_intervals(tr: LGTranscription, z, report: dict, share: float = 0.1
     return np.unique(np.asarray(out, dtype=int))
 
 
-def _feasibility_step(mesh, degs, checks, ks):
+def _feasibility_step(mesh, degs, checks, margins, ks):
     """One round of the dense-violation refinement on intervals ``ks``: an interval without
     check points gets them; one that has them and still violates is split into pieces of 3 LG
-    points (max(2, ceil(N/3)) of them, all checked).  Returns (mesh, degrees, checks,
-    newly checked, split)."""
+    points (max(2, ceil(N/3)) of them, all checked, each with the interval's path margins).
+    Returns (mesh, degrees, checks, margins, newly checked, split)."""
     kset = set(int(k) for k in ks)
-    new_mesh, new_deg, new_chk = [mesh[0]], [], []
+    new_mesh, new_deg, new_chk, new_mrg = [mesh[0]], [], [], []
     n_new = n_split = 0
     for k in range(len(degs)):
         if k in kset and checks[k]:
@@ -271,10 +282,48 @@ def _feasibility_step(mesh, degs, checks, ks):
                 new_mesh.append(mesh[k] + (mesh[k + 1] - mesh[k]) * j / pieces)
             new_deg += [3] * pieces
             new_chk += [True] * pieces
+            new_mrg += [margins[k]] * pieces
             n_split += 1
         else:
             new_deg.append(degs[k])
             new_chk.append(bool(checks[k] or k in kset))
+            new_mrg.append(margins[k])
             n_new += int(k in kset and not checks[k])
         new_mesh.append(mesh[k + 1])
-    return np.array(new_mesh), new_deg, new_chk, n_new, n_split
+    return np.array(new_mesh), new_deg, new_chk, np.array(new_mrg).reshape(len(new_deg), -1), n_new, n_split
+
+
+#: the factor on the dense excess by which :func:`backed_off` tightens an interval's path rows
+BACKOFF_FACTOR = 1.5
+
+
+def backed_off(tr: LGTranscription, z, report: dict, intervals) -> np.ndarray:
+    """Path margins (a back-off of Eq. 14) for the next solve: those of ``tr``, raised in each of
+    ``intervals`` by ``BACKOFF_FACTOR`` times the dense re-simulation's worst excess over each
+    bound there (in units of the constraint's scale).  For checked intervals whose own defect
+    is small: the collocated path meets its bounds at the LG and check points, but the dense
+    flight, which inherits the state error of the intervals before, does not; splitting them
+    does not change that, tightening their rows by the measured excess does.  Each interval's
+    neighbours are raised as much, so that the tightened solution does not ride the bound just
+    beside them."""
+    ocp = tr.ocp
+    margins = tr.path_margins.copy()
+    if np.size(intervals) == 0:
+        return margins
+    t, X, U = report["t"], report["X"], report["u"]
+    k_of = tr.interval_of(t, z)
+    K = margins.shape[0]
+    for q, pc in enumerate(ocp.path):
+        v = pc.fun(X, U, t)
+        excess = np.zeros(t.size)
+        for b, sign in ((pc.lower, -1.0), (pc.upper, 1.0)):
+            if np.isfinite(b):
+                excess = np.maximum(excess, sign * (v - b) / pc.scale)
+        raise_by = np.zeros(K)
+        for k in intervals:
+            sel = k_of == k
+            if np.any(sel):
+                raise_by[k] = BACKOFF_FACTOR * float(np.max(excess[sel]))
+        # the neighbours too: the tightened solution rides the bound just beside the window
+        margins[:, q] += np.maximum(raise_by, np.maximum(np.r_[0.0, raise_by[:-1]], np.r_[raise_by[1:], 0.0]))
+    return margins

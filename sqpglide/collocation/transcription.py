@@ -37,22 +37,35 @@ def check_matrices(c: dict) -> dict:
     return {"tau": tau, "Lx": lagrange_interp_matrix(c["support"], tau), "Lu": Lu}
 
 
-def path_rows(ocp: OCP, X, U, t) -> list:
+def path_rows(ocp: OCP, X, U, t, margins=None) -> list:
     """Scaled path-constraint rows at the points (X, U, t), >= 0 when satisfied: per
-    constraint (v - lower)/scale then (upper - v)/scale, finite bounds only."""
+    constraint (v - lower)/scale then (upper - v)/scale, finite bounds only (Eq. 14), each less
+    its ``margins[q]`` (a back-off in units of the constraint's scale; default none)."""
     rows = []
-    for pc in ocp.path:
+    for q, pc in enumerate(ocp.path):
         v = pc.fun(X, U, t)
+        m = 0.0 if margins is None else float(margins[q])
         if np.isfinite(pc.lower):
-            rows.append((v - pc.lower) / pc.scale)
+            rows.append((v - pc.lower) / pc.scale - m)
         if np.isfinite(pc.upper):
-            rows.append((pc.upper - v) / pc.scale)
+            rows.append((pc.upper - v) / pc.scale - m)
     return rows
+
+
+def _margins(margins, n_intervals: int, n_path: int) -> np.ndarray:
+    """Validated per-interval back-offs of the path constraints, (n_intervals, n_path) >= 0."""
+    if margins is None:
+        return np.zeros((n_intervals, n_path))
+    m = np.asarray(margins, dtype=float)
+    if m.shape != (n_intervals, n_path) or not np.all(np.isfinite(m)) or np.any(m < 0):
+        raise ValueError(f"path_margins: finite values >= 0, one row per interval and one column per path "
+                         f"constraint ({n_intervals} x {n_path}), got shape {m.shape}")
+    return m
 
 
 class LGTranscription:
     def __init__(self, ocp: OCP, mesh_fractions, degrees, t_guess: float | None = None, fd_step: float = 1e-7,
-                 path_checks=False):
+                 path_checks=False, path_margins=None):
         s = np.asarray(mesh_fractions, dtype=float)
         if s.ndim != 1 or s.size < 2 or s[0] != 0.0 or s[-1] != 1.0 or np.any(np.diff(s) <= 0):
             raise ValueError("mesh_fractions: increasing values from 0 to 1")
@@ -72,6 +85,7 @@ class LGTranscription:
         checks = np.broadcast_to(checks.ravel(), (s.size - 1,))
         self.path_checks = [bool(c) for c in checks] if ocp.path else [False] * (s.size - 1)
         self.checks = [check_matrices(c) if on else None for c, on in zip(self.colloc, self.path_checks)]
+        self.path_margins = _margins(path_margins, s.size - 1, len(ocp.path))
         self.layout: LGLayout = build_layout(
             ocp, degrees, [0 if c is None else c["tau"].size for c in self.checks], self.free_time,
             (self.bnd.m_eq, self.bnd.m_ineq))
@@ -218,14 +232,14 @@ class LGTranscription:
                 ceq.append((parts[k + 1][0] - x_end) / ocp.x_scale)
             else:
                 xf = x_end
-            cin += path_rows(ocp, X, U, t)                               # (14)
+            cin += path_rows(ocp, X, U, t, self.path_margins[k])         # (14)
             if ocp.stop is not None:
                 cin.append(ocp.stop(X) / ocp.stop_scale)
         if self.n_check_points:
             Xc, Uc, tc, kc = self.check_points(z, parts)
             for k in np.unique(kc):
                 sel = kc == k
-                cin += path_rows(ocp, Xc[sel], Uc[sel], tc[sel])
+                cin += path_rows(ocp, Xc[sel], Uc[sel], tc[sel], self.path_margins[k])
         tf = self.t_f(z)
         if ocp.stop is not None:
             ceq.append(np.atleast_1d(ocp.stop(xf) / ocp.stop_scale))

@@ -2,9 +2,10 @@
 
 Each entry gives the keyword settings passed through ``qpsolvers.solve_problem``
 for a "tight" solve (what SQP needs), an optional retry setting used when our
-residual check fails, and whether the backend wants sparse matrices and takes
-a primal warm start.  Any other backend in ``qpsolvers.available_solvers``
-works with its own defaults.
+residual check fails, an optional ``regularize`` (a retry on P + delta I, delta that share of
+P's largest diagonal entry, for backends that need P positive definite), and whether the
+backend wants sparse matrices and takes a primal warm start.  Any other backend in
+``qpsolvers.available_solvers`` works with its own defaults.
 """
 from __future__ import annotations
 
@@ -32,8 +33,16 @@ BACKENDS: dict[str, dict] = {
                "settings": {"eps_abs": 1e-10, "eps_rel": 0.0, "check_duality_gap": True,
                             "eps_duality_gap_abs": 1e-10, "eps_duality_gap_rel": 0.0,
                             "max_iter": 2000}},
+    # proximal interior point; takes the bounds lb <= x <= ub natively (the SCP's trust box is most
+    # of its inequalities), hence its use for the large sparse collocation subproblems
+    "piqp": {"sparse": True, "warm_start": False,
+             "settings": {"eps_abs": 1e-9, "eps_rel": 1e-10, "check_duality_gap": True,
+                          "eps_duality_gap_abs": 1e-9, "eps_duality_gap_rel": 1e-10}},
     "daqp": {"sparse": False, "warm_start": False, "settings": {}},
-    "quadprog": {"sparse": False, "warm_start": False, "settings": {}},
+    # Goldfarb-Idnani factors P by Cholesky: a quasi-Newton matrix that rounding has left
+    # singular (an eigenvalue 1e-18 of the largest) is refused, hence the regularized retry (at 1e-12
+    # of the largest diagonal entry its Cholesky loses the accuracy our check asks for)
+    "quadprog": {"sparse": False, "warm_start": False, "settings": {}, "regularize": 1e-9},
     "highs": {"sparse": True, "warm_start": False, "settings": {"output_flag": False}},
     "scs": {"sparse": True, "warm_start": True, "settings": {"eps_abs": 1e-9, "eps_rel": 1e-9,
                                                           "max_iters": 100000}},

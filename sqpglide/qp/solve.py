@@ -100,12 +100,24 @@ def check(problem: QPProblem, sol, tol: float = CHECK_TOL) -> tuple[bool, dict]:
     return ok, r
 
 
+def regularized(problem: QPProblem, share: float) -> QPProblem:
+    """The problem with P + delta I, delta = ``share`` max(1, max |diag P|); its answers are still
+    checked against the original problem."""
+    from dataclasses import replace
+    P = problem.P
+    diag = P.diagonal() if sp.issparse(P) else np.diag(P)
+    delta = share * max(1.0, float(np.max(np.abs(diag), initial=0.0)))
+    eye = sp.identity(problem.n, format="csc") if sp.issparse(P) else np.eye(problem.n)
+    return replace(problem, P=P + delta * eye)
+
+
 def solve_qp(problem: QPProblem, backend: str = "osqp", *, initvals=None, settings: dict | None = None,
              tol: float = CHECK_TOL, fallback: bool = True) -> QPSolution:
     """Solve ``problem`` with ``backend`` through qpsolvers and check the answer.
 
     On a failed check: retry the same backend with its retry settings (for OSQP:
-    unpolished, tighter), then the fallback backends.  Every attempt is
+    unpolished, tighter) or on the regularized problem (quadprog, see
+    :func:`regularized`), then the fallback backends.  Every attempt is
     recorded in ``solution.attempts``.  The returned solution has ``ok=False``
     only when every attempt failed; it then carries the best answer found.
     """
@@ -113,13 +125,16 @@ def solve_qp(problem: QPProblem, backend: str = "osqp", *, initvals=None, settin
     plan = [(backend, "tight", {**s["settings"], **(settings or {})})]
     if "retry" in s:
         plan.append((backend, "retry", {**s["settings"], **s["retry"]}))
+    if "regularize" in s:
+        plan.append((backend, "regularized", {**s["settings"], **(settings or {})}))
     if fallback:
         import qpsolvers as _q
         plan += [(fb, "fallback", spec(fb)["settings"]) for fb in FALLBACKS
                  if fb != backend and fb in _q.available_solvers]
     attempts, total, best = [], 0.0, None
     for name, label, sett in plan:
-        sol, dt, err = _attempt(problem, name, sett, initvals)
+        posed = regularized(problem, spec(name)["regularize"]) if label == "regularized" else problem
+        sol, dt, err = _attempt(posed, name, sett, initvals)
         total += dt
         found = bool(sol is not None and sol.found)
         ok, res = check(problem, sol, tol) if sol is not None else (False, {})

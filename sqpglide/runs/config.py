@@ -14,9 +14,9 @@ NLP_SOLVERS = ("sqpglide", "slsqp")
 HESSIANS = ("bfgs", "block-bfgs", "block-sr1", "partitioned-bfgs", "partitioned-sr1", "fd")
 
 
-#: how the collocation run's SCP states its subproblems: through qpsolvers (the QP backend
-#: ``qp_solver``) or in cvxpy (rebuilt from scipy.sparse constants, Clarabel behind it)
-COLLOC_QP = ("qpsolvers", "cvxpy")
+#: the collocation run's QP choice besides the qpsolvers backends: its subproblems stated in cvxpy
+#: (rebuilt from scipy.sparse constants, Clarabel behind it)
+COLLOC_QP_CVXPY = "cvxpy"
 
 
 @dataclass(frozen=True)
@@ -33,7 +33,7 @@ class RunConfig:
     colloc_intervals: int = 40
     colloc_refinements: int = 1
     colloc_splits: int = 4
-    colloc_qp: str = "qpsolvers"        # how the collocation SCP states its QPs: qpsolvers or cvxpy
+    colloc_qp: str = "piqp"             # QP backend of the collocation SCP (qpsolvers), or "cvxpy"
     figures: bool = True
     quiet: bool = False
     extra: dict = field(default_factory=dict)
@@ -51,7 +51,7 @@ class RunConfig:
                   scenario=args.scenario, nlp_solver=args.nlp_solver, qp_solver=args.qp_solver,
                   maxiter=args.maxiter, interp=args.interp, hessian=getattr(args, "hessian", None),
                   colloc_intervals=args.colloc_intervals, colloc_refinements=args.colloc_refinements,
-                  colloc_splits=args.colloc_splits, colloc_qp=getattr(args, "colloc_qp", "qpsolvers"),
+                  colloc_splits=args.colloc_splits, colloc_qp=getattr(args, "colloc_qp", "piqp"),
                   figures=not args.no_figures, quiet=args.quiet)
         cfg.validate()
         return cfg
@@ -67,8 +67,9 @@ class RunConfig:
         if self.qp_solver not in qpsolvers.available_solvers:
             raise InputError(f"--qp-solver: '{self.qp_solver}' is not available "
                              f"(installed: {', '.join(qpsolvers.available_solvers)})")
-        if self.colloc_qp not in COLLOC_QP:
-            raise InputError(f"--colloc-qp: choose from {', '.join(COLLOC_QP)}, got {self.colloc_qp!r}")
+        if self.colloc_qp != COLLOC_QP_CVXPY and self.colloc_qp not in qpsolvers.available_solvers:
+            raise InputError(f"--colloc-qp: '{self.colloc_qp}' is not available (installed: "
+                             f"{', '.join(qpsolvers.available_solvers)}, or {COLLOC_QP_CVXPY})")
         if self.nlp_solver not in NLP_SOLVERS:
             raise InputError(f"--nlp-solver: choose from {', '.join(NLP_SOLVERS)}, got {self.nlp_solver!r}")
         if self.interp not in INTERPOLATIONS:
@@ -83,7 +84,7 @@ class RunConfig:
         if name == "guidance":
             return {}
         if name == "collocation":
-            return {"qp_solver": self.qp_solver, "colloc_intervals": self.colloc_intervals,
+            return {"colloc_intervals": self.colloc_intervals,
                     "colloc_refinements": self.colloc_refinements, "colloc_splits": self.colloc_splits,
                     "colloc_qp": self.colloc_qp}
         return {"nlp_solver": self.nlp_solver, "qp_solver": self.qp_solver, "maxiter": self.maxiter,

@@ -172,7 +172,7 @@ def run_collocation(af, sc, cfg: RunConfig, progress=None) -> Outcome:
         feasibility_refinements=cfg.colloc_splits,
     )
     res = solve_collocation(ocp, u_guess=[de0], t_guess=t_guess, **settings,
-                            scp_options={"qp_solver": "cvxpy" if cfg.colloc_qp == "cvxpy" else cfg.qp_solver},
+                            scp_options={"qp_solver": cfg.colloc_qp},
                             progress=mesh_row, callback=it_row)
     wall = time.perf_counter() - t0
     tr, s, viol, rel, feasible = _verified_summary(res.verification, af, sc)
@@ -207,8 +207,23 @@ def run_collocation(af, sc, cfg: RunConfig, progress=None) -> Outcome:
         checked_intervals=res.n_checked_intervals,
         constraint_samples=f"LG points; check points in {res.n_checked_intervals} of "
         f"{len(res.degrees)} intervals",
+        backed_off_intervals=int(np.sum(np.any(res.transcription.path_margins > 0, axis=1))),
+        path_margins=path_margin_summary(res.transcription),
     )
     return Outcome(s, trajectory_arrays(tr))
+
+
+def path_margin_summary(tr) -> dict:
+    """Per path constraint: the largest back-off of the final collocation NLP
+    (:func:`sqpglide.collocation.solve.backed_off`) relative to its bound (as the dense
+    violations are), and in how many intervals."""
+    out = {}
+    for q, pc in enumerate(tr.ocp.path):
+        m = tr.path_margins[:, q] * pc.scale
+        size = max([abs(b) for b in (pc.lower, pc.upper) if np.isfinite(b)] + [pc.scale])
+        out[pc.name] = {"max_relative": float(np.max(m, initial=0.0) / size),
+                        "intervals": int(np.sum(m > 0))}
+    return out
 
 
 RUNS = {"max_de": run_max_de,
