@@ -26,6 +26,12 @@ def graded_mesh(n_intervals: int, n_graded: int = 60, chi: float = 1000.0, until
     return np.unique(np.r_[exp[exp < until], uni[uni >= until]])
 
 
+def bound_sides(pc) -> list:
+    """The finite bounds of a path constraint with the sign that makes sign (v - b) its excess:
+    [(lower, -1), (upper, +1)], either left out when infinite."""
+    return [(b, sign) for b, sign in ((pc.lower, -1.0), (pc.upper, 1.0)) if np.isfinite(b)]
+
+
 def violated_intervals(tr: LGTranscription, z, report: dict, rel_tol: float = 5e-4) -> np.ndarray:
     """Mesh intervals in which the dense re-simulation (``report`` of :func:`dense_verify`)
     violates a path constraint by more than ``rel_tol`` of its bound, with their neighbours."""
@@ -34,9 +40,8 @@ def violated_intervals(tr: LGTranscription, z, report: dict, rel_tol: float = 5e
     bad = np.zeros(t.size, dtype=bool)
     for pc in ocp.path:
         v = pc.fun(X, U, t)
-        for b, sign in ((pc.lower, -1.0), (pc.upper, 1.0)):
-            if np.isfinite(b):
-                bad |= sign * (v - b) > rel_tol * max(abs(b), pc.scale)
+        for b, sign in bound_sides(pc):
+            bad |= sign * (v - b) > rel_tol * max(abs(b), pc.scale)
     k = tr.interval_of(t[bad], z)
     k = np.unique(np.r_[k, k - 1, k + 1])
     return k[(k >= 0) & (k < len(tr.degrees))]
@@ -179,7 +184,6 @@ def solve_collocation(ocp: OCP, *, mesh=None, degrees=None, n_intervals: int | N
     ver = _verified(tr, res, dense_dt, verify_tol)
     z_start = None                           # the initial guess of the final mesh's solve
     checks = [False] * len(degs)
-    margins = tr.path_margins
     for _ in range(int(feasibility_refinements)):
         ks = violated_intervals(tr, res.x, ver, feasibility_tol)
         gap = np.zeros(0, dtype=int) if ver["agrees"] else deviating_intervals(tr, res.x, ver)
@@ -313,17 +317,16 @@ def backed_off(tr: LGTranscription, z, report: dict, intervals) -> np.ndarray:
     t, X, U = report["t"], report["X"], report["u"]
     k_of = tr.interval_of(t, z)
     K = margins.shape[0]
+    held = np.asarray(intervals, dtype=int)
     for q, pc in enumerate(ocp.path):
         v = pc.fun(X, U, t)
         excess = np.zeros(t.size)
-        for b, sign in ((pc.lower, -1.0), (pc.upper, 1.0)):
-            if np.isfinite(b):
-                excess = np.maximum(excess, sign * (v - b) / pc.scale)
+        for b, sign in bound_sides(pc):
+            excess = np.maximum(excess, sign * (v - b) / pc.scale)
+        worst = np.zeros(K)                  # each interval's worst excess
+        np.maximum.at(worst, k_of, excess)
         raise_by = np.zeros(K)
-        for k in intervals:
-            sel = k_of == k
-            if np.any(sel):
-                raise_by[k] = BACKOFF_FACTOR * float(np.max(excess[sel]))
+        raise_by[held] = BACKOFF_FACTOR * worst[held]
         # the neighbours too: the tightened solution rides the bound just beside the window
         margins[:, q] += np.maximum(raise_by, np.maximum(np.r_[0.0, raise_by[:-1]], np.r_[raise_by[1:], 0.0]))
     return margins

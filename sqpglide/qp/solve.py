@@ -3,6 +3,7 @@ from __future__ import annotations
 
 import contextlib
 import os
+from dataclasses import replace
 import sys
 import time
 import warnings
@@ -103,7 +104,6 @@ def check(problem: QPProblem, sol, tol: float = CHECK_TOL) -> tuple[bool, dict]:
 def regularized(problem: QPProblem, share: float) -> QPProblem:
     """The problem with P + delta I, delta = ``share`` max(1, max |diag P|); its answers are still
     checked against the original problem."""
-    from dataclasses import replace
     P = problem.P
     diag = P.diagonal() if sp.issparse(P) else np.diag(P)
     delta = share * max(1.0, float(np.max(np.abs(diag), initial=0.0)))

@@ -215,12 +215,13 @@ def run_collocation(af, sc, cfg: RunConfig, progress=None) -> Outcome:
 
 def path_margin_summary(tr) -> dict:
     """Per path constraint: the largest back-off of the final collocation NLP
-    (:func:`sqpglide.collocation.solve.backed_off`) relative to its bound (as the dense
-    violations are), and in how many intervals."""
+    (:func:`sqpglide.collocation.solve.backed_off`) relative to the size of its largest finite
+    bound (its scale where that is zero), and in how many intervals."""
+    from ..collocation.solve import bound_sides
     out = {}
     for q, pc in enumerate(tr.ocp.path):
         m = tr.path_margins[:, q] * pc.scale
-        size = max([abs(b) for b in (pc.lower, pc.upper) if np.isfinite(b)] + [pc.scale])
+        size = max((abs(b) for b, _ in bound_sides(pc)), default=0.0) or pc.scale
         out[pc.name] = {"max_relative": float(np.max(m, initial=0.0) / size),
                         "intervals": int(np.sum(m > 0))}
     return out
