@@ -125,10 +125,17 @@ def pchip_branch(t_nodes, u) -> PchipBranch:
     return b
 
 
+def _real_or_complex(U) -> np.ndarray:
+    """U as a 2-D float array, or complex if it is complex (complex-step derivatives)."""
+    U = np.atleast_2d(np.asarray(U))
+    return U.astype(complex if np.iscomplexobj(U) else float)
+
+
 def pchip_slopes_branch(t_nodes, U, branch: PchipBranch) -> np.ndarray:
-    """The slopes D_j of (4.52) with the formulas fixed by ``branch`` (smooth in U)."""
+    """The slopes D_j of (4.52) with the formulas fixed by ``branch`` (smooth in U; complex U
+    for a complex-step derivative, the formula choices by the real part)."""
     t = np.asarray(t_nodes, dtype=float)
-    U = np.atleast_2d(np.asarray(U, dtype=float))
+    U = _real_or_complex(U)
     h = np.diff(t)
     delta = np.diff(U, axis=1) / h
     D = np.zeros_like(U)
@@ -142,7 +149,7 @@ def pchip_slopes_branch(t_nodes, U, branch: PchipBranch) -> np.ndarray:
     # the harmonic mean in product form, (w1 + w2) dl dr / (w1 dr + w2 dl), smooth across the
     # piece's faces; beyond its corner dl = dr = 0 (denominator of the wrong sign) it is zero
     den = (w1 * dr + w2 * dl) * sig[1:]
-    ok = den > 0.0
+    ok = den.real > 0.0
     with np.errstate(divide="ignore", invalid="ignore"):
         hm = np.where(ok, (w1 + w2) * dl * dr * sig[1:] / np.where(ok, den, 1.0), 0.0)
     D[:, 1:-1] = np.where((sig[:-1] == sig[1:]) & (sig[1:] != 0), hm, 0.0)
@@ -219,7 +226,7 @@ def smooth_pchip_slopes(t_nodes: np.ndarray, U: np.ndarray, eps: float) -> np.nd
     times the interval.  ``eps`` is in units of control per time.
     """
     t = np.asarray(t_nodes, dtype=float)
-    U = np.atleast_2d(np.asarray(U, dtype=float))
+    U = _real_or_complex(U)
     h = np.diff(t)
     delta = np.diff(U, axis=1) / h
     D = np.empty_like(U)
@@ -275,19 +282,80 @@ def interpolate(t_nodes, U, t, kind: str = "pchip", eps: float | None = None,
         if kind == "linear":
             out = U2[:, j] * (1.0 - lam) + U2[:, j + 1] * lam
         else:
-            if kind == "pchip":
-                D = pchip_slopes(t_nodes, U2) if branch is None else pchip_slopes_branch(t_nodes, U2, branch)
-            else:
-                if eps is None:
-                    eps = (
-                        0.3
-                        * max(float(np.max(np.abs(U2))), 1e-12)
-                        / ((t_nodes[-1] - t_nodes[0]) / (t_nodes.size - 1))
-                    )
-                D = smooth_pchip_slopes(t_nodes, U2, eps)
+            D = nodal_slopes(t_nodes, U2, kind, eps, branch)
             b0, b1, bt0, bt1 = hermite_basis(lam)
             out = b0 * U2[:, j] + b1 * U2[:, j + 1] + nab * (bt0 * D[:, j] + bt1 * D[:, j + 1])
     return out[0] if U_in.ndim == 1 else out
+
+
+def _smooth_eps(t_nodes, U) -> float:
+    """The default smoothing of "pchip_smooth": 0.3 max|U| over a mean interval."""
+    t_nodes = np.asarray(t_nodes, dtype=float)
+    mean_interval = (t_nodes[-1] - t_nodes[0]) / (t_nodes.size - 1)
+    return 0.3 * max(float(np.max(np.abs(np.real(U)))), 1e-12) / mean_interval
+
+
+def nodal_slopes(t_nodes, U, kind: str = "pchip", eps: float | None = None,
+                 branch: PchipBranch | None = None):
+    """The slopes D (B, N) that :func:`interpolate` uses for nodal values ``U`` (B, N): PCHIP's
+    (4.53) (with ``branch``: its formulas fixed), the smoothed ones, or None for "linear" and
+    "constant" (no slope term)."""
+    if kind == "pchip":
+        return pchip_slopes(t_nodes, U) if branch is None else pchip_slopes_branch(t_nodes, U, branch)
+    if kind == "pchip_smooth":
+        return smooth_pchip_slopes(t_nodes, U, _smooth_eps(t_nodes, U) if eps is None else eps)
+    return None
+
+
+#: imaginary step of the complex-step derivative of the slopes (exact to rounding for any tiny step)
+COMPLEX_STEP = 1e-30
+
+
+def slope_jacobian(t_nodes, u, kind: str = "pchip", eps: float | None = None,
+                   branch: PchipBranch | None = None) -> np.ndarray:
+    """dD/du (N, N) of the slopes of :func:`nodal_slopes` at nodal values ``u`` (N,), by the
+    complex step: exact to rounding, however close ``u`` is to a kink of PCHIP (4.53), where
+    the harmonic mean's curvature grows like one over the secants and forward differences of
+    it lose every digit.  PCHIP without ``branch`` takes the formulas it uses at ``u``
+    (:func:`pchip_branch`): the derivative on the piece that holds u.  Zero for "linear" and
+    "constant"."""
+    u = np.asarray(u, dtype=float)
+    N = u.size
+    if kind in ("linear", "constant"):
+        return np.zeros((N, N))
+    if kind == "pchip" and branch is None:
+        branch = pchip_branch(t_nodes, u)
+    if kind == "pchip_smooth" and eps is None:
+        eps = _smooth_eps(t_nodes, u)
+    D = nodal_slopes(t_nodes, u[None, :] + 1j * COMPLEX_STEP * np.eye(N), kind, eps, branch)
+    return D.imag.T / COMPLEX_STEP
+
+
+def interpolation_matrices(t_nodes, t, kind: str = "pchip"):
+    """Matrices (Wu, Wd), each (len(t), N), with u(t) = Wu @ u_nodes + Wd @ D for the nodal
+    slopes D of :func:`nodal_slopes`: the Hermite form (4.52) of :func:`interpolate` with the
+    basis (4.54)-(4.57) evaluated once (Wd is zero for "linear" and "constant").  The slopes
+    are what makes PCHIP nonlinear in the nodal values; given them, u is linear."""
+    if kind not in KINDS:
+        raise ValueError(f"kind: unknown interpolation '{kind}' (choose from {', '.join(KINDS)})")
+    t_nodes = np.asarray(t_nodes, dtype=float)
+    t = np.clip(np.asarray(t, dtype=float), t_nodes[0], t_nodes[-1])
+    j = np.clip(np.searchsorted(t_nodes, t, side="right") - 1, 0, t_nodes.size - 2)
+    rows = np.arange(t.size)
+    Wu = np.zeros((t.size, t_nodes.size))
+    Wd = np.zeros_like(Wu)
+    if kind == "constant":
+        Wu[rows, np.where(t >= t_nodes[-1], t_nodes.size - 1, j)] = 1.0
+        return Wu, Wd
+    nab = t_nodes[j + 1] - t_nodes[j]
+    lam = (t - t_nodes[j]) / nab
+    if kind == "linear":
+        Wu[rows, j], Wu[rows, j + 1] = 1.0 - lam, lam
+        return Wu, Wd
+    b0, b1, bt0, bt1 = hermite_basis(lam)
+    Wu[rows, j], Wu[rows, j + 1] = b0, b1
+    Wd[rows, j], Wd[rows, j + 1] = nab * bt0, nab * bt1
+    return Wu, Wd
 
 
 def hermite_state(x0, x1, f0, f1, h, tau):

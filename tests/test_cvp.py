@@ -219,3 +219,28 @@ def test_a_dip_below_the_manifold_between_two_steps_is_a_stop():
     assert np.all(h_steps > 0)                      # no sign change at the step points
     e = tr.evaluate(tr.initial_guess(np.zeros(3)))
     assert e["stopped"] and e["t_s"] == pytest.approx(0.54, abs=1e-9)
+
+
+def test_structured_jacobian_is_accurate_next_to_a_pchip_kink(ocp):
+    """Three neighbouring nodal elevators 1e-6 rad apart: the harmonic-mean slope between two
+    such secants curves like 1/(1e-6 rad), and forward differences of the nodal values (step
+    1e-7 scaled) would be off by about one percent.  The controls are perturbed along their
+    exact derivative, so the Jacobian agrees with a central difference of the smooth NLP of
+    that piece."""
+    nodes = make_grid("exponential", 0, 850, 8, 60.0)
+    tr = CVPTranscription(ocp, nodes, sample_dt=5.0, dense_window=5.0)
+    U = np.deg2rad(np.linspace(4.5, 5.0, 8))
+    U[4], U[5] = U[3] + 1e-6, U[3] + 2e-6
+    z = tr.initial_guess(U)
+    tr.set_branch(tr.natural_branch(z))              # the piece that holds z: a smooth NLP
+    g, Je, Ji = tr.jacobian(z)
+    for v in (2, 3, 4, 5):
+        h = 1e-9                 # well inside the gap, where the slopes are smooth
+        zp, zm = z.copy(), z.copy()
+        zp[v] += h
+        zm[v] -= h
+        ep, em = tr.evaluate(zp), tr.evaluate(zm)
+        fd = np.concatenate([[(ep["f"] - em["f"]) / (2 * h)], (ep["ceq"] - em["ceq"]) / (2 * h),
+                             (ep["cin"] - em["cin"]) / (2 * h)])
+        ours = np.concatenate([[g[v]], Je[:, v], Ji[:, v]])
+        np.testing.assert_allclose(ours, fd, atol=1e-5 * max(1.0, np.max(np.abs(fd))))

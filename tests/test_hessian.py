@@ -162,3 +162,18 @@ def test_the_partitioned_matrix_is_positive_definite_after_indefinite_pairs():
 def test_partitioned_options_are_validated():
     with pytest.raises(ValueError, match="needs 'elements'"):
         sg.minimize(_chained, np.zeros(N_CHAIN), options={"hessian": "partitioned-sr1"})
+
+
+def test_sr1_learns_nothing_from_a_step_below_the_noise_of_finite_difference_gradients():
+    """A 1e-9 step with a gradient difference carrying 1e-9 of rounding noise would put
+    r r'/(s'r) of order 1 / 1e-9 into the matrix; such steps are skipped, longer ones are not."""
+    from sqpglide.sqp.hessian import SR1_MIN_STEP, update_block
+    H = np.eye(2)
+    A = np.array([[3.0, 1.0], [1.0, 2.0]])
+    noise = np.array([1e-9, -1e-9])
+    s = np.array([1e-9, 0.0])
+    H1, _, _ = update_block(H, True, s, A @ s + noise, "sr1", 0.2)
+    np.testing.assert_array_equal(H1, H)
+    s = np.array([10 * SR1_MIN_STEP, 0.0])
+    H2, _, _ = update_block(H, True, s, A @ s, "sr1", 0.2)
+    np.testing.assert_allclose(H2 @ s, A @ s)            # the secant condition holds

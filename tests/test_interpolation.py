@@ -137,3 +137,40 @@ def test_flipping_a_secant_row_gives_the_neighbouring_piece():
     v = u.copy()
     v[2] += 0.1
     assert np.any(rows @ v < 0)                      # held at zero: both signs are constrained
+
+
+def test_interpolation_matrices_reproduce_interpolate_for_every_kind():
+    from sqpglide.interpolation import KINDS, interpolation_matrices, nodal_slopes
+    t_nodes = np.array([0.0, 1.0, 2.5, 4.0, 7.0])
+    U = np.array([[0.1, 0.3, 0.2, 0.2, 0.5], [0.0, -0.4, 0.1, 0.3, 0.2]])
+    t = np.linspace(-0.5, 7.5, 57)
+    for kind in KINDS:
+        Wu, Wd = interpolation_matrices(t_nodes, t, kind)
+        D = nodal_slopes(t_nodes, U, kind, 0.05)
+        u = U @ Wu.T + (0.0 if D is None else D @ Wd.T)
+        np.testing.assert_allclose(u, interpolate(t_nodes, U, t, kind, 0.05), atol=1e-15)
+
+
+@pytest.mark.parametrize("gap", [1e-3, 1e-7])
+def test_slope_jacobian_is_exact_next_to_a_kink(gap):
+    """Two nodal values ``gap`` apart: the harmonic mean's curvature there is of order 1/gap,
+    so a forward difference with step h errs by about h/gap; the complex step does not."""
+    from sqpglide.interpolation import pchip_branch, pchip_slopes_branch, slope_jacobian
+    t_nodes = np.array([0.0, 1.0, 2.5, 4.0, 7.0, 9.0])
+    u = np.array([0.1, 0.3, 0.3 + gap, 0.2, 0.25, 0.1])
+    br = pchip_branch(t_nodes, u)
+    J = slope_jacobian(t_nodes, u)
+    eye = np.eye(u.size)
+
+    def slopes(v):
+        return pchip_slopes_branch(t_nodes, v, br)[0]
+
+    def central(h):
+        return np.array([(slopes(u + h * e) - slopes(u - h * e)) / (2 * h) for e in eye]).T
+    h = 1e-3 * gap
+    richardson = (4.0 * central(h / 2) - central(h)) / 3.0      # error O(h^4 / gap^4)
+    np.testing.assert_allclose(J, richardson, atol=1e-6 * np.max(np.abs(J)))
+    # on its piece it is PCHIP's own derivative (the natural branch at u)
+    h = 1e-4 * gap
+    forward = np.array([(pchip_slopes(t_nodes, u + h * e) - pchip_slopes(t_nodes, u))[0] / h for e in eye]).T
+    np.testing.assert_allclose(J, forward, atol=1e-3 * np.max(np.abs(J)))

@@ -219,3 +219,65 @@ def test_a_sparse_constraint_jacobian_is_taken_as_it_is():
     r = sg.minimize(lambda x: x[0] + x[1] + x[2] ** 2, np.array([1.0, 0.5, 1.0]), constraints=[con])
     assert r.success and seen
     np.testing.assert_allclose(r.x, [-np.sqrt(0.5), -np.sqrt(0.5), 0.0], atol=1e-5)
+
+
+@pytest.mark.parametrize("theta", [0.3, 1.4])
+def test_second_order_corrections_take_the_full_step_on_powells_maratos_example(theta):
+    """min 2(x1^2 + x2^2 - 1) - x1 on the unit circle (optimum (1, 0)), from a point of the
+    circle: the QP step leaves the circle, the L1 merit rejects it (the Maratos effect) and
+    without corrections the steps are cut.  The corrections take the full step; from
+    theta = 1.4 one correction leaves too much violation and a second one is needed."""
+    x0 = np.array([np.cos(theta), np.sin(theta)])
+    f = lambda x: 2 * (x[0] ** 2 + x[1] ** 2 - 1) - x[0]
+    circle = {"type": "eq", "fun": lambda x: x[0] ** 2 + x[1] ** 2 - 1}
+    with_soc = sg.minimize(f, x0, constraints=[circle], qp_solver="clarabel")
+    without = sg.minimize(f, x0, constraints=[circle], qp_solver="clarabel", options={"soc": False})
+    for r in (with_soc, without):
+        assert r.success
+        np.testing.assert_allclose(r.x, [1.0, 0.0], atol=1e-5)
+    first = with_soc.history[0]
+    assert first["soc"] and first["step"] > 0.8
+    assert first["soc_rounds"] == (1 if theta < 1 else 2)
+    assert without.history[0]["step"] < 0.2
+    assert with_soc.nit < without.nit
+
+
+def test_penalty_weights_keep_a_floor_relative_to_the_largest():
+    """A constraint with a zero multiplier keeps a weight: otherwise violating it is free."""
+    from sqpglide.sqp.merit import PENALTY_FLOOR, update_penalty
+    mu = update_penalty(None, np.array([0.0, 50.0, -200.0]))
+    assert mu[0] == pytest.approx(PENALTY_FLOOR * 200.0)
+    np.testing.assert_allclose(mu[1:], [50.0, 200.0])
+    mu = update_penalty(mu, np.array([0.0, 10.0, 1.0]))       # Powell's average lets them fall
+    np.testing.assert_allclose(mu, [max(1.0, 0.01 * 100.5), 30.0, 100.5])
+
+
+def test_an_indefinite_hessian_is_convexified_along_the_constraints_not_clipped():
+    """min -x1^2 + 3 x2^2 on x1 + x2 = 1 (optimum (1.5, -0.5)): the Hessian diag(-2, 6) is
+    indefinite, the reduced one (4 along the line) is not.  B + rho A'A keeps the reduced
+    Hessian, so the exact Hessian takes Newton's step; clipping the eigenvalues (diag(2, 6))
+    doubles the reduced curvature and the SQP converges linearly with rate 1/2."""
+    f = lambda x: -x[0] ** 2 + 3 * x[1] ** 2
+    line = {"type": "eq", "fun": lambda x: x[0] + x[1] - 1}
+    runs = {c: sg.minimize(f, np.array([0.0, 1.0]), constraints=[line], qp_solver="clarabel",
+                           options={"hessian": "fd", "convexify": c}) for c in ("augmented", "eigen")}
+    for r in runs.values():
+        assert r.success
+        np.testing.assert_allclose(r.x, [1.5, -0.5], atol=1e-5)
+    assert runs["augmented"].nit <= 2 < 10 < runs["eigen"].nit
+    assert {h["convexification"] for h in runs["augmented"].history} == {"augmented"}
+    assert runs["augmented"].history[0]["rho_augmented"] > 0
+    with pytest.raises(ValueError, match="convexify"):
+        sg.minimize(f, np.array([0.0, 1.0]), constraints=[line], options={"convexify": "clip"})
+
+
+def test_a_vanishing_step_is_no_optimum_where_the_multipliers_say_otherwise():
+    """A Hessian of 1e20 I shrinks every QP step below working precision; the SQP used to take
+    that for convergence at any point.  It now stops with status 8 unless x is stationary."""
+    f = lambda x: (x[0] - 1.0) ** 2 + (x[1] + 2.0) ** 2
+    line = {"type": "eq", "fun": lambda x: x[0] - x[1] - 3.0}
+    r = sg.minimize(f, np.array([3.0, 0.0]), constraints=[line], qp_solver="clarabel",
+                    options={"hessian_init": 1e20 * np.eye(2)})
+    assert not r.success and r.status == 8
+    good = sg.minimize(f, np.array([3.0, 0.0]), constraints=[line], qp_solver="clarabel")
+    assert good.success and good.x == pytest.approx([1.0, -2.0], abs=1e-6)

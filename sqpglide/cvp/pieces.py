@@ -112,7 +112,7 @@ def solve_on_pieces(tr, z0, *, qp_solver: str = "clarabel", options: dict | None
                 # a stall next to a corner of pieces: hold the secants there at zero, go on
                 near = sorted({(owner[k][0], secant[k]) for k in np.flatnonzero(gap <= STALL_GAP)
                                if secant[k] is not None and branches[owner[k][0]].sigma[secant[k]] != 0})
-                if not (stalled or res.status in (1, 3)) or nit >= maxiter or not near:
+                if not (stalled or res.status in (1, 3, 8)) or nit >= maxiter or not near:
                     break
                 for c, i in near:
                     branches[c] = branches[c].with_secant(i, 0)

@@ -33,7 +33,8 @@ from dataclasses import dataclass
 import numpy as np
 import scipy.sparse as sp
 
-from ..interpolation import KINDS, branch_rows, hermite_state as _hermite, interpolate, pchip_branch
+from ..interpolation import (KINDS, branch_rows, hermite_state as _hermite, interpolate,
+                             interpolation_matrices, nodal_slopes, pchip_branch, slope_jacobian)
 from ..lowering import boundary_rows
 from ..ocp import OCP
 from ..sqp.hessian import Element
@@ -149,6 +150,8 @@ class CVPTranscription:
             self.intervals.append(_Interval(j, T0, T1, n, dt, deps, ks,
                                             T0 + 0.5 * dt * np.arange(2 * n + 1)))
         self.M = len(self.intervals)
+        # per interval, the control at its half steps as a linear map of nodal values and slopes
+        self._weights = [interpolation_matrices(self.nodes, iv.t_half, kind) for iv in self.intervals]
         self.n_u_vars = N * ocp.n_u
         #: free initial states: their columns come after the shooting states
         self.free0 = ocp.free_initial
@@ -263,30 +266,45 @@ class CVPTranscription:
         x = x0.copy()
         S = []
         for iv in self.intervals[:-1]:
-            Xs, _ = self._integrate([iv], x[None], U[None])
+            Xs, _ = self._integrate([iv], x[None], self._controls([iv], U[None]))
             x = Xs[0][0, iv.n].copy()
             x[self.quad] = 0.0
             S.append(x[self.dyn])
         return self.join(U, np.array(S) if S else None, x0)
 
     # -- integration -----------------------------------------------------------
-    def _controls(self, iv: _Interval, U):
-        """Half-step control samples (B, 2n+1, n_u) for nodal values U (B, N, n_u)."""
-        B, N, nu = U.shape
-        out = np.empty((B, iv.t_half.size, nu))
+    def _controls(self, ivs, U):
+        """Half-step control samples (B, 2 n_max + 1, n_u) of one item per (interval, nodal
+        values U[b] (N, n_u)), Eq. (4.52): the slopes once for the batch, then one product per
+        interval; past its own 2n + 1 samples a row repeats its last."""
+        B, _, nu = U.shape
+        out = np.empty((B, 2 * max(iv.n for iv in ivs) + 1, nu))
+        which = np.array([iv.j for iv in ivs])
         for c in range(nu):
-            out[:, :, c] = interpolate(self.nodes, U[:, :, c], iv.t_half, self.kind, self.eps,
-                                       None if self.branch is None else self.branch[c])
+            Uc = U[:, :, c]
+            D = nodal_slopes(self.nodes, Uc, self.kind, self.eps,
+                             None if self.branch is None else self.branch[c])
+            for j in np.unique(which):
+                rows = np.flatnonzero(which == j)
+                Wu, Wd = self._weights[j]
+                u = Uc[rows] @ Wu.T if D is None else Uc[rows] @ Wu.T + D[rows] @ Wd.T
+                out[rows, :u.shape[1], c] = u
+                out[rows, u.shape[1]:, c] = u[:, -1:]
         return out
 
-    def _integrate(self, ivs, x_start, U):
-        """Integrate one item per (interval, start state, nodal controls); returns list of X."""
+    def _control_sensitivities(self, U) -> list:
+        """Per interval, (n_u, 2n + 1, N): the derivative of its half-step controls (4.52) with
+        respect to each nodal value of the same control, in physical units.  The slopes' part
+        is exact (:func:`sqpglide.interpolation.slope_jacobian`), so the Jacobian's forward
+        differences see only the smooth flight, not the curvature of PCHIP near a kink."""
+        dD = [slope_jacobian(self.nodes, U[:, c], self.kind, self.eps,
+                             None if self.branch is None else self.branch[c]) for c in range(self.ocp.n_u)]
+        return [np.stack([Wu + Wd @ d for d in dD]) for Wu, Wd in self._weights]
+
+    def _integrate(self, ivs, x_start, u):
+        """Integrate one item per (interval, start state, half-step controls u[b], padded to
+        the longest interval); returns the lists of X and of each item's own controls."""
         B = len(ivs)
-        nmax = max(iv.n for iv in ivs)
-        u = np.zeros((B, 2 * nmax + 1, self.ocp.n_u))
-        for b, iv in enumerate(ivs):
-            u[b, :2 * iv.n + 1] = self._controls(iv, U[b:b + 1])[0]
-            u[b, 2 * iv.n + 1:] = u[b, 2 * iv.n]
         X = self.ocp.integrate(np.asarray(x_start, dtype=float), np.array([iv.T0 for iv in ivs]),
                                np.array([iv.dt for iv in ivs]), np.array([iv.n for iv in ivs]), u)
         self.n_integrations += B
@@ -295,20 +313,22 @@ class CVPTranscription:
         ]
 
     def _integrate_groups(self, groups):
-        """groups: list of (interval, x_start (k, nx), U (k, N, nu)); one kernel call for all."""
-        ivs, xs, Us, owner = [], [], [], []
-        for g, (iv, x_start, U) in enumerate(groups):
-            for b in range(x_start.shape[0]):
-                ivs.append(iv)
-                xs.append(x_start[b])
-                Us.append(U[b])
-                owner.append(g)
+        """groups: list of (interval, x_start (k, nx), half-step controls (k, 2n + 1, nu)); one
+        kernel call for all."""
+        ivs, xs, owner = [], [], []
+        for g, (iv, x_start, _) in enumerate(groups):
+            ivs += [iv] * x_start.shape[0]
+            xs.append(x_start)
+            owner += [g] * x_start.shape[0]
         if not ivs:
             return []
-        Xs, us = self._integrate(ivs, np.array(xs), np.array(Us))
+        width = 2 * max(iv.n for iv in ivs) + 1
+        u = np.concatenate([np.concatenate([c, np.repeat(c[:, -1:], width - c.shape[1], axis=1)], axis=1)
+                            for _, _, c in groups])
+        Xs, us = self._integrate(ivs, np.concatenate(xs), u)
         out = []
         owner = np.array(owner)
-        for g, (iv, _, _) in enumerate(groups):
+        for g in range(len(groups)):
             idx = np.flatnonzero(owner == g)
             out.append((np.concatenate([Xs[i] for i in idx]), np.concatenate([us[i] for i in idx])))
         return out
@@ -426,7 +446,9 @@ class CVPTranscription:
             x = np.zeros(ocp.n_x)
             x[self.dyn] = S[j]
             starts.append(x)
-        res = self._integrate_groups([(iv, starts[j][None], U[None]) for j, iv in enumerate(self.intervals)])
+        u = self._controls(self.intervals, np.repeat(U[None], self.M, axis=0))
+        res = self._integrate_groups([(iv, starts[j][None], u[j:j + 1, :2 * iv.n + 1])
+                                      for j, iv in enumerate(self.intervals)])
         Xs = [r[0] for r in res]
         us = [r[1] for r in res]
         out = self._assemble(U, S, Xs, us, starts[0])
@@ -508,22 +530,26 @@ class CVPTranscription:
             for c in range(nd):
                 per_interval[j].append(self.n_u_vars + (j - 1) * nd + c)
         per_interval[0] += list(range(self.i_x0, self.n_var))      # free initial states
+        # a nodal control perturbs an interval's controls along their exact derivative
+        # (_control_sensitivities); the flight's response to it is the forward difference
+        dudU = self._control_sensitivities(U)
         groups = []
         for j, iv in enumerate(self.intervals):
             vs = per_interval[j]
             xst = np.empty((len(vs), ocp.n_x))
-            Uv = np.repeat(U[None], len(vs), axis=0)
+            uv = np.repeat(base["u"][j], len(vs), axis=0)
             for b, v in enumerate(vs):
+                if v < self.n_u_vars:
+                    node, c = divmod(v, nu)
+                    uv[b, :, c] += h[v] * ocp.u_scale[c] * dudU[j][c, :, node]
                 zp = z.copy()
                 zp[v] += h[v]
-                Up, Sp = self.split(zp)
-                Uv[b] = Up
                 if j == 0:
                     xst[b] = self.initial_state(zp)
                 else:
                     xst[b] = 0.0
-                    xst[b, self.dyn] = Sp[j - 1]
-            groups.append((iv, xst, Uv))
+                    xst[b, self.dyn] = self.split(zp)[1][j - 1]
+            groups.append((iv, xst, uv))
         results = self._integrate_groups(groups)
         g = np.zeros(self.n_var)
         Je = np.zeros((self.m_eq, self.n_var))

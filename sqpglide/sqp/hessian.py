@@ -29,7 +29,9 @@
   1974), so a CVP Hessian costs about a dozen Jacobians rather than one per variable; its
   eigenvalues are clipped at a floor before it enters the QP.
 
-Each approximation has ``matrix()`` (what the QP gets), ``update(s, y) -> theta`` (the
+Each approximation has ``matrix()`` (positive semidefinite: the clipped eigenvalues where an
+update is indefinite), ``raw()`` (the approximation itself, which the SQP convexifies along
+the active constraints when it can, :func:`sqpglide.sqp.solver.minimize`), ``update(s, y) -> theta`` (the
 smallest damping factor of the update, 1 = undamped), ``reset()`` and ``name``; the
 partitioned one is updated by ``update_elements(s, old, new, y_eq, z_in)`` instead, the
 finite-difference one recomputed by ``compute(x, elements, y_eq, z_in)``.
@@ -47,11 +49,15 @@ HESSIANS = ("bfgs", "block-bfgs", "block-sr1", "partitioned-bfgs", "partitioned-
 SR1_FLOOR = 1e-4
 #: SR1 skip rule: update only when |s'(y - Bs)| >= SR1_SKIP ||s|| ||y - Bs||
 SR1_SKIP = 1e-8
+#: SR1 skips steps shorter than this (inf-norm): the gradient difference of finite-difference
+#: gradients is rounding noise of about 1e-9 there, and r r'/(s'r) would blow the matrix up
+SR1_MIN_STEP = 1e-7
 
 
 class DenseBFGS:
     """Powell-damped BFGS over all variables, scaled by y'y/s'y before the first update."""
     name = "bfgs"
+    indefinite = False
 
     def __init__(self, n: int, damping: float = 0.2):
         self.n, self.damping = n, damping
@@ -60,6 +66,9 @@ class DenseBFGS:
 
     def matrix(self) -> np.ndarray:
         return self.B
+
+    def raw(self) -> np.ndarray:
+        return self.matrix()
 
     def update(self, s, y) -> float:
         if not self.scaled:
@@ -80,12 +89,15 @@ class DenseBFGS:
 def update_block(H, scaled: bool, s, y, kind: str, damping: float):
     """One block's (or element's) update: (H+, scaled+, theta).  Before its first update with
     s'y > 0 the block is rescaled to y'y/s'y I; then damped BFGS (Powell) or SR1 with the skip
-    rule |s'r| >= SR1_SKIP ||s|| ||r||, r = y - Hs."""
+    rule |s'r| >= SR1_SKIP ||s|| ||r||, r = y - Hs (and no SR1 update from a step below
+    SR1_MIN_STEP)."""
     if not scaled and float(s @ y) > 0:
         H, scaled = np.eye(s.size) * initial_scaling(s, y), True
     if kind == "bfgs":
         H, theta = damped_bfgs(H, s, y, damping)
         return H, scaled, theta
+    if float(np.max(np.abs(s), initial=0.0)) < SR1_MIN_STEP:
+        return H, scaled, 1.0
     r = y - H @ s
     den = float(s @ r)
     if abs(den) >= SR1_SKIP * np.linalg.norm(s) * np.linalg.norm(r) and abs(den) > 1e-300:
@@ -115,6 +127,7 @@ class BlockBFGS:
             raise ValueError(f"update: 'bfgs' or 'sr1', got {update!r}")
         self.n, self.damping, self.kind = n, damping, update
         self.name = f"block-{update}"
+        self.indefinite = update == "sr1"       # raw() may be indefinite
         self.blocks = check_blocks(blocks, n)
         self.H = [np.eye(b.size) for b in self.blocks]
         self.scaled = [False] * len(self.blocks)
@@ -123,6 +136,13 @@ class BlockBFGS:
         B = np.zeros((self.n, self.n))
         for b, H in zip(self.blocks, self.H):
             B[np.ix_(b, b)] = self._convex(H) if self.kind == "sr1" else H
+        return B
+
+    def raw(self) -> np.ndarray:
+        """The blocks as updated (SR1 blocks may be indefinite)."""
+        B = np.zeros((self.n, self.n))
+        for b, H in zip(self.blocks, self.H):
+            B[np.ix_(b, b)] = 0.5 * (H + H.T)
         return B
 
     @staticmethod
@@ -197,6 +217,7 @@ class PartitionedQN:
             raise ValueError(f"update: 'bfgs' or 'sr1', got {update!r}")
         self.n, self.damping, self.kind = n, damping, update
         self.name = f"partitioned-{update}"
+        self.indefinite = update == "sr1"
         self.variables: list[np.ndarray] | None = None
         self.H: list[np.ndarray] = []
         self.scaled: list[bool] = []
@@ -216,11 +237,18 @@ class PartitionedQN:
             raise ValueError("elements: the element variables changed between iterations")
 
     def matrix(self) -> np.ndarray:
+        return self._sum(convexified if self.kind == "sr1" else (lambda H: H))
+
+    def raw(self) -> np.ndarray:
+        """The sum of the element matrices as updated (SR1 elements may be indefinite)."""
+        return self._sum(lambda H: 0.5 * (H + H.T))
+
+    def _sum(self, element_matrix) -> np.ndarray:
         B = np.zeros((self.n, self.n))
         if self.variables is None:
             return np.eye(self.n)
         for v, H in zip(self.variables, self.H):
-            B[np.ix_(v, v)] += convexified(H) if self.kind == "sr1" else H
+            B[np.ix_(v, v)] += element_matrix(H)
         covered = np.zeros(self.n, dtype=bool)
         for v in self.variables:
             covered[v] = True
@@ -295,12 +323,14 @@ def colouring(variables, n: int) -> list[np.ndarray]:
 class FiniteDifferenceHessian:
     """The Hessian of the Lagrangian by coloured forward differences of element gradients."""
     name = "fd"
+    indefinite = True
 
     def __init__(self, n: int, elements, lb=None, ub=None, step: float = FD_HESSIAN_STEP):
         self.n, self.elements, self.step = n, elements, step
         self.lb = np.full(n, -np.inf) if lb is None else np.asarray(lb, dtype=float)
         self.ub = np.full(n, np.inf) if ub is None else np.asarray(ub, dtype=float)
         self.B = np.eye(n)
+        self.B_raw = self.B
         self.groups = None
         self.evaluations = 0           # element evaluations (Jacobians) spent on Hessians
 
@@ -346,13 +376,18 @@ class FiniteDifferenceHessian:
         for v in variables:
             covered[v] = True
         B[~covered, ~covered] = 1.0
+        self.B_raw = 0.5 * (B + B.T)
         self.B = convexified(B)
         return self.B
+
+    def raw(self) -> np.ndarray:
+        """The finite-difference Hessian itself (it may be indefinite)."""
+        return self.B_raw
 
     def reset(self):
         """A multiple of the identity until the next point (after a failed line search)."""
         tr = np.trace(self.B)
-        self.B = np.eye(self.n) * (tr / self.n if np.isfinite(tr) and tr > 0 else 1.0)
+        self.B = self.B_raw = np.eye(self.n) * (tr / self.n if np.isfinite(tr) and tr > 0 else 1.0)
 
     def start_from(self, B0):
         pass

@@ -30,6 +30,9 @@ class IterationRecord:
     elastic: bool               # elastic (relaxed) QP used
     nfev: int                   # objective evaluations so far
     hessian: str = "bfgs"       # the quasi-Newton approximation in use (options["hessian"])
+    soc_rounds: int = 0         # second-order correction QPs solved in the line search
+    convexification: str = "none"   # the QP Hessian: "none", "augmented" (B + rho A'A), "eigen"
+    rho_augmented: float = 0.0  # rho of the augmented QP Hessian
 
     def to_dict(self) -> dict:
         return asdict(self)

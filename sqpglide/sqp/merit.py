@@ -31,8 +31,16 @@ def merit(f: float, c_eq, c_ineq, mu) -> float:
     return f + l1_violation(c_eq, c_ineq, mu)
 
 
-def update_penalty(mu: np.ndarray | None, multipliers: np.ndarray, margin: float = 1e-8) -> np.ndarray:
-    """Powell's rule: mu_i = max(|lambda_i| + margin, (mu_i + |lambda_i|) / 2).
+#: no weight below this fraction of the largest one: a constraint whose multiplier is zero
+#: would otherwise cost nothing to violate, and a step could trade a large violation of it
+#: for a small decrease of f (a stop that jumps to a later crossing, say)
+PENALTY_FLOOR = 1e-2
+
+
+def update_penalty(mu: np.ndarray | None, multipliers: np.ndarray, margin: float = 1e-8,
+                   floor: float = PENALTY_FLOOR) -> np.ndarray:
+    """Powell's rule: mu_i = max(|lambda_i| + margin, (mu_i + |lambda_i|) / 2), and at least
+    ``floor`` times the largest weight.
 
     mu_i >= |lambda_i| keeps the QP step a descent direction of the merit; the
     average lets a weight that was once driven up by a poor early step come
@@ -40,5 +48,7 @@ def update_penalty(mu: np.ndarray | None, multipliers: np.ndarray, margin: float
     """
     lam = np.abs(np.asarray(multipliers, dtype=float))
     if mu is None or np.size(mu) != lam.size:
-        return lam + margin
-    return np.maximum(lam + margin, 0.5 * (mu + lam))
+        mu = lam + margin
+    else:
+        mu = np.maximum(lam + margin, 0.5 * (mu + lam))
+    return np.maximum(mu, floor * float(np.max(mu, initial=0.0)))

@@ -59,6 +59,9 @@ DEFAULTS = {
                              # Hessians at its first accepted point instead of the first update
     "sparse": False,         # Jacobians and QP matrices as scipy.sparse CSC (dense-only QP
                              # backends get them dense); on by itself when a jac is sparse
+    "convexify": "eigen",    # an indefinite (SR1, fd) Hessian in the QP: 'eigen' (its
+                             # eigenvalues clipped) or 'augmented' (B + rho A'A along the
+                             # constraints active in the last QP, else clipped); see _qp_hessian
 }
 
 STATUS = {0: "Optimization terminated successfully (KKT conditions satisfied)",
@@ -68,14 +71,102 @@ STATUS = {0: "Optimization terminated successfully (KKT conditions satisfied)",
           4: "Problem appears infeasible: the elastic QP cannot reduce the constraint violation",
           5: "QP subproblem could not be solved",
           6: "Stopped by the callback",
-          7: "Stopped by the callback (StopIteration)"}
+          7: "Stopped by the callback (StopIteration)",
+          8: "The step vanished while the KKT conditions fail (stationarity above 100 tol)"}
 
 
 def _sparse(*mats) -> bool:
     return any(sp.issparse(M) for M in mats)
 
 
-def _qp(B, g, ce, Je, ci, Ji, lo, hi) -> QPProblem:
+@dataclass
+class QPHessian:
+    """The Hessian of one iteration's QPs: ``P`` for the QP of Eq. (2) and its second-order
+    corrections, ``convex`` (the approximation's own positive semidefinite matrix) for the
+    elastic QP.  ``kind``: "none" (the approximation is positive definite as it is),
+    "augmented" (P = B + rho A'A over the rows A expected active, with the linear term
+    rho A'(A d + r) that vanishes where those rows hold, so the QP's solution is that of B
+    whenever they are active at it), or "eigen" (P = ``convex``)."""
+    P: np.ndarray
+    convex: np.ndarray
+    kind: str = "none"
+    rho: float = 0.0
+    A: np.ndarray | None = None
+    rows: tuple = ()
+
+    def shift(self, ce, ci, lo, hi):
+        """rho A'r for a QP with constraint offsets ce, ci and step bounds lo, hi."""
+        if self.A is None:
+            return 0.0
+        eq, ineq, low, high = self.rows
+        r = np.concatenate([ce if eq else np.zeros(0), ci[ineq], -lo[low], -hi[high]])
+        return self.rho * (self.A.T @ r)
+
+
+#: eigenvalue floor of a QP Hessian, relative to the largest eigenvalue of the approximation
+CONVEX_FLOOR = 1e-6
+#: rho grows tenfold from |lambda_min(B)| / ||A'A|| up to this multiple of ||B|| / ||A'A|| (a larger
+#: rho would only trade the indefiniteness for an ill-conditioned QP)
+RHO_MAX = 1e6
+#: a multiplier above this marks a constraint or bound as active in the last QP
+ACTIVE_MULTIPLIER = 1e-10
+
+
+def _qp_hessian(hess, it: "Iterate", active, lo, hi, convexify: str = "eigen") -> QPHessian:
+    """Convexify the approximation along the constraints expected active, as far as possible.
+
+    An SR1 or finite-difference approximation of the Hessian of the Lagrangian is indefinite
+    in general; only its reduced Hessian (on the null space of the active constraints) need be
+    positive definite at a minimum.  Clipping its eigenvalues changes that reduced Hessian
+    and costs the SQP its fast local convergence (linear with rate about 0.9 on the CVP NLPs,
+    measured).  Instead, B + rho A'A with A the equality rows, the inequality rows and bounds
+    ``active`` in the last QP (rho grown until positive definite) has the same reduced
+    Hessian (Debreu's lemma).  When no rho up to RHO_MAX works (the reduced Hessian itself is
+    indefinite), or nothing is active, the clipped ``hess.matrix()`` (an identity shift was
+    measured too: on the CVP NLPs it made the line search fail or crawl)."""
+    convex = hess.matrix()
+    if not getattr(hess, "indefinite", False):        # BFGS: positive definite by construction
+        return QPHessian(convex, convex)
+    if convexify == "eigen":
+        return QPHessian(convex, convex, "eigen")
+    ineq, low, high = active
+    Je = it.Je.toarray() if sp.issparse(it.Je) else it.Je
+    Ji = it.Ji.toarray() if sp.issparse(it.Ji) else it.Ji
+    eye = np.eye(it.x.size)
+    A = np.vstack([Je, Ji[ineq], eye[low], eye[high]])
+    if A.shape[0] == 0:             # nothing to convexify along: the clipped elements
+        return QPHessian(convex, convex, "eigen")
+    B = hess.raw()
+    w = np.linalg.eigvalsh(B)
+    scale = max(float(np.max(np.abs(w), initial=0.0)), 1e-300)
+    if w[0] >= CONVEX_FLOOR * scale:
+        return QPHessian(B, convex)
+    AtA = A.T @ A
+    norm_AtA = max(float(np.linalg.eigvalsh(AtA)[-1]), 1e-300)
+    rho, rho_max = (CONVEX_FLOOR * scale - w[0]) / norm_AtA, RHO_MAX * scale / norm_AtA
+    rows = (Je.shape[0] > 0, ineq, low, high)
+    while True:
+        P = B + rho * AtA
+        if np.linalg.eigvalsh(P)[0] >= CONVEX_FLOOR * scale:
+            return QPHessian(P, convex, "augmented", float(rho), A, rows)
+        if rho >= rho_max:
+            break
+        rho = min(10.0 * rho, rho_max)
+    return QPHessian(convex, convex, "eigen")      # the reduced Hessian itself is indefinite
+
+
+def _active_sets(z, zb, ci=None, x_lo=None, x_hi=None):
+    """(inequality rows, lower bounds, upper bounds) active in the last QP (multipliers), or
+    before any QP, those that hold with equality at x (``ci``, the distances to the bounds)."""
+    if z is None:
+        return (np.flatnonzero(ci <= 0.0), np.flatnonzero(x_lo >= 0.0), np.flatnonzero(x_hi <= 0.0))
+    return (np.flatnonzero(z > ACTIVE_MULTIPLIER), np.flatnonzero(zb < -ACTIVE_MULTIPLIER),
+            np.flatnonzero(zb > ACTIVE_MULTIPLIER))
+
+
+def _qp(H: QPHessian, g, ce, Je, ci, Ji, lo, hi) -> QPProblem:
+    B = H.P
+    g = g + H.shift(ce, ci, lo, hi)
     if _sparse(Je, Ji):
         B = sp.csc_matrix(B)
     return QPProblem(P=B, q=g, G=-Ji if Ji.shape[0] else None, h=ci if Ji.shape[0] else None,
@@ -141,6 +232,10 @@ PRECISION_STAT_FACTOR = 100.0
 ELASTIC_RHO_MAX = 1e8
 #: elastic QP rounds (weight increases) per iteration
 ELASTIC_ROUNDS = 4
+#: second-order corrections of a rejected full step at most (IPOPT's max_soc), each to cut
+#: the constraint violation of the trial point by this factor at least (IPOPT's kappa_soc)
+SOC_ROUNDS = 4
+SOC_CONTRACTION = 0.99
 
 
 @dataclass
@@ -182,28 +277,38 @@ class Subproblem:
     iterations: int | None
     elastic: bool
     rho_el: float
+    hessian: "QPHessian | None" = None      # the QP Hessian the answer is for
 
 
-def _subproblem(B, it: Iterate, lo, hi, qp_solver, opts, d_prev, rho_el) -> Subproblem:
+def _subproblem(H: QPHessian, it: Iterate, lo, hi, qp_solver, opts, d_prev, rho_el) -> Subproblem:
     """The QP of Eq. (2) of Appendix A.1; when its check fails, the elastic QP.
 
     The elastic weight ``rho_el`` is independent of the merit penalty and grows only when
     the relaxed step predicts an increase of the constraint violation.
     """
-    sol = _qp_call(_qp(B, it.g, it.ce, it.Je, it.ci, it.Ji, lo, hi), qp_solver, opts, d_prev)
+    qp_time = 0.0
+    if H.kind == "augmented":
+        # its rho can leave the QP ill-conditioned: one attempt, then the clipped matrix
+        single = {**opts, "qp_fallback": False}
+        sol = _qp_call(_qp(H, it.g, it.ce, it.Je, it.ci, it.Ji, lo, hi), qp_solver, single, d_prev)
+        if sol.ok:
+            return Subproblem(sol, sol.time, sol.status, sol.backend, sol.iterations, False, rho_el, H)
+        qp_time, H = sol.time, QPHessian(H.convex, H.convex, "eigen")
+    sol = _qp_call(_qp(H, it.g, it.ce, it.Je, it.ci, it.Ji, lo, hi), qp_solver, opts, d_prev)
+    qp_time += sol.time
     if sol.ok:
-        return Subproblem(sol, sol.time, sol.status, sol.backend, sol.iterations, False, rho_el)
-    qp_time = sol.time
+        return Subproblem(sol, qp_time, sol.status, sol.backend, sol.iterations, False, rho_el, H)
     viol_now = l1_violation(it.ce, it.ci)
     # slacks first only on the inequalities that are violated or nearly so
     near = it.ci < 1.0 if it.ci.size else None
     for _ in range(ELASTIC_ROUNDS):
-        relaxed = _elastic_qp(B, it.g, it.ce, it.Je, it.ci, it.Ji, lo, hi, rho_el, near)
+        relaxed = _elastic_qp(H.convex, it.g, it.ce, it.Je, it.ci, it.Ji, lo, hi, rho_el, near)
         sol = _qp_call(relaxed, qp_solver, opts)
         qp_time += sol.time
         if not sol.ok and near is not None and not near.all():
             near = None
-            sol = _qp_call(_elastic_qp(B, it.g, it.ce, it.Je, it.ci, it.Ji, lo, hi, rho_el), qp_solver, opts)
+            sol = _qp_call(_elastic_qp(H.convex, it.g, it.ce, it.Je, it.ci, it.Ji, lo, hi, rho_el), qp_solver,
+                           opts)
             qp_time += sol.time
         if sol.x is None:
             break
@@ -212,7 +317,8 @@ def _subproblem(B, it: Iterate, lo, hi, qp_solver, opts, d_prev, rho_el) -> Subp
         if lin <= viol_now * (1.0 + 1e-9) or lin <= opts["feas_tol"] or rho_el >= ELASTIC_RHO_MAX:
             break
         rho_el *= 10.0
-    return Subproblem(sol, qp_time, "elastic:" + sol.status, sol.backend, sol.iterations, True, rho_el)
+    return Subproblem(sol, qp_time, "elastic:" + sol.status, sol.backend, sol.iterations, True, rho_el,
+                      QPHessian(H.convex, H.convex, "eigen"))
 
 
 def _kkt_residuals(it: Iterate, nlp, y, z, zb) -> dict:
@@ -246,10 +352,11 @@ class LineSearch:
     accepted: Iterate | None
     evals: int = 0
     soc: bool = False
+    soc_rounds: int = 0
     qp_time: float = 0.0
 
 
-def _line_search(nlp, it: Iterate, d, D, B, mu, lo, hi, qp_solver, opts, maxfev, elastic) -> LineSearch:
+def _line_search(nlp, it: Iterate, d, D, H, mu, lo, hi, qp_solver, opts, maxfev, elastic) -> LineSearch:
     """Armijo backtracking on the L1 merit with safeguarded quadratic interpolation, and a
     second-order correction when the full step is rejected (Appendix A.1)."""
     phi0 = merit(it.f, it.ce, it.ci, mu)
@@ -265,16 +372,9 @@ def _line_search(nlp, it: Iterate, d, D, B, mu, lo, hi, qp_solver, opts, maxfev,
             ls.accepted = trial
             return ls
         if alpha == 1.0 and opts["soc"] and (me or mi) and np.isfinite(phit) and not elastic:
-            qs = _qp(B, it.g, trial.ce - (it.Je @ d if me else 0.0), it.Je,
-                     trial.ci - (it.Ji @ d if mi else 0.0), it.Ji, lo, hi)
-            ssol = _qp_call(qs, qp_solver, opts, d)
-            ls.qp_time += ssol.time
-            if ssol.ok:
-                corr = _evaluate(nlp, np.clip(it.x + ssol.x[:it.x.size], nlp.lb, nlp.ub))
-                ls.evals += 1
-                if np.isfinite(corr.f) and merit(corr.f, corr.ce, corr.ci, mu) <= phi0 + opts["armijo"] * D:
-                    ls.accepted, ls.soc = corr, True
-                    return ls
+            if _second_order_correction(nlp, it, d, trial, H, mu, phi0 + opts["armijo"] * D, lo, hi,
+                                        qp_solver, opts, ls):
+                return ls
         if np.isfinite(phit):
             denom = 2.0 * (phit - phi0 - alpha * D)
             a_new = -D * alpha * alpha / denom if denom > 0 else 0.5 * alpha
@@ -284,6 +384,43 @@ def _line_search(nlp, it: Iterate, d, D, B, mu, lo, hi, qp_solver, opts, maxfev,
         if alpha * d_norm < TINY_STEP * (1.0 + float(np.max(np.abs(it.x)))):
             break
     return ls
+
+
+def _second_order_correction(nlp, it: Iterate, d, trial: Iterate, H, mu, phi_max, lo, hi, qp_solver, opts,
+                             ls: LineSearch) -> bool:
+    """Second-order corrections of a rejected full step d (Appendix A.1; as IPOPT's, repeated):
+    the QP at x_k with the constraints shifted by what the linearization missed at the last
+    trial x_k + d_c, c(x_k + d_c) - J d_c, gives the next d_c.  Each round removes about one
+    more order of the constraints' curvature, which a single round leaves at the size of the
+    step when the constraints curve strongly along it (long shooting intervals).  Up to
+    SOC_ROUNDS rounds, while the violation falls by SOC_CONTRACTION per round; the first
+    corrected point with merit <= ``phi_max`` is taken (``ls.accepted``; True)."""
+    me, mi = it.ce.size, it.ci.size
+    dc = d
+    viol = l1_violation(trial.ce, trial.ci)
+    if H.kind == "augmented":           # a failed correction costs no backend fallbacks
+        opts = {**opts, "qp_fallback": False}
+    for _ in range(SOC_ROUNDS):
+        qs = _qp(H, it.g, trial.ce - (it.Je @ dc if me else 0.0), it.Je,
+                 trial.ci - (it.Ji @ dc if mi else 0.0), it.Ji, lo, hi)
+        ssol = _qp_call(qs, qp_solver, opts, dc)
+        ls.qp_time += ssol.time
+        if not ssol.ok:
+            return False
+        dc = ssol.x[:it.x.size]
+        trial = _evaluate(nlp, np.clip(it.x + dc, nlp.lb, nlp.ub))
+        ls.evals += 1
+        ls.soc_rounds += 1
+        if not np.isfinite(trial.f):
+            return False
+        if merit(trial.f, trial.ce, trial.ci, mu) <= phi_max:
+            ls.accepted, ls.soc = trial, True
+            return True
+        viol_new = l1_violation(trial.ce, trial.ci)
+        if viol_new > SOC_CONTRACTION * viol:
+            return False
+        viol = viol_new
+    return False
 
 
 def _quasi_newton_update(hess, it: Iterate, new: Iterate, y, z, seeder=None) -> float:
@@ -392,6 +529,8 @@ def minimize(fun, x0, jac=None, bounds=None, constraints=(), qp_solver: str = "o
     if unknown:
         raise ValueError(f"options: unknown option(s) {sorted(unknown)} (known: {', '.join(DEFAULTS)})")
     opts.update(options or {})
+    if opts["convexify"] not in ("augmented", "eigen"):
+        raise ValueError(f"options: convexify must be 'augmented' or 'eigen', got {opts['convexify']!r}")
     spec(qp_solver)   # raises ValueError for an unavailable backend
     nlp, x = build_nlp(fun, x0, jac, bounds, constraints, args, opts)
     n = nlp.n
@@ -411,7 +550,6 @@ def minimize(fun, x0, jac=None, bounds=None, constraints=(), qp_solver: str = "o
         if hess.variables is None:        # not continued from an earlier approximation
             seeder = FiniteDifferenceHessian(n, elements, nlp.lb, nlp.ub)
 
-    B = hess.matrix()
     rho_el = opts["elastic_penalty"] or 100.0 * max(1.0, float(np.max(np.abs(it.g), initial=0.0)))
     mu = None
     history: list[IterationRecord] = []
@@ -430,14 +568,18 @@ def minimize(fun, x0, jac=None, bounds=None, constraints=(), qp_solver: str = "o
         if opts["disp"]:
             print(format_record(history[-1]))
 
+    last_qp = None          # the multipliers (z, zb) of the last QP: its active set
     for k in range(opts["maxiter"] + 1):
         lo, hi = nlp.lb - it.x, nlp.ub - it.x
-        sub = _subproblem(B, it, lo, hi, qp_solver, opts, d_prev, rho_el)
-        rho_el = sub.rho_el
+        active = _active_sets(*(last_qp or (None, None)), it.ci, lo, hi)
+        H = _qp_hessian(hess, it, active, lo, hi, opts["convexify"])
+        sub = _subproblem(H, it, lo, hi, qp_solver, opts, d_prev, rho_el)
+        rho_el, H = sub.rho_el, sub.hessian
         if sub.elastic and sub.sol.x is None:
             status = 5
             break
         d, y, z, zb = _split(sub.sol, n, me, mi)
+        last_qp = (z, zb)
         qp_res = max((v for key, v in (sub.sol.residuals or {}).items() if key.endswith("_scaled")),
                      default=float("nan"))
         kkt = _kkt_residuals(it, nlp, y, z, zb)
@@ -447,6 +589,9 @@ def minimize(fun, x0, jac=None, bounds=None, constraints=(), qp_solver: str = "o
         converged = (kkt["stationarity"] <= opts["tol"] and cv <= opts["feas_tol"]
                      and kkt["complementarity"] <= opts["comp_tol"] and not sub.elastic)
         tiny_step = d_norm <= TINY_STEP * x_size and cv <= opts["feas_tol"]
+        # a vanishing step is an optimum only where the QP's multipliers say so (a stiff QP
+        # Hessian also shrinks the step); otherwise it is a stall
+        stalled = tiny_step and kkt["stationarity"] > PRECISION_STAT_FACTOR * opts["tol"]
         mu = update_penalty(mu, np.concatenate([y, z]))
         if sub.elastic:
             # the L1 merit must be the elastic QP's own penalty function for its step to descend
@@ -458,9 +603,13 @@ def minimize(fun, x0, jac=None, bounds=None, constraints=(), qp_solver: str = "o
                    penalty=float(np.max(mu, initial=0.0)), step=0.0, d_norm=d_norm,
                    active=kkt["active"], damping=1.0, qp_status=sub.status, qp_backend=sub.backend,
                    qp_time=sub.time, qp_iterations=sub.iterations, qp_residual=qp_res, ls_evals=0, soc=False,
-                   elastic=sub.elastic, nfev=nlp.nfev, hessian=hess.name)
+                   soc_rounds=0,
+                   elastic=sub.elastic, nfev=nlp.nfev, hessian=hess.name,
+                   convexification=H.kind, rho_augmented=H.rho)
         stop = None
-        if converged or tiny_step:
+        if stalled and not converged:
+            stop = 8
+        elif converged or tiny_step:
             stop = 0
         elif k == opts["maxiter"]:
             stop = 1
@@ -470,10 +619,11 @@ def minimize(fun, x0, jac=None, bounds=None, constraints=(), qp_solver: str = "o
             status = stop
             record(rec)
             break
-        D = _merit_slope(it, d, B, mu, sub.elastic)
-        ls = _line_search(nlp, it, d, D, B, mu, lo, hi, qp_solver, opts, maxfev, sub.elastic)
+        D = _merit_slope(it, d, H.P, mu, sub.elastic)
+        ls = _line_search(nlp, it, d, D, H, mu, lo, hi, qp_solver, opts, maxfev, sub.elastic)
         rec["qp_time"] += ls.qp_time
         rec["ls_evals"] = ls.evals
+        rec["soc_rounds"] = ls.soc_rounds
         if ls.accepted is None:
             if (abs(D) <= PRECISION_DECREASE * (1.0 + abs(phi0)) and cv <= opts["feas_tol"]
                     and kkt["stationarity"] <= PRECISION_STAT_FACTOR * opts["tol"]):
@@ -485,7 +635,6 @@ def minimize(fun, x0, jac=None, bounds=None, constraints=(), qp_solver: str = "o
                 status = 2
             elif not just_reset:
                 hess.reset()
-                B = hess.matrix()
                 just_reset = True
                 history.append(IterationRecord(**rec))
                 continue
@@ -497,7 +646,6 @@ def minimize(fun, x0, jac=None, bounds=None, constraints=(), qp_solver: str = "o
         new = ls.accepted.with_derivatives(nlp, elements)
         theta = _quasi_newton_update(hess, it, new, y, z, seeder)
         seeder = None
-        B = hess.matrix()
         rec.update(step=float(np.max(np.abs(new.x - it.x)) / d_norm) if d_norm > 0 else 0.0,
                    damping=theta, soc=ls.soc)
         record(rec)
@@ -511,7 +659,8 @@ def minimize(fun, x0, jac=None, bounds=None, constraints=(), qp_solver: str = "o
         if nlp.nfev >= maxfev:
             status = 2
             break
-    res = _result(it, nlp, status, precision_limit, y, z, zb, kkt, history, B, qp_solver, t_start, opts)
+    res = _result(it, nlp, status, precision_limit, y, z, zb, kkt, history, hess.matrix(), qp_solver, t_start,
+                  opts)
     res.quasi_newton = hess
     return res
 
