@@ -12,4 +12,5 @@ MEANINGS = {
     5: "a QP subproblem could not be solved",
     6: "stopped by the callback (it returned True)",
     7: "stopped by the callback (it raised StopIteration)",
+    8: "the step vanished at a point that is not stationary (no progress possible, no optimum)",
 }
