@@ -94,6 +94,10 @@ class QPHessian:
     A: np.ndarray | None = None
     rows: tuple = ()
 
+    def clipped(self) -> "QPHessian":
+        """The same iteration's QP Hessian without the augmentation (``convex``)."""
+        return self if self.P is self.convex else QPHessian(self.convex, self.convex, "eigen")
+
     def shift(self, ce, ci, lo, hi):
         """rho A'r for a QP with constraint offsets ce, ci and step bounds lo, hi."""
         if self.A is None:
@@ -293,7 +297,7 @@ def _subproblem(H: QPHessian, it: Iterate, lo, hi, qp_solver, opts, d_prev, rho_
         sol = _qp_call(_qp(H, it.g, it.ce, it.Je, it.ci, it.Ji, lo, hi), qp_solver, single, d_prev)
         if sol.ok:
             return Subproblem(sol, sol.time, sol.status, sol.backend, sol.iterations, False, rho_el, H)
-        qp_time, H = sol.time, QPHessian(H.convex, H.convex, "eigen")
+        qp_time, H = sol.time, H.clipped()
     sol = _qp_call(_qp(H, it.g, it.ce, it.Je, it.ci, it.Ji, lo, hi), qp_solver, opts, d_prev)
     qp_time += sol.time
     if sol.ok:
@@ -318,7 +322,7 @@ def _subproblem(H: QPHessian, it: Iterate, lo, hi, qp_solver, opts, d_prev, rho_
             break
         rho_el *= 10.0
     return Subproblem(sol, qp_time, "elastic:" + sol.status, sol.backend, sol.iterations, True, rho_el,
-                      QPHessian(H.convex, H.convex, "eigen"))
+                      H.clipped())
 
 
 def _kkt_residuals(it: Iterate, nlp, y, z, zb) -> dict:
