@@ -4,8 +4,10 @@ import pytest
 
 from sqpglide.collocation import LGTranscription
 from sqpglide.collocation.derivatives import check_hessian_blocks, check_weights, sparse_jacobian
-from sqpglide.collocation.mesh import transfer, transfer_multipliers, warm_start
+import sqpglide.collocation.scp_sparse as scp_module
+from sqpglide.collocation.mesh import hessian_start, transfer, transfer_multipliers, warm_start
 from sqpglide.collocation.scp_sparse import _block_matrix, scp_sparse
+from sqpglide.qp.backends import spec
 from sqpglide.problems import cstr_ocp
 from sqpglide.range_problem import range_ocp
 
@@ -125,3 +127,46 @@ def test_a_warm_started_check_round_takes_a_newton_step_at_once():
     assert warm.history[0]["step"] < 0.1 * cold.history[0]["step"]
     assert len(warm.history) <= len(cold.history)
     assert warm.kkt["stationarity"] < 1e-3 * cold.kkt["stationarity"]
+
+
+def test_a_check_round_started_from_the_hessian_alone_keeps_the_penalty_and_the_optimum():
+    """The start the feasibility rounds use (:func:`hessian_start`): the previous multipliers
+    for the first Hessian only.  The penalty and trust radius start afresh (the defaults), the
+    first step is the small Newton correction rather than the proximal term's long one, and
+    the optimum is the cold start's."""
+    ocp = _lq_riding_a_bound()
+    plain = LGTranscription(ocp, np.linspace(0, 1, 6), 4)
+    r0 = scp_sparse(plain, plain.initial_guess(u_const=[0.0]))
+    checked = LGTranscription(ocp, np.linspace(0, 1, 6), 4, path_checks=True)
+    start = hessian_start(plain, r0, checked, r0.x)
+    assert set(start) == {"multipliers"}
+    cold = scp_sparse(checked, r0.x)
+    hs = scp_sparse(checked, r0.x, warm=start)
+    assert cold.success and hs.success
+    assert hs.fun == pytest.approx(cold.fun, rel=1e-8)
+    assert hs.history[0]["step"] < 0.1 * cold.history[0]["step"]
+    assert len(hs.history) <= len(cold.history)
+    assert hessian_start(plain, type("NoMultipliers", (), {"x": r0.x})(), checked, r0.x) == {}
+
+
+def test_elastic_subproblems_get_the_backends_degenerate_settings_under_the_callers(monkeypatch):
+    """The elastic subproblem (slacks with a linear cost only) is solved with the backend's
+    ``degenerate`` settings, and a caller's ``qp_settings`` override them; the plain one keeps
+    the caller's alone."""
+    calls = []
+    real = scp_module.solve_qp
+
+    def recording(qp, backend, **kw):
+        calls.append((qp.n, dict(kw.get("settings") or {})))
+        return real(qp, backend, **kw)
+    monkeypatch.setattr(scp_module, "solve_qp", recording)
+    ocp = _lq_riding_a_bound()
+    tr = LGTranscription(ocp, np.linspace(0, 1, 4), 3)
+    res = scp_sparse(tr, tr.initial_guess(u_const=[0.0]), qp_solver="piqp", qp_settings={"max_iter": 400},
+                     maxiter=3)
+    assert res.nit >= 1
+    degenerate = spec("piqp")["degenerate"]
+    elastic = [st for n, st in calls if n > tr.n_var]
+    plain = [st for n, st in calls if n == tr.n_var]
+    assert elastic and all(st == {**degenerate, "max_iter": 400} for st in elastic)
+    assert all(st == {"max_iter": 400} for st in plain)

@@ -260,6 +260,14 @@ def transfer_multipliers(old: LGTranscription, z_old, mult: dict, new: LGTranscr
     return _documented(nu_new, lam_new)
 
 
+def hessian_start(old: LGTranscription, res, new: LGTranscription, z_new) -> dict:
+    """The first Hessian for the SCP on ``new`` from the solve ``res`` on ``old``: its
+    multipliers transferred (:func:`transfer_multipliers`), with the penalty and the trust
+    radius left to start afresh (unlike :func:`warm_start`); empty when ``res`` has none."""
+    mult = getattr(res, "multipliers", None)
+    return {} if mult is None else {"multipliers": transfer_multipliers(old, res.x, mult, new, z_new)}
+
+
 def warm_start(old: LGTranscription, res, new: LGTranscription, z_new) -> dict:
     """A start for the SCP on ``new`` from the solve ``res`` on ``old``: its penalty and the
     transferred multipliers (:func:`transfer_multipliers`); see :func:`.scp_sparse.scp_sparse`."""

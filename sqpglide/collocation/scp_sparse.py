@@ -41,6 +41,7 @@ import scipy.sparse as sp
 from scipy.optimize import OptimizeResult
 
 from ..qp import QPProblem, solve_qp
+from ..qp.backends import spec
 from .derivatives import check_hessian_blocks, check_weights, hessian_blocks, point_weights, sparse_jacobian
 
 
@@ -107,10 +108,13 @@ def _subproblem_solver(H, g, Je, Ji, lo, hi, rho, qp_solver, qp_settings):
     """``solve(ceq, cin, try_plain)``: the convex subproblem at the current linearization for
     constraint values (ceq, cin) -- the plain one first when ``try_plain`` (a third of the size),
     the elastic one (slacks v_E+, v_E-, v_I weighted by rho) otherwise or when the plain one
-    fails.  The solution's x holds the step and the slacks (zero for the plain one)."""
+    fails, with the backend's settings for a Hessian that vanishes on the slacks
+    (``degenerate`` in :mod:`sqpglide.qp.backends`) under the caller's ``qp_settings``.  The
+    solution's x holds the step and the slacks (zero for the plain one)."""
     me, mi = Je.shape[0], Ji.shape[0]
     ns = 2 * me + mi
     elastic = {}
+    elastic_settings = {**spec(qp_solver).get("degenerate", {}), **(qp_settings or {})}
 
     def solve(ceq, cin, try_plain):
         if try_plain:
@@ -127,7 +131,7 @@ def _subproblem_solver(H, g, Je, Ji, lo, hi, rho, qp_solver, qp_settings):
                 G=sp.hstack([-Ji, sp.csc_matrix((mi, 2 * me)), -Ii], format="csc"),
                 lb=np.r_[lo, np.zeros(ns)], ub=np.r_[hi, np.full(ns, np.inf)])
         qp = QPProblem(h=np.array(cin), b=-ceq, **elastic)
-        return solve_qp(qp, qp_solver, fallback=False, settings=qp_settings)
+        return solve_qp(qp, qp_solver, fallback=False, settings=elastic_settings)
     return solve
 
 

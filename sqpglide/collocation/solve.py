@@ -143,11 +143,13 @@ def solve_collocation(ocp: OCP, *, mesh=None, degrees=None, n_intervals: int | N
     :class:`.transcription.LGTranscription`); checked intervals that still violate are split into
     pieces of 3 LG points; the NLP is re-solved from the previous solution.  The collocation
     constraints hold only at the LG points, and this is the refinement that sees what happens
-    between them.  ``warm_starts``: every solve after the first starts the SCP from the previous
-    solve's penalty and multipliers (:func:`.mesh.warm_start`), so that its first step is
-    already a Newton step.  Off by default: on the SUGV pipeline it saved no iterations and its
-    check-point rounds ended at points 1e-6 (relative) apart from the cold ones, one round
-    short of dense feasibility (docs/architecture.md).
+    between them.  Each of these rounds starts the SCP with the Hessian of the Lagrangian at the
+    previous solution (its multipliers copied through the layouts, :func:`.mesh.hessian_start`):
+    from the proximal term alone, its first subproblem is nearly a linear program over the
+    trust box; on the SUGV pipeline the four rounds took 40 SCP iterations from it, 16 with the
+    Hessian (docs/architecture.md).  ``warm_starts``: every solve after the first also starts from the
+    previous solve's penalty (:func:`.mesh.warm_start`), and the hp refinements from its
+    multipliers.  Off by default: on the SUGV pipeline it saved no time.
 
     Mesh settings left as None come from the problem (``OCP.defaults``), else
     ``MESH_DEFAULTS``; the dense step from ``defaults["dense_dt"]``, else 1/5000 of the horizon.
@@ -173,7 +175,7 @@ def solve_collocation(ocp: OCP, *, mesh=None, degrees=None, n_intervals: int | N
         low = replace(low, ocp=ocp)
     tr0 = LGTranscription(ocp, mesh, degs, t_guess=t_guess)
     z0 = tr0.initial_guess(control=u_guess) if callable(u_guess) else tr0.initial_guess(u_const=u_guess)
-    from .mesh import interval_errors, mesh_solver, warm_start
+    from .mesh import hessian_start, interval_errors, mesh_solver, warm_start
     solve = mesh_solver(solve, scp_options, callback)
     t0 = time.perf_counter()
     out = solve_hp(ocp, mesh, degs, tol=tol, max_refinements=max_refinements, max_points=max_points, z0=z0,
@@ -201,7 +203,7 @@ def solve_collocation(ocp: OCP, *, mesh=None, degrees=None, n_intervals: int | N
         new_tr = LGTranscription(ocp, mesh, degs, t_guess=t_guess, path_checks=checks, path_margins=margins)
         z_new = transfer(tr, res.x, new_tr, "polynomials") if n_split else res.x
         z_start = z_new
-        warm = warm_start(tr, res, new_tr, z_new) if warm_starts else None
+        warm = (warm_start if warm_starts else hessian_start)(tr, res, new_tr, z_new)
         res = solve(new_tr, z_new, warm)
         tr = new_tr
         errs = interval_errors(tr, res.x)

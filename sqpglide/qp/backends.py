@@ -3,8 +3,10 @@
 Each entry gives the keyword settings passed through ``qpsolvers.solve_problem``
 for a "tight" solve (what SQP needs), an optional retry setting used when our
 residual check fails, an optional ``regularize`` (a retry on P + delta I, delta that share of
-P's largest diagonal entry, for backends that need P positive definite), and whether the
-backend wants sparse matrices and takes a primal warm start.  Any other backend in
+P's largest diagonal entry, for backends that need P positive definite), optional ``degenerate``
+settings for QPs whose Hessian vanishes on many variables (the elastic subproblems, whose slacks
+have a linear cost only), and whether the backend wants sparse matrices and takes a primal warm
+start.  Any other backend in
 ``qpsolvers.available_solvers`` works with its own defaults.
 """
 from __future__ import annotations
@@ -37,7 +39,13 @@ BACKENDS: dict[str, dict] = {
     # of its inequalities), hence its use for the large sparse collocation subproblems
     "piqp": {"sparse": True, "warm_start": False,
              "settings": {"eps_abs": 1e-9, "eps_rel": 1e-10, "check_duality_gap": True,
-                          "eps_duality_gap_abs": 1e-9, "eps_duality_gap_rel": 1e-10}},
+                          "eps_duality_gap_abs": 1e-9, "eps_duality_gap_rel": 1e-10},
+             # on the SCP's elastic subproblems (38 000 variables, 27 000 of them slacks) the
+             # proximal regularization fell to its floor of 1e-10 and the steps to 1e-2 of their
+             # length: 250 iterations, and 7 of 23 failed our check in one SUGV run; with a floor
+             # of 1e-8 and iterative refinement at every step, every one passed, mostly in 25-90
+             # (docs/architecture.md)
+             "degenerate": {"reg_lower_limit": 1e-8, "iterative_refinement_always_enabled": True}},
     "daqp": {"sparse": False, "warm_start": False, "settings": {}},
     # Goldfarb-Idnani factors P by Cholesky: a quasi-Newton matrix that rounding has left
     # singular (an eigenvalue 1e-18 of the largest) is refused, hence the regularized retry (at 1e-12
