@@ -177,3 +177,59 @@ def test_sr1_learns_nothing_from_a_step_below_the_noise_of_finite_difference_gra
     s = np.array([10 * SR1_MIN_STEP, 0.0])
     H2, _, _ = update_block(H, True, s, A @ s, "sr1", 0.2)
     np.testing.assert_allclose(H2 @ s, A @ s)            # the secant condition holds
+
+
+# -- re-seeding where the SQP crawls -------------------------------------------------------
+def test_the_stall_monitor_fires_on_a_plateau_only():
+    """The decision rule of ``hessian_reseed``: two windows whose best stationarity did not
+    halve, at feasible points, below RESEED_BELOW; halving, infeasible points or points far
+    from a solution do not count, and after a stall the windows start afresh."""
+    from sqpglide.sqp.solver import RESEED_BELOW, StallMonitor
+    m = StallMonitor(3)
+    assert not any(m.stalled(s, True) for s in [1e-3, 2e-3, 1.5e-3, 1.2e-3, 1.1e-3])
+    assert m.stalled(1.3e-3, True)                      # 1.1e-3 > 0.5 * 1e-3: a plateau
+    assert m.seen == []
+    halving = StallMonitor(3)
+    assert not any(halving.stalled(1e-3 * 0.7 ** k, True) for k in range(12))
+    infeasible = StallMonitor(3)
+    assert not any(infeasible.stalled(1e-3, k < 3) for k in range(12))
+    far = StallMonitor(3)
+    assert not any(far.stalled(10 * RESEED_BELOW, True) for k in range(12))
+
+
+def test_a_reseed_puts_the_finite_difference_element_hessians_at_the_current_point(monkeypatch):
+    """When the monitor fires, the partitioned SR1's elements become the finite-difference
+    Hessians of the elements at the accepted point (the record says so), and the SQP still
+    reaches the known optimum."""
+    import sqpglide.sqp.solver as solver
+    fired = []
+
+    def once(self, stationarity, feasible):
+        fired.append(stationarity)
+        return len(fired) == 3
+    monkeypatch.setattr(solver.StallMonitor, "stalled", once)
+    opts = {"hessian": "partitioned-sr1", "elements": _chained_elements, "hessian_seed": "fd",
+            "hessian_reseed": 5, "maxiter": 500}
+    snapshots = []
+
+    def keep(intermediate_result):
+        snapshots.append(intermediate_result.x)
+    r = sg.minimize(_chained, np.full(N_CHAIN, -0.5), jac=_grad, options=opts, callback=keep)
+    assert r.success, r.message
+    np.testing.assert_allclose(r.x, np.ones(N_CHAIN), atol=1e-4)
+    assert [h["reseeded"] for h in r.history].count(True) == 1 and r.history[2]["reseeded"]
+    # the matrix right after the reseed: replay to that point and compare with the analytic Hessian
+    fired.clear()
+    replay = sg.minimize(_chained, np.full(N_CHAIN, -0.5), jac=_grad, options={**opts, "maxiter": 3})
+    assert replay.history[2]["reseeded"]
+    np.testing.assert_allclose(replay.quasi_newton.raw(), _chained_hessian(snapshots[2]),
+                               rtol=1e-3, atol=0.05)
+
+
+def test_reseed_options_are_validated():
+    base = {"hessian": "partitioned-sr1", "elements": _chained_elements}
+    with pytest.raises(ValueError, match="hessian_reseed needs hessian_seed 'fd'"):
+        sg.minimize(_chained, np.zeros(N_CHAIN), jac=_grad, options={**base, "hessian_reseed": 8})
+    with pytest.raises(ValueError, match="hessian_reseed must be a window"):
+        sg.minimize(_chained, np.zeros(N_CHAIN), jac=_grad,
+                    options={**base, "hessian_seed": "fd", "hessian_reseed": 0})

@@ -24,6 +24,10 @@ DEFAULT_HESSIAN = "partitioned-sr1"
 #: a partitioned Hessian starts from finite-difference element Hessians (one colour per
 #: Jacobian, at the first accepted point)
 DEFAULT_SEED = "fd"
+#: and takes them again where the SQP crawls (``hessian_reseed``: over 8 accepted iterations the
+#: stationarity did not halve); on the seven CVP runs of ``sqpglide reproduce`` that took the
+#: certified runs from 4 to 6 and their time from 324 s to 150 s (docs/reproduction.md)
+DEFAULT_RESEED = 8
 
 
 @dataclass
@@ -117,7 +121,8 @@ def solve_cvp(ocp: OCP, nodes, *, kind: str = "pchip", shooting="multiple", u_gu
     forward simulation.  ``nlp_solver``: ``"sqpglide"`` (our SQP with
     ``qp_solver``) or ``"slsqp"`` (scipy, same NLP).  Our SQP uses the partitioned SR1 Hessian
     over :meth:`CVPTranscription.elements`, seeded with finite-difference element Hessians
-    (``DEFAULT_HESSIAN``, ``DEFAULT_SEED``), unless ``options`` names another (block kinds get
+    at the start and again where it crawls (``DEFAULT_HESSIAN``, ``DEFAULT_SEED``,
+    ``DEFAULT_RESEED``), unless ``options`` names another (block kinds get
     :meth:`CVPTranscription.blocks`); ``options={"sparse": True}`` passes the Jacobians as
     :meth:`CVPTranscription.sparse_jacobian`.  With PCHIP controls
     it solves piece by piece (:func:`sqpglide.cvp.pieces.solve_on_pieces`); its result carries
@@ -159,6 +164,8 @@ def solve_cvp(ocp: OCP, nodes, *, kind: str = "pchip", shooting="multiple", u_gu
             opts["hessian"] = DEFAULT_HESSIAN if tr.M > 1 else "bfgs"
         if opts["hessian"].startswith("partitioned") and "hessian_seed" not in opts:
             opts["hessian_seed"] = DEFAULT_SEED
+        if opts.get("hessian_seed") == "fd" and "hessian_reseed" not in opts:
+            opts["hessian_reseed"] = DEFAULT_RESEED
         if opts["hessian"].startswith("block") and opts.get("blocks") is None:
             opts["blocks"] = tr.blocks()
         needs_elements = opts["hessian"].startswith("partitioned") or opts["hessian"] == "fd"

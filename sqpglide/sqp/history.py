@@ -33,6 +33,7 @@ class IterationRecord:
     soc_rounds: int = 0         # second-order correction QPs solved in the line search
     convexification: str = "none"   # the QP Hessian: "none", "augmented" (B + rho A'A), "eigen"
     rho_augmented: float = 0.0  # rho of the augmented QP Hessian
+    reseeded: bool = False      # the Hessian was seeded again after this step (hessian_reseed)
 
     def to_dict(self) -> dict:
         return asdict(self)

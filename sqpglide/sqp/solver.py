@@ -21,7 +21,7 @@ from __future__ import annotations
 
 import inspect
 import time
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 import scipy.sparse as sp
@@ -57,6 +57,8 @@ DEFAULTS = {
     "hessian_init": None,    # (n, n) matrix, or an earlier result's quasi_newton, to start from
     "hessian_seed": None,    # 'fd': a partitioned approximation takes finite-difference element
                              # Hessians at its first accepted point instead of the first update
+    "hessian_reseed": None,  # with hessian_seed 'fd': a window W of accepted iterations; the
+                             # seed is taken again where the SQP crawls (see StallMonitor)
     "sparse": False,         # Jacobians and QP matrices as scipy.sparse CSC (dense-only QP
                              # backends get them dense); on by itself when a jac is sparse
     "convexify": "eigen",    # an indefinite (SR1, fd) Hessian in the QP: 'eigen' (its
@@ -240,6 +242,38 @@ ELASTIC_ROUNDS = 4
 #: the constraint violation of the trial point by this factor at least (IPOPT's kappa_soc)
 SOC_ROUNDS = 4
 SOC_CONTRACTION = 0.99
+
+
+#: the stall test of the re-seed: over a window, the best stationarity at feasible points stayed
+#: above this share of the best of the window before ...
+RESEED_RATIO = 0.5
+#: ... while below this (far from a solution a quasi-Newton matrix is still being learned)
+RESEED_BELOW = 1e-2
+#: a point counts as feasible for the stall test within this multiple of feas_tol
+RESEED_FEASIBLE = 10.0
+
+
+@dataclass
+class StallMonitor:
+    """Whether the SQP crawls: over ``window`` accepted iterations at (nearly) feasible points,
+    the best scaled stationarity did not fall below RESEED_RATIO times the best of the window
+    before, and is below RESEED_BELOW.  On the CVP NLPs that is the linear convergence of a
+    partitioned SR1 whose elements have learned curvature that the flight no longer has (full
+    steps, stationarity 1e-4 for hundreds of iterations); finite-difference element Hessians at
+    the current point end it.  After a stall the windows start afresh."""
+    window: int
+    seen: list = field(default_factory=list)
+
+    def stalled(self, stationarity: float, feasible: bool) -> bool:
+        self.seen.append(float(stationarity) if feasible else np.inf)
+        w = self.window
+        if len(self.seen) < 2 * w:
+            return False
+        best = min(self.seen[-w:])
+        if RESEED_RATIO * min(self.seen[-2 * w:-w]) < best < RESEED_BELOW:
+            self.seen.clear()
+            return True
+        return False
 
 
 @dataclass
@@ -553,6 +587,14 @@ def minimize(fun, x0, jac=None, bounds=None, constraints=(), qp_solver: str = "o
             raise ValueError("options: hessian_seed 'fd' is for the partitioned hessians")
         if hess.variables is None:        # not continued from an earlier approximation
             seeder = FiniteDifferenceHessian(n, elements, nlp.lb, nlp.ub)
+    monitor = None
+    if opts["hessian_reseed"] is not None:
+        w = opts["hessian_reseed"]
+        if opts["hessian_seed"] != "fd":
+            raise ValueError("options: hessian_reseed needs hessian_seed 'fd'")
+        if isinstance(w, bool) or not isinstance(w, (int, np.integer)) or w < 1:
+            raise ValueError(f"options: hessian_reseed must be a window of at least 1 iteration, got {w!r}")
+        monitor = StallMonitor(int(w))
 
     rho_el = opts["elastic_penalty"] or 100.0 * max(1.0, float(np.max(np.abs(it.g), initial=0.0)))
     mu = None
@@ -648,10 +690,14 @@ def minimize(fun, x0, jac=None, bounds=None, constraints=(), qp_solver: str = "o
             break
         just_reset = False
         new = ls.accepted.with_derivatives(nlp, elements)
+        reseed = monitor is not None and monitor.stalled(kkt["stationarity"],
+                                                         cv <= RESEED_FEASIBLE * opts["feas_tol"])
+        if reseed:
+            seeder = FiniteDifferenceHessian(n, elements, nlp.lb, nlp.ub)
         theta = _quasi_newton_update(hess, it, new, y, z, seeder)
         seeder = None
         rec.update(step=float(np.max(np.abs(new.x - it.x)) / d_norm) if d_norm > 0 else 0.0,
-                   damping=theta, soc=ls.soc)
+                   damping=theta, soc=ls.soc, reseeded=reseed)
         record(rec)
         it = new
         d_prev = d
