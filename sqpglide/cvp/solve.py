@@ -26,7 +26,7 @@ DEFAULT_HESSIAN = "partitioned-sr1"
 DEFAULT_SEED = "fd"
 #: and takes them again where the SQP crawls (``hessian_reseed``: over 8 accepted iterations the
 #: stationarity did not halve); on the seven CVP runs of ``sqpglide reproduce`` that took the
-#: certified runs from 4 to 6 and their time from 324 s to 150 s (docs/reproduction.md)
+#: certified runs from 4 to 6 and their time from 324 s to 156 s (docs/reproduction.md)
 DEFAULT_RESEED = 8
 
 

@@ -276,6 +276,18 @@ class StallMonitor:
         return False
 
 
+def _stall_monitor(opts) -> StallMonitor | None:
+    """The monitor of ``options["hessian_reseed"]`` (None when unset), the option validated."""
+    w = opts["hessian_reseed"]
+    if w is None:
+        return None
+    if opts["hessian_seed"] != "fd":
+        raise ValueError("options: hessian_reseed needs hessian_seed 'fd'")
+    if isinstance(w, bool) or not isinstance(w, (int, np.integer)) or w < 1:
+        raise ValueError(f"options: hessian_reseed must be a window of at least 1 iteration, got {w!r}")
+    return StallMonitor(int(w))
+
+
 @dataclass
 class Iterate:
     """The current point of the SQP with its function values and derivatives."""
@@ -587,14 +599,7 @@ def minimize(fun, x0, jac=None, bounds=None, constraints=(), qp_solver: str = "o
             raise ValueError("options: hessian_seed 'fd' is for the partitioned hessians")
         if hess.variables is None:        # not continued from an earlier approximation
             seeder = FiniteDifferenceHessian(n, elements, nlp.lb, nlp.ub)
-    monitor = None
-    if opts["hessian_reseed"] is not None:
-        w = opts["hessian_reseed"]
-        if opts["hessian_seed"] != "fd":
-            raise ValueError("options: hessian_reseed needs hessian_seed 'fd'")
-        if isinstance(w, bool) or not isinstance(w, (int, np.integer)) or w < 1:
-            raise ValueError(f"options: hessian_reseed must be a window of at least 1 iteration, got {w!r}")
-        monitor = StallMonitor(int(w))
+    monitor = _stall_monitor(opts)
 
     rho_el = opts["elastic_penalty"] or 100.0 * max(1.0, float(np.max(np.abs(it.g), initial=0.0)))
     mu = None
