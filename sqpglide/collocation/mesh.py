@@ -270,11 +270,8 @@ def hessian_start(old: LGTranscription, res, new: LGTranscription, z_new) -> dic
 
 def warm_start(old: LGTranscription, res, new: LGTranscription, z_new) -> dict:
     """A start for the SCP on ``new`` from the solve ``res`` on ``old``: its penalty and the
-    transferred multipliers (:func:`transfer_multipliers`); see :func:`.scp_sparse.scp_sparse`."""
-    mult = getattr(res, "multipliers", None)
-    out = {}
+    transferred multipliers (:func:`hessian_start`); see :func:`.scp_sparse.scp_sparse`."""
+    out = hessian_start(old, res, new, z_new)
     if getattr(res, "rho", None) is not None:
         out["rho"] = float(res.rho)
-    if mult is not None:
-        out["multipliers"] = transfer_multipliers(old, res.x, mult, new, z_new)
     return out

@@ -593,12 +593,13 @@ def minimize(fun, x0, jac=None, bounds=None, constraints=(), qp_solver: str = "o
     if hasattr(hess, "compute"):
         hess.lb, hess.ub, hess.elements = nlp.lb, nlp.ub, elements
         hess.compute(it.x, it.elements, np.zeros(me), np.zeros(mi))
-    seeder = None
+    seeder = fd_seeder = None             # the seed's finite differences (and colouring), kept for re-seeds
     if opts["hessian_seed"] is not None:
         if opts["hessian_seed"] != "fd" or not hasattr(hess, "seed"):
             raise ValueError("options: hessian_seed 'fd' is for the partitioned hessians")
+        fd_seeder = FiniteDifferenceHessian(n, elements, nlp.lb, nlp.ub)
         if hess.variables is None:        # not continued from an earlier approximation
-            seeder = FiniteDifferenceHessian(n, elements, nlp.lb, nlp.ub)
+            seeder = fd_seeder
     monitor = _stall_monitor(opts)
 
     rho_el = opts["elastic_penalty"] or 100.0 * max(1.0, float(np.max(np.abs(it.g), initial=0.0)))
@@ -698,7 +699,7 @@ def minimize(fun, x0, jac=None, bounds=None, constraints=(), qp_solver: str = "o
         reseed = monitor is not None and monitor.stalled(kkt["stationarity"],
                                                          cv <= RESEED_FEASIBLE * opts["feas_tol"])
         if reseed:
-            seeder = FiniteDifferenceHessian(n, elements, nlp.lb, nlp.ub)
+            seeder = fd_seeder
         theta = _quasi_newton_update(hess, it, new, y, z, seeder)
         seeder = None
         rec.update(step=float(np.max(np.abs(new.x - it.x)) / d_norm) if d_norm > 0 else 0.0,
