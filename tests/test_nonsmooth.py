@@ -3,9 +3,13 @@ import numpy as np
 import pytest
 
 from sqpglide.cvp import uniform_grid
+from sqpglide.cvp.pieces import piece_constraints
 from sqpglide.cvp.solve import solve_cvp
+from sqpglide.cvp.transcription import CVPTranscription
 from sqpglide.ocp import OCP
 from sqpglide.problems import cstr_ocp
+from sqpglide.lowering import lower
+from sqpglide.sqp import minimize
 from sqpglide.sqp.nonsmooth import certify_off_pieces
 
 
@@ -43,6 +47,30 @@ def test_pchip_pieces_certify_an_optimum_that_lies_on_kinks():
     assert r.nlp.certificate in ("kkt", "nonsmooth") and r.nlp.success
     assert r.nlp.fun == pytest.approx(0.0, abs=1e-8)
     np.testing.assert_allclose(r.U[:, 0], 1.0, atol=1e-4)
+
+
+def test_a_held_secant_enters_the_piece_as_one_equality_with_its_true_multiplier():
+    """The tracking problem (optimum u = 1, inside every piece that holds secants at zero) on
+    the piece with secants 1 and 2 held: each held secant is one equality row, whose
+    multiplier is the true one (zero here), and the merit's weights stay small.  As the
+    opposite pair a'z >= 0, -a'z >= 0 the rows are active with any equal multipliers, and an
+    interior-point QP returned 3.3 for each (3.9e5 on the SUGV's chi = 400)."""
+    ocp = lower(_tracking_ocp(), normalize_time=True).ocp
+    tr = CVPTranscription(ocp, uniform_grid(0, 1, 6), kind="pchip", dt_max=0.01, sample_dt=0.01)
+    branch = tr.natural_branch(tr.initial_guess(np.linspace(0.5, 1.5, 6)))[0]
+    branch = branch.with_secant(1, 0).with_secant(2, 0)
+    tr.set_branch([branch])
+    G, owner = tr.piece_rows([branch])
+    cons, m_held, m_sign = piece_constraints(G, owner, [branch])
+    assert (m_held, m_sign) == (2, G.shape[0] - 4)         # one row per held secant, not two
+    nlp = tr.nlp()
+    r = minimize(nlp["fun"], tr.initial_guess(np.array([0.5, 0.8, 0.8, 0.8, 1.2, 1.5])), jac=nlp["jac"],
+                 bounds=nlp["bounds"], constraints=list(nlp["constraints"]) + cons, qp_solver="clarabel",
+                 options={"maxiter": 100})
+    assert r.success and r.fun == pytest.approx(0.0, abs=1e-9)
+    np.testing.assert_allclose(r.x[:6] * ocp.u_scale[0], 1.0, atol=1e-4)
+    assert np.max(np.abs(r.multipliers["eq"][-m_held:])) <= 1e-4
+    assert max(h["penalty"] for h in r.history) <= 0.5
 
 
 def test_cstr_single_shooting_with_pchip_reaches_the_multiple_shooting_optimum_with_a_certificate():

@@ -252,6 +252,24 @@ def test_penalty_weights_keep_a_floor_relative_to_the_largest():
     np.testing.assert_allclose(mu, [max(1.0, 0.01 * 100.5), 30.0, 100.5])
 
 
+@pytest.mark.parametrize("backend", ["clarabel", "piqp"])
+def test_a_constant_satisfied_row_gets_a_zero_multiplier_and_leaves_the_penalty_alone(backend):
+    """min (x1 - 1)^2 + (x2 - 2)^2 on x1 + x2 <= 2, with a second row that is 0 >= 0 everywhere
+    (a path constraint on its bound at a fixed initial state): optimum (0.5, 1.5), multipliers
+    (1, 0).  Left in the QP as 0'd >= 0, the row took an arbitrary multiplier from Clarabel
+    (1.16 here), which the penalty floor spread to every weight of the merit."""
+    cons = [{"type": "ineq", "fun": lambda x: np.array([2.0 - x[0] - x[1], 0.0]),
+             "jac": lambda x: np.array([[-1.0, -1.0], [0.0, 0.0]])}]
+    r = sg.minimize(lambda x: (x[0] - 1.0) ** 2 + (x[1] - 2.0) ** 2, np.zeros(2),
+                    jac=lambda x: np.array([2.0 * (x[0] - 1.0), 2.0 * (x[1] - 2.0)]), constraints=cons,
+                    qp_solver=backend)
+    assert r.success
+    np.testing.assert_allclose(r.x, [0.5, 1.5], atol=1e-7)
+    assert r.multipliers["ineq"][0] == pytest.approx(1.0, abs=1e-6)
+    assert abs(r.multipliers["ineq"][1]) <= 1e-8
+    assert max(h["penalty"] for h in r.history) <= 2.0 + 1e-6
+
+
 def test_an_indefinite_hessian_is_convexified_along_the_constraints_not_clipped():
     """min -x1^2 + 3 x2^2 on x1 + x2 = 1 (optimum (1.5, -0.5)): the Hessian diag(-2, 6) is
     indefinite, the reduced one (4 along the line) is not.  B + rho A'A keeps the reduced

@@ -50,6 +50,24 @@ def _secant_of(owner_row, n_sec: int, held: list[int]):
     return None
 
 
+def piece_constraints(G, owner, branches) -> tuple[list, int, int]:
+    """The piece {G z >= 0} as constraints of the SQP: (constraint dicts, equality rows,
+    inequality rows).  A held secant (sigma_i = 0) has two opposite rows in G; it enters as one
+    equality row (its sign row; the second is dropped), since the pair a'z >= 0, -a'z >= 0 is
+    active with multipliers that are determined only in their difference, and an
+    interior-point QP returns both large (3.9e5 each on chi = 400): through the penalty floor
+    they set every weight of the merit."""
+    ends = [len(b.sigma) + 2 * ROWS_PER_END for b in branches]
+    held = [k for k, (c, r) in enumerate(owner) if r < len(branches[c].sigma) and branches[c].sigma[r] == 0]
+    sign = [k for k, (c, r) in enumerate(owner) if k not in held and r < ends[c]]
+    cons = []
+    for kind, rows in (("ineq", sign), ("eq", held)):
+        if rows:
+            A = G[rows]
+            cons.append({"type": kind, "fun": lambda x, A=A: A @ x, "jac": lambda x, A=A: A})
+    return cons, len(held), len(sign)
+
+
 def _hold(tr, z, c: int, secants) -> np.ndarray:
     """z with the nodal values of control c joined by the ``secants`` set to their mean."""
     nu = tr.ocp.n_u
@@ -98,8 +116,8 @@ def solve_on_pieces(tr, z0, *, qp_solver: str = "clarabel", options: dict | None
         for piece in range(MAX_PIECES):
             tr.set_branch(branches)
             G, owner = tr.piece_rows(branches)
-            cons = list(nlp["constraints"]) + [{"type": "ineq", "fun": lambda x, G=G: G @ x,
-                                                 "jac": lambda x, G=G: G}]
+            piece_cons, m_held, m_sign = piece_constraints(G, owner, branches)
+            cons = list(nlp["constraints"]) + piece_cons
             res = minimize(nlp["fun"], z, jac=nlp["jac"], bounds=nlp["bounds"], constraints=cons,
                            qp_solver=qp_solver, callback=_stall_watch(callback),
                            options={**opts, "maxiter": max(1, maxiter - nit), "hessian_init": hess0})
@@ -130,9 +148,9 @@ def solve_on_pieces(tr, z0, *, qp_solver: str = "clarabel", options: dict | None
                 cert = "kkt"
                 break
             tr.set_branch(None)
-            m_piece = G.shape[0]
-            L = lagrangian(nlp["fun"], nlp["constraints"], res.multipliers["eq"],
-                           res.multipliers["ineq"][:res.multipliers["ineq"].size - m_piece])
+            L = lagrangian(nlp["fun"], nlp["constraints"],
+                           res.multipliers["eq"][:res.multipliers["eq"].size - m_held],
+                           res.multipliers["ineq"][:res.multipliers["ineq"].size - m_sign])
             nonsmooth = certify_off_pieces(L, res.x, res.jac, G[on], nlp["bounds"], ns_tol)
             nonsmooth["on_boundary"] = [owner[k] for k in on]
             if nonsmooth["holds"]:

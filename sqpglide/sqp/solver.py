@@ -170,11 +170,32 @@ def _active_sets(z, zb, ci=None, x_lo=None, x_hi=None):
             np.flatnonzero(zb > ACTIVE_MULTIPLIER))
 
 
+#: the QP offset of a constant, satisfied inequality row (a zero Jacobian row with c_i >= 0):
+#: 0'd >= -1 holds strictly, so the row's multiplier is zero.  Left at its value (0 for a path
+#: constraint on its bound at a fixed initial state), the row is active with any multiplier,
+#: an interior-point backend returns an arbitrary one, and through the penalty floor
+#: (:data:`sqpglide.sqp.merit.PENALTY_FLOOR`) that value sets the weight of every constraint
+#: in the merit: on non-uniform N = 20 it jumped between 4 and 2400 from one iteration to the
+#: next, for 140 iterations of crawling (docs/reproduction.md)
+CONSTANT_ROW_OFFSET = 1.0
+
+
+def _qp_offsets(Ji, ci):
+    """The QP's inequality offsets: c_I, with the constant satisfied rows (zero Jacobian row,
+    c_i >= 0) raised to CONSTANT_ROW_OFFSET."""
+    if ci.size == 0:
+        return ci
+    weight = abs(Ji).sum(axis=1)
+    constant = (np.asarray(weight).ravel() == 0.0) & (ci >= 0.0)
+    return np.where(constant, np.maximum(ci, CONSTANT_ROW_OFFSET), ci) if constant.any() else ci
+
+
 def _qp(H: QPHessian, g, ce, Je, ci, Ji, lo, hi) -> QPProblem:
     B = H.P
     g = g + H.shift(ce, ci, lo, hi)
     if _sparse(Je, Ji):
         B = sp.csc_matrix(B)
+    ci = _qp_offsets(Ji, ci)
     return QPProblem(P=B, q=g, G=-Ji if Ji.shape[0] else None, h=ci if Ji.shape[0] else None,
                      A=Je if Je.shape[0] else None, b=-ce if Je.shape[0] else None,
                      lb=lo if np.any(np.isfinite(lo)) else None, ub=hi if np.any(np.isfinite(hi)) else None)
@@ -208,7 +229,8 @@ def _elastic_qp(B, g, ce, Je, ci, Ji, lo, hi, rho, relax=None) -> QPProblem:
     G = hstack([-Ji, zeros(mi, 2 * me), S]) if mi else None
     lb = np.concatenate([lo, np.zeros(N - n)])
     ub = np.concatenate([hi, np.full(N - n, np.inf)])
-    return QPProblem(P=P, q=q, G=G, h=ci if mi else None, A=A, b=-ce if me else None, lb=lb, ub=ub)
+    return QPProblem(P=P, q=q, G=G, h=_qp_offsets(Ji, ci) if mi else None, A=A, b=-ce if me else None,
+                     lb=lb, ub=ub)
 
 
 def _split(sol, n, me, mi):
