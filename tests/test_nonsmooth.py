@@ -3,11 +3,14 @@ import numpy as np
 import pytest
 
 from sqpglide.cvp import uniform_grid
-from sqpglide.cvp.pieces import piece_constraints
+from sqpglide.cvp import make_grid
+from sqpglide.cvp.pieces import (EXPLORE, EXPLORE_STALL_ITERATIONS, EXPLORE_STALL_STEP, piece_constraints,
+                                 solve_on_pieces)
 from sqpglide.cvp.solve import solve_cvp
 from sqpglide.cvp.transcription import CVPTranscription
 from sqpglide.ocp import OCP
 from sqpglide.problems import cstr_ocp
+from sqpglide.range_problem import range_ocp
 from sqpglide.lowering import lower
 from sqpglide.sqp import minimize
 from sqpglide.sqp.nonsmooth import certify_off_pieces
@@ -83,3 +86,37 @@ def test_cstr_single_shooting_with_pchip_reaches_the_multiple_shooting_optimum_w
     assert single.nlp.certificate is not None and multiple.nlp.certificate is not None
     assert single.nlp.fun == pytest.approx(multiple.nlp.fun, rel=1e-6)
     assert single.nlp.fun * ocp.objective_scale == pytest.approx(0.0272084, abs=2e-7)
+
+
+def test_the_exploration_hands_over_to_the_pieces_once_a_kink_holds_the_line_search_up():
+    """Uniform N = 10 on the SUGV: the SQP on PCHIP itself stalls on a kink (line-search steps
+    of 1e-4 and below); the exploration ends after EXPLORE_STALL_ITERATIONS such steps instead of
+    running to EXPLORE, and the piece-by-piece solve certifies the optimum."""
+    ocp = range_ocp("reference")
+    r = solve_cvp(ocp, make_grid("uniform", 0.0, ocp.t_max, 10, None), u_guess=np.full(10, 4.0 * np.pi / 180),
+                  samples="nodes", options={"maxiter": 600})
+    explore = [h for h in r.nlp.history if h["piece"] == -1]
+    assert len(explore) < EXPLORE
+    assert all(h["step"] < EXPLORE_STALL_STEP for h in explore[-EXPLORE_STALL_ITERATIONS:])
+    assert r.nlp.certificate is not None and r.nlp.success
+    assert r.verification["agrees"]
+
+
+def test_a_callback_raising_stopiteration_on_a_piece_stops_the_search_without_a_certificate():
+    """scipy's convention holds on the pieces too: the user's StopIteration is a stop, not a stall
+    of the piece (which would hold secants at zero and go on)."""
+    ocp = _tracking_ocp()
+    u0 = np.array([0.3, 1.7, 0.6, 1.4, 0.2, 1.9])
+    r0 = solve_cvp(ocp, uniform_grid(0, 1, 6), kind="pchip", u_guess=u0, dt_max=0.01, sample_dt=0.01,
+                   options={"maxiter": 5})
+    tr, calls = r0.transcription, []
+
+    def stop_at_four(x):
+        calls.append(1)
+        if len(calls) == 4:
+            raise StopIteration
+    r = solve_on_pieces(tr, tr.initial_guess(u0), qp_solver="clarabel", options={"maxiter": 200},
+                        callback=stop_at_four, explore=2)
+    assert len(calls) == 4 and r.status == 7
+    assert r.certificate is None and not r.success
+    assert r.piece_events == []

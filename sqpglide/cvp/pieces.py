@@ -5,10 +5,12 @@ nodal values, so the NLP is smooth on each *piece* of the nodal-value space wher
 are fixed (:class:`sqpglide.interpolation.PchipBranch`) and only piecewise smooth across them.
 A smooth SQP stalls on such a boundary (two neighbouring nodal values nearly equal).
 
-:func:`solve_on_pieces` is an active-set method over pieces: it fixes the branch PCHIP takes at
-the start, solves the smooth NLP restricted to that piece (its rows G z >= 0 added as linear
-inequalities, the slope formulas extended smoothly beyond it), and at the solution looks at the
-piece rows that are on the boundary.  None: the point is inside a piece, where the NLP is
+:func:`solve_on_pieces` is an active-set method over pieces.  After an exploration (the SQP on
+PCHIP itself, for at most EXPLORE iterations, ended early once kinks hold its line search up)
+it fixes the branch PCHIP takes at the point reached, solves the smooth NLP restricted to that
+piece (its rows G z >= 0 added as linear inequalities, a secant held at zero as one equality;
+the slope formulas extended smoothly beyond it), and at the solution looks at the piece rows
+that are on the boundary.  None: the point is inside a piece, where the NLP is
 smooth, and the SQP's KKT test is the certificate (``"kkt"``).  Otherwise the one-sided test of
 :mod:`sqpglide.sqp.nonsmooth` across those rows with the true PCHIP decides: it holds
 (``"nonsmooth"``: stationary on the kink), or the failing row with the steepest one-sided
@@ -30,6 +32,10 @@ from ..sqp.nonsmooth import NS_TOL, certify_off_pieces, lagrangian
 ON_BOUNDARY = 1e-8
 #: iterations of the SQP on PCHIP itself before the pieces are fixed (it crosses pieces freely)
 EXPLORE = 60
+#: the exploration ends early once the line search took steps below EXPLORE_STALL_STEP on
+#: EXPLORE_STALL_ITERATIONS consecutive iterations: the smooth SQP is held up by a kink
+EXPLORE_STALL_STEP = 1e-3
+EXPLORE_STALL_ITERATIONS = 3
 #: pieces visited at most
 MAX_PIECES = 12
 #: after a stall, secant rows with |a'z| below this are held at zero (a corner of pieces)
@@ -103,13 +109,14 @@ def solve_on_pieces(tr, z0, *, qp_solver: str = "clarabel", options: dict | None
     history, events = [], []
     hess0, cert, nonsmooth = None, None, None
     # exploration: the SQP on PCHIP itself, free to cross pieces, for at most ``explore`` iterations
+    watch = _Watch(callback, _short_steps)
     res = minimize(nlp["fun"], z0, jac=nlp["jac"], bounds=nlp["bounds"], constraints=nlp["constraints"],
-                   qp_solver=qp_solver, callback=callback, options={**opts, "maxiter": min(explore, maxiter)})
+                   qp_solver=qp_solver, callback=watch, options={**opts, "maxiter": min(explore, maxiter)})
     nit, nfev, njev = res.nit, res.nfev, res.njev
     history += [{**row, "piece": -1, "kink_event": ""} for row in res.history]
     z, hess0 = res.x, res.quasi_newton
     branches = tr.natural_branch(z)
-    if res.status == 6 or res.status == 7:
+    if res.status == 6 or (res.status == 7 and not watch.fired):
         return _pieces_result(res, None, None, events, history, nit, nfev, njev, branches)
     visited = {_signature(branches)}
     try:
@@ -118,10 +125,13 @@ def solve_on_pieces(tr, z0, *, qp_solver: str = "clarabel", options: dict | None
             G, owner = tr.piece_rows(branches)
             piece_cons, m_held, m_sign = piece_constraints(G, owner, branches)
             cons = list(nlp["constraints"]) + piece_cons
+            watch = _Watch(callback, _stalled)
             res = minimize(nlp["fun"], z, jac=nlp["jac"], bounds=nlp["bounds"], constraints=cons,
-                           qp_solver=qp_solver, callback=_stall_watch(callback),
+                           qp_solver=qp_solver, callback=watch,
                            options={**opts, "maxiter": max(1, maxiter - nit), "hessian_init": hess0})
-            stalled = res.status == 7 and not getattr(res, "user_stop", False)
+            if res.status == 6 or (res.status == 7 and not watch.fired):
+                break                                     # the user's callback stopped it
+            stalled = res.status == 7
             nit, nfev, njev = nit + res.nit, nfev + res.nfev, njev + res.njev
             history += [{**row, "piece": piece, "kink_event": ""} for row in res.history]
             gap = np.abs(G @ res.x)
@@ -196,22 +206,39 @@ def _pieces_result(res, cert, nonsmooth, events, history, nit, nfev, njev, branc
     return out
 
 
-def _stall_watch(callback):
-    """A callback that stops the SQP (StopIteration) when, over STALL_WINDOW iterations, the
-    objective moved less than STALL_DECREASE (relative) and the stationarity did not halve
-    (the user's callback is called first; its True stops as usual)."""
-    seen = []
+class _Watch:
+    """The SQP's callback during a solve on pieces: the user's callback first (its True or
+    StopIteration stop as usual), then ``rule`` over the iterations seen so far, which stops
+    the SQP with StopIteration when it holds; ``fired`` tells the two stops apart."""
 
-    def watch(intermediate_result):
-        if callback is not None and callback(intermediate_result.x) is True:
+    def __init__(self, callback, rule):
+        self.callback, self.rule, self.seen, self.fired = callback, rule, [], False
+
+    def __call__(self, intermediate_result):
+        if self.callback is not None and self.callback(intermediate_result.x) is True:
             return True
-        seen.append((float(intermediate_result.fun), float(intermediate_result.stationarity)))
-        if len(seen) > STALL_WINDOW:
-            (f0, s0), (f1, _) = seen[-1 - STALL_WINDOW], seen[-1]
-            best = min(s for _, s in seen[-STALL_WINDOW:])
-            if abs(f0 - f1) <= STALL_DECREASE * (1 + abs(f1)) and best > 0.5 * s0:
-                raise StopIteration
-    return watch
+        r = intermediate_result
+        self.seen.append((float(r.fun), float(r.stationarity), float(r.step)))
+        if self.rule(self.seen):
+            self.fired = True
+            raise StopIteration
+        return False
+
+
+def _stalled(seen) -> bool:
+    """Over STALL_WINDOW iterations the objective moved less than STALL_DECREASE (relative)
+    and the stationarity did not halve."""
+    if len(seen) <= STALL_WINDOW:
+        return False
+    (f0, s0, _), (f1, _, _) = seen[-1 - STALL_WINDOW], seen[-1]
+    best = min(s for _, s, _ in seen[-STALL_WINDOW:])
+    return abs(f0 - f1) <= STALL_DECREASE * (1 + abs(f1)) and best > 0.5 * s0
+
+
+def _short_steps(seen) -> bool:
+    """The last EXPLORE_STALL_ITERATIONS line-search steps were all below EXPLORE_STALL_STEP."""
+    last = seen[-EXPLORE_STALL_ITERATIONS:]
+    return len(last) == EXPLORE_STALL_ITERATIONS and all(step < EXPLORE_STALL_STEP for _, _, step in last)
 
 
 def _signature(branches) -> tuple:
