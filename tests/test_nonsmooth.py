@@ -118,5 +118,6 @@ def test_a_callback_raising_stopiteration_on_a_piece_stops_the_search_without_a_
     r = solve_on_pieces(tr, tr.initial_guess(u0), qp_solver="clarabel", options={"maxiter": 200},
                         callback=stop_at_four, explore=2)
     assert len(calls) == 4 and r.status == 7
+    assert r.nit == 4 and len(r.history) >= 4          # the stopped piece's iterations are counted
     assert r.certificate is None and not r.success
     assert r.piece_events == []

@@ -129,11 +129,11 @@ def solve_on_pieces(tr, z0, *, qp_solver: str = "clarabel", options: dict | None
             res = minimize(nlp["fun"], z, jac=nlp["jac"], bounds=nlp["bounds"], constraints=cons,
                            qp_solver=qp_solver, callback=watch,
                            options={**opts, "maxiter": max(1, maxiter - nit), "hessian_init": hess0})
+            nit, nfev, njev = nit + res.nit, nfev + res.nfev, njev + res.njev
+            history += [{**row, "piece": piece, "kink_event": ""} for row in res.history]
             if res.status == 6 or (res.status == 7 and not watch.fired):
                 break                                     # the user's callback stopped it
             stalled = res.status == 7
-            nit, nfev, njev = nit + res.nit, nfev + res.nfev, njev + res.njev
-            history += [{**row, "piece": piece, "kink_event": ""} for row in res.history]
             gap = np.abs(G @ res.x)
             secant = [_secant_of(r, len(branches[c].sigma), _held(branches[c])) for c, r in owner]
             if not res.success:
