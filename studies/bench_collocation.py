@@ -1,7 +1,7 @@
 """The SUGV collocation comparator: our sparse SCP and IPOPT on the identical LG NLP.
 
     python studies/bench_collocation.py [--intervals 40] [--degree 4] [--refinements 1] [--per-mesh]
-                                        [--qp-solver piqp]
+                                        [--meshes K ...] [--qp-solver piqp]
                                         [--ipopt-pipeline]
 
 Runs the hp collocation (the ``collocation`` run of ``sqpglide reproduce``) with our SCP, then
@@ -49,6 +49,9 @@ def main():
     ap.add_argument("--per-mesh", action="store_true",
                     help="also hand every mesh's NLP, from the start the SCP had, to IPOPT and print "
                          "iterations, wall time, objective and the wall-time ratio per mesh")
+    ap.add_argument("--meshes", type=int, nargs="+", metavar="K",
+                    help="with --per-mesh: only these meshes (0 is the first); IPOPT on the checked "
+                         "meshes takes most of the 25 minutes of a full --per-mesh")
     args = ap.parse_args()
     ocp = range_ocp(args.airframe)
     guess = simulate(args.airframe, 5 * DEG)
@@ -141,7 +144,7 @@ def main():
         print(f"relative difference SCP vs IPOPT ({label}): {rel:.2e} "
               f"(acceptance 1e-4: {'met' if rel <= 1e-4 else 'NOT met'}); {dz}")
     if args.per_mesh:
-        per_mesh(solved)
+        per_mesh(solved, args.meshes)
     ver = res.verification
     print(
         f"dense re-simulation of the SCP control (dt 0.02 s): t_s {ver['t_s']:.3f} s, "
@@ -156,12 +159,15 @@ def main():
         )
 
 
-def per_mesh(solved):
-    """SCP and IPOPT on every mesh's identical NLP from the SCP's start on that mesh."""
+def per_mesh(solved, meshes=None):
+    """SCP and IPOPT on every mesh's identical NLP (or those of ``meshes``) from the SCP's start
+    on that mesh."""
     print("\nper mesh, identical NLP and start (IPOPT cold: its own multipliers from zero):")
     print(f"{'mesh':>4s}{'points':>8s}{'checked':>8s}{'SCP it':>8s}{'SCP s':>8s}{'IPOPT it':>9s}"
           f"{'IPOPT s':>9s}{'ratio':>7s}{'aleph SCP (km)':>16s}{'aleph IPOPT (km)':>18s}")
     for m, (tr_, z_, r) in enumerate(solved):
+        if meshes is not None and m not in meshes:
+            continue
         ip = solve_ipopt(tr_, z_)
         print(f"{m:>4d}{sum(tr_.degrees):>8d}{sum(tr_.path_checks):>8d}{r.nit:>8d}{r.wall_time:>8.1f}"
               f"{ip.nit:>9d}{ip.wall_time:>9.1f}{r.wall_time / ip.wall_time:>7.1f}"
