@@ -25,8 +25,8 @@ DEFAULT_HESSIAN = "partitioned-sr1"
 #: Jacobian, at the first accepted point)
 DEFAULT_SEED = "fd"
 #: and takes them again where the SQP crawls (``hessian_reseed``: over 8 accepted iterations the
-#: stationarity did not halve); on the seven CVP runs of ``sqpglide reproduce`` that took the
-#: certified runs from 4 to 6 and their time from 324 s to 156 s (docs/reproduction.md)
+#: stationarity did not halve); on the seven CVP runs of ``sqpglide reproduce`` it takes chi = 400
+#: from 245 iterations to 124 and the seven from 107 s to 79-86 s (docs/reproduction.md)
 DEFAULT_RESEED = 8
 
 
