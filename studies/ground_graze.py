@@ -21,6 +21,7 @@ import numpy as np
 import sqpglide as sg
 from sqpglide.cvp import make_grid
 from sqpglide.cvp.solve import solve_cvp
+from sqpglide.errors import InputError
 from sqpglide.model import params as P
 from sqpglide.range_problem import range_ocp
 
@@ -33,7 +34,12 @@ def main():
     ap.add_argument("--airframe", default="reference")
     ap.add_argument("--dt", type=float, default=0.005, help="step of the dense re-simulation (s)")
     args = ap.parse_args()
-    af, sc = sg.get_airframe(args.airframe), sg.get_scenario("thesis")
+    if not args.dt > 0.0:
+        ap.error(f"--dt: must be a positive step in seconds, got {args.dt}")
+    try:
+        af, sc = sg.get_airframe(args.airframe), sg.get_scenario("thesis")
+    except InputError as exc:
+        ap.error(str(exc))
     ocp = range_ocp(af, sc)
     res = solve_cvp(ocp, make_grid("uniform", 0.0, sc.t_max, 20, None), u_guess=np.full(20, 4.0 * DEG),
                     samples="nodes", options={"maxiter": 600})

@@ -116,7 +116,7 @@ def solve_on_pieces(tr, z0, *, qp_solver: str = "clarabel", options: dict | None
     history += [{**row, "piece": -1, "kink_event": ""} for row in res.history]
     z, hess0 = res.x, res.quasi_newton
     branches = tr.natural_branch(z)
-    if res.status == 6 or (res.status == 7 and not watch.fired):
+    if watch.user_stopped(res):
         return _pieces_result(res, None, None, events, history, nit, nfev, njev, branches)
     visited = {_signature(branches)}
     try:
@@ -131,8 +131,8 @@ def solve_on_pieces(tr, z0, *, qp_solver: str = "clarabel", options: dict | None
                            options={**opts, "maxiter": max(1, maxiter - nit), "hessian_init": hess0})
             nit, nfev, njev = nit + res.nit, nfev + res.nfev, njev + res.njev
             history += [{**row, "piece": piece, "kink_event": ""} for row in res.history]
-            if res.status == 6 or (res.status == 7 and not watch.fired):
-                break                                     # the user's callback stopped it
+            if watch.user_stopped(res):
+                break
             stalled = res.status == 7
             gap = np.abs(G @ res.x)
             secant = [_secant_of(r, len(branches[c].sigma), _held(branches[c])) for c, r in owner]
@@ -223,6 +223,10 @@ class _Watch:
             self.fired = True
             raise StopIteration
         return False
+
+    def user_stopped(self, res) -> bool:
+        """The SQP result ``res`` was stopped by the user's callback (True or StopIteration)."""
+        return res.status == 6 or (res.status == 7 and not self.fired)
 
 
 def _stalled(seen) -> bool:

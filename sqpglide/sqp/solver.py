@@ -180,28 +180,32 @@ def _active_sets(z, zb, ci=None, x_lo=None, x_hi=None):
 CONSTANT_ROW_OFFSET = 1.0
 
 
-def _qp_offsets(Ji, ci):
+def _zero_rows(J) -> np.ndarray:
+    """Which rows of a (dense or sparse) Jacobian are zero."""
+    return np.asarray(abs(J).sum(axis=1)).ravel() == 0.0
+
+
+def _qp_offsets(Ji, ci, zero_rows=None):
     """The QP's inequality offsets: c_I, with the constant satisfied rows (zero Jacobian row,
-    c_i >= 0) raised to CONSTANT_ROW_OFFSET."""
+    ``zero_rows`` if given, and c_i >= 0) raised to CONSTANT_ROW_OFFSET."""
     if ci.size == 0:
         return ci
-    weight = abs(Ji).sum(axis=1)
-    constant = (np.asarray(weight).ravel() == 0.0) & (ci >= 0.0)
+    constant = (_zero_rows(Ji) if zero_rows is None else zero_rows) & (ci >= 0.0)
     return np.where(constant, np.maximum(ci, CONSTANT_ROW_OFFSET), ci) if constant.any() else ci
 
 
-def _qp(H: QPHessian, g, ce, Je, ci, Ji, lo, hi) -> QPProblem:
+def _qp(H: QPHessian, g, ce, Je, ci, Ji, lo, hi, zero_rows=None) -> QPProblem:
     B = H.P
     g = g + H.shift(ce, ci, lo, hi)
     if _sparse(Je, Ji):
         B = sp.csc_matrix(B)
-    ci = _qp_offsets(Ji, ci)
+    ci = _qp_offsets(Ji, ci, zero_rows)
     return QPProblem(P=B, q=g, G=-Ji if Ji.shape[0] else None, h=ci if Ji.shape[0] else None,
                      A=Je if Je.shape[0] else None, b=-ce if Je.shape[0] else None,
                      lb=lo if np.any(np.isfinite(lo)) else None, ub=hi if np.any(np.isfinite(hi)) else None)
 
 
-def _elastic_qp(B, g, ce, Je, ci, Ji, lo, hi, rho, relax=None) -> QPProblem:
+def _elastic_qp(B, g, ce, Je, ci, Ji, lo, hi, rho, relax=None, zero_rows=None) -> QPProblem:
     """Relaxed QP: c_E + J_E d = v - w, c_I + J_I d + s >= 0 (rows in ``relax``), v, w, s >= 0.
 
     ``relax`` (a boolean mask over the inequalities; default all) limits the
@@ -229,8 +233,8 @@ def _elastic_qp(B, g, ce, Je, ci, Ji, lo, hi, rho, relax=None) -> QPProblem:
     G = hstack([-Ji, zeros(mi, 2 * me), S]) if mi else None
     lb = np.concatenate([lo, np.zeros(N - n)])
     ub = np.concatenate([hi, np.full(N - n, np.inf)])
-    return QPProblem(P=P, q=q, G=G, h=_qp_offsets(Ji, ci) if mi else None, A=A, b=-ce if me else None,
-                     lb=lb, ub=ub)
+    return QPProblem(P=P, q=q, G=G, h=_qp_offsets(Ji, ci, zero_rows) if mi else None, A=A,
+                     b=-ce if me else None, lb=lb, ub=ub)
 
 
 def _split(sol, n, me, mi):
@@ -279,10 +283,9 @@ RESEED_FEASIBLE = 10.0
 class StallMonitor:
     """Whether the SQP crawls: over ``window`` accepted iterations at (nearly) feasible points,
     the best scaled stationarity did not fall below RESEED_RATIO times the best of the window
-    before, and is below RESEED_BELOW.  On the CVP NLPs that is the linear convergence of a
-    partitioned SR1 whose elements have learned curvature that the flight no longer has (full
-    steps, stationarity 1e-4 for hundreds of iterations); finite-difference element Hessians at
-    the current point end it.  After a stall the windows start afresh."""
+    before, and is below RESEED_BELOW.  Finite-difference element Hessians at the current point
+    then replace a partitioned SR1's learned curvature (on the CVP's chi = 400 run: 124
+    iterations instead of 245, docs/reproduction.md).  After a stall the windows start afresh."""
     window: int
     seen: list = field(default_factory=list)
 
@@ -320,11 +323,13 @@ class Iterate:
     g: np.ndarray | None = None
     Je: np.ndarray | None = None
     Ji: np.ndarray | None = None
+    zero_rows: np.ndarray | None = None     # the inequality rows of Ji that are zero
 
     elements: list | None = None
 
     def with_derivatives(self, nlp, elements=None) -> "Iterate":
         self.g, self.Je, self.Ji = nlp.derivatives(self.x, self.f, self.ce, self.ci)
+        self.zero_rows = _zero_rows(self.Ji)
         if elements is not None:
             self.elements = elements(self.x)
         return self
@@ -362,11 +367,12 @@ def _subproblem(H: QPHessian, it: Iterate, lo, hi, qp_solver, opts, d_prev, rho_
     if H.kind == "augmented":
         # its rho can leave the QP ill-conditioned: one attempt, then the clipped matrix
         single = {**opts, "qp_fallback": False}
-        sol = _qp_call(_qp(H, it.g, it.ce, it.Je, it.ci, it.Ji, lo, hi), qp_solver, single, d_prev)
+        sol = _qp_call(_qp(H, it.g, it.ce, it.Je, it.ci, it.Ji, lo, hi, it.zero_rows), qp_solver, single,
+                       d_prev)
         if sol.ok:
             return Subproblem(sol, sol.time, sol.status, sol.backend, sol.iterations, False, rho_el, H)
         qp_time, H = sol.time, H.clipped()
-    sol = _qp_call(_qp(H, it.g, it.ce, it.Je, it.ci, it.Ji, lo, hi), qp_solver, opts, d_prev)
+    sol = _qp_call(_qp(H, it.g, it.ce, it.Je, it.ci, it.Ji, lo, hi, it.zero_rows), qp_solver, opts, d_prev)
     qp_time += sol.time
     if sol.ok:
         return Subproblem(sol, qp_time, sol.status, sol.backend, sol.iterations, False, rho_el, H)
@@ -374,12 +380,13 @@ def _subproblem(H: QPHessian, it: Iterate, lo, hi, qp_solver, opts, d_prev, rho_
     # slacks first only on the inequalities that are violated or nearly so
     near = it.ci < 1.0 if it.ci.size else None
     for _ in range(ELASTIC_ROUNDS):
-        relaxed = _elastic_qp(H.convex, it.g, it.ce, it.Je, it.ci, it.Ji, lo, hi, rho_el, near)
+        relaxed = _elastic_qp(H.convex, it.g, it.ce, it.Je, it.ci, it.Ji, lo, hi, rho_el, near, it.zero_rows)
         sol = _qp_call(relaxed, qp_solver, opts)
         qp_time += sol.time
         if not sol.ok and near is not None and not near.all():
             near = None
-            sol = _qp_call(_elastic_qp(H.convex, it.g, it.ce, it.Je, it.ci, it.Ji, lo, hi, rho_el), qp_solver,
+            sol = _qp_call(_elastic_qp(H.convex, it.g, it.ce, it.Je, it.ci, it.Ji, lo, hi, rho_el,
+                                       zero_rows=it.zero_rows), qp_solver,
                            opts)
             qp_time += sol.time
         if sol.x is None:
@@ -474,7 +481,7 @@ def _second_order_correction(nlp, it: Iterate, d, trial: Iterate, H, mu, phi_max
         opts = {**opts, "qp_fallback": False}
     for _ in range(SOC_ROUNDS):
         qs = _qp(H, it.g, trial.ce - (it.Je @ dc if me else 0.0), it.Je,
-                 trial.ci - (it.Ji @ dc if mi else 0.0), it.Ji, lo, hi)
+                 trial.ci - (it.Ji @ dc if mi else 0.0), it.Ji, lo, hi, it.zero_rows)
         ssol = _qp_call(qs, qp_solver, opts, dc)
         ls.qp_time += ssol.time
         if not ssol.ok:
