@@ -389,3 +389,22 @@ def test_a_backed_off_interval_holds_its_bound_by_the_margin():
     assert m[3, 0] == pytest.approx(0.02 + raised)
     assert m[2, 0] == pytest.approx(raised) and m[4, 0] == pytest.approx(0.02 + raised)   # its neighbours
     assert np.array_equal(m[:2], margins[:2])
+
+
+def test_a_rejected_step_shrinks_the_trust_radius_to_where_the_ratio_would_reach_the_target():
+    """A model that predicts a decrease a r at radius r where the merit decreases a r - b r^2 has
+    the ratio 1 - (b / a) r; one rejection lands on the radius where it is the target ratio."""
+    from sqpglide.collocation.scp_sparse import RADIUS_SHRINK, RADIUS_TARGET_RATIO, rejected_radius
+
+    def ratio(r, a, b):
+        return (a * r - b * r * r) / (a * r)
+    for a, b, step in [(1e-6, 1e-5, 0.5), (2.0, 300.0, 0.04), (1e-7, 2e-4, 1e-2)]:
+        rho = ratio(step, a, b)
+        assert rho < 0.1                                  # rejected
+        r = rejected_radius(step, rho)
+        assert RADIUS_SHRINK[0] * step < r < RADIUS_SHRINK[1] * step
+        assert ratio(r, a, b) == pytest.approx(RADIUS_TARGET_RATIO, rel=1e-12)
+    # a ratio at the acceptance threshold or undefined: the plain quarter; far below: the floor
+    assert rejected_radius(0.4, 0.1) == pytest.approx(0.1)
+    assert rejected_radius(0.4, -np.inf) == pytest.approx(0.1)
+    assert rejected_radius(0.4, -1e6) == pytest.approx(RADIUS_SHRINK[0] * 0.4)

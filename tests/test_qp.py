@@ -98,3 +98,29 @@ def test_quadprog_gets_a_singular_hessian_regularized_and_the_answer_checked_on_
     assert sol.attempts[0]["error"] and sol.ok and ref.ok
     obj = lambda x: 0.5 * x @ P @ x + qp.q @ x
     assert obj(sol.x) == pytest.approx(obj(ref.x), rel=1e-7, abs=1e-9)
+
+
+def test_rows_every_point_of_the_box_satisfies_are_found_and_leave_the_qp_unchanged():
+    from sqpglide.qp import rows_redundant_in_box
+    rng = np.random.default_rng(4)
+    n = 6
+    lb, ub = -np.ones(n), np.ones(n)
+    ub[5] = np.inf                                   # a variable unbounded above
+    G = rng.standard_normal((8, n))
+    G[:, 5] = 0.0
+    G[7, 5] = 1.0                                    # the last row reaches the unbounded variable
+    reach = np.abs(G[:, :5]).sum(axis=1)             # max of G_i x over the box (|x_j| <= 1)
+    h = np.r_[reach[:4] + 0.5, reach[4:7] - 0.5, 10.0]
+    red = rows_redundant_in_box(G, h, lb, ub)
+    np.testing.assert_array_equal(red, [True] * 4 + [False] * 4)
+    # a row that holds only with equality at a vertex is not left out (the margin)
+    assert not rows_redundant_in_box(G[:1], reach[:1], lb, ub)[0]
+    # the QP's answer is the same with and without the redundant rows
+    M = rng.standard_normal((n, n))
+    qp = QPProblem(M @ M.T + np.eye(n), rng.standard_normal(n), G=G, h=h, lb=lb, ub=ub)
+    full = solve_qp(qp, "clarabel", fallback=False)
+    kept = solve_qp(QPProblem(qp.P, qp.q, G=G[~red], h=h[~red], lb=lb, ub=ub), "clarabel", fallback=False)
+    assert full.ok and kept.ok
+    np.testing.assert_allclose(kept.x, full.x, atol=1e-8)
+    np.testing.assert_allclose(full.z[red], 0.0, atol=1e-8)
+    np.testing.assert_allclose(kept.z, full.z[~red], atol=1e-7)

@@ -24,6 +24,9 @@ problems where both run (tests).
 When the current violation is below ``elastic_below`` the subproblem is first tried without
 slacks (a third of the size on collocation meshes); the elastic one is the fallback.
 
+A rejected step cuts the trust radius to where the model's ratio, extrapolated linearly in the
+radius, would be 0.75 (:func:`rejected_radius`, 1 %-25 % of the step), not by a fixed quarter.
+
 A subproblem answer that fails our QP check (:func:`sqpglide.qp.solve_qp`; ``qp_ok`` in the
 history) may still give a step, which the merit test judges, but never a convergence decision.
 
@@ -35,12 +38,13 @@ reported with the multipliers of the last subproblem.
 from __future__ import annotations
 
 import time
+from dataclasses import replace
 
 import numpy as np
 import scipy.sparse as sp
 from scipy.optimize import OptimizeResult
 
-from ..qp import QPProblem, solve_qp
+from ..qp import QPProblem, rows_redundant_in_box, solve_qp
 from ..qp.backends import spec
 from .derivatives import check_hessian_blocks, check_weights, hessian_blocks, point_weights, sparse_jacobian
 
@@ -58,6 +62,29 @@ def _internal(mult: dict) -> tuple:
 
 #: factor on the penalty when an infeasible point is stationary for the L1 merit
 PENALTY_RAISE = 10.0
+
+
+#: the model ratio a reduced trust radius aims at after a rejected step, and the bounds of the
+#: reduction (fractions of the rejected step)
+RADIUS_TARGET_RATIO = 0.75
+RADIUS_SHRINK = (0.01, 0.25)
+
+
+def rejected_radius(step: float, ratio: float) -> float:
+    """The trust radius after a step of inf-norm ``step`` was rejected with model ratio ``ratio``.
+
+    The ratio is extrapolated linearly in the radius, ratio(r) = 1 - (1 - ratio) r / step (the
+    model's error grows one order faster in the step than the decrease it predicts: on collocation
+    meshes a linearly predicted decrease of the objective against the quadratic violation of
+    curved constraints), and the radius is where that line reaches ``RADIUS_TARGET_RATIO``,
+    between 1 % and 25 % of the step.  A ratio near the acceptance threshold gives the plain
+    quarter; a ratio of -40 a hundredth in one rejection instead of four quarterings (each one a
+    subproblem and a correction).
+    """
+    lo, hi = RADIUS_SHRINK
+    if not np.isfinite(ratio):
+        return hi * step
+    return step * float(np.clip((1.0 - RADIUS_TARGET_RATIO) / (1.0 - ratio), lo, hi))
 
 
 def _merit(e, rho):
@@ -110,29 +137,60 @@ def _subproblem_solver(H, g, Je, Ji, lo, hi, rho, qp_solver, qp_settings):
     the elastic one (slacks v_E+, v_E-, v_I weighted by rho) otherwise or when the plain one
     fails, with the backend's settings for a Hessian that vanishes on the slacks
     (``degenerate`` in :mod:`sqpglide.qp.backends`) under the caller's ``qp_settings``.  The
-    solution's x holds the step and the slacks (zero for the plain one)."""
-    me, mi = Je.shape[0], Ji.shape[0]
-    ns = 2 * me + mi
-    elastic = {}
+    solution's x holds the step and the slacks (zero for the plain one).
+
+    Inequality rows that every step of the trust box satisfies (:func:`sqpglide.qp.rows_redundant_in_box`)
+    are left out of the QP with their slacks; their multipliers are zero, and the answer counts
+    as checked only if our check of the smaller QP passed and the step meets the rows left out.
+    """
+    me = Je.shape[0]
     elastic_settings = {**spec(qp_solver).get("degenerate", {}), **(qp_settings or {})}
 
     def solve(ceq, cin, try_plain):
+        cin = np.asarray(cin, dtype=float)
+        keep = ~rows_redundant_in_box(-Ji, cin, lo, hi)
+        Jk, ck = Ji[keep], cin[keep]
+        mk = Jk.shape[0]
         if try_plain:
-            qp0 = QPProblem(P=H, q=g, G=-Ji, h=np.array(cin), A=Je, b=-ceq, lb=lo, ub=hi)
+            qp0 = QPProblem(P=H, q=g, G=-Jk, h=ck, A=Je, b=-ceq, lb=lo, ub=hi)
             s0 = solve_qp(qp0, qp_solver, fallback=False, settings=qp_settings)
             if s0.ok:
-                s0.x = np.r_[s0.x, np.zeros(ns)]
-                return s0
-        if not elastic:
-            Ie, Ii = sp.identity(me, format="csc"), sp.identity(mi, format="csc")
-            elastic.update(
-                P=sp.block_diag([H, sp.csc_matrix((ns, ns))], format="csc"), q=np.r_[g, np.full(ns, rho)],
-                A=sp.hstack([Je, -Ie, Ie, sp.csc_matrix((me, mi))], format="csc"),
-                G=sp.hstack([-Ji, sp.csc_matrix((mi, 2 * me)), -Ii], format="csc"),
-                lb=np.r_[lo, np.zeros(ns)], ub=np.r_[hi, np.full(ns, np.inf)])
-        qp = QPProblem(h=np.array(cin), b=-ceq, **elastic)
-        return solve_qp(qp, qp_solver, fallback=False, settings=elastic_settings)
+                return _expanded(s0, keep, me, 0, rho, Ji, cin)
+        ns = 2 * me + mk
+        Ie, Ik = sp.identity(me, format="csc"), sp.identity(mk, format="csc")
+        qp = QPProblem(P=sp.block_diag([H, sp.csc_matrix((ns, ns))], format="csc"),
+                       q=np.r_[g, np.full(ns, rho)],
+                       A=sp.hstack([Je, -Ie, Ie, sp.csc_matrix((me, mk))], format="csc"), b=-ceq,
+                       G=sp.hstack([-Jk, sp.csc_matrix((mk, 2 * me)), -Ik], format="csc"), h=ck,
+                       lb=np.r_[lo, np.zeros(ns)], ub=np.r_[hi, np.full(ns, np.inf)])
+        sol = solve_qp(qp, qp_solver, fallback=False, settings=elastic_settings)
+        return _expanded(sol, keep, me, 2 * me, rho, Ji, cin)
     return solve
+
+
+def _expanded(sol, keep, me, n_eq_slacks, rho, Ji, cin):
+    """A subproblem answer on the kept inequality rows as one on all rows: the rows left out get
+    zero multipliers (and, in the elastic form, zero slacks at their bound, multiplier -rho);
+    ``ok`` also requires that the step meets those rows.  The plain form's x gets zero slacks
+    for all rows."""
+    if sol.x is None:
+        return sol
+    n = Ji.shape[1]
+    mi = keep.size
+    z = np.zeros(mi)
+    z[keep] = sol.z
+    d = sol.x[:n]
+    vI = np.zeros(mi)
+    zb = np.r_[sol.z_box[:n + n_eq_slacks], np.full(mi, -rho)] if n_eq_slacks else sol.z_box[:n]
+    if n_eq_slacks:
+        vI[keep] = sol.x[n + n_eq_slacks:]
+        zb[n + n_eq_slacks + np.flatnonzero(keep)] = sol.z_box[n + n_eq_slacks:]
+        x = np.r_[sol.x[:n + n_eq_slacks], vI]
+    else:
+        x = np.r_[d, np.zeros(2 * me), vI]
+    left_out = ~keep
+    met = not left_out.any() or float(np.min(cin[left_out] + Ji[left_out] @ d)) >= 0.0
+    return replace(sol, x=x, z=z, z_box=zb, ok=bool(sol.ok and met))
 
 
 def kkt_residuals(tr, z, g, Je, Ji, nu, lam, lb, ub, e) -> dict:
@@ -279,7 +337,7 @@ def scp_sparse(
             elif ratio < 0.2:
                 delta *= 0.5
         else:
-            delta = 0.25 * step
+            delta = rejected_radius(step, ratio)
         if delta < 1e-12:
             status = 3
             break

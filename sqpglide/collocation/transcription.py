@@ -41,9 +41,13 @@ def path_rows(ocp: OCP, X, U, t, margins=None) -> list:
     """Scaled path-constraint rows at the points (X, U, t), >= 0 when satisfied: per
     constraint (v - lower)/scale then (upper - v)/scale, finite bounds only (Eq. 14), each less
     its ``margins[q]`` (a back-off in units of the constraint's scale; default none)."""
+    return bound_rows(ocp, [pc.fun(X, U, t) for pc in ocp.path], margins)
+
+
+def bound_rows(ocp: OCP, values, margins=None) -> list:
+    """:func:`path_rows` from the path functions' values (one array per constraint)."""
     rows = []
-    for q, pc in enumerate(ocp.path):
-        v = pc.fun(X, U, t)
+    for q, (pc, v) in enumerate(zip(ocp.path, values)):
         m = 0.0 if margins is None else float(margins[q])
         if np.isfinite(pc.lower):
             rows.append((v - pc.lower) / pc.scale - m)
@@ -215,15 +219,26 @@ class LGTranscription:
 
     # -- NLP ----------------------------------------------------------------------
     def evaluate(self, z):
+        """The NLP's objective and constraint rows at z (Eqs 11, 12, 14 and the stop): the
+        dynamics, path and stop functions are evaluated once on all LG points, then cut into
+        the rows of each interval in the layout's order."""
         z = np.asarray(z, dtype=float)
         if self._cache is not None and np.array_equal(self._cache[0], z):
             return self._cache[1]
         ocp = self.ocp
         parts = self.unpack(z)
+        first = self.layout.first_point
+        X_all = np.concatenate([p[1] for p in parts])
+        U_all = np.concatenate([p[2] for p in parts])
+        t_all = np.concatenate([p[3] for p in parts])
+        F_all = ocp.dynamics(X_all, U_all, t_all)
+        V_all = [pc.fun(X_all, U_all, t_all) for pc in ocp.path]
+        H_all = ocp.stop(X_all) / ocp.stop_scale if ocp.stop is not None else None
         ceq, cin = [], []
         xf = None
         for k, ((x0, X, U, t, dt), c) in enumerate(zip(parts, self.colloc)):
-            F = ocp.dynamics(X, U, t)
+            sl = slice(first[k], first[k] + X.shape[0])
+            F = F_all[sl]
             S = np.vstack([x0, X])
             defect = c["D"] @ S - dt / 2 * F                            # (11)
             ceq.append((defect / ocp.x_scale).ravel())
@@ -232,9 +247,9 @@ class LGTranscription:
                 ceq.append((parts[k + 1][0] - x_end) / ocp.x_scale)
             else:
                 xf = x_end
-            cin += path_rows(ocp, X, U, t, self.path_margins[k])         # (14)
-            if ocp.stop is not None:
-                cin.append(ocp.stop(X) / ocp.stop_scale)
+            cin += bound_rows(ocp, [v[sl] for v in V_all], self.path_margins[k])   # (14)
+            if H_all is not None:
+                cin.append(H_all[sl])
         if self.n_check_points:
             Xc, Uc, tc, kc = self.check_points(z, parts)
             for k in np.unique(kc):

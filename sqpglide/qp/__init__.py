@@ -3,7 +3,7 @@
 ``solve_qp(QPProblem(...), backend)`` -> :class:`QPSolution`.
 """
 from .backends import BACKENDS, available
-from .problem import QPProblem, QPSolution
+from .problem import QPProblem, QPSolution, rows_redundant_in_box
 from .solve import check, solve_qp
 
-__all__ = ["QPProblem", "QPSolution", "solve_qp", "check", "available", "BACKENDS"]
+__all__ = ["QPProblem", "QPSolution", "solve_qp", "check", "available", "BACKENDS", "rows_redundant_in_box"]

@@ -11,6 +11,7 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 
 import numpy as np
+import scipy.sparse as sp
 
 
 @dataclass
@@ -100,3 +101,28 @@ class QPSolution:
         if self.ok:
             return "solved" if len(self.attempts) == 1 else "solved_after_retry"
         return "failed_check" if self.found else "not_solved"
+
+
+#: margin (relative to the row's size over the box) by which a row must hold to be redundant
+REDUNDANT_MARGIN = 1e-6
+
+
+def rows_redundant_in_box(G, h, lb, ub, margin: float = REDUNDANT_MARGIN) -> np.ndarray:
+    """Rows of G x <= h that every x of the box lb <= x <= ub satisfies, with a margin: the
+    largest value of G_i x over the box, sum_j max(G_ij lb_j, G_ij ub_j), is at most
+    h_i - margin (1 + |h_i| + sum_j |G_ij| max(|lb_j|, |ub_j|)).  A QP's answer does not change
+    when they are left out (their multipliers are zero); the margin covers a backend's answer
+    outside the box by its tolerance.  Rows over an unbounded part of the box are never
+    redundant.  (bool array, one entry per row)"""
+    G = sp.csr_matrix(G)
+    h = np.asarray(h, dtype=float)
+    lb, ub = np.asarray(lb, dtype=float), np.asarray(ub, dtype=float)
+    if G.shape[0] == 0:
+        return np.zeros(0, dtype=bool)
+    big = np.where(np.isfinite(lb) & np.isfinite(ub), np.maximum(np.abs(lb), np.abs(ub)), np.inf)
+    with np.errstate(invalid="ignore"):                    # an explicit zero times an infinite bound
+        top = G.maximum(0) @ ub + G.minimum(0) @ lb
+    # a row is unbounded over the box where it has a nonzero coefficient on an unbounded variable
+    unbounded = (abs(G) @ np.isinf(big).astype(float)) > 0
+    size = abs(G) @ np.where(np.isfinite(big), big, 0.0)
+    return ~unbounded & np.isfinite(top) & (top <= h - margin * (1.0 + np.abs(h) + size))
