@@ -408,3 +408,44 @@ def test_a_rejected_step_shrinks_the_trust_radius_to_where_the_ratio_would_reach
     assert rejected_radius(0.4, 0.1) == pytest.approx(0.1)
     assert rejected_radius(0.4, -np.inf) == pytest.approx(0.1)
     assert rejected_radius(0.4, -1e6) == pytest.approx(RADIUS_SHRINK[0] * 0.4)
+
+
+@pytest.mark.parametrize("plain, u, radius", [(True, -0.4, 0.1), (False, -1.0, 0.05)])
+def test_a_subproblem_without_the_rows_its_trust_box_cannot_reach_has_the_full_ones_answer(plain, u, radius):
+    """The LQ problem riding x >= 0.7 from a decaying guess: the rows near the start cannot be
+    reached within the box.  Plain: a feasible linearization with one row active; elastic: the
+    late rows violated beyond the box's reach, their slacks active."""
+    import scipy.sparse as sps
+    from sqpglide.collocation.scp_sparse import _subproblem_solver
+    from sqpglide.qp import QPProblem, check, rows_redundant_in_box, solve_qp
+    tr = LGTranscription(_lq_riding_a_bound(), np.linspace(0, 1, 5), 4)
+    z = tr.initial_guess(u_const=[u])
+    e = tr.evaluate(z)
+    g, Je, Ji, _ = sparse_jacobian(tr, z)
+    nb = tr.ocp.n_x + tr.ocp.n_u
+    H = _block_matrix(tr, np.zeros((sum(tr.degrees), nb, nb)), 1.0)
+    lo, hi = np.full(tr.n_var, -radius), np.full(tr.n_var, radius)
+    rho = 10.0
+    left_out = rows_redundant_in_box(-Ji, e["cin"], lo, hi)
+    assert 0 < left_out.sum() < left_out.size
+    sol = _subproblem_solver(H, g, Je, Ji, lo, hi, rho, "clarabel", None)(e["ceq"], e["cin"], plain)
+    me, mi, n = Je.shape[0], Ji.shape[0], tr.n_var
+    ns = 2 * me + mi
+    if plain:
+        full = QPProblem(P=H, q=g, G=-Ji, h=e["cin"], A=Je, b=-e["ceq"], lb=lo, ub=hi)
+    else:
+        full = QPProblem(P=sps.block_diag([H, sps.csc_matrix((ns, ns))], format="csc"),
+                         q=np.r_[g, np.full(ns, rho)], b=-e["ceq"], h=e["cin"],
+                         A=sps.hstack([Je, -sps.identity(me), sps.identity(me), sps.csc_matrix((me, mi))]),
+                         G=sps.hstack([-Ji, sps.csc_matrix((mi, 2 * me)), -sps.identity(mi)]),
+                         lb=np.r_[lo, np.zeros(ns)], ub=np.r_[hi, np.full(ns, np.inf)])
+    ref = solve_qp(full, "clarabel", fallback=False)
+    assert sol.ok and ref.ok
+    assert sol.x.size == n + ns and sol.z.size == mi
+    assert (ref.z > 1e-6).any() and np.all(sol.z[left_out] == 0.0)
+    np.testing.assert_allclose(sol.x[:n], ref.x[:n], atol=1e-7)
+    np.testing.assert_allclose(sol.z, ref.z, atol=1e-6 * max(1.0, np.abs(ref.z).max()))
+    np.testing.assert_allclose(sol.y, ref.y, atol=1e-6 * max(1.0, np.abs(ref.y).max()))
+    if not plain:
+        assert np.max(sol.x[n:]) > 1e-3                  # the slacks carry the violation
+        assert check(full, sol)[0]                       # the expanded answer passes the full QP's check
