@@ -1,7 +1,7 @@
 """The SUGV collocation comparator: our sparse SCP and IPOPT on the identical LG NLP.
 
     python studies/bench_collocation.py [--intervals 40] [--degree 4] [--refinements 1] [--per-mesh]
-                                        [--meshes K ...] [--qp-solver piqp]
+                                        [--meshes K ...] [--no-final] [--qp-solver piqp]
                                         [--ipopt-pipeline]
 
 Runs the hp collocation (the ``collocation`` run of ``sqpglide reproduce``) with our SCP, then
@@ -10,7 +10,8 @@ hands the final mesh's NLP, from the initial guess the SCP's last solve started 
 iterations, mesh size, wall time, objective (glide range aleph(t_s)), t_f, and the relative
 difference of the optima (acceptance: within 1e-4), plus the dense re-simulation check of the SCP optimum.
 ``--per-mesh``: the same for every mesh the SCP solved (identical NLP and start), with the wall-time
-ratio SCP / IPOPT.
+ratio SCP / IPOPT. ``--no-final`` leaves out the two IPOPT solves of the final mesh (from the SCP's
+last start they take minutes), e.g. ``--per-mesh --meshes 0 --no-final`` for the first mesh alone.
 """
 import argparse
 import time
@@ -52,7 +53,13 @@ def main():
     ap.add_argument("--meshes", type=int, nargs="+", metavar="K",
                     help="with --per-mesh: only these meshes (0 is the first); IPOPT on the checked "
                          "meshes takes most of the 25 minutes of a full --per-mesh")
+    ap.add_argument("--no-final", action="store_true",
+                    help="skip IPOPT on the final mesh (from the SCP's last start and from its optimum); "
+                         "with --per-mesh --meshes 0 the first mesh's comparison takes about as long as "
+                         "the SCP pipeline")
     args = ap.parse_args()
+    if args.no_final and not (args.per_mesh or args.ipopt_pipeline):
+        ap.error("--no-final: nothing to compare without --per-mesh or --ipopt-pipeline")
     ocp = range_ocp(args.airframe)
     guess = simulate(args.airframe, 5 * DEG)
     # the collocation run of `sqpglide reproduce`, with the mesh options of this script
@@ -82,17 +89,20 @@ def main():
     # IPOPT on the final mesh's NLP from the initial guess the SCP's last solve started from
     # (the previous mesh's solution transferred); from a cold start on this mesh it can end in
     # another local optimum (see --cold)
-    z_init = res.extra.get("z_start_final")
-    if args.cold or z_init is None:
-        tr0 = LGTranscription(ocp, graded_mesh(args.intervals), args.degree, t_guess=guess.t_s)
-        z_init = transfer(tr0, tr0.initial_guess(u_const=[5 * DEG]), tr, how="simulate")
-    ip = solve_ipopt(tr, z_init)
-    # and from the SCP's optimum (barrier started small): does IPOPT accept it as a local optimum?
-    ip_w = solve_ipopt(tr, res.z, warm=True)
-    rows = [("SCP (ours, final mesh)", res.nlp.nit, res.nlp.success, res.nlp.wall_time, res.nlp.fun, res.t_f),
-            ("IPOPT, same start", ip.nit, ip.success, ip.wall_time, ip.fun, tr.t_f(ip.x)),
-            ("IPOPT, from SCP optimum", ip_w.nit, ip_w.success, ip_w.wall_time, ip_w.fun, tr.t_f(ip_w.x))]
-    others = [("same start", ip), ("from SCP optimum", ip_w)]
+    rows = [("SCP (ours, final mesh)", res.nlp.nit, res.nlp.success, res.nlp.wall_time, res.nlp.fun, res.t_f)]
+    others = []
+    if not args.no_final:
+        z_init = res.extra.get("z_start_final")
+        if args.cold or z_init is None:
+            tr0 = LGTranscription(ocp, graded_mesh(args.intervals), args.degree, t_guess=guess.t_s)
+            z_init = transfer(tr0, tr0.initial_guess(u_const=[5 * DEG]), tr, how="simulate")
+        ip = solve_ipopt(tr, z_init)
+        # and from the SCP's optimum (barrier started small): does IPOPT accept it as a local optimum?
+        ip_w = solve_ipopt(tr, res.z, warm=True)
+        rows += [("IPOPT, same start", ip.nit, ip.success, ip.wall_time, ip.fun, tr.t_f(ip.x)),
+                 ("IPOPT, from SCP optimum", ip_w.nit, ip_w.success, ip_w.wall_time, ip_w.fun,
+                  tr.t_f(ip_w.x))]
+        others += [("same start", ip), ("from SCP optimum", ip_w)]
     if args.ipopt_pipeline:
         first = [True]
 
