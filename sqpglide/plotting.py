@@ -15,7 +15,10 @@ DEG = math.pi / 180.0
 
 
 def plot_runs(trajs: dict, scenario, out: Path, prefix: str = "fig") -> list[Path]:
-    """One PNG per quantity with every run overlaid; bounds dashed.  Returns the paths."""
+    """One PNG per quantity with every run overlaid; bounds dashed.  Returns the paths (none,
+    and nothing written, without runs)."""
+    if not trajs:
+        return []
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     panels = [
