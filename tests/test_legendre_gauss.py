@@ -60,3 +60,15 @@ def test_spectral_convergence_on_a_smooth_ode():
 def test_bad_N():
     with pytest.raises(ValueError, match="N"):
         lg_nodes_weights(0)
+
+
+def test_an_interval_gets_its_own_copy_of_the_shared_lg_matrices():
+    from sqpglide.collocation.legendre_gauss import lagrange_diff_matrix
+    a = lg_collocation(5)
+    a["D"][:] = 0.0
+    a["w"][:] = 0.0
+    b = lg_collocation(np.int64(5))
+    np.testing.assert_array_equal(b["D"], lagrange_diff_matrix(b["support"], b["tau"]))
+    assert np.sum(b["w"]) == pytest.approx(2.0)
+    with pytest.raises(ValueError, match="N: need a positive integer"):
+        lg_collocation(2.5)

@@ -8,6 +8,8 @@ use the Gauss weights (Eq. 12).  Pure functions; barycentric formulas for stabil
 """
 from __future__ import annotations
 
+from functools import lru_cache
+
 import numpy as np
 from numpy.polynomial.legendre import leggauss
 
@@ -73,8 +75,16 @@ def lg_collocation(N: int) -> dict:
     """Everything one LG mesh interval needs on tau in [-1, 1].
 
     ``tau`` (N,) LG points, ``w`` (N,) weights, ``support`` (N+1,) = (-1, tau),
-    ``D`` (N, N+1) differentiation matrix (Eq. 10).
+    ``D`` (N, N+1) differentiation matrix (Eq. 10).  Computed once per N (a mesh has a few
+    degrees and hundreds of intervals); every call gets its own copies.
     """
+    if not (isinstance(N, (int, np.integer)) and N >= 1):
+        lg_nodes_weights(N)                         # the one-line error for a bad N
+    return {k: v.copy() for k, v in _lg_collocation(int(N)).items()}
+
+
+@lru_cache(maxsize=None)
+def _lg_collocation(N: int) -> dict:
     tau, w = lg_nodes_weights(N)
     support = np.r_[-1.0, tau]
     return {"tau": tau, "w": w, "support": support, "D": lagrange_diff_matrix(support, tau)}

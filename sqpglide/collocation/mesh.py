@@ -27,12 +27,16 @@ def interval_errors(tr: LGTranscription, z, n_check: int = 25) -> np.ndarray:
     """Relative defect of the collocated state between the collocation points, per interval."""
     ocp = tr.ocp
     errs = []
+    tau_c = np.linspace(-1, 1, n_check + 2)[1:-1]
+    matrices = {}                                 # per degree: they depend on nothing else
     for (x0, X, U, t, dt), c, k in zip(tr.unpack(z), tr.colloc, range(len(tr.colloc))):
-        tau_c = np.linspace(-1, 1, n_check + 2)[1:-1]
         S = np.vstack([x0, X])
-        Lx = lagrange_interp_matrix(c["support"], tau_c)
-        Dx = lagrange_diff_matrix(c["support"], tau_c)
-        Lu = lagrange_interp_matrix(c["tau"], tau_c) if c["tau"].size > 1 else np.ones((n_check, 1))
+        N = c["tau"].size
+        if N not in matrices:
+            matrices[N] = (lagrange_interp_matrix(c["support"], tau_c),
+                           lagrange_diff_matrix(c["support"], tau_c),
+                           lagrange_interp_matrix(c["tau"], tau_c) if N > 1 else np.ones((n_check, 1)))
+        Lx, Dx, Lu = matrices[N]
         Xc, Uc = Lx @ S, Lu @ U
         tc = tr.s[k] * tr.t_f(z) + (tau_c + 1) * dt / 2
         dX = (Dx @ S) * 2 / dt
