@@ -85,17 +85,13 @@ def test_reproduce_with_an_unusable_out_is_one_line(tmp_path, out):
     assert r.returncode == 2 and r.stderr.count("\n") == 1 and "--out" in r.stderr
 
 
-def test_the_run_figures_are_written_for_the_runs_there_are_and_none_without():
-    import tempfile
-    from pathlib import Path
-
+def test_the_run_figures_are_written_for_the_runs_there_are_and_none_without(tmp_path):
     from sqpglide.plotting import plot_runs
     from sqpglide.simulate import simulate
     from sqpglide.vehicle import get_scenario
     sc = get_scenario("thesis")
-    with tempfile.TemporaryDirectory() as d:
-        assert plot_runs({}, sc, Path(d)) == [] and not any(Path(d).iterdir())
-        paths = plot_runs({"max_de": simulate("reference", 6 * np.pi / 180)}, sc, Path(d))
-        assert {p.name for p in paths} == {f"fig_{k}.png" for k in
-                                           ("trajectory", "range", "alpha", "Q", "LF", "elevator")}
-        assert all(p.stat().st_size > 0 for p in paths)
+    assert plot_runs({}, sc, tmp_path) == [] and not any(tmp_path.iterdir())
+    paths = plot_runs({"max_de": simulate("reference", 6 * np.pi / 180)}, sc, tmp_path)
+    assert {p.name for p in paths} == {f"fig_{k}.png" for k in
+                                       ("trajectory", "range", "alpha", "Q", "LF", "elevator")}
+    assert all(p.stat().st_size > 0 for p in paths)

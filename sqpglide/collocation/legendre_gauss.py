@@ -14,11 +14,16 @@ import numpy as np
 from numpy.polynomial.legendre import leggauss
 
 
-def lg_nodes_weights(N: int) -> tuple[np.ndarray, np.ndarray]:
-    """The N Legendre-Gauss points in (-1, 1) and their weights (exact to degree 2N - 1)."""
+def _points(N) -> int:
+    """N as a number of LG points, or the one-line error."""
     if not (isinstance(N, (int, np.integer)) and N >= 1):
         raise ValueError(f"N: need a positive integer number of points, got {N!r}")
-    return leggauss(int(N))
+    return int(N)
+
+
+def lg_nodes_weights(N: int) -> tuple[np.ndarray, np.ndarray]:
+    """The N Legendre-Gauss points in (-1, 1) and their weights (exact to degree 2N - 1)."""
+    return leggauss(_points(N))
 
 
 def barycentric_weights(x: np.ndarray) -> np.ndarray:
@@ -78,9 +83,7 @@ def lg_collocation(N: int) -> dict:
     ``D`` (N, N+1) differentiation matrix (Eq. 10).  Computed once per N (a mesh has a few
     degrees and hundreds of intervals); every call gets its own copies.
     """
-    if not (isinstance(N, (int, np.integer)) and N >= 1):
-        lg_nodes_weights(N)                         # the one-line error for a bad N
-    return {k: v.copy() for k, v in _lg_collocation(int(N)).items()}
+    return {k: v.copy() for k, v in _lg_collocation(_points(N)).items()}
 
 
 @lru_cache(maxsize=None)

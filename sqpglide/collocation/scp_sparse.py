@@ -155,7 +155,7 @@ def _subproblem_solver(H, g, Je, Ji, lo, hi, rho, qp_solver, qp_settings):
             qp0 = QPProblem(P=H, q=g, G=-Jk, h=ck, A=Je, b=-ceq, lb=lo, ub=hi)
             s0 = solve_qp(qp0, qp_solver, fallback=False, settings=qp_settings)
             if s0.ok:
-                return _expanded(s0, keep, me, 0, rho, Ji, cin)
+                return _expanded(s0, keep, me, False, rho, Ji, cin)
         ns = 2 * me + mk
         Ie, Ik = sp.identity(me, format="csc"), sp.identity(mk, format="csc")
         qp = QPProblem(P=sp.block_diag([H, sp.csc_matrix((ns, ns))], format="csc"),
@@ -164,11 +164,11 @@ def _subproblem_solver(H, g, Je, Ji, lo, hi, rho, qp_solver, qp_settings):
                        G=sp.hstack([-Jk, sp.csc_matrix((mk, 2 * me)), -Ik], format="csc"), h=ck,
                        lb=np.r_[lo, np.zeros(ns)], ub=np.r_[hi, np.full(ns, np.inf)])
         sol = solve_qp(qp, qp_solver, fallback=False, settings=elastic_settings)
-        return _expanded(sol, keep, me, 2 * me, rho, Ji, cin)
+        return _expanded(sol, keep, me, True, rho, Ji, cin)
     return solve
 
 
-def _expanded(sol, keep, me, n_eq_slacks, rho, Ji, cin):
+def _expanded(sol, keep, me, elastic, rho, Ji, cin):
     """A subproblem answer on the kept inequality rows as one on all rows: the rows left out get
     zero multipliers (and, in the elastic form, zero slacks at their bound, multiplier -rho);
     ``ok`` also requires that the step meets those rows.  The plain form's x gets zero slacks
@@ -176,18 +176,18 @@ def _expanded(sol, keep, me, n_eq_slacks, rho, Ji, cin):
     if sol.x is None:
         return sol
     n = Ji.shape[1]
-    mi = keep.size
-    z = np.zeros(mi)
-    z[keep] = sol.z
+    kept = np.flatnonzero(keep)
+    z = np.zeros(keep.size)
+    z[kept] = sol.z
     d = sol.x[:n]
-    vI = np.zeros(mi)
-    zb = np.r_[sol.z_box[:n + n_eq_slacks], np.full(mi, -rho)] if n_eq_slacks else sol.z_box[:n]
-    if n_eq_slacks:
-        vI[keep] = sol.x[n + n_eq_slacks:]
-        zb[n + n_eq_slacks + np.flatnonzero(keep)] = sol.z_box[n + n_eq_slacks:]
-        x = np.r_[sol.x[:n + n_eq_slacks], vI]
+    vI = np.zeros(keep.size)
+    if elastic:
+        vI[kept] = sol.x[n + 2 * me:]
+        zb = np.r_[sol.z_box[:n + 2 * me], np.full(keep.size, -rho)]
+        zb[n + 2 * me + kept] = sol.z_box[n + 2 * me:]
     else:
-        x = np.r_[d, np.zeros(2 * me), vI]
+        zb = sol.z_box[:n]
+    x = np.r_[sol.x[:n + 2 * me] if elastic else np.r_[d, np.zeros(2 * me)], vI]
     left_out = ~keep
     met = not left_out.any() or float(np.min(cin[left_out] + Ji[left_out] @ d)) >= 0.0
     return replace(sol, x=x, z=z, z_box=zb, ok=bool(sol.ok and met))

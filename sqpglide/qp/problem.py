@@ -119,10 +119,7 @@ def rows_redundant_in_box(G, h, lb, ub, margin: float = REDUNDANT_MARGIN) -> np.
     lb, ub = np.asarray(lb, dtype=float), np.asarray(ub, dtype=float)
     if G.shape[0] == 0:
         return np.zeros(0, dtype=bool)
-    big = np.where(np.isfinite(lb) & np.isfinite(ub), np.maximum(np.abs(lb), np.abs(ub)), np.inf)
-    with np.errstate(invalid="ignore"):                    # an explicit zero times an infinite bound
+    size = abs(G) @ np.maximum(np.abs(lb), np.abs(ub))
+    with np.errstate(invalid="ignore"):      # an explicit zero times an infinite bound: nan, kept
         top = G.maximum(0) @ ub + G.minimum(0) @ lb
-    # a row is unbounded over the box where it has a nonzero coefficient on an unbounded variable
-    unbounded = (abs(G) @ np.isinf(big).astype(float)) > 0
-    size = abs(G) @ np.where(np.isfinite(big), big, 0.0)
-    return ~unbounded & np.isfinite(top) & (top <= h - margin * (1.0 + np.abs(h) + size))
+        return top <= h - margin * (1.0 + np.abs(h) + size)
