@@ -165,6 +165,10 @@ def build_parser() -> argparse.ArgumentParser:
     r.add_argument("--hessian", default=None, choices=list(HESSIANS),
                    help="Hessian of the SQP on the CVP runs (default: partitioned-sr1, seeded by "
                         "finite differences; fd: finite differences at every point)")
+    r.add_argument("--jobs", type=int, default=None,
+                   help="runs at a time, each in its own worker process (default: one per core, at most "
+                        "one per run; 1 runs them one after the other in this process). The results do "
+                        "not depend on it; the recorded wall times of runs that shared the machine do")
     r.add_argument("--no-figures", action="store_true", help="skip the PNG figures")
     r.add_argument("--quiet", action="store_true", help="no progress output")
     r.set_defaults(func=_cmd_reproduce)

@@ -31,10 +31,14 @@ reported.
 Every run is written to the run store (``OUT/runs/<name>.json`` and ``.npz``, see
 :mod:`sqpglide.runs.store`) the moment it finishes; the tables, ``reproduce.json`` and the
 figures are then regenerated from the store.  ``--resume`` skips the runs whose record exists
-with identical inputs.  SIGINT and SIGTERM stop the run in progress; every finished run stays.
+with identical inputs.  ``--jobs N`` (default: one per core) runs N runs at a time in worker
+processes, the longest first; the records do not depend on N.  SIGINT and SIGTERM stop the runs
+in progress and their workers; every finished run stays.
 """
 from __future__ import annotations
 
+import multiprocessing
+import os
 import signal
 import sys
 import time
@@ -77,21 +81,88 @@ def run_inputs(name: str, af, sc, cfg: RunConfig) -> dict:
             "settings": cfg.solver_inputs(name)}
 
 
+#: typical wall time (s) of each run by itself on a 2-core machine (docs/reproduction.md); used
+#: only to start the longest runs first when they are spread over worker processes
+TYPICAL_SECONDS = {"collocation": 80.0, "nonuniform_N20_chi400": 62.0, "uniform_N20": 42.0,
+                   "nonuniform_N20": 13.0, "nonuniform_N15": 10.0, "uniform_N15": 9.0, "guidance": 8.0,
+                   "nonuniform_N10": 7.0, "uniform_N10": 6.0, "max_de": 1.0}
+
+
+def default_jobs(n_runs: int) -> int:
+    """One worker process per core this process may use, at most one per run."""
+    try:
+        cores = len(os.sched_getaffinity(0))
+    except AttributeError:              # not on Linux
+        cores = os.cpu_count() or 1
+    return max(1, min(cores, n_runs))
+
+
+def run_one(name: str, af, sc, cfg: RunConfig, say) -> tuple:
+    """Run ``name``; returns its :class:`~sqpglide.runs.runners.Outcome` and wall time (s)."""
+    t0 = time.perf_counter()
+    outcome = RUNS[name](af, sc, cfg, progress=say)
+    return outcome, time.perf_counter() - t0
+
+
+def _worker_init() -> None:
+    """A worker leaves Ctrl-C to the parent, which stops the workers, and uses one thread: the
+    runs share the cores, not the threads of the batched integrator (whose trajectories are
+    independent, so the results do not depend on the number of threads)."""
+    import numba
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    numba.set_num_threads(1)
+
+
+def _worker(job: tuple) -> tuple:
+    """One run in a worker process; its progress goes to stderr, labelled with the run's name."""
+    label, name, af, sc, cfg = job
+
+    def say(msg):
+        if not cfg.quiet:
+            print(f"      [{name}] {msg.strip()}", file=sys.stderr, flush=True)
+    if not cfg.quiet:
+        print(f"{label} {name} ...", file=sys.stderr, flush=True)
+    return (name, *run_one(name, af, sc, cfg, say))
+
+
+def pending_runs(store: RunStore, cfg: RunConfig, af, sc, resume: bool, say) -> list[tuple]:
+    """``(label, name, inputs)`` of the runs to run now: all, or with ``resume`` those without a
+    record of identical inputs (the others are reported as kept)."""
+    todo = []
+    for i, name in enumerate(cfg.names, 1):
+        label, inputs = f"[{i}/{len(cfg.names)}]", run_inputs(name, af, sc, cfg)
+        if resume and store.has(name, inputs):
+            say(f"{label} {name}: kept (finished {store.get(name)['finished_at']})")
+        else:
+            todo.append((label, name, inputs))
+    return todo
+
+
 def execute(store: RunStore, cfg: RunConfig, af, sc, resume: bool, say) -> list[str]:
     """Run what is missing (all, or without ``resume`` everything), writing each record as it
-    finishes; returns the names run now."""
+    finishes; returns the names run now.  With more than one job (``cfg.jobs``, by default one
+    per core) the runs go to that many worker processes, the longest first, and this process
+    writes each record the moment its run returns."""
+    todo = pending_runs(store, cfg, af, sc, resume, say)
+    jobs = min(cfg.jobs, len(todo)) if cfg.jobs is not None else default_jobs(len(todo))
+    inputs = {name: inp for _, name, inp in todo}
     done_now = []
-    for i, name in enumerate(cfg.names, 1):
-        inputs = run_inputs(name, af, sc, cfg)
-        if resume and store.has(name, inputs):
-            say(f"[{i}/{len(cfg.names)}] {name}: kept (finished {store.get(name)['finished_at']})")
-            continue
-        say(f"[{i}/{len(cfg.names)}] {name} ...")
-        t0 = time.perf_counter()
-        outcome = RUNS[name](af, sc, cfg, progress=say)
-        store.put(name, inputs, {**outcome.results, **outcome.extra}, outcome.arrays)
-        done_now.append(name)
-        say(f"      done in {time.perf_counter() - t0:.1f} s{_flags(outcome.results)}")
+    if jobs <= 1:
+        for label, name, _ in todo:
+            say(f"{label} {name} ...")
+            outcome, seconds = run_one(name, af, sc, cfg, say)
+            store.put(name, inputs[name], {**outcome.results, **outcome.extra}, outcome.arrays)
+            done_now.append(name)
+            say(f"      done in {seconds:.1f} s{_flags(outcome.results)}")
+        return done_now
+    say(f"{len(todo)} runs on {jobs} worker processes, the longest first")
+    order = sorted(todo, key=lambda job: -TYPICAL_SECONDS.get(job[1], 0.0))
+    with multiprocessing.get_context("spawn").Pool(jobs, initializer=_worker_init) as pool:
+        for name, outcome, seconds in pool.imap_unordered(
+                _worker, [(label, name, af, sc, cfg) for label, name, _ in order]):
+            store.put(name, inputs[name], {**outcome.results, **outcome.extra}, outcome.arrays)
+            done_now.append(name)
+            say(f"      {name} done in {seconds:.1f} s{_flags(outcome.results)}")
     return done_now
 
 

@@ -135,6 +135,7 @@ def test_reproduce_collocation_writes_tables_4_6_and_4_7(capsys, tmp_path):
     (["reproduce", "--only", "bogus"], "unknown run name"),
     (["reproduce", "--colloc-intervals", "0", "--only", "collocation"], "--colloc-intervals"),
     (["reproduce", "--maxiter", "0"], "--maxiter"),
+    (["reproduce", "--jobs", "0", "--only", "max_de"], "--jobs"),
     (["reproduce", "--qp-solver", "nope", "--only", "max_de"], "not available"),
     (["reproduce", "--airframe", "nonexistent"], "neither a file nor a shipped airframe"),
 ])

@@ -71,6 +71,56 @@ def test_a_terminated_reproduce_keeps_its_finished_run_and_resume_completes_the_
     assert doc["runs"][0]["finished_at"] == kept["finished_at"]
 
 
+def test_ctrl_c_stops_a_parallel_reproduce_and_its_workers_and_keeps_the_finished_run(tmp_path):
+    out = tmp_path / "res"
+    p = _reproduce(out, "--jobs", "2", start_new_session=True)     # Ctrl-C signals the whole group
+    first = out / "runs" / "max_de.json"
+    t0 = time.time()
+    while not first.exists() and p.poll() is None and time.time() - t0 < 120:
+        time.sleep(0.02)
+    assert first.exists(), p.communicate()
+    os.killpg(p.pid, signal.SIGINT)
+    _, err = p.communicate(timeout=60)
+    assert p.returncode == 130, err
+    assert "1 finished run(s) kept" in err and "Traceback" not in err and "KeyboardInterrupt" not in err
+    assert not (out / "runs" / "nonuniform_N10.json").exists()
+    t0 = time.time()
+    while time.time() - t0 < 20:              # the workers are gone with the parent
+        try:
+            os.killpg(p.pid, 0)
+        except ProcessLookupError:
+            break
+        time.sleep(0.1)
+    else:
+        pytest.fail("worker processes outlived the interrupted reproduce")
+
+
+def _without_times(rec):
+    if isinstance(rec, dict):
+        return {k: _without_times(v) for k, v in rec.items()
+                if k not in ("finished_at", "wall_time_s", "qp_time")}
+    if isinstance(rec, list):
+        return [_without_times(v) for v in rec]
+    return rec
+
+
+def test_runs_spread_over_worker_processes_give_the_records_of_runs_one_after_the_other(tmp_path):
+    runs = {}
+    for jobs in ("1", "2"):
+        p = _reproduce(tmp_path / jobs, "--jobs", jobs)
+        _, err = p.communicate(timeout=300)
+        assert p.returncode == 0, err
+        assert ("2 runs on 2 worker processes" in err) == (jobs == "2")
+        runs[jobs] = {f.name: json.loads(f.read_text()) for f in (tmp_path / jobs / "runs").glob("*.json")}
+    assert sorted(runs["1"]) == ["max_de.json", "nonuniform_N10.json"]
+    for name, rec in runs["1"].items():
+        assert rec["results"]["wall_time_s"] > 0
+        assert _without_times(runs["2"][name]) == _without_times(rec), name
+    for name in ("max_de.npz", "nonuniform_N10.npz"):
+        a, b = (np.load(tmp_path / jobs / "runs" / name) for jobs in ("1", "2"))
+        assert sorted(a) == sorted(b) and all(np.array_equal(a[k], b[k]) for k in a), name
+
+
 @pytest.mark.parametrize("out", ["/proc/sqpglide-x", "FILE"])
 def test_reproduce_with_an_unusable_out_is_one_line(tmp_path, out):
     if out == "FILE":

@@ -36,6 +36,7 @@ class RunConfig:
     colloc_qp: str = "piqp"             # QP backend of the collocation SCP (qpsolvers), or "cvxpy"
     figures: bool = True
     quiet: bool = False
+    jobs: int | None = None             # worker processes; None: one per core, at most one per run
     extra: dict = field(default_factory=dict)
 
     @classmethod
@@ -52,7 +53,7 @@ class RunConfig:
                   maxiter=args.maxiter, interp=args.interp, hessian=getattr(args, "hessian", None),
                   colloc_intervals=args.colloc_intervals, colloc_refinements=args.colloc_refinements,
                   colloc_splits=args.colloc_splits, colloc_qp=getattr(args, "colloc_qp", "piqp"),
-                  figures=not args.no_figures, quiet=args.quiet)
+                  figures=not args.no_figures, quiet=args.quiet, jobs=getattr(args, "jobs", None))
         cfg.validate()
         return cfg
 
@@ -61,7 +62,8 @@ class RunConfig:
         for opt, v, lo in (("--colloc-intervals", self.colloc_intervals, 1),
                            ("--colloc-splits", self.colloc_splits, 0),
                            ("--colloc-refinements", self.colloc_refinements, 0),
-                           ("--maxiter", self.maxiter, 1)):
+                           ("--maxiter", self.maxiter, 1),
+                           ("--jobs", 1 if self.jobs is None else self.jobs, 1)):
             if not isinstance(v, int) or v < lo:
                 raise InputError(f"{opt}: must be at least {lo}, got {v}")
         if self.qp_solver not in qpsolvers.available_solvers:
