@@ -30,6 +30,9 @@ def test_sparse_jacobian_matches_dense_differences(make, t_guess):
         assert np.allclose(Ji2.toarray(), Ji, rtol=1e-5, atol=1e-5 * max(1.0, np.abs(Ji).max()))
     # separability: each defect row touches only its own interval's columns (and t_f)
     assert Je2.nnz < 0.5 * Je2.shape[0] * Je2.shape[1]
+    # the rows at z handed in (as the SCP does after a step) give the same derivatives
+    g3, Je3, Ji3, _ = sparse_jacobian(tr, z, base=tr.evaluate(z))
+    assert np.array_equal(g3, g2) and (Je3 != Je2).nnz == 0 and (Ji3 != Ji2).nnz == 0
 
 
 @pytest.mark.parametrize("make, t_guess", [(cstr_ocp, None), (lq_ocp, None), (range_ocp, 810.0)])

@@ -123,14 +123,15 @@ def _end_state_terms(tr, dFz, dFtf, w):
     return w[:, None, None] * dFz, w[:, None] * dFtf
 
 
-def sparse_jacobian(tr, z, h: float = 1e-6):
+def sparse_jacobian(tr, z, h: float = 1e-6, base: dict | None = None):
     """Objective gradient and sparse (CSR) Jacobians of ceq and cin, in evaluate's order
-    (rows and columns from :class:`.layout.LGLayout`)."""
+    (rows and columns from :class:`.layout.LGLayout`).  ``base``: ``tr.evaluate(z)`` when the
+    caller has it already (it is not evaluated again)."""
     ocp, lay = tr.ocp, tr.layout
     nx, nu = ocp.n_x, ocp.n_u
     xs, tmax = ocp.x_scale, ocp.t_max
     z = np.asarray(z, dtype=float)
-    base = tr.evaluate(z)
+    base = tr.evaluate(z) if base is None else base
     F, G, JF, JG, Ft, Gt = point_jacobians(tr, z, h)
     tf = tr.t_f(z)
     pts = tr.points(z)

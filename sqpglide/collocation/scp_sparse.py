@@ -246,7 +246,7 @@ def scp_sparse(
     z = np.clip(z, lb, ub)
     e = tr.evaluate(z)
     n, me, mi = z.size, e["ceq"].size, e["cin"].size
-    g, Je, Ji, info = sparse_jacobian(tr, z)
+    g, Je, Ji, info = sparse_jacobian(tr, z, base=e)
     nu, lam = np.zeros(me), np.zeros(mi)
     M = sum(tr.degrees)
     nb = tr.ocp.n_x + tr.ocp.n_u + (1 if tr.free_time else 0)
@@ -328,7 +328,7 @@ def scp_sparse(
         if accepted:
             z, e = zt, et
             nu, lam = nu_new, lam_new
-            g, Je, Ji, info = sparse_jacobian(tr, z)
+            g, Je, Ji, info = sparse_jacobian(tr, z, base=e)
             njev += 1
             blocks, extra = _convexified(_hessian_parts(tr, z, nu, lam, info), eig_floor)
             nit += 1
