@@ -42,6 +42,8 @@ import os
 import signal
 import sys
 import time
+from concurrent.futures import ProcessPoolExecutor, as_completed
+from concurrent.futures.process import BrokenProcessPool
 from contextlib import contextmanager
 
 from .runs.config import RunConfig
@@ -54,6 +56,10 @@ from .vehicle import get_airframe, get_scenario
 
 class Terminated(Exception):
     """SIGTERM, turned into an exception so that the run in progress unwinds like on Ctrl-C."""
+
+
+class WorkerLost(Exception):
+    """A worker process ended abruptly (killed, or out of memory): its run is lost."""
 
 
 @contextmanager
@@ -157,13 +163,32 @@ def execute(store: RunStore, cfg: RunConfig, af, sc, resume: bool, say) -> list[
         return done_now
     say(f"{len(todo)} runs on {jobs} worker processes, the longest first")
     order = sorted(todo, key=lambda job: -TYPICAL_SECONDS.get(job[1], 0.0))
-    with multiprocessing.get_context("spawn").Pool(jobs, initializer=_worker_init) as pool:
-        for name, outcome, seconds in pool.imap_unordered(
-                _worker, [(label, name, af, sc, cfg) for label, name, _ in order]):
+    spawn = multiprocessing.get_context("spawn")
+    pool = ProcessPoolExecutor(jobs, mp_context=spawn, initializer=_worker_init)
+    try:
+        futures = [pool.submit(_worker, (label, name, af, sc, cfg)) for label, name, _ in order]
+        for fut in as_completed(futures):
+            try:
+                name, outcome, seconds = fut.result()
+            except BrokenProcessPool:
+                raise WorkerLost() from None
             store.put(name, inputs[name], {**outcome.results, **outcome.extra}, outcome.arrays)
             done_now.append(name)
             say(f"      {name} done in {seconds:.1f} s{_flags(outcome.results)}")
+    except BaseException:
+        stop_workers(pool)
+        raise
+    pool.shutdown()
     return done_now
+
+
+def stop_workers(pool: ProcessPoolExecutor) -> None:
+    """Cancel the runs not started and end the worker processes (the runs in progress)."""
+    pool.shutdown(wait=False, cancel_futures=True)
+    for proc in multiprocessing.active_children():
+        proc.terminate()
+    for proc in multiprocessing.active_children():
+        proc.join(5.0)
 
 
 def _flags(s: dict) -> str:
@@ -186,12 +211,14 @@ def run_reproduce(args) -> int:
     try:
         with terminate_as_exception():
             execute(store, cfg, af, sc, getattr(args, "resume", False), say)
-    except (KeyboardInterrupt, Terminated) as exc:
+    except (KeyboardInterrupt, Terminated, WorkerLost) as exc:
         kept = [r["name"] for r in store.records() if r["name"] in cfg.names and r["status"] == "done"]
-        print(f"sqpglide: interrupted; {len(kept)} finished run(s) kept in {store.dir}"
+        what = ("error: a worker process ended abruptly (killed, or out of memory)"
+                if isinstance(exc, WorkerLost) else "interrupted")
+        print(f"sqpglide: {what}; {len(kept)} finished run(s) kept in {store.dir}"
               + (f" ({', '.join(kept)})" if kept else "")
               + "; rerun with --resume to complete the rest", file=sys.stderr)
-        return 143 if isinstance(exc, Terminated) else 130
+        return {Terminated: 143, WorkerLost: 1}.get(type(exc), 130)
     records = [r for r in (store.get(n) for n in cfg.names) if r is not None]
     meta = {"airframe": af.name, "airframe_parameters": af.to_dict(), "scenario": sc.name,
             "nlp_solver": cfg.nlp_solver, "qp_solver": cfg.qp_solver, "store": str(store.dir)}

@@ -95,6 +95,40 @@ def test_ctrl_c_stops_a_parallel_reproduce_and_its_workers_and_keeps_the_finishe
         pytest.fail("worker processes outlived the interrupted reproduce")
 
 
+def _workers_of(pid):
+    """The spawned worker processes of process ``pid`` (Linux /proc)."""
+    found = []
+    for d in os.listdir("/proc"):
+        try:
+            stat = open(f"/proc/{d}/stat").read()
+            cmd = open(f"/proc/{d}/cmdline").read()
+        except (OSError, ValueError):
+            continue
+        if int(stat.rsplit(")", 1)[1].split()[1]) == pid and "spawn_main" in cmd:
+            found.append(int(d))
+    return found
+
+
+@pytest.mark.skipif(not os.path.isdir("/proc/self"), reason="finds the workers through /proc")
+def test_a_killed_worker_is_one_error_line_and_the_finished_run_stays(tmp_path):
+    out = tmp_path / "res"
+    p = _reproduce(out, "--jobs", "2")
+    first = out / "runs" / "max_de.json"
+    t0 = time.time()
+    while not first.exists() and p.poll() is None and time.time() - t0 < 120:
+        time.sleep(0.02)
+    assert first.exists(), p.communicate()
+    workers = _workers_of(p.pid)
+    assert workers
+    for w in workers:
+        os.kill(w, signal.SIGKILL)
+    _, err = p.communicate(timeout=60)
+    assert p.returncode == 1, err
+    assert "a worker process ended abruptly" in err and "1 finished run(s) kept" in err, err
+    assert "Traceback" not in err
+    assert not (out / "runs" / "nonuniform_N10.json").exists()
+
+
 def _without_times(rec):
     if isinstance(rec, dict):
         return {k: _without_times(v) for k, v in rec.items()
