@@ -11,7 +11,7 @@ import numpy as np
 import pytest
 
 from sqpglide.errors import InputError
-from sqpglide.runs.store import RunStore
+from sqpglide.runs.store import RunStore, without_times
 
 
 def test_store_writes_one_atomic_record_per_run_with_its_inputs(tmp_path):
@@ -129,15 +129,6 @@ def test_a_killed_worker_is_one_error_line_and_the_finished_run_stays(tmp_path):
     assert not (out / "runs" / "nonuniform_N10.json").exists()
 
 
-def _without_times(rec):
-    if isinstance(rec, dict):
-        return {k: _without_times(v) for k, v in rec.items()
-                if k not in ("finished_at", "wall_time_s", "qp_time")}
-    if isinstance(rec, list):
-        return [_without_times(v) for v in rec]
-    return rec
-
-
 def test_runs_spread_over_worker_processes_give_the_records_of_runs_one_after_the_other(tmp_path):
     runs = {}
     for jobs in ("1", "2"):
@@ -148,8 +139,10 @@ def test_runs_spread_over_worker_processes_give_the_records_of_runs_one_after_th
         runs[jobs] = {f.name: json.loads(f.read_text()) for f in (tmp_path / jobs / "runs").glob("*.json")}
     assert sorted(runs["1"]) == ["max_de.json", "nonuniform_N10.json"]
     for name, rec in runs["1"].items():
-        assert rec["results"]["wall_time_s"] > 0
-        assert _without_times(runs["2"][name]) == _without_times(rec), name
+        kept = without_times(rec)
+        assert rec["results"]["wall_time_s"] > 0 and "wall_time_s" not in kept["results"]
+        assert kept["results"]["R_h_km"] == rec["results"]["R_h_km"] > 100 and kept["inputs"] == rec["inputs"]
+        assert without_times(runs["2"][name]) == kept, name
     for name in ("max_de.npz", "nonuniform_N10.npz"):
         a, b = (np.load(tmp_path / jobs / "runs" / name) for jobs in ("1", "2"))
         assert sorted(a) == sorted(b) and all(np.array_equal(a[k], b[k]) for k in a), name

@@ -56,6 +56,21 @@ def _jsonable(v):
     raise TypeError(f"not JSON serializable: {type(v).__name__}")
 
 
+#: the fields of a record that are wall-clock measurements (they differ between two runs of the
+#: same inputs, and between runs alone and runs that shared the machine)
+TIMING_FIELDS = ("finished_at", "wall_time_s", "qp_time")
+
+
+def without_times(rec):
+    """A record (or any part of one) without its :data:`TIMING_FIELDS`, at every depth: what two
+    runs of the same inputs must agree on."""
+    if isinstance(rec, dict):
+        return {k: without_times(v) for k, v in rec.items() if k not in TIMING_FIELDS}
+    if isinstance(rec, list):
+        return [without_times(v) for v in rec]
+    return rec
+
+
 def now_utc() -> str:
     return datetime.now(timezone.utc).isoformat(timespec="seconds")
 
