@@ -147,24 +147,30 @@ def pending_runs(store: RunStore, cfg: RunConfig, af, sc, resume: bool, say) -> 
 def execute(store: RunStore, cfg: RunConfig, af, sc, resume: bool, say) -> list[str]:
     """Run what is missing (all, or without ``resume`` everything), writing each record as it
     finishes; returns the names run now.  With more than one job (``cfg.jobs``, by default one
-    per core) the runs go to that many worker processes, the longest first, and this process
-    writes each record the moment its run returns."""
+    per core) the runs go to that many worker processes (:func:`run_in_workers`)."""
     todo = pending_runs(store, cfg, af, sc, resume, say)
     jobs = min(cfg.jobs, len(todo)) if cfg.jobs is not None else default_jobs(len(todo))
-    inputs = {name: inp for _, name, inp in todo}
+    if jobs > 1:
+        return run_in_workers(store, todo, jobs, cfg, af, sc, say)
     done_now = []
-    if jobs <= 1:
-        for label, name, _ in todo:
-            say(f"{label} {name} ...")
-            outcome, seconds = run_one(name, af, sc, cfg, say)
-            store.put(name, inputs[name], {**outcome.results, **outcome.extra}, outcome.arrays)
-            done_now.append(name)
-            say(f"      done in {seconds:.1f} s{_flags(outcome.results)}")
-        return done_now
+    for label, name, inputs in todo:
+        say(f"{label} {name} ...")
+        outcome, seconds = run_one(name, af, sc, cfg, say)
+        done_now.append(keep(store, name, inputs, outcome))
+        say(f"      done in {seconds:.1f} s{_flags(outcome.results)}")
+    return done_now
+
+
+def run_in_workers(store: RunStore, todo: list[tuple], jobs: int, cfg: RunConfig, af, sc, say) -> list[str]:
+    """The runs ``todo`` (from :func:`pending_runs`) on ``jobs`` worker processes, the longest
+    first; this process writes each record the moment its run returns.  On any exception
+    (an interrupt, a lost worker) the workers are stopped before it propagates."""
     say(f"{len(todo)} runs on {jobs} worker processes, the longest first")
+    inputs = {name: inp for _, name, inp in todo}
     order = sorted(todo, key=lambda job: -TYPICAL_SECONDS.get(job[1], 0.0))
-    spawn = multiprocessing.get_context("spawn")
-    pool = ProcessPoolExecutor(jobs, mp_context=spawn, initializer=_worker_init)
+    pool = ProcessPoolExecutor(jobs, mp_context=multiprocessing.get_context("spawn"),
+                               initializer=_worker_init)
+    done_now = []
     try:
         futures = [pool.submit(_worker, (label, name, af, sc, cfg)) for label, name, _ in order]
         for fut in as_completed(futures):
@@ -172,8 +178,7 @@ def execute(store: RunStore, cfg: RunConfig, af, sc, resume: bool, say) -> list[
                 name, outcome, seconds = fut.result()
             except BrokenProcessPool:
                 raise WorkerLost() from None
-            store.put(name, inputs[name], {**outcome.results, **outcome.extra}, outcome.arrays)
-            done_now.append(name)
+            done_now.append(keep(store, name, inputs[name], outcome))
             say(f"      {name} done in {seconds:.1f} s{_flags(outcome.results)}")
     except BaseException:
         stop_workers(pool)
@@ -182,8 +187,15 @@ def execute(store: RunStore, cfg: RunConfig, af, sc, resume: bool, say) -> list[
     return done_now
 
 
+def keep(store: RunStore, name: str, inputs: dict, outcome) -> str:
+    """Write the record of a finished run; returns its name."""
+    store.put(name, inputs, {**outcome.results, **outcome.extra}, outcome.arrays)
+    return name
+
+
 def stop_workers(pool: ProcessPoolExecutor) -> None:
-    """Cancel the runs not started and end the worker processes (the runs in progress)."""
+    """Cancel the runs not started and end the runs in progress: every worker process of this
+    process (the pool's; ``reproduce`` starts no others)."""
     pool.shutdown(wait=False, cancel_futures=True)
     for proc in multiprocessing.active_children():
         proc.terminate()
