@@ -168,6 +168,7 @@ def run_in_workers(store: RunStore, todo: list[tuple], jobs: int, cfg: RunConfig
     say(f"{len(todo)} runs on {jobs} worker processes, the longest first")
     inputs = {name: inp for _, name, inp in todo}
     order = sorted(todo, key=lambda job: -TYPICAL_SECONDS.get(job[1], 0.0))
+    others = set(multiprocessing.active_children())
     pool = ProcessPoolExecutor(jobs, mp_context=multiprocessing.get_context("spawn"),
                                initializer=_worker_init)
     done_now = []
@@ -181,7 +182,7 @@ def run_in_workers(store: RunStore, todo: list[tuple], jobs: int, cfg: RunConfig
             done_now.append(keep(store, name, inputs[name], outcome))
             say(f"      {name} done in {seconds:.1f} s{_flags(outcome.results)}")
     except BaseException:
-        stop_workers(pool)
+        stop_workers(pool, others)
         raise
     pool.shutdown()
     return done_now
@@ -193,13 +194,14 @@ def keep(store: RunStore, name: str, inputs: dict, outcome) -> str:
     return name
 
 
-def stop_workers(pool: ProcessPoolExecutor) -> None:
-    """Cancel the runs not started and end the runs in progress: every worker process of this
-    process (the pool's; ``reproduce`` starts no others)."""
+def stop_workers(pool: ProcessPoolExecutor, others: set) -> None:
+    """Cancel the runs not started and end the runs in progress: the child processes started
+    since ``others`` (the children there were before the pool) were taken, the pool's."""
     pool.shutdown(wait=False, cancel_futures=True)
-    for proc in multiprocessing.active_children():
+    workers = [p for p in multiprocessing.active_children() if p not in others]
+    for proc in workers:
         proc.terminate()
-    for proc in multiprocessing.active_children():
+    for proc in workers:
         proc.join(5.0)
 
 

@@ -172,3 +172,32 @@ def test_the_run_figures_are_written_for_the_runs_there_are_and_none_without(tmp
     assert {p.name for p in paths} == {f"fig_{k}.png" for k in
                                        ("trajectory", "range", "alpha", "Q", "LF", "elevator")}
     assert all(p.stat().st_size > 0 for p in paths)
+
+
+def test_stopping_the_workers_leaves_the_other_child_processes_alone():
+    import multiprocessing
+    from concurrent.futures import ProcessPoolExecutor
+
+    from sqpglide.reproduce import stop_workers
+    spawn = multiprocessing.get_context("spawn")
+    other = spawn.Process(target=time.sleep, args=(60,))
+    other.start()
+    try:
+        others = set(multiprocessing.active_children())
+        pool = ProcessPoolExecutor(2, mp_context=spawn)
+        for _ in range(3):
+            pool.submit(time.sleep, 60)
+        t0 = time.time()
+        while len(multiprocessing.active_children()) < 3 and time.time() - t0 < 30:
+            time.sleep(0.05)
+        workers = [p for p in multiprocessing.active_children() if p not in others]
+        assert len(workers) == 2
+        stop_workers(pool, others)
+        t0 = time.time()                      # the pool's own thread may be reaping them
+        while any(w.exitcode is None for w in workers) and time.time() - t0 < 10:
+            time.sleep(0.02)
+        assert [w.exitcode for w in workers] == [-signal.SIGTERM] * 2
+        assert other.is_alive()
+    finally:
+        other.terminate()
+        other.join()
