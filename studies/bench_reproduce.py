@@ -21,17 +21,12 @@ from pathlib import Path
 
 import numpy as np
 
-from sqpglide.runs.store import without_times
+from sqpglide.runs.store import RunStore, without_times
 
 
-def records(out: Path) -> dict:
+def records(store: RunStore) -> dict:
     """Every record of a run store (without times) and its arrays, by run name."""
-    got = {}
-    for f in sorted((out / "runs").glob("*.json")):
-        npz = f.with_suffix(".npz")
-        arrays = dict(np.load(npz)) if npz.exists() else {}
-        got[f.stem] = (without_times(json.loads(f.read_text())), arrays)
-    return got
+    return {r["name"]: (without_times(r), store.arrays(r["name"])) for r in store.records()}
 
 
 def same(a: dict, b: dict) -> bool:
@@ -72,9 +67,9 @@ def main():
             wall = time.perf_counter() - t0
             if r.returncode != 0:
                 sys.exit(f"bench_reproduce: --jobs {j} failed: {r.stderr.strip().splitlines()[-1]}")
-            got = records(out)
-            times = {n: json.loads((out / "runs" / f"{n}.json").read_text())["results"]["wall_time_s"]
-                     for n in got}
+            store = RunStore(out)
+            got = records(store)
+            times = {r["name"]: r["results"]["wall_time_s"] for r in store.records()}
             longest = max(times, key=times.get)
             first = got if first is None else first
             rows.append({"jobs": j, "wall_s": wall, "runs_s": sum(times.values()), "longest": longest,
