@@ -2,7 +2,7 @@
 
     python studies/bench_collocation.py [--intervals 40] [--degree 4] [--refinements 1] [--per-mesh]
                                         [--meshes K ...] [--no-final] [--qp-solver piqp]
-                                        [--ipopt-pipeline]
+                                        [--ipopt-pipeline] [--repeat N]
 
 Runs the hp collocation (the ``collocation`` run of ``sqpglide reproduce``) with our SCP, then
 hands the final mesh's NLP, from the initial guess the SCP's last solve started from, to IPOPT
@@ -53,6 +53,10 @@ def main():
     ap.add_argument("--meshes", type=int, nargs="+", metavar="K",
                     help="with --per-mesh: only these meshes (0 is the first); IPOPT on the checked "
                          "meshes takes most of the 25 minutes of a full --per-mesh")
+    ap.add_argument("--repeat", type=int, default=1, metavar="N",
+                    help="with --per-mesh: solve every compared mesh N times with each solver, "
+                         "alternating, and compare the fastest of each (the wall times of a shared "
+                         "machine vary by 20-40 %% from run to run; the iterations do not)")
     ap.add_argument("--no-final", action="store_true",
                     help="skip IPOPT on the final mesh (from the SCP's last start and from its optimum); "
                          "with --per-mesh --meshes 0 the first mesh's comparison takes about as long as "
@@ -60,16 +64,18 @@ def main():
     args = ap.parse_args()
     if args.no_final and not (args.per_mesh or args.ipopt_pipeline):
         ap.error("--no-final: nothing to compare without --per-mesh or --ipopt-pipeline")
+    if args.repeat < 1:
+        ap.error(f"--repeat: must be at least 1, got {args.repeat}")
     ocp = range_ocp(args.airframe)
     guess = simulate(args.airframe, 5 * DEG)
     # the collocation run of `sqpglide reproduce`, with the mesh options of this script
     settings = dict(COLLOCATION, u_guess=[5 * DEG], t_guess=guess.t_s, n_intervals=args.intervals,
                     degrees=args.degree, max_refinements=args.refinements)
-    solved = []                              # (transcription, start, result) per mesh
+    solved = []                              # (transcription, start, warm start, result) per mesh
 
     def scp(tr_, z_, warm=None):
         r = scp_sparse(tr_, z_, maxiter=300, warm=warm, qp_solver=args.qp_solver)
-        solved.append((tr_, z_, r))
+        solved.append((tr_, z_, warm, r))
         return r
     t0 = time.perf_counter()
     res = solve_collocation(
@@ -154,7 +160,7 @@ def main():
         print(f"relative difference SCP vs IPOPT ({label}): {rel:.2e} "
               f"(acceptance 1e-4: {'met' if rel <= 1e-4 else 'NOT met'}); {dz}")
     if args.per_mesh:
-        per_mesh(solved, args.meshes)
+        per_mesh(solved, args.meshes, args.repeat, args.qp_solver)
     ver = res.verification
     print(
         f"dense re-simulation of the SCP control (dt 0.02 s): t_s {ver['t_s']:.3f} s, "
@@ -169,19 +175,34 @@ def main():
         )
 
 
-def per_mesh(solved, meshes=None):
+def per_mesh(solved, meshes=None, repeat=1, qp_solver=None):
     """SCP and IPOPT on every mesh's identical NLP (or those of ``meshes``) from the SCP's start
-    on that mesh."""
-    print("\nper mesh, identical NLP and start (IPOPT cold: its own multipliers from zero):")
+    on that mesh; with ``repeat`` > 1 each solver runs ``repeat`` times (the pipeline's SCP solve
+    counts as the first), alternating, and the fastest of each is compared."""
+    print("\nper mesh, identical NLP and start (IPOPT cold: its own multipliers from zero)"
+          + (f", fastest of {repeat} solves each, alternating:" if repeat > 1 else ":"))
     print(f"{'mesh':>4s}{'points':>8s}{'checked':>8s}{'SCP it':>8s}{'SCP s':>8s}{'IPOPT it':>9s}"
           f"{'IPOPT s':>9s}{'ratio':>7s}{'aleph SCP (km)':>16s}{'aleph IPOPT (km)':>18s}")
-    for m, (tr_, z_, r) in enumerate(solved):
+    for m, (tr_, z_, warm, r) in enumerate(solved):
         if meshes is not None and m not in meshes:
             continue
-        ip = solve_ipopt(tr_, z_)
-        print(f"{m:>4d}{sum(tr_.degrees):>8d}{sum(tr_.path_checks):>8d}{r.nit:>8d}{r.wall_time:>8.1f}"
-              f"{ip.nit:>9d}{ip.wall_time:>9.1f}{r.wall_time / ip.wall_time:>7.1f}"
+        scp_walls, ip_walls = [r.wall_time], []
+        for k in range(repeat):
+            ip = solve_ipopt(tr_, z_)
+            ip_walls.append(ip.wall_time)
+            if k + 1 < repeat:
+                again = scp_sparse(tr_, z_, maxiter=300, warm=warm, qp_solver=qp_solver)
+                if again.nit != r.nit or again.fun != r.fun:
+                    raise RuntimeError(f"mesh {m}: the SCP's repeated solve differs from the pipeline's "
+                                       f"({again.nit} iterations, {again.fun!r} against {r.nit}, {r.fun!r})")
+                scp_walls.append(again.wall_time)
+        t_scp, t_ip = min(scp_walls), min(ip_walls)
+        print(f"{m:>4d}{sum(tr_.degrees):>8d}{sum(tr_.path_checks):>8d}{r.nit:>8d}{t_scp:>8.1f}"
+              f"{ip.nit:>9d}{t_ip:>9.1f}{t_scp / t_ip:>7.1f}"
               f"{-r.fun * 100:>16.6f}{-ip.fun * 100:>18.6f}", flush=True)
+        if repeat > 1:
+            print(f"      wall times (s): SCP {', '.join(f'{w:.2f}' for w in scp_walls)}; "
+                  f"IPOPT {', '.join(f'{w:.2f}' for w in ip_walls)}", flush=True)
 
 
 if __name__ == "__main__":

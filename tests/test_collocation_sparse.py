@@ -5,7 +5,7 @@ import pytest
 import sqpglide as sg
 from sqpglide.collocation import LGTranscription
 from sqpglide.collocation.derivatives import hessian_blocks, point_layout, point_weights, sparse_jacobian
-from sqpglide.collocation.scp_sparse import _block_matrix, scp_sparse
+from sqpglide.collocation.scp_sparse import _block_matrix, _convexified, scp_sparse
 from sqpglide.problems import cstr_ocp
 from sqpglide.range_problem import range_ocp
 
@@ -452,3 +452,23 @@ def test_a_subproblem_without_the_rows_its_trust_box_cannot_reach_has_the_full_o
     if not plain:
         assert np.max(sol.x[n:]) > 1e-3                  # the slacks carry the violation
         assert check(full, sol)[0]                       # the expanded answer passes the full QP's check
+
+
+def test_check_blocks_of_mixed_sizes_are_convexified_in_order_with_their_columns():
+    rng = np.random.default_rng(5)
+
+    def sym(n):
+        A = rng.standard_normal((n, n))
+        return A + A.T
+    points = np.stack([sym(4) for _ in range(3)])
+    extra = [(np.arange(n) + 10 * i, sym(n)) for i, n in enumerate((5, 3, 5, 7, 3))]
+    floor = 1e-3
+    blocks, out = _convexified((points, extra), floor)
+    assert len(out) == len(extra)
+    for (c, B), (c2, C) in zip(extra, out):
+        assert np.array_equal(c, c2)
+        w, V = np.linalg.eigh(B)
+        assert np.allclose(C, (V * np.maximum(w, floor)) @ V.T, atol=1e-12)
+        assert np.linalg.eigvalsh(C).min() >= floor * (1 - 1e-9)
+    w, V = np.linalg.eigh(points[1])
+    assert np.allclose(blocks[1], (V * np.maximum(w, floor)) @ V.T, atol=1e-12)

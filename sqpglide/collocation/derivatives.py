@@ -445,7 +445,9 @@ def check_hessian_blocks(tr, z, eta_c, h: float = 1e-4) -> list:
             J[:, s_, s_:sup.size:nx] = Lx
         for s_ in range(nu):
             J[:, nx + s_, sup.size + s_::nu] = Lu
-        Hk = np.einsum("cia,cij,cjb->ab", J, Hc[sel], J)
+        # sum_c J_c' H_c J_c as one product over the stacked (check point, variable) rows
+        Jr = J.reshape(n_c * n, -1)
+        Hk = Jr.T @ np.matmul(Hc[sel], J).reshape(n_c * n, -1)
         cols = np.r_[sup.ravel(), ucols.ravel()]
         keep = cols >= 0                                       # a given x0 is not a variable
         out.append((cols[keep], 0.5 * (Hk + Hk.T)[np.ix_(keep, keep)]))

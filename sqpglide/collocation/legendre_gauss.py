@@ -40,7 +40,7 @@ def lagrange_interp_matrix(support: np.ndarray, pts: np.ndarray) -> np.ndarray:
     p = np.asarray(pts, dtype=float)
     w = barycentric_weights(s)
     diff = p[:, None] - s[None, :]
-    exact = np.isclose(diff, 0.0, atol=1e-14)
+    exact = np.abs(diff) <= 1e-14          # np.isclose(diff, 0, atol=1e-14), without its overhead
     with np.errstate(divide="ignore", invalid="ignore"):
         terms = w[None, :] / diff
         L = terms / terms.sum(axis=1, keepdims=True)

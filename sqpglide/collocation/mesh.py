@@ -79,8 +79,9 @@ def evaluate_polynomials(tr: LGTranscription, z, t) -> tuple[np.ndarray, np.ndar
     k_of = tr.interval_of(tt, z)
     X = np.empty((t.size, ocp.n_x))
     U = np.empty((t.size, ocp.n_u))
-    for k in np.unique(k_of):
-        sel = k_of == k
+    order = np.argsort(k_of, kind="stable")              # the times grouped by interval
+    ks, starts = np.unique(k_of[order], return_index=True)
+    for k, sel in zip(ks, np.split(order, starts[1:])):
         x0, Xk, Uk, _, dt = parts[k]
         c = tr.colloc[k]
         tau = 2 * (tt[sel] - tr.s[k] * tf) / dt - 1

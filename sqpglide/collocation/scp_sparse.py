@@ -127,8 +127,15 @@ def _hessian_parts(tr, z, nu, lam, info):
 
 
 def _convexified(parts, eig_floor):
+    """The point blocks and the check-row interval blocks convexified (the interval blocks in
+    one batch per block size)."""
     blocks, extra = parts
-    return _convexify(blocks, eig_floor), [(c, _convexify(B[None], eig_floor)[0]) for c, B in extra]
+    out = [None] * len(extra)
+    for size in {B.shape[0] for _, B in extra}:
+        idx = [i for i, (_, B) in enumerate(extra) if B.shape[0] == size]
+        for i, B in zip(idx, _convexify(np.stack([extra[i][1] for i in idx]), eig_floor)):
+            out[i] = (extra[i][0], B)
+    return _convexify(blocks, eig_floor), out
 
 
 def _subproblem_solver(H, g, Je, Ji, lo, hi, rho, qp_solver, qp_settings):
