@@ -47,6 +47,9 @@ BACKENDS: dict[str, dict] = {
              # (docs/architecture.md)
              "degenerate": {"reg_lower_limit": 1e-8, "iterative_refinement_always_enabled": True}},
     "daqp": {"sparse": False, "warm_start": False, "settings": {}},
+    # proximal augmented Lagrangian (not a dependency; used when installed): its default
+    # tolerances of 1e-4 fail our check, 1e-10 passes it
+    "qpalm": {"sparse": True, "warm_start": True, "settings": {"eps_abs": 1e-10, "eps_rel": 1e-10}},
     # Goldfarb-Idnani factors P by Cholesky: a quasi-Newton matrix that rounding has left
     # singular (an eigenvalue 1e-18 of the largest) is refused, hence the regularized retry (at 1e-12
     # of the largest diagonal entry its Cholesky loses the accuracy our check asks for)
