@@ -10,8 +10,10 @@ hands the final mesh's NLP, from the initial guess the SCP's last solve started 
 iterations, mesh size, wall time, objective (glide range aleph(t_s)), t_f, and the relative
 difference of the optima (acceptance: within 1e-4), plus the dense re-simulation check of the SCP optimum.
 ``--per-mesh``: the same for every mesh the SCP solved (identical NLP and start), with the wall-time
-ratio SCP / IPOPT. ``--no-final`` leaves out the two IPOPT solves of the final mesh (from the SCP's
-last start they take minutes), e.g. ``--per-mesh --meshes 0 --no-final`` for the first mesh alone.
+ratio SCP / IPOPT, and the SCP's QP solves and QP backend iterations (a measure of its work that,
+unlike the wall time, does not vary with the machine's load). ``--no-final`` leaves out the two
+IPOPT solves of the final mesh (from the SCP's last start they take minutes), e.g.
+``--per-mesh --meshes 0 --no-final`` for the first mesh alone.
 """
 import argparse
 import time
@@ -181,8 +183,8 @@ def per_mesh(solved, meshes=None, repeat=1, qp_solver=None):
     counts as the first), alternating, and the fastest of each is compared."""
     print("\nper mesh, identical NLP and start (IPOPT cold: its own multipliers from zero)"
           + (f", fastest of {repeat} solves each, alternating:" if repeat > 1 else ":"))
-    print(f"{'mesh':>4s}{'points':>8s}{'checked':>8s}{'SCP it':>8s}{'SCP s':>8s}{'IPOPT it':>9s}"
-          f"{'IPOPT s':>9s}{'ratio':>7s}{'aleph SCP (km)':>16s}{'aleph IPOPT (km)':>18s}")
+    print(f"{'mesh':>4s}{'points':>8s}{'checked':>8s}{'SCP it':>8s}{'QPs':>6s}{'QP its':>8s}{'SCP s':>8s}"
+          f"{'IPOPT it':>9s}{'IPOPT s':>9s}{'ratio':>7s}{'aleph SCP (km)':>16s}{'aleph IPOPT (km)':>18s}")
     for m, (tr_, z_, warm, r) in enumerate(solved):
         if meshes is not None and m not in meshes:
             continue
@@ -197,7 +199,8 @@ def per_mesh(solved, meshes=None, repeat=1, qp_solver=None):
                                        f"({again.nit} iterations, {again.fun!r} against {r.nit}, {r.fun!r})")
                 scp_walls.append(again.wall_time)
         t_scp, t_ip = min(scp_walls), min(ip_walls)
-        print(f"{m:>4d}{sum(tr_.degrees):>8d}{sum(tr_.path_checks):>8d}{r.nit:>8d}{t_scp:>8.1f}"
+        print(f"{m:>4d}{sum(tr_.degrees):>8d}{sum(tr_.path_checks):>8d}{r.nit:>8d}{r.nqp:>6d}"
+              f"{r.qp_iterations:>8d}{t_scp:>8.1f}"
               f"{ip.nit:>9d}{t_ip:>9.1f}{t_scp / t_ip:>7.1f}"
               f"{-r.fun * 100:>16.6f}{-ip.fun * 100:>18.6f}", flush=True)
         if repeat > 1:

@@ -472,3 +472,19 @@ def test_check_blocks_of_mixed_sizes_are_convexified_in_order_with_their_columns
         assert np.linalg.eigvalsh(C).min() >= floor * (1 - 1e-9)
     w, V = np.linalg.eigh(points[1])
     assert np.allclose(blocks[1], (V * np.maximum(w, floor)) @ V.T, atol=1e-12)
+
+
+def test_the_sparse_scp_counts_its_qp_solves_and_their_iterations(monkeypatch):
+    import sqpglide.collocation.scp_sparse as S
+    real, seen = S.solve_qp, []
+
+    def counted(problem, backend, **kw):
+        sol = real(problem, backend, **kw)
+        seen.append(sol.iterations)
+        return sol
+    monkeypatch.setattr(S, "solve_qp", counted)
+    tr = LGTranscription(cstr_ocp(), np.linspace(0, 1, 5), 3)
+    r = scp_sparse(tr, tr.initial_guess(), qp_solver="piqp")
+    assert r.success
+    assert r.nqp == len(seen) >= len(r.history) > 0
+    assert r.qp_iterations == sum(seen) > r.nqp

@@ -138,7 +138,7 @@ def _convexified(parts, eig_floor):
     return _convexify(blocks, eig_floor), out
 
 
-def _subproblem_solver(H, g, Je, Ji, lo, hi, rho, qp_solver, qp_settings):
+def _subproblem_solver(H, g, Je, Ji, lo, hi, rho, qp_solver, qp_settings, count=None):
     """``solve(ceq, cin, try_plain)``: the convex subproblem at the current linearization for
     constraint values (ceq, cin) -- the plain one first when ``try_plain`` (a third of the size),
     the elastic one (slacks v_E+, v_E-, v_I weighted by rho) otherwise or when the plain one
@@ -149,8 +149,18 @@ def _subproblem_solver(H, g, Je, Ji, lo, hi, rho, qp_solver, qp_settings):
     Inequality rows that every step of the trust box satisfies (:func:`sqpglide.qp.rows_redundant_in_box`)
     are left out of the QP with their slacks; their multipliers are zero, and the answer counts
     as checked only if our check of the smaller QP passed and the step meets the rows left out.
+
+    ``count`` (a dict with ``solves`` and ``iterations``) adds up the QP solves and the backend's
+    iterations of their answers.
     """
     me = Je.shape[0]
+
+    def qp_answer(qp, settings):
+        sol = solve_qp(qp, qp_solver, fallback=False, settings=settings)
+        if count is not None:
+            count["solves"] += 1
+            count["iterations"] += sol.iterations or 0
+        return sol
     elastic_settings = {**spec(qp_solver).get("degenerate", {}), **(qp_settings or {})}
 
     def solve(ceq, cin, try_plain):
@@ -160,7 +170,7 @@ def _subproblem_solver(H, g, Je, Ji, lo, hi, rho, qp_solver, qp_settings):
         mk = Jk.shape[0]
         if try_plain:
             qp0 = QPProblem(P=H, q=g, G=-Jk, h=ck, A=Je, b=-ceq, lb=lo, ub=hi)
-            s0 = solve_qp(qp0, qp_solver, fallback=False, settings=qp_settings)
+            s0 = qp_answer(qp0, qp_settings)
             if s0.ok:
                 return _expanded(s0, keep, me, False, rho, Ji, cin)
         ns = 2 * me + mk
@@ -170,7 +180,7 @@ def _subproblem_solver(H, g, Je, Ji, lo, hi, rho, qp_solver, qp_settings):
                        A=sp.hstack([Je, -Ie, Ie, sp.csc_matrix((me, mk))], format="csc"), b=-ceq,
                        G=sp.hstack([-Jk, sp.csc_matrix((mk, 2 * me)), -Ik], format="csc"), h=ck,
                        lb=np.r_[lo, np.zeros(ns)], ub=np.r_[hi, np.full(ns, np.inf)])
-        sol = solve_qp(qp, qp_solver, fallback=False, settings=elastic_settings)
+        sol = qp_answer(qp, elastic_settings)
         return _expanded(sol, keep, me, True, rho, Ji, cin)
     return solve
 
@@ -242,6 +252,10 @@ def scp_sparse(
 ) -> OptimizeResult:
     """Minimize the collocation NLP of ``tr`` from z0; see the module docstring.
 
+    The result has, beside scipy's fields, ``nqp`` (QP solves: subproblems, their plain tries
+    and corrections) and ``qp_iterations`` (the QP backend's iterations over all of them), a
+    measure of the work that does not vary with the machine's speed.
+
     ``warm``: a start from an earlier solve (:func:`.mesh.warm_start`): ``multipliers``
     (``{"eq", "ineq"}`` on this NLP's rows) give the first Hessian, ``rho`` the penalty and
     ``trust`` the first trust radius.  Without it the first step has only the proximal term.
@@ -266,13 +280,14 @@ def scp_sparse(
             blocks, extra = _convexified(_hessian_parts(tr, z, nu, lam, info), eig_floor)
     history, status, nit, delta = [], 1, 0, float(trust)
     nfev, njev = 1, 1
+    qp_count = {"solves": 0, "iterations": 0}
     kkt = None
     t_start = time.perf_counter()
     for it in range(maxiter):
         H = _block_matrix(tr, blocks, prox, extra)
         lo = np.maximum(lb - z, -delta)
         hi = np.minimum(ub - z, delta)
-        solve = _subproblem_solver(H, g, Je, Ji, lo, hi, rho, qp_solver, qp_settings)
+        solve = _subproblem_solver(H, g, Je, Ji, lo, hi, rho, qp_solver, qp_settings, qp_count)
         sol = solve(e["ceq"], e["cin"], _viol(e) <= elastic_below)
         if sol.x is None:
             status = 5
@@ -356,5 +371,6 @@ def scp_sparse(
         5: "Convex subproblem failed",
     }
     return OptimizeResult(x=z, fun=e["f"], success=status == 0, status=status, message=msgs[status], nit=nit,
-                          nfev=nfev, njev=njev, maxcv=_viol(e), kkt=kkt, multipliers=_documented(nu, lam),
+                          nfev=nfev, njev=njev, nqp=qp_count["solves"], qp_iterations=qp_count["iterations"],
+                          maxcv=_viol(e), kkt=kkt, multipliers=_documented(nu, lam),
                           history=history, rho=rho, trust=delta, wall_time=time.perf_counter() - t_start)
