@@ -488,3 +488,10 @@ def test_the_sparse_scp_counts_its_qp_solves_and_their_iterations(monkeypatch):
     assert r.success
     assert r.nqp == len(seen) >= len(r.history) > 0
     assert r.qp_iterations == sum(seen) > r.nqp
+
+
+@pytest.mark.parametrize("share", [0.0, -1.0, float("nan")])
+def test_the_correction_share_is_validated(share):
+    tr = LGTranscription(lq_ocp(), np.linspace(0, 1, 3), 4)
+    with pytest.raises(ValueError, match="soc_share"):
+        scp_sparse(tr, tr.initial_guess(u_const=[0.0]), soc_share=share)

@@ -247,10 +247,14 @@ def scp_sparse(
     qp_solver: str = "clarabel",
     qp_settings: dict | None = None,
     elastic_below: float = 1e-2,
+    soc_share: float = 0.5,
     callback=None,
     warm: dict | None = None,
 ) -> OptimizeResult:
     """Minimize the collocation NLP of ``tr`` from z0; see the module docstring.
+
+    A rejected-looking step (model ratio below 0.75) whose trial point's violation is above
+    ``soc_share`` times the current one gets a second-order correction (``soc`` in the history).
 
     The result has, beside scipy's fields, ``nqp`` (QP solves: subproblems, their plain tries
     and corrections) and ``qp_iterations`` (the QP backend's iterations over all of them), a
@@ -260,6 +264,8 @@ def scp_sparse(
     (``{"eq", "ineq"}`` on this NLP's rows) give the first Hessian, ``rho`` the penalty and
     ``trust`` the first trust radius.  Without it the first step has only the proximal term.
     """
+    if not (np.isfinite(soc_share) and soc_share > 0):
+        raise ValueError(f"soc_share: a positive number, got {soc_share!r}")
     z = np.asarray(z0, dtype=float).copy()
     bnds = tr.bounds()
     lb = np.array([-np.inf if b[0] is None else b[0] for b in bnds])
@@ -328,9 +334,12 @@ def scp_sparse(
         actual = phi0 - _merit(et, rho)
         ratio = actual / pred if pred > 0 else (1.0 if actual >= 0 and abs(actual) < 1e-14 else -np.inf)
         soc = False
-        if ratio < 0.75 and _viol(et) > cv:
+        if ratio < 0.75 and _viol(et) > soc_share * cv:
             # second-order correction (against the Maratos effect of the L1 merit): the same
-            # subproblem with the constraint values of the trial point, c(z + d) - J d
+            # subproblem with the constraint values of the trial point, c(z + d) - J d, when the
+            # trial's violation is above soc_share times the current one (a Newton-type
+            # restoration would at least halve it; on the SUGV's second mesh, steps along a nearly
+            # flat direction cut it by a fifth each for 18 iterations without the correction)
             # (always the elastic one: the plain one, which must meet the corrected
             # linearization exactly, took 274 subproblems instead of 41 on the first SUGV mesh)
             sol_c = solve(et["ceq"] - Je @ d, et["cin"] - Ji @ d, False)
