@@ -75,8 +75,11 @@ def main():
                     degrees=args.degree, max_refinements=args.refinements)
     solved = []                              # (transcription, start, warm start, result) per mesh
 
+    def solve_mesh(tr_, z_, warm=None):
+        return scp_sparse(tr_, z_, maxiter=300, warm=warm, qp_solver=args.qp_solver)
+
     def scp(tr_, z_, warm=None):
-        r = scp_sparse(tr_, z_, maxiter=300, warm=warm, qp_solver=args.qp_solver)
+        r = solve_mesh(tr_, z_, warm)
         solved.append((tr_, z_, warm, r))
         return r
     t0 = time.perf_counter()
@@ -162,7 +165,7 @@ def main():
         print(f"relative difference SCP vs IPOPT ({label}): {rel:.2e} "
               f"(acceptance 1e-4: {'met' if rel <= 1e-4 else 'NOT met'}); {dz}")
     if args.per_mesh:
-        per_mesh(solved, args.meshes, args.repeat, args.qp_solver)
+        per_mesh(solved, args.meshes, args.repeat, solve_mesh)
     ver = res.verification
     print(
         f"dense re-simulation of the SCP control (dt 0.02 s): t_s {ver['t_s']:.3f} s, "
@@ -177,10 +180,11 @@ def main():
         )
 
 
-def per_mesh(solved, meshes=None, repeat=1, qp_solver=None):
+def per_mesh(solved, meshes=None, repeat=1, solve_mesh=None):
     """SCP and IPOPT on every mesh's identical NLP (or those of ``meshes``) from the SCP's start
     on that mesh; with ``repeat`` > 1 each solver runs ``repeat`` times (the pipeline's SCP solve
-    counts as the first), alternating, and the fastest of each is compared."""
+    counts as the first, ``solve_mesh(tr, z, warm)`` the pipeline's own solve repeats it),
+    alternating, and the fastest of each is compared."""
     print("\nper mesh, identical NLP and start (IPOPT cold: its own multipliers from zero)"
           + (f", fastest of {repeat} solves each, alternating:" if repeat > 1 else ":"))
     print(f"{'mesh':>4s}{'points':>8s}{'checked':>8s}{'SCP it':>8s}{'QPs':>6s}{'QP its':>8s}{'SCP s':>8s}"
@@ -193,7 +197,7 @@ def per_mesh(solved, meshes=None, repeat=1, qp_solver=None):
             ip = solve_ipopt(tr_, z_)
             ip_walls.append(ip.wall_time)
             if k + 1 < repeat:
-                again = scp_sparse(tr_, z_, maxiter=300, warm=warm, qp_solver=qp_solver)
+                again = solve_mesh(tr_, z_, warm)
                 if again.nit != r.nit or again.fun != r.fun:
                     raise RuntimeError(f"mesh {m}: the SCP's repeated solve differs from the pipeline's "
                                        f"({again.nit} iterations, {again.fun!r} against {r.nit}, {r.fun!r})")
