@@ -495,3 +495,39 @@ def test_the_correction_share_is_validated(share):
     tr = LGTranscription(lq_ocp(), np.linspace(0, 1, 3), 4)
     with pytest.raises(ValueError, match="soc_share"):
         scp_sparse(tr, tr.initial_guess(u_const=[0.0]), soc_share=share)
+
+
+def _stop(**kw):
+    from sqpglide.collocation.scp_sparse import stop_reason
+    args = {"qp_ok": True, "cv": 1e-9, "kkt": {"stationarity": 1e-3, "complementarity": 0.0}, "step": 0.1,
+            "radius": 1.0, "pred": 1.0, "phi0": -1.2}
+    args.update(kw)
+    return stop_reason(**args, feas_tol=1e-7, kkt_tol=1e-6, xtol=1e-7, ftol=1e-10)
+
+
+def test_kkt_residuals_within_tolerance_stop_the_sparse_scp_whatever_the_trust_radius():
+    kkt = {"stationarity": 5e-7, "complementarity": 1e-9}
+    assert _stop(kkt=kkt, step=0.1, radius=0.1) == "kkt"            # the step is at the radius
+    assert _stop(kkt=kkt, step=0.1, radius=1.0) == "kkt"
+    assert _stop(kkt={"stationarity": 5e-7, "complementarity": 1e-5}) is None
+
+
+def test_a_short_step_stops_the_sparse_scp_only_if_the_radius_did_not_cut_it():
+    assert _stop(step=1e-8, radius=1e-8) is None
+    assert _stop(step=1e-8, radius=1e-3) == "step"
+    assert _stop(pred=1e-12) == "decrease"
+
+
+@pytest.mark.parametrize("bad", [{"qp_ok": False}, {"cv": 1e-5}])
+def test_no_stop_test_holds_for_an_unchecked_answer_or_an_infeasible_point(bad):
+    kkt = {"stationarity": 0.0, "complementarity": 0.0}
+    assert _stop(kkt=kkt, step=0.0, pred=0.0, **bad) is None
+
+
+def test_the_sparse_scp_names_the_stop_test_that_held():
+    tr = LGTranscription(lq_ocp(), np.linspace(0, 1, 3), 4)
+    r = scp_sparse(tr, tr.initial_guess(u_const=[0.0]))
+    from sqpglide.collocation.scp_sparse import STOP_TESTS
+    reason = r.history[-1]["stop"]
+    assert r.success and reason in STOP_TESTS
+    assert r.message == f"SCP converged (feasible; {STOP_TESTS[reason]})"

@@ -30,10 +30,12 @@ radius, would be 0.75 (:func:`rejected_radius`, 1 %-25 % of the step), not by a 
 A subproblem answer that fails our QP check (:func:`sqpglide.qp.solve_qp`; ``qp_ok`` in the
 history) may still give a step, which the merit test judges, but never a convergence decision.
 
-Stops with success when the constraint violation is below ``feas_tol`` and either the step is
-below ``xtol`` (inf-norm, scaled variables) or the KKT residuals below ``kkt_tol`` with the trust
-region inactive, or the subproblem predicts no merit decrease above ``ftol`` (relative); the KKT residuals are
-reported with the multipliers of the last subproblem.
+Stops with success when the subproblem's answer passed our QP check, the constraint violation
+is below ``feas_tol`` and one of (:func:`stop_reason`): the KKT residuals at the current point,
+with the multipliers of the last subproblem, are below ``kkt_tol`` (a certificate whatever the
+trust region); the step is below ``xtol`` (inf-norm, scaled variables) with the trust region
+inactive (a short step cut by the radius says nothing); the subproblem predicts no merit
+decrease above ``ftol`` (relative).  The message names the test that held.
 """
 from __future__ import annotations
 
@@ -222,9 +224,35 @@ def kkt_residuals(tr, z, g, Je, Ji, nu, lam, lb, ub, e) -> dict:
             "dual_sign": float(np.max(-lam, initial=0.0))}
 
 
+#: the stop tests of :func:`stop_reason`, as the result's message names them
+STOP_TESTS = {"kkt": "KKT residuals within tolerance", "step": "small step",
+              "decrease": "no predicted decrease"}
+
+
+def stop_reason(qp_ok: bool, cv: float, kkt: dict, step: float, radius: float, pred: float, phi0: float,
+                *, feas_tol: float, kkt_tol: float, xtol: float, ftol: float) -> str | None:
+    """Why the SCP may stop at the current point, or None: ``"kkt"`` (KKT residuals within
+    ``kkt_tol``: stationarity of the Lagrangian with the subproblem's multipliers and
+    complementarity, a first-order certificate of the point itself, so the trust radius does not
+    matter), ``"step"`` (a step below ``xtol`` that the radius did not cut: a step at the radius
+    is short because the radius is), ``"decrease"`` (the subproblem predicts no merit decrease
+    above ``ftol`` relative).  Never for an answer that failed our QP check (``qp_ok``) or a
+    point whose violation ``cv`` is above ``feas_tol``."""
+    if not qp_ok or cv > feas_tol:
+        return None
+    if kkt["stationarity"] <= kkt_tol and kkt["complementarity"] <= kkt_tol:
+        return "kkt"
+    if step <= xtol and step < 0.99 * radius:
+        return "step"
+    if pred <= ftol * (1.0 + abs(phi0)):
+        return "decrease"
+    return None
+
+
 def iteration_row(it, f, cv, pred, ratio, accepted, trust, step, qp_time, qp_status, **extra) -> dict:
     """One SCP iteration of the history (both SCP variants), with extra fields (KKT, ``soc``,
-    ``step_at``: the variable with the largest step component)."""
+    ``step_at``: the variable with the largest step component; on the last row of a converged
+    run ``stop``: the test of :func:`stop_reason` that held)."""
     return {"iter": it, "f": f, "cv": cv, "pred": pred, "ratio": ratio, "accepted": accepted, "trust": trust,
             "step": step, "qp_time": qp_time, "qp_status": qp_status, **extra}
 
@@ -284,7 +312,7 @@ def scp_sparse(
         if warm.get("multipliers") is not None:
             nu, lam = _internal(warm["multipliers"])
             blocks, extra = _convexified(_hessian_parts(tr, z, nu, lam, info), eig_floor)
-    history, status, nit, delta = [], 1, 0, float(trust)
+    history, status, nit, delta, reason = [], 1, 0, float(trust), None
     nfev, njev = 1, 1
     qp_count = {"solves": 0, "iterations": 0}
     kkt = None
@@ -315,12 +343,13 @@ def scp_sparse(
         cv = _viol(e)
         kkt = kkt_residuals(tr, z, g, Je, Ji, nu_new, lam_new, lb, ub, e)
         trust_bound = step >= 0.99 * delta
-        small = step <= xtol or (kkt["stationarity"] <= kkt_tol and kkt["complementarity"] <= kkt_tol)
-        if sol.ok and cv <= feas_tol and ((not trust_bound and small) or pred <= ftol * (1.0 + abs(phi0))):
+        reason = stop_reason(bool(sol.ok), cv, kkt, step, delta, pred, phi0, feas_tol=feas_tol,
+                             kkt_tol=kkt_tol, xtol=xtol, ftol=ftol)
+        if reason is not None:
             nu, lam = nu_new, lam_new
             status = 0
             history.append(iteration_row(it, e["f"], cv, pred, np.nan, False, delta, step, sol.time,
-                                         sol.status, qp_ok=True, **kkt))
+                                         sol.status, qp_ok=True, stop=reason, **kkt))
             break
         if cv > feas_tol and pred <= ftol * (1.0 + abs(phi0)) and rho < rho_max:
             # an infeasible point where the subproblem predicts no decrease of the L1 merit is a
@@ -374,7 +403,7 @@ def scp_sparse(
             break
     e = tr.evaluate(z)
     msgs = {
-        0: "SCP converged (feasible; small step, KKT or no predicted decrease)",
+        0: f"SCP converged (feasible; {STOP_TESTS.get(reason, '')})",
         1: "Iteration limit reached",
         3: "Trust region collapsed",
         5: "Convex subproblem failed",
