@@ -5,7 +5,7 @@ import pytest
 import sqpglide as sg
 from sqpglide.collocation import LGTranscription
 from sqpglide.collocation.derivatives import hessian_blocks, point_layout, point_weights, sparse_jacobian
-from sqpglide.collocation.scp_sparse import _block_matrix, _convexified, scp_sparse
+from sqpglide.collocation.scp_sparse import STOP_TESTS, _block_matrix, _convexified, scp_sparse, stop_reason
 from sqpglide.problems import cstr_ocp
 from sqpglide.range_problem import range_ocp
 
@@ -498,7 +498,6 @@ def test_the_correction_share_is_validated(share):
 
 
 def _stop(**kw):
-    from sqpglide.collocation.scp_sparse import stop_reason
     args = {"qp_ok": True, "cv": 1e-9, "kkt": {"stationarity": 1e-3, "complementarity": 0.0}, "step": 0.1,
             "radius": 1.0, "pred": 1.0, "phi0": -1.2}
     args.update(kw)
@@ -527,7 +526,6 @@ def test_no_stop_test_holds_for_an_unchecked_answer_or_an_infeasible_point(bad):
 def test_the_sparse_scp_names_the_stop_test_that_held():
     tr = LGTranscription(lq_ocp(), np.linspace(0, 1, 3), 4)
     r = scp_sparse(tr, tr.initial_guess(u_const=[0.0]))
-    from sqpglide.collocation.scp_sparse import STOP_TESTS
     reason = r.history[-1]["stop"]
     assert r.success and reason in STOP_TESTS
     assert r.message == f"SCP converged (feasible; {STOP_TESTS[reason]})"

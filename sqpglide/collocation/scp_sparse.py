@@ -224,6 +224,11 @@ def kkt_residuals(tr, z, g, Je, Ji, nu, lam, lb, ub, e) -> dict:
             "dual_sign": float(np.max(-lam, initial=0.0))}
 
 
+def at_radius(step: float, radius: float) -> bool:
+    """A step of inf-norm ``step`` that the trust radius cut (within 1 %)."""
+    return step >= 0.99 * radius
+
+
 #: the stop tests of :func:`stop_reason`, as the result's message names them
 STOP_TESTS = {"kkt": "KKT residuals within tolerance", "step": "small step",
               "decrease": "no predicted decrease"}
@@ -242,7 +247,7 @@ def stop_reason(qp_ok: bool, cv: float, kkt: dict, step: float, radius: float, p
         return None
     if kkt["stationarity"] <= kkt_tol and kkt["complementarity"] <= kkt_tol:
         return "kkt"
-    if step <= xtol and step < 0.99 * radius:
+    if step <= xtol and not at_radius(step, radius):
         return "step"
     if pred <= ftol * (1.0 + abs(phi0)):
         return "decrease"
@@ -342,7 +347,6 @@ def scp_sparse(
         step = float(np.max(np.abs(d), initial=0.0))
         cv = _viol(e)
         kkt = kkt_residuals(tr, z, g, Je, Ji, nu_new, lam_new, lb, ub, e)
-        trust_bound = step >= 0.99 * delta
         reason = stop_reason(bool(sol.ok), cv, kkt, step, delta, pred, phi0, feas_tol=feas_tol,
                              kkt_tol=kkt_tol, xtol=xtol, ftol=ftol)
         if reason is not None:
@@ -392,7 +396,7 @@ def scp_sparse(
             njev += 1
             blocks, extra = _convexified(_hessian_parts(tr, z, nu, lam, info), eig_floor)
             nit += 1
-            if ratio > 0.5 and trust_bound:
+            if ratio > 0.5 and at_radius(step, delta):
                 delta = min(2.0 * delta, trust_max)
             elif ratio < 0.2:
                 delta *= 0.5
