@@ -21,8 +21,8 @@ class _Parser(argparse.ArgumentParser):
 
 
 def _cmd_simulate(args) -> int:
-    from .simulate import simulate
-    from .vehicle import get_airframe, get_scenario
+    from .sugv.simulate import simulate
+    from .sugv.vehicle import get_airframe, get_scenario
     af = get_airframe(args.airframe)
     sc = get_scenario(args.scenario)
     de = args.elevator_deg * DEG
@@ -48,7 +48,7 @@ def _emit(args, record: dict, lines: list[str]) -> int:
 
 
 def _cmd_airframe(args) -> int:
-    from .vehicle import get_airframe
+    from .sugv.vehicle import get_airframe
     af = get_airframe(args.airframe)
     d = af.to_dict()
     return _emit(
@@ -58,7 +58,7 @@ def _cmd_airframe(args) -> int:
 
 def _cmd_guidance(args) -> int:
     from .guidance import simulate_guidance
-    from .vehicle import get_airframe, get_scenario
+    from .sugv.vehicle import get_airframe, get_scenario
     if not (math.isfinite(args.range_km) and args.range_km > 0):
         raise InputError(f"--range-km: must be a positive number, got {args.range_km}")
     af, sc = get_airframe(args.airframe), get_scenario(args.scenario)
@@ -82,7 +82,7 @@ def _cmd_guidance(args) -> int:
 
 
 def _cmd_reproduce(args) -> int:
-    from .reproduce import run_reproduce
+    from .runs.reproduce import run_reproduce
     return run_reproduce(args)
 
 

@@ -25,12 +25,12 @@ from sqpglide.collocation.ipopt import solve_ipopt
 from sqpglide.collocation.mesh import transfer
 from sqpglide.collocation.scp_sparse import scp_sparse
 from sqpglide.collocation.solve import graded_mesh, solve_collocation
-from sqpglide.model import params as P
-from sqpglide.range_problem import range_ocp
+from sqpglide.sugv.model import params as P
+from sqpglide.sugv.range_problem import range_ocp
 from sqpglide.runs.config import RunConfig
 from sqpglide.runs.runners import COLLOCATION
-from sqpglide.simulate import simulate
-from sqpglide.verify import worst_violation
+from sqpglide.sugv.simulate import simulate
+from sqpglide.ocp.verify import worst_violation
 
 DEG = np.pi / 180
 

@@ -17,8 +17,8 @@ import numpy as np
 
 from sqpglide.cvp import make_grid
 from sqpglide.cvp.solve import solve_cvp
-from sqpglide.range_problem import range_ocp
-from sqpglide.verify import worst_violation
+from sqpglide.sugv.range_problem import range_ocp
+from sqpglide.ocp.verify import worst_violation
 
 DEG = np.pi / 180
 

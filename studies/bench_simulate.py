@@ -13,8 +13,8 @@ import time
 import numpy as np
 
 import sqpglide as sg
-from sqpglide.integrator import integrate
-from sqpglide.interpolation import NodalControl
+from sqpglide.sugv.integrator import integrate
+from sqpglide.ocp.interpolation import NodalControl
 
 
 def median_time(fn, repeat):

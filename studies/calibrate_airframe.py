@@ -24,8 +24,8 @@ import sys
 import time
 from pathlib import Path
 
-from sqpglide.calibration import TARGET_KEYS, fit_airframe, thesis_targets
-from sqpglide.vehicle import Airframe, get_airframe
+from sqpglide.sugv.calibration import TARGET_KEYS, fit_airframe, thesis_targets
+from sqpglide.sugv.vehicle import Airframe, get_airframe
 
 MEMBERS = {
     "reference": dict(k=0.165, CD0=0.014,

@@ -21,12 +21,12 @@ import numpy as np
 from sqpglide.collocation.solve import solve_collocation
 from sqpglide.cvp import make_grid
 from sqpglide.cvp.solve import solve_cvp
-from sqpglide.model import params as P
-from sqpglide.range_problem import range_ocp
+from sqpglide.sugv.model import params as P
+from sqpglide.sugv.range_problem import range_ocp
 from sqpglide.runs.runners import COLLOCATION
-from sqpglide.simulate import simulate
-from sqpglide.vehicle import get_scenario
-from sqpglide.verify import worst_violation
+from sqpglide.sugv.simulate import simulate
+from sqpglide.sugv.vehicle import get_scenario
+from sqpglide.ocp.verify import worst_violation
 
 DEG = np.pi / 180
 

@@ -19,7 +19,7 @@ from pathlib import Path
 
 import numpy as np
 
-from sqpglide.reporting import thesis_tables
+from sqpglide.runs.tables import thesis_tables
 from sqpglide.runs.store import RunStore
 from sqpglide.runs.sweep import load_spec, run_sweep
 

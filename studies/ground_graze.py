@@ -22,8 +22,8 @@ import sqpglide as sg
 from sqpglide.cvp import make_grid
 from sqpglide.cvp.solve import solve_cvp
 from sqpglide.errors import InputError
-from sqpglide.model import params as P
-from sqpglide.range_problem import range_ocp
+from sqpglide.sugv.model import params as P
+from sqpglide.sugv.range_problem import range_ocp
 
 DEG = np.pi / 180
 RAISED_MM = (0.0, 2.0, 5.0, 10.0)

@@ -26,7 +26,7 @@ import numpy as np
 from sqpglide.guidance import ControllerConfig, simulate_guidance
 from sqpglide.guidance.design import (GAIN_MARGIN, Member, design, edge_fit, error_map,
                                       perturbed_members, stability_edge)
-from sqpglide.vehicle import get_airframe
+from sqpglide.sugv.vehicle import get_airframe
 
 BETAS = (0.3, 1.0, 3.0, 10.0, 30.0)
 #: a perturbed member enters the robust sample when the nominal design lands it within this

@@ -19,7 +19,7 @@ from pathlib import Path
 import numpy as np
 
 from sqpglide.guidance import simulate_guidance
-from sqpglide.vehicle import get_airframe, get_scenario
+from sqpglide.sugv.vehicle import get_airframe, get_scenario
 
 AERO = ("CL_alpha", "CL_de", "CD_de", "k", "CD0", "CM_alpha", "CM_Q", "CM_de")
 

@@ -17,7 +17,7 @@ import numpy as np
 
 from sqpglide.cvp import make_grid
 from sqpglide.cvp.solve import solve_cvp
-from sqpglide.range_problem import range_ocp
+from sqpglide.sugv.range_problem import range_ocp
 
 DEG = np.pi / 180
 CHOICES = (

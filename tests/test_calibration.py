@@ -3,7 +3,7 @@ import numpy as np
 import pytest
 
 import sqpglide as sg
-from sqpglide.calibration import fit_airframe, relative_residuals
+from sqpglide.sugv.calibration import fit_airframe, relative_residuals
 
 
 @pytest.mark.parametrize("name", ["reference", "thesis_polar_k0089", "thesis_polar_k0006"])

@@ -5,7 +5,7 @@ import sys
 
 import pytest
 
-from sqpglide.calibration import thesis_targets
+from sqpglide.sugv.calibration import thesis_targets
 from sqpglide.cli import main
 
 SIM_KEYS = {"t_s", "R_g_km", "R_h_km", "alpha_max_deg", "Q_min_deg_s", "Q_max_deg_s", "LF_max",
@@ -39,7 +39,7 @@ def test_airframe_json(capsys, tmp_path):
     d = json.loads(out)
     assert rc == 0 and set(d) == AF_KEYS
     # a file path gives the same model back
-    from sqpglide.vehicle import _data_dir
+    from sqpglide.sugv.vehicle import _data_dir
 
     rc, out2, _ = run(
         capsys, "airframe", "--airframe", str(_data_dir("airframes") / "reference.toml"), "--json"

@@ -5,7 +5,7 @@ from scipy.optimize import minimize as scipy_minimize
 
 import sqpglide as sg
 from sqpglide.collocation import LGTranscription
-from sqpglide.ocp import OCP
+from sqpglide.ocp.problem import OCP
 
 EXACT = 0.5 * np.tanh(1.0)     # min 1/2 int (x^2 + u^2), dx/dt = u, x(0) = 1, t in [0, 1] (Riccati)
 
@@ -86,7 +86,7 @@ def test_hp_refinement_drives_the_error_estimate_below_tolerance():
 
 def test_hp_collocation_and_pontryagin_agree_on_the_cstr():
     from sqpglide.collocation import solve_hp
-    from sqpglide.pontryagin import control_vector_iteration
+    from sqpglide.problems.pontryagin import control_vector_iteration
     from sqpglide.problems import cstr_ocp
     ocp = cstr_ocp()
     out = solve_hp(ocp, degrees=3, tol=1e-6, max_refinements=5)

@@ -9,7 +9,7 @@ from sqpglide.collocation.mesh import hessian_start, transfer, transfer_multipli
 from sqpglide.collocation.scp_sparse import _block_matrix, scp_sparse
 from sqpglide.qp.backends import spec
 from sqpglide.problems import cstr_ocp
-from sqpglide.range_problem import range_ocp
+from sqpglide.sugv.range_problem import range_ocp
 
 from test_collocation_sparse import _lq_riding_a_bound, _perturbed
 

@@ -7,7 +7,7 @@ from sqpglide.collocation import LGTranscription
 from sqpglide.collocation.derivatives import hessian_blocks, point_layout, point_weights, sparse_jacobian
 from sqpglide.collocation.scp_sparse import STOP_TESTS, _block_matrix, _convexified, scp_sparse, stop_reason
 from sqpglide.problems import cstr_ocp
-from sqpglide.range_problem import range_ocp
+from sqpglide.sugv.range_problem import range_ocp
 
 from test_collocation import EXACT, lq_ocp
 
@@ -83,10 +83,10 @@ def test_sparse_scp_matches_our_dense_sqp_on_the_cstr():
 
 def test_symbolic_model_matches_the_compiled_one():
     ca = pytest.importorskip("casadi")
-    from sqpglide.model import symbolic
-    from sqpglide.model.aero import load_factor_squared
-    from sqpglide.model.longitudinal import state_derivative
-    from sqpglide.vehicle import get_airframe, get_scenario
+    from sqpglide.sugv.model import symbolic
+    from sqpglide.sugv.model.aero import load_factor_squared
+    from sqpglide.sugv.model.longitudinal import state_derivative
+    from sqpglide.sugv.vehicle import get_airframe, get_scenario
     sc = get_scenario("thesis")
     p = get_airframe("reference").parameter_vector(sc.g)
     x, u = ca.SX.sym("x", 7), ca.SX.sym("u")
@@ -164,7 +164,7 @@ def test_transfer_by_resimulation_satisfies_the_dynamics_on_the_new_mesh():
 
 def test_violated_intervals_finds_where_the_dense_check_fails():
     from sqpglide.collocation.solve import violated_intervals
-    from sqpglide.ocp import PathConstraint
+    from sqpglide.ocp.problem import PathConstraint
     ocp = lq_ocp()
     ocp.path = [PathConstraint("x", lambda x, u, t: x[..., 0], -1.0, 0.9, scale=1.0)]
     tr = LGTranscription(ocp, np.linspace(0, 1, 11), 3)
@@ -179,7 +179,7 @@ def test_violated_intervals_finds_where_the_dense_check_fails():
 
 def _lq_riding_a_bound():
     """The LQ problem with x >= 0.7: the optimum decays onto the bound and rides it."""
-    from sqpglide.ocp import PathConstraint
+    from sqpglide.ocp.problem import PathConstraint
     ocp = lq_with_twin()
     ocp.path = (PathConstraint("x", lambda x, u, t: x[..., 0], lower=0.7, scale=1.0),)
     twin = ocp.symbolic

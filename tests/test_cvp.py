@@ -6,7 +6,7 @@ import sqpglide as sg
 from sqpglide.cvp import CVPTranscription, make_grid, uniform_grid
 from sqpglide.cvp.solve import solve_cvp
 from sqpglide.problems import cstr_ocp
-from sqpglide.range_problem import range_ocp
+from sqpglide.sugv.range_problem import range_ocp
 
 DEG = np.pi / 180
 
@@ -144,7 +144,7 @@ def test_cstr_sparse_and_partitioned_give_the_same_optimum():
 
 
 def test_dense_verification_reports_violations(ocp):
-    from sqpglide.verify import dense_verify
+    from sqpglide.ocp.verify import dense_verify
     rep = dense_verify(ocp, lambda t: np.full(np.shape(t), 6 * DEG))
     v = rep["violations"]
     assert rep["stopped"] and rep["t_s"] == pytest.approx(839.351, abs=0.01)
@@ -166,8 +166,8 @@ def test_transcription_input_errors(ocp):
 
 def test_dense_verification_of_a_zero_bound_is_relative_to_the_constraint_scale():
     """A path bound of 0 used to give relative violations of about 1e295."""
-    from sqpglide.ocp import OCP, PathConstraint
-    from sqpglide.verify import dense_verify, worst_violation
+    from sqpglide.ocp.problem import OCP, PathConstraint
+    from sqpglide.ocp.verify import dense_verify, worst_violation
     ocp = OCP(dynamics=lambda x, u, t: u[..., :1], x0=np.zeros(1), t_max=1.0, u_lower=[-1.0], u_upper=[1.0],
               objective=lambda xf, tf: xf[0],
               path=[PathConstraint("x", lambda x, u, t: x[..., 0], -np.inf, 0.0, scale=0.5)])
@@ -180,7 +180,7 @@ def test_dense_verification_of_a_zero_bound_is_relative_to_the_constraint_scale(
 
 def test_an_ocp_with_an_infinite_control_box_asks_for_a_guess_by_name():
     from sqpglide.collocation import LGTranscription
-    from sqpglide.ocp import OCP
+    from sqpglide.ocp.problem import OCP
     ocp = OCP(dynamics=lambda x, u, t: u[..., :1], x0=np.zeros(1), t_max=1.0, u_lower=[-np.inf],
               u_upper=[np.inf], objective=lambda xf, tf: xf[0] ** 2)
     with pytest.raises(ValueError, match=r"OCP.u_lower/u_upper: the control box is not finite"):
@@ -210,7 +210,7 @@ def test_an_ocp_with_an_infinite_control_box_asks_for_a_guess_by_name():
 def test_a_dip_below_the_manifold_between_two_steps_is_a_stop():
     """h(t) = (t - 0.55)^2 - 1e-4 is positive at every 0.1 s step point but touches zero at
     t = 0.54: the first crossing is there, as the dense re-simulation sees it, not at the end."""
-    from sqpglide.ocp import OCP
+    from sqpglide.ocp.problem import OCP
     ocp = OCP(dynamics=lambda x, u, t: (2.0 * (t - 0.55))[..., None] + 0.0 * u[..., :1],
               x0=[0.55 ** 2 - 1e-4], t_max=1.0, u_lower=[-1.0], u_upper=[1.0], objective=lambda xf, tf: -tf,
               stop=lambda x: x[..., 0])

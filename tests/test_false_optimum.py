@@ -4,7 +4,7 @@ import pytest
 
 from sqpglide.collocation.solve import solve_collocation
 from sqpglide.problems import SKIM_RANGE, skim_ocp
-from sqpglide.verify import VERIFY_TOL
+from sqpglide.ocp.verify import VERIFY_TOL
 
 
 def _solve(**kw):
@@ -51,7 +51,7 @@ def test_cvp_reports_the_same_comparison():
 
 
 def _bad(**kw):
-    from sqpglide.ocp import OCP, PathConstraint
+    from sqpglide.ocp.problem import OCP, PathConstraint
     base = dict(dynamics=lambda x, u, t: np.stack([2.0 - x[..., 1], u[..., 0]], axis=-1), x0=[0.0, 1.0],
                 t_max=3.0, u_lower=[-1.0], u_upper=[1.0], objective=lambda xf, tf: -xf[0],
                 stop=lambda x: x[..., 1])

@@ -75,7 +75,7 @@ def test_goddard_rocket_reaches_the_published_altitude():
 
 
 def test_cstr_collocation_and_cvp_agree_with_pontryagin():
-    from sqpglide.pontryagin import control_vector_iteration
+    from sqpglide.problems.pontryagin import control_vector_iteration
     cvi = control_vector_iteration(cstr_ocp(), n_grid=161, W=0.5, tol=1e-7, maxiter=600)
     col = solve_collocation(cstr_ocp(), u_guess=[0.5])
     assert col.converged and _rel(col.objective, cvi.cost) < 2e-3

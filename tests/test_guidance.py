@@ -6,7 +6,7 @@ import pytest
 
 from sqpglide.guidance import ControllerConfig, glide_path_angle, simulate_guidance
 from sqpglide.guidance.closed_loop import _law, _rhs
-from sqpglide.vehicle import get_airframe, get_scenario
+from sqpglide.sugv.vehicle import get_airframe, get_scenario
 
 DEG = math.pi / 180
 

@@ -8,10 +8,10 @@ from sqpglide.cvp.pieces import (EXPLORE, EXPLORE_STALL_ITERATIONS, EXPLORE_STAL
                                  solve_on_pieces)
 from sqpglide.cvp.solve import solve_cvp
 from sqpglide.cvp.transcription import CVPTranscription
-from sqpglide.ocp import OCP
+from sqpglide.ocp.problem import OCP
 from sqpglide.problems import cstr_ocp
-from sqpglide.range_problem import range_ocp
-from sqpglide.lowering import lower
+from sqpglide.sugv.range_problem import range_ocp
+from sqpglide.ocp.lowering import lower
 from sqpglide.sqp import minimize
 from sqpglide.sqp.nonsmooth import certify_off_pieces
 

@@ -7,7 +7,7 @@ from sqpglide import BoundaryConstraint, OCP, solve_collocation, solve_cvp
 from sqpglide.collocation import LGTranscription
 from sqpglide.collocation.derivatives import sparse_jacobian
 from sqpglide.cvp.transcription import CVPTranscription
-from sqpglide.lowering import autoscaled, guess_trajectory, lower
+from sqpglide.ocp.lowering import autoscaled, guess_trajectory, lower
 
 
 def _energy_ocp(**kw):
@@ -128,7 +128,7 @@ def test_cvp_defaults_follow_the_horizon_and_the_problem():
     assert short["dt_max"] == pytest.approx(1.0 / 500) and short["sample_dt"] == pytest.approx(1 / 200)
     own = cvp_settings(_energy_ocp(defaults={"dt_max": 0.01}), 11)
     assert own["dt_max"] == 0.01
-    from sqpglide.range_problem import SUGV_SETTINGS, range_ocp
+    from sqpglide.sugv.range_problem import SUGV_SETTINGS, range_ocp
     sugv = cvp_settings(range_ocp("reference", "thesis"), 20)
     assert sugv == {k: SUGV_SETTINGS[k] for k in ("dt_max", "sample_dt", "dense_window")}
 
@@ -203,7 +203,7 @@ def test_status_codes_mean_the_same_in_every_solver():
     import sqpglide as sg
     from sqpglide.collocation.scp_sparse import scp_sparse
     from sqpglide.sqp.solver import STATUS
-    from sqpglide.status import MEANINGS
+    from sqpglide.errors import MEANINGS
     from test_collocation_sparse import _lq_riding_a_bound
     assert set(STATUS) == set(MEANINGS)
     tr = LGTranscription(_lq_riding_a_bound(), np.linspace(0, 1, 5), 4)

@@ -4,7 +4,7 @@ import pytest
 
 from sqpglide.cvp import uniform_grid
 from sqpglide.cvp.solve import solve_cvp
-from sqpglide.pontryagin import control_vector_iteration
+from sqpglide.problems.pontryagin import control_vector_iteration
 from sqpglide.problems import cstr_ocp
 
 

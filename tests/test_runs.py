@@ -163,9 +163,9 @@ def test_reproduce_with_an_unusable_out_is_one_line(tmp_path, out):
 
 
 def test_the_run_figures_are_written_for_the_runs_there_are_and_none_without(tmp_path):
-    from sqpglide.plotting import plot_runs
-    from sqpglide.simulate import simulate
-    from sqpglide.vehicle import get_scenario
+    from sqpglide.runs.figures import plot_runs
+    from sqpglide.sugv.simulate import simulate
+    from sqpglide.sugv.vehicle import get_scenario
     sc = get_scenario("thesis")
     assert plot_runs({}, sc, tmp_path) == [] and not any(tmp_path.iterdir())
     paths = plot_runs({"max_de": simulate("reference", 6 * np.pi / 180)}, sc, tmp_path)
@@ -178,7 +178,7 @@ def test_stopping_the_workers_leaves_the_other_child_processes_alone():
     import multiprocessing
     from concurrent.futures import ProcessPoolExecutor
 
-    from sqpglide.reproduce import stop_workers
+    from sqpglide.runs.reproduce import stop_workers
     spawn = multiprocessing.get_context("spawn")
     other = spawn.Process(target=time.sleep, args=(60,))
     other.start()

@@ -4,9 +4,9 @@ import pytest
 from scipy.integrate import solve_ivp
 
 import sqpglide as sg
-from sqpglide.interpolation import NodalControl
-from sqpglide.model import state_derivative
-from sqpglide.model import params as P
+from sqpglide.ocp.interpolation import NodalControl
+from sqpglide.sugv.model import state_derivative
+from sqpglide.sugv.model import params as P
 
 DEG = np.pi / 180.0
 

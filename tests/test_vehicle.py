@@ -1,11 +1,12 @@
 """TOML loaders of airframes and scenarios: every validation path."""
 import math
+from pathlib import Path
 
 import numpy as np
 import pytest
 
 import sqpglide as sg
-from sqpglide.vehicle import load_airframe, load_scenario
+from sqpglide.sugv.vehicle import load_airframe, load_scenario
 
 GOOD_AF = """
 [airframe]
@@ -94,7 +95,7 @@ def test_shipped_data():
     assert sc.de_bounds == pytest.approx((0.0, np.deg2rad(6.0)))
 
 
-SCEN = sg.vehicle._data_dir("scenarios").joinpath("thesis.toml").read_text()
+SCEN = (Path(sg.__file__).parent / "data" / "scenarios" / "thesis.toml").read_text()
 
 
 @pytest.mark.parametrize("edit, msg", [

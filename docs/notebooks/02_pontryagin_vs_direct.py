@@ -13,7 +13,7 @@ import matplotlib
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt
 from sqpglide.problems import cstr_ocp
-from sqpglide.pontryagin import control_vector_iteration
+from sqpglide.problems.pontryagin import control_vector_iteration
 from sqpglide.cvp import uniform_grid
 from sqpglide.cvp.solve import solve_cvp
 

@@ -13,8 +13,8 @@ matplotlib.use("Agg")
 import sqpglide as sg
 from sqpglide.cvp import make_grid
 from sqpglide.cvp.solve import solve_cvp
-from sqpglide.range_problem import range_ocp
-from sqpglide.plotting import plot_runs
+from sqpglide.sugv.range_problem import range_ocp
+from sqpglide.runs.figures import plot_runs
 
 FAST = os.environ.get("SQPGLIDE_FAST") == "1"
 ocp = range_ocp("reference", "thesis")

@@ -27,7 +27,7 @@ from sqpglide.problems import cstr_ocp
 from sqpglide.collocation import LGTranscription, scp
 from sqpglide.cvp import uniform_grid
 from sqpglide.cvp.solve import solve_cvp
-from sqpglide.pontryagin import control_vector_iteration
+from sqpglide.problems.pontryagin import control_vector_iteration
 
 FAST = os.environ.get("SQPGLIDE_FAST") == "1"
 ocp = cstr_ocp()
@@ -83,7 +83,7 @@ print("SCP iterations:", r_scp.nit, "| SQP iterations:", r_sqp.nit)
 # "check points" `sqpglide reproduce` adds where the SUGV's dense check fails).
 
 # %%
-from sqpglide.ocp import OCP, PathConstraint
+from sqpglide.ocp.problem import OCP, PathConstraint
 from sqpglide.collocation.mesh import evaluate_polynomials
 
 

@@ -30,7 +30,7 @@ def _bound_rows(ocp, sym, pts, margins) -> list:
 
 
 def _boundary_rows(tr, sym, x0, xf, tf) -> tuple[list, list]:
-    """The boundary rows as in :meth:`sqpglide.lowering.BoundaryRows.rows`, from the twin's
+    """The boundary rows as in :meth:`sqpglide.ocp.lowering.BoundaryRows.rows`, from the twin's
     ``boundary`` functions (one per BoundaryConstraint, on CasADi vectors)."""
     import casadi as ca
     b = tr.bnd

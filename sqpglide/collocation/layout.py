@@ -13,7 +13,7 @@ the N_k LG controls; last, with a stopping manifold or a free final time, t_f.
 Equality rows, interval by interval: the N_k x n_x collocation defects (Eq. 11, point-major),
 then (not after the last interval) the n_x continuity rows x_start(k+1) - x_end(k) (Eq. 12); then,
 with a stopping manifold, the stop Delta(x_f) = 0; last the boundary equalities
-(:class:`sqpglide.lowering.BoundaryRows`).
+(:class:`sqpglide.ocp.lowering.BoundaryRows`).
 
 Inequality rows, interval by interval: for each path constraint its lower-bound rows at the N_k
 points, then its upper-bound rows (finite bounds only, Eq. 14); with a stopping manifold the N_k
@@ -51,7 +51,7 @@ class LGLayout:
     ``check_interval`` (C,), ``check_rows`` (C, n_prow).  Scalars: ``i_tf`` (or None),
     ``stop_row`` (the terminal stop's equality row, or None), ``n_var``, ``m_eq``, ``m_ineq``.
     Boundary rows: ``boundary_eq_rows`` and ``boundary_ineq_rows`` (in the order of
-    :meth:`sqpglide.lowering.BoundaryRows.rows`).
+    :meth:`sqpglide.ocp.lowering.BoundaryRows.rows`).
     """
     n_x: int
     n_u: int

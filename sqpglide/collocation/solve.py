@@ -7,9 +7,9 @@ from dataclasses import dataclass, field, replace
 import numpy as np
 from scipy.optimize import OptimizeResult
 
-from ..ocp import OCP, control_at_start
-from ..lowering import Lowering, LoweredResult, autoscaled, guess_control, guess_trajectory, lower
-from ..verify import VERIFY_TOL, compare_with_nlp, dense_verify, worst_violation
+from ..ocp.problem import OCP, control_at_start
+from ..ocp.lowering import Lowering, LoweredResult, autoscaled, guess_control, guess_trajectory, lower
+from ..ocp.verify import VERIFY_TOL, compare_with_nlp, dense_verify, worst_violation
 from .mesh import evaluate_polynomials, history_row, solve_hp, transfer
 from .transcription import LGTranscription
 
@@ -154,8 +154,8 @@ def solve_collocation(ocp: OCP, *, mesh=None, degrees=None, n_intervals: int | N
     Mesh settings left as None come from the problem (``OCP.defaults``), else
     ``MESH_DEFAULTS``; the dense step from ``defaults["dense_dt"]``, else 1/5000 of the horizon.
     Static parameters become constant states with free initial values
-    (:func:`sqpglide.lowering.parameters_as_states`); scales the problem leaves unset are chosen
-    along the initial guess (:func:`sqpglide.lowering.autoscaled`).
+    (:func:`sqpglide.ocp.lowering.parameters_as_states`); scales the problem leaves unset are chosen
+    along the initial guess (:func:`sqpglide.ocp.lowering.autoscaled`).
     """
     ocp.check_functions(control_at_start(ocp, u_guess))
     low = lower(ocp, normalize_time=False)
@@ -239,7 +239,7 @@ def nlp_objective(tr: LGTranscription, z) -> float:
 
 def _verified(tr, res, dense_dt, verify_tol) -> dict:
     """The dense re-simulation of the collocated control and its comparison with the NLP's
-    final time and objective (:func:`~sqpglide.verify.compare_with_nlp`), one dict."""
+    final time and objective (:func:`~sqpglide.ocp.verify.compare_with_nlp`), one dict."""
     ocp = tr.ocp
     ver = dense_verify(ocp, lambda t: evaluate_polynomials(tr, res.x, t)[1], dense_dt,
                        x0=tr.initial_state(res.x), t_f=tr.t_f(res.x) if ocp.free_final_time else None)

@@ -1,4 +1,4 @@
-"""Multi-interval Legendre-Gauss collocation of an :class:`~sqpglide.ocp.OCP` (Appendix A.2).
+"""Multi-interval Legendre-Gauss collocation of an :class:`~sqpglide.ocp.problem.OCP` (Appendix A.2).
 
 Mesh: intervals [s_k, s_k+1] of the normalized horizon [0, 1] with their own number of LG
 points N_k (h and p).  Variables per interval: the state at its start (except the first, which
@@ -20,8 +20,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..lowering import boundary_rows
-from ..ocp import OCP
+from ..ocp.lowering import boundary_rows
+from ..ocp.problem import OCP
 from .layout import LGLayout, build_layout
 from .legendre_gauss import lagrange_interp_matrix, lg_collocation
 

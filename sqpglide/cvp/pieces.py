@@ -2,7 +2,7 @@
 
 PCHIP (Eq. 4.52) picks its slope formulas (4.53)-(4.57) by the signs of the secants of the
 nodal values, so the NLP is smooth on each *piece* of the nodal-value space where those choices
-are fixed (:class:`sqpglide.interpolation.PchipBranch`) and only piecewise smooth across them.
+are fixed (:class:`sqpglide.ocp.interpolation.PchipBranch`) and only piecewise smooth across them.
 A smooth SQP stalls on such a boundary (two neighbouring nodal values nearly equal).
 
 :func:`solve_on_pieces` is an active-set method over pieces.  After an exploration (the SQP on
@@ -24,7 +24,7 @@ from __future__ import annotations
 import numpy as np
 from scipy.optimize import OptimizeResult
 
-from ..interpolation import ROWS_PER_END
+from ..ocp.interpolation import ROWS_PER_END
 from ..sqp import minimize
 from ..sqp.nonsmooth import NS_TOL, certify_off_pieces, lagrangian
 

@@ -9,10 +9,10 @@ import numpy as np
 from scipy.optimize import OptimizeResult
 from scipy.optimize import minimize as scipy_minimize
 
-from ..lowering import Lowering, LoweredResult, autoscaled, guess_control, guess_trajectory, lower
-from ..ocp import OCP, control_at_start
+from ..ocp.lowering import Lowering, LoweredResult, autoscaled, guess_control, guess_trajectory, lower
+from ..ocp.problem import OCP, control_at_start
 from ..sqp import minimize
-from ..verify import compare_with_nlp, dense_verify
+from ..ocp.verify import compare_with_nlp, dense_verify
 from .pieces import solve_on_pieces
 from .transcription import CVPTranscription
 
@@ -35,7 +35,7 @@ class CVPResult(LoweredResult):
     """A CVP solve: the NLP result, the control, and the dense verification.
 
     With a free final time the transcription works on the normalized horizon s = t / t_f
-    (:func:`sqpglide.lowering.time_scaled`): ``nodes`` and ``t_s`` are then fractions of t_f,
+    (:func:`sqpglide.ocp.lowering.time_scaled`): ``nodes`` and ``t_s`` are then fractions of t_f,
     while ``t_f``, ``control`` and the verification's ``t``/``t_f`` are in the problem's time."""
     transcription: CVPTranscription
     nlp: OptimizeResult
@@ -113,7 +113,7 @@ def solve_cvp(ocp: OCP, nodes, *, kind: str = "pchip", shooting="multiple", u_gu
     works on s = t / t_f, its guess ``t_guess``, default the interval's middle).  Static
     parameters and free initial states are variables of the NLP; boundary constraints are rows.
     Scales the problem leaves unset are chosen along the initial guess
-    (:func:`sqpglide.lowering.autoscaled`); ``dt_max``, ``sample_dt``, ``dense_window`` and
+    (:func:`sqpglide.ocp.lowering.autoscaled`); ``dt_max``, ``sample_dt``, ``dense_window`` and
     ``dense_dt`` default to the problem's own or to fractions of the horizon (:func:`cvp_settings`).
 
     The initial guess is ``z0`` (scaled variables) or nodal controls ``u_guess``

@@ -33,10 +33,10 @@ from dataclasses import dataclass
 import numpy as np
 import scipy.sparse as sp
 
-from ..interpolation import (KINDS, branch_rows, hermite_state as _hermite, interpolate,
+from ..ocp.interpolation import (KINDS, branch_rows, hermite_state as _hermite, interpolate,
                              interpolation_matrices, nodal_slopes, pchip_branch, slope_jacobian)
-from ..lowering import boundary_rows
-from ..ocp import OCP
+from ..ocp.lowering import boundary_rows
+from ..ocp.problem import OCP
 from ..sqp.hessian import Element
 
 #: smoothing of "pchip_smooth" relative to a typical secant (control scale over a mean interval):
@@ -295,7 +295,7 @@ class CVPTranscription:
     def _control_sensitivities(self, U) -> list:
         """Per interval, (n_u, 2n + 1, N): the derivative of its half-step controls (4.52) with
         respect to each nodal value of the same control, in physical units.  The slopes' part
-        is exact (:func:`sqpglide.interpolation.slope_jacobian`), so the Jacobian's forward
+        is exact (:func:`sqpglide.ocp.interpolation.slope_jacobian`), so the Jacobian's forward
         differences see only the smooth flight, not the curvature of PCHIP near a kink."""
         dD = [slope_jacobian(self.nodes, U[:, c], self.kind, self.eps,
                              None if self.branch is None else self.branch[c]) for c in range(self.ocp.n_u)]

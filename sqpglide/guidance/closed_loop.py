@@ -30,9 +30,9 @@ from importlib import resources
 import numpy as np
 from numba import njit
 
-from ..model.atmosphere import density
-from ..model.longitudinal import derivatives
-from ..vehicle import Airframe, Scenario, get_airframe, get_scenario
+from ..sugv.model.atmosphere import density
+from ..sugv.model.longitudinal import derivatives
+from ..sugv.vehicle import Airframe, Scenario, get_airframe, get_scenario
 
 DEG = math.pi / 180.0
 IA_SMC, PID_SMC = 0, 1

@@ -179,7 +179,7 @@ def perturbed_members(airframe, scenario, n: int, spread: float = 0.05, seed: in
     """A fixed sample of airframes and release states: every aerodynamic derivative, the
     release speed and altitude scaled by independent uniform factors in [1 - spread, 1 + spread],
     the release angle of attack offset by up to +-0.25 deg (the nominal member first)."""
-    from ..vehicle import get_airframe, get_scenario
+    from ..sugv.vehicle import get_airframe, get_scenario
     af0, sc = get_airframe(airframe), get_scenario(scenario)
     rng = np.random.default_rng(seed)
     aero = ("CL_alpha", "CL_de", "CD_de", "k", "CD0", "CM_alpha", "CM_Q", "CM_de")

@@ -21,7 +21,7 @@ GALLERY = {
 
 def _cstr_reference() -> float:
     """The CSTR's cost by control vector iteration (Pontryagin, Eq. 4.26), an independent method."""
-    from ..pontryagin import control_vector_iteration
+    from .pontryagin import control_vector_iteration
     return float(control_vector_iteration(cstr_ocp(), n_grid=161, W=0.5, tol=1e-7, maxiter=600).cost)
 
 

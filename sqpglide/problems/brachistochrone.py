@@ -14,7 +14,7 @@ from __future__ import annotations
 import numpy as np
 from scipy.optimize import brentq
 
-from ..ocp import OCP, BoundaryConstraint
+from ..ocp.problem import OCP, BoundaryConstraint
 
 G = 9.80665
 START = (0.0, 10.0)

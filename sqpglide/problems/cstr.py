@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..ocp import OCP
+from ..ocp.problem import OCP
 
 T_FINAL = 0.8
 X0 = np.array([0.05, 0.0, 0.0])

@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..ocp import OCP, BoundaryConstraint
+from ..ocp.problem import OCP, BoundaryConstraint
 
 #: the optimum: objective, parameter, control
 OPTIMUM = {"objective": 0.25, "p": 0.5, "u": 0.5}

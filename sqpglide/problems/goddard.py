@@ -15,7 +15,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..ocp import OCP, BoundaryConstraint
+from ..ocp.problem import OCP, BoundaryConstraint
 
 T_MAX, C, D_C, H_C, M_F = 3.5, 0.5, 310.0, 500.0, 0.6
 #: the published optimal final altitude (5 significant digits)

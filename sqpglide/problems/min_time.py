@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..ocp import OCP, BoundaryConstraint
+from ..ocp.problem import OCP, BoundaryConstraint
 
 X0 = 1.0
 GUESS = {"u_guess": [0.0], "t_guess": 3.0}

@@ -8,14 +8,14 @@ maximize r(t_s).  Flying low is fast, so the optimum dives at u = -1 to h = 0 at
 then skims the manifold, h = 0, until t_s = t_max = 3: r = int_0^1 (1 + t) dt + 2 * 2 = 5.5.
 Between collocation points the collocated height can dip below the manifold and the
 re-simulated control can leave the NLP's trajectory, so the NLP's objective and the dense
-re-simulation's must be compared (:func:`sqpglide.verify.compare_with_nlp`): the regression
+re-simulation's must be compared (:func:`sqpglide.ocp.verify.compare_with_nlp`): the regression
 problem for a false optimum that is reported as a success.
 """
 from __future__ import annotations
 
 import numpy as np
 
-from ..ocp import OCP
+from ..ocp.problem import OCP
 
 #: the optimum: r(t_s) and t_s
 SKIM_RANGE = 5.5

@@ -12,10 +12,10 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from ..interpolation import min_node_step
-from ..model import params as P
-from ..simulate import Trajectory, simulate
-from ..verify import DENSE_DT
+from ..ocp.interpolation import min_node_step
+from ..sugv.model import params as P
+from ..sugv.simulate import Trajectory, simulate
+from ..ocp.verify import DENSE_DT
 from .config import RunConfig
 
 DEG = math.pi / 180.0
@@ -51,7 +51,7 @@ def run_max_de(af, sc, cfg: RunConfig, progress=None) -> Outcome:
 
 def run_guidance(af, sc, cfg: RunConfig, progress=None) -> Outcome:
     """Tables 5.3/5.4: both controllers on cases A and B, and the reachable bands."""
-    from ..guidance.report import flight_arrays, guidance_tables
+    from .guidance_tables import flight_arrays, guidance_tables
     t0 = time.perf_counter()
     data, flights = guidance_tables(af, sc)
     data["wall_time_s"] = time.perf_counter() - t0
@@ -78,7 +78,7 @@ def _cvp_runner(grid: str, N: int, chi: float | None = None, samples: str = "nod
     def run(af, sc, cfg: RunConfig, progress=None) -> Outcome:
         from ..cvp import make_grid
         from ..cvp.solve import solve_cvp
-        from ..range_problem import range_ocp
+        from ..sugv.range_problem import range_ocp
         ocp = range_ocp(af, sc)
         nodes = make_grid(grid, 0.0, sc.t_max, N, chi)
         opts = {"maxiter": cfg.maxiter}
@@ -149,7 +149,7 @@ COLLOCATION = {"n_intervals": 40, "degrees": 4, "max_refinements": 1, "max_point
 def run_collocation(af, sc, cfg: RunConfig, progress=None) -> Outcome:
     """hp LG collocation (the GPOPS comparator of Tables 4.6/4.7), verified densely."""
     from ..collocation.solve import solve_collocation
-    from ..range_problem import range_ocp
+    from ..sugv.range_problem import range_ocp
     ocp = range_ocp(af, sc)
     de0 = min(max(5.0 * DEG, sc.de_bounds[0]), sc.de_bounds[1])
     guess = simulate(af, de0, sc)

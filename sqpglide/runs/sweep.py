@@ -1,7 +1,7 @@
 """``sqpglide sweep SPEC.toml``: a list or grid of tasks on Dask distributed, into a run store.
 
 A task is one member of the airframe family (its (k, CD0), refitted to the thesis' uncontrolled
-flight by :func:`sqpglide.calibration.family_member`) and the runs to fly with it (the runners of
+flight by :func:`sqpglide.sugv.calibration.family_member`) and the runs to fly with it (the runners of
 ``sqpglide reproduce``).  Tasks run on a ``LocalCluster`` of worker processes, or on an existing
 cluster (``--scheduler ADDRESS``).  Workers return their record; the client writes it at once
 and atomically (:class:`RunStore`, one record per task, named by the task id), so a task whose
@@ -142,8 +142,8 @@ def run_task(task: Task) -> dict:
     t0 = time.perf_counter()
     out = {"task": task.id, "k": task.k, "CD0": task.CD0}
     try:
-        from ..calibration import TARGET_KEYS, family_member
-        from ..vehicle import get_scenario
+        from ..sugv.calibration import TARGET_KEYS, family_member
+        from ..sugv.vehicle import get_scenario
         from .runners import RUNS
         from .writers import BULKY
         fit = family_member(task.k, task.CD0)

@@ -8,7 +8,7 @@ from __future__ import annotations
 import json
 from pathlib import Path
 
-from ..reporting import T44_ROWS, T45_ROWS, comparison_table, format_table, thesis_tables, write_csv
+from .tables import T44_ROWS, T45_ROWS, comparison_table, format_table, thesis_tables, write_csv
 
 #: record fields kept out of ``reproduce.json`` (large per-iteration logs stay in the records)
 BULKY = ("sqp_history",)
@@ -57,7 +57,7 @@ def write_tables(records: list[dict], out: Path, meta: dict) -> tuple[list[Path]
                 texts.append(format_table(title, cmp_runs, th, rows))
     guidance = next((r for r in records if r["name"] == "guidance" and r["status"] == "done"), None)
     if guidance is not None:
-        from ..guidance.report import format_guidance, write_guidance
+        from .guidance_tables import format_guidance, write_guidance
         written += write_guidance(guidance["results"], out)
         texts.append(format_guidance(guidance["results"]))
     doc = dict(meta, runs=runs)
@@ -72,7 +72,8 @@ def write_tables(records: list[dict], out: Path, meta: dict) -> tuple[list[Path]
 def write_figures(store, records: list[dict], out: Path, af, sc) -> list[Path]:
     """Trajectory figures (Figs. 4.26-4.43 like), one SQP-history figure per CVP run, the
     GPOPS-vs-CVP overlay and the guidance figures, all from the stored arrays."""
-    from ..plotting import plot_runs, plot_sqp_history
+    from ..sqp.plotting import plot_sqp_history
+    from .figures import plot_runs
     from .runners import trajectory_from
     trajs, written = {}, []
     for rec in records:
@@ -89,6 +90,6 @@ def write_figures(store, records: list[dict], out: Path, af, sc) -> list[Path]:
         written += plot_runs({n: trajs[n] for n in pick}, sc, out, prefix="fig_gpops_vs_cvp")
     guidance = next((r for r in records if r["name"] == "guidance" and r["status"] == "done"), None)
     if guidance is not None:
-        from ..guidance.report import plot_guidance
+        from .guidance_tables import plot_guidance
         written += plot_guidance(store.arrays("guidance"), out)
     return written

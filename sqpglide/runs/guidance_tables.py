@@ -5,9 +5,9 @@ import json
 import math
 from pathlib import Path
 
-from ..reporting import thesis_tables, write_csv
-from .closed_loop import simulate_guidance
-from .reachable import reachable_band
+from .tables import thesis_tables, write_csv
+from ..guidance.closed_loop import simulate_guidance
+from ..guidance.reachable import reachable_band
 
 DEG = math.pi / 180.0
 CASES = {"case_A_120km": 120e3, "case_B_125km": 125e3}
@@ -96,12 +96,11 @@ def format_guidance(g: dict) -> str:
 
 
 def plot_guidance(arrays: dict, out: Path) -> list[Path]:
-    import matplotlib
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    from matplotlib.figure import Figure
     paths = []
     for case in CASES:
-        fig, ax = plt.subplots(2, 3, figsize=(15, 7))
+        fig = Figure(figsize=(15, 7))
+        ax = fig.subplots(2, 3)
         for label in CONTROLLERS:
             g = lambda key: arrays[f"{case}/{label}/{key}"]
             t, x, de, surface = g("t"), g("x"), g("de"), g("surface")
@@ -121,6 +120,5 @@ def plot_guidance(arrays: dict, out: Path) -> list[Path]:
         fig.tight_layout()
         path = out / f"fig_guidance_{case}.png"
         fig.savefig(path, dpi=100)
-        plt.close(fig)
         paths.append(path)
     return paths

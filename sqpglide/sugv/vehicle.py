@@ -13,7 +13,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .errors import InputError
+from ..errors import InputError
 from .model import params as P
 
 DEG = math.pi / 180.0
@@ -47,7 +47,7 @@ class Airframe:
     description: str = ""
 
     def parameter_vector(self, g: float = 9.81) -> np.ndarray:
-        """Flat float64 vector in the layout of :mod:`sqpglide.model.params`."""
+        """Flat float64 vector in the layout of :mod:`sqpglide.sugv.model.params`."""
         p = np.empty(P.N_PARAMS)
         for i, nm in enumerate(P.NAMES[:-1]):
             p[i] = getattr(self, nm)

@@ -9,7 +9,7 @@ from .integrator import integrate
 from .model import params as P
 from .model.aero import load_factor_squared
 from .model.longitudinal import state_derivative
-from .ocp import OCP, PathConstraint
+from ..ocp.problem import OCP, PathConstraint
 from .vehicle import Airframe, Scenario, get_airframe, get_scenario
 
 DEG = math.pi / 180.0

@@ -1,4 +1,4 @@
-"""The forms an :class:`~sqpglide.ocp.OCP` is handed to a transcription in.
+"""The forms an :class:`~sqpglide.ocp.problem.OCP` is handed to a transcription in.
 
 A transcription knows free initial states, boundary rows on (x0, x_f, t_f), a fixed horizon or
 a stopping manifold and (collocation only) a free final time.  What the user states beyond that
@@ -20,7 +20,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .ocp import OCP, BoundaryConstraint, PathConstraint
+from .problem import OCP, BoundaryConstraint, PathConstraint
 
 #: a scale chosen from values smaller than this (relative to the largest state scale, or
 #: absolutely for scalars) falls back to 1

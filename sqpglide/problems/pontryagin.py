@@ -1,6 +1,6 @@
 """Indirect solution by Pontryagin's principle: control vector iteration, Eqs. (4.15)-(4.26).
 
-For a fixed-final-time :class:`~sqpglide.ocp.OCP` whose cost is a Mayer term
+For a fixed-final-time :class:`~sqpglide.ocp.problem.OCP` whose cost is a Mayer term
 phi(x(t_f)) (a Lagrange cost enters through an augmented state, as the CSTR's
 running cost does), with H = lambda' f (4.15):
 
@@ -18,7 +18,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from .ocp import OCP
+from ..ocp.problem import OCP
 
 
 def _rk4_forward(f, x0, t, u):

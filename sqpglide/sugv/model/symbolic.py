@@ -21,7 +21,7 @@ def _ca():
 
 
 def density(h):
-    """Eq. (3.33) with the continuations of :func:`sqpglide.model.atmosphere.density`."""
+    """Eq. (3.33) with the continuations of :func:`sqpglide.sugv.model.atmosphere.density`."""
     ca = _ca()
     hc = ca.fmin(ca.fmax(h, 0.0), H_VERTEX)
     return RHO_A + RHO_B * hc + RHO_C * hc * hc + RHO_B * ca.fmin(h, 0.0)

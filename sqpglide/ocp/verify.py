@@ -13,7 +13,7 @@ import math
 import numpy as np
 
 from .interpolation import hermite_state
-from .ocp import OCP
+from .problem import OCP
 
 DENSE_DT = 0.02
 

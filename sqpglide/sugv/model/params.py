@@ -2,7 +2,7 @@
 
 The kernels take one ``float64`` array ``p`` instead of an object so that the
 same functions compile under numba and run on numpy arrays.  Build it with
-:meth:`sqpglide.vehicle.Airframe.parameter_vector`.
+:meth:`sqpglide.sugv.vehicle.Airframe.parameter_vector`.
 """
 MASS, IY, S, CBAR, CL_ALPHA, CL_Q, CL_DE, CD_DE, K, CD0, CM_ALPHA, CM_Q, CM_DE, G = range(14)
 N_PARAMS = 14

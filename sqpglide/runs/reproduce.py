@@ -46,11 +46,11 @@ from concurrent.futures import ProcessPoolExecutor, as_completed
 from concurrent.futures.process import BrokenProcessPool
 from contextlib import contextmanager
 
-from .runs.config import RunConfig
-from .runs.runners import RUNS
-from .runs.store import RunStore
-from .runs.writers import write_figures, write_tables
-from .vehicle import get_airframe, get_scenario
+from .config import RunConfig
+from .runners import RUNS
+from .store import RunStore
+from .writers import write_figures, write_tables
+from ..sugv.vehicle import get_airframe, get_scenario
 
 
 

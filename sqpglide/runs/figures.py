@@ -1,0 +1,60 @@
+"""Figures like Figs. 4.26-4.43: trajectory, range, alpha, Q, LF and elevator vs time.
+
+Drawn on :class:`matplotlib.figure.Figure` objects (no pyplot state, no backend chosen), so the
+module works the same in a headless run and inside Jupyter."""
+from __future__ import annotations
+
+import math
+from pathlib import Path
+
+from matplotlib.figure import Figure
+
+from ..sugv.model import params as P
+
+DEG = math.pi / 180.0
+
+
+def plot_runs(trajs: dict, scenario, out: Path, prefix: str = "fig") -> list[Path]:
+    """One PNG per quantity with every run overlaid; bounds dashed.  Returns the paths (none,
+    and nothing written, without runs)."""
+    if not trajs:
+        return []
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    panels = [
+        ("trajectory", "R (km)", "h (km)", lambda tr: (tr.x[:, P.R] / 1e3, tr.x[:, P.H] / 1e3), None),
+        ("range", "t (s)", "aleph = glide range (km)", lambda tr: (tr.t, tr.x[:, P.ALEPH] / 1e3), None),
+        ("alpha", "t (s)", "alpha (deg)", lambda tr: (tr.t, tr.x[:, P.ALPHA] / DEG),
+         [b / DEG for b in scenario.alpha_bounds]),
+        ("Q", "t (s)", "Q (deg/s)", lambda tr: (tr.t, tr.x[:, P.QRATE] / DEG),
+         [b / DEG for b in scenario.Q_bounds]),
+        ("LF", "t (s)", "load factor", lambda tr: (tr.t, tr.LF), [scenario.LF_max]),
+        ("elevator", "t (s)", "delta_e (deg)", lambda tr: (tr.t, tr.de / DEG),
+         [b / DEG for b in scenario.de_bounds]),
+    ]
+    paths = []
+    for key, xl, yl, get, bounds in panels:
+        zoom = key not in ("trajectory", "range")
+        fig = Figure(figsize=(12 if zoom else 7, 4))
+        axes = fig.subplots(1, 2 if zoom else 1, squeeze=False,
+                            gridspec_kw={"width_ratios": [1, 2]} if zoom else None)
+        for ax, window in zip(axes[0], ((0.0, 30.0), None) if zoom else (None,)):
+            for name, tr in trajs.items():
+                x, y = get(tr)
+                if window is not None:
+                    m = tr.t <= window[1]
+                    x, y = x[m], y[m]
+                ax.plot(x, y, label=name, lw=1.2)
+            for b in bounds or []:
+                ax.axhline(b, color="k", ls="--", lw=0.8)
+            ax.set_xlabel(xl)
+            ax.set_ylabel(yl)
+            ax.grid(alpha=0.3)
+            if window is not None:
+                ax.set_title("release transient (first 30 s)", fontsize=9)
+        axes[0, -1].legend(fontsize=8)
+        fig.tight_layout()
+        path = out / f"{prefix}_{key}.png"
+        fig.savefig(path, dpi=110)
+        paths.append(path)
+    return paths
