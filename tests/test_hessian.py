@@ -3,7 +3,8 @@ import numpy as np
 import pytest
 
 import sqpglide as sg
-from sqpglide.sqp.hessian import (BlockBFGS, Element, FiniteDifferenceHessian, PartitionedQN, check_blocks,
+from sqpglide.sqp.hessian import (BlockBFGS, CurvatureStep, Element, FiniteDifferenceHessian, PartitionedQN,
+                                  check_blocks,
                                   colouring, make_hessian)
 
 
@@ -38,7 +39,7 @@ def test_the_block_hessian_is_block_diagonal_and_positive_definite():
     rng = np.random.default_rng(0)
     for _ in range(5):
         s, y = rng.normal(size=6), rng.normal(size=6)   # indefinite curvature pairs
-        h.update(s, y)
+        h.update(CurvatureStep(s, y))
     B = h.matrix()
     off = B.copy()
     for b in BLOCKS:

@@ -24,6 +24,7 @@ from __future__ import annotations
 import numpy as np
 from scipy.optimize import OptimizeResult
 
+from ..errors import Status
 from ..ocp.interpolation import ROWS_PER_END
 from ..sqp import minimize
 from ..sqp.nonsmooth import NS_TOL, certify_off_pieces, lagrangian
@@ -36,6 +37,8 @@ EXPLORE = 60
 #: EXPLORE_STALL_ITERATIONS consecutive iterations: the smooth SQP is held up by a kink
 EXPLORE_STALL_STEP = 1e-3
 EXPLORE_STALL_ITERATIONS = 3
+#: the SQP statuses after which a stall next to a corner of pieces is resumed on the held piece
+RESUMABLE = (Status.MAXITER, Status.NO_STEP, Status.STALLED)
 #: pieces visited at most
 MAX_PIECES = 12
 #: after a stall, secant rows with |a'z| below this are held at zero (a corner of pieces)
@@ -76,10 +79,9 @@ def piece_constraints(G, owner, branches) -> tuple[list, int, int]:
 
 def _hold(tr, z, c: int, secants) -> np.ndarray:
     """z with the nodal values of control c joined by the ``secants`` set to their mean."""
-    nu = tr.ocp.n_u
     z = z.copy()
     for run in _runs(sorted(secants)):
-        idx = [i * nu + c for i in range(run[0], run[-1] + 2)]
+        idx = tr.layout.ucol[run[0]:run[-1] + 2, c]
         z[idx] = np.mean(z[idx])
     return z
 
@@ -103,97 +105,141 @@ def solve_on_pieces(tr, z0, *, qp_solver: str = "clarabel", options: dict | None
     visited), ``piece_events`` and the concatenated ``history`` (rows carry ``piece`` and a
     ``kink_event`` text where a piece was left).  ``nit``/``nfev`` count over all pieces.
     """
-    opts = dict(options or {})
-    maxiter = int(opts.get("maxiter", 200))
-    nlp = tr.nlp(sparse=bool(opts.get("sparse", False)))
-    history, events = [], []
-    hess0, cert, nonsmooth = None, None, None
-    # exploration: the SQP on PCHIP itself, free to cross pieces, for at most ``explore`` iterations
-    watch = _Watch(callback, _short_steps)
-    res = minimize(nlp["fun"], z0, jac=nlp["jac"], bounds=nlp["bounds"], constraints=nlp["constraints"],
-                   qp_solver=qp_solver, callback=watch, options={**opts, "maxiter": min(explore, maxiter)})
-    nit, nfev, njev = res.nit, res.nfev, res.njev
-    history += [{**row, "piece": -1, "kink_event": ""} for row in res.history]
-    z, hess0 = res.x, res.quasi_newton
-    branches = tr.natural_branch(z)
-    if watch.user_stopped(res):
-        return _pieces_result(res, None, None, events, history, nit, nfev, njev, branches)
-    visited = {_signature(branches)}
+    search = PieceSearch(tr, dict(options or {}), qp_solver, callback, ns_tol, progress)
+    if search.explore(z0, explore):
+        return search.result()
     try:
         for piece in range(MAX_PIECES):
-            tr.set_branch(branches)
-            G, owner = tr.piece_rows(branches)
-            piece_cons, m_held, m_sign = piece_constraints(G, owner, branches)
-            cons = list(nlp["constraints"]) + piece_cons
-            watch = _Watch(callback, _stalled)
-            res = minimize(nlp["fun"], z, jac=nlp["jac"], bounds=nlp["bounds"], constraints=cons,
-                           qp_solver=qp_solver, callback=watch,
-                           options={**opts, "maxiter": max(1, maxiter - nit), "hessian_init": hess0})
-            nit, nfev, njev = nit + res.nit, nfev + res.nfev, njev + res.njev
-            history += [{**row, "piece": piece, "kink_event": ""} for row in res.history]
-            if watch.user_stopped(res):
+            if not search.piece(piece):
                 break
-            stalled = res.status == 7
-            gap = np.abs(G @ res.x)
-            secant = [_secant_of(r, len(branches[c].sigma), _held(branches[c])) for c, r in owner]
-            if not res.success:
-                # a stall next to a corner of pieces: hold the secants there at zero, go on
-                near = sorted({(owner[k][0], secant[k]) for k in np.flatnonzero(gap <= STALL_GAP)
-                               if secant[k] is not None and branches[owner[k][0]].sigma[secant[k]] != 0})
-                if not (stalled or res.status in (1, 3, 8)) or nit >= maxiter or not near:
-                    break
-                for c, i in near:
-                    branches[c] = branches[c].with_secant(i, 0)
-                visited.add(_signature(branches))
-                z = res.x
-                for c in {c for c, _ in near}:
-                    z = _hold(tr, z, c, [i for cc, i in near if cc == c])
-                _event(events, history, nit, piece, "hold", near, progress)
-                hess0 = res.quasi_newton
-                continue
-            # one row per secant on the boundary (its sign row; a held secant's second row adds nothing)
-            on = np.array([k for k in np.flatnonzero(gap <= ON_BOUNDARY)
-                           if secant[k] is None or owner[k][1] == secant[k]], dtype=int)
-            if on.size == 0:
-                cert = "kkt"
-                break
-            tr.set_branch(None)
-            L = lagrangian(nlp["fun"], nlp["constraints"],
-                           res.multipliers["eq"][:res.multipliers["eq"].size - m_held],
-                           res.multipliers["ineq"][:res.multipliers["ineq"].size - m_sign])
-            nonsmooth = certify_off_pieces(L, res.x, res.jac, G[on], nlp["bounds"], ns_tol)
-            nonsmooth["on_boundary"] = [owner[k] for k in on]
-            if nonsmooth["holds"]:
-                cert = "nonsmooth"
-                break
-            # cross one row, the steepest descent first (an active-set step), into a piece not
-            # visited before; when every such piece was visited, the search cycles: stop
-            failing = sorted((r["worst"], k, r) for k, r in zip(on, nonsmooth["rows"]) if not r["passes"])
-            crossed = []
-            for _, k, r in failing:
-                c, row = owner[k]
-                i = secant[k]
-                if i is None:
-                    cand = branches[c].flipped(row)
-                else:
-                    a = np.zeros(tr.n_var)
-                    a[(i + 1) * tr.ocp.n_u + c], a[i * tr.ocp.n_u + c] = 1.0, -1.0
-                    cand = branches[c].with_secant(i, int(np.sign(a @ r["direction"])) or 1)
-                trial = list(branches)
-                trial[c] = cand
-                if _signature(trial) not in visited:
-                    branches = trial
-                    crossed.append((c, row if i is None else i))
-                    break
-            if not crossed:
-                _event(events, history, nit, piece, "cycle", [owner[k] for _, k, _ in failing], progress)
-                break
-            visited.add(_signature(branches))
-            _event(events, history, nit, piece, "cross", crossed, progress)
-            z, hess0 = res.x, res.quasi_newton
     finally:
         tr.set_branch(None)
-    return _pieces_result(res, cert, nonsmooth, events, history, nit, nfev, njev, branches)
+    return search.result()
+
+
+class PieceSearch:
+    """The state of one solve on pieces: the NLP, the branches of the current piece, the
+    pieces visited, the SQP results and their concatenated history."""
+
+    def __init__(self, tr, opts: dict, qp_solver: str, callback, ns_tol: float, progress):
+        self.tr, self.opts, self.qp_solver, self.callback = tr, opts, qp_solver, callback
+        self.ns_tol, self.progress = ns_tol, progress
+        self.maxiter = int(opts.get("maxiter", 200))
+        self.nlp = tr.nlp(sparse=bool(opts.get("sparse", False)))
+        self.history, self.events = [], []
+        self.cert, self.nonsmooth, self.res = None, None, None
+        self.nit = self.nfev = self.njev = 0
+
+    def minimize(self, z, constraints, callback, options) -> OptimizeResult:
+        """One SQP solve on the NLP with extra ``constraints``; its counts are added up."""
+        nlp = self.nlp
+        res = minimize(nlp["fun"], z, jac=nlp["jac"], bounds=nlp["bounds"], constraints=constraints,
+                       qp_solver=self.qp_solver, callback=callback, options={**self.opts, **options})
+        self.nit, self.nfev, self.njev = self.nit + res.nit, self.nfev + res.nfev, self.njev + res.njev
+        self.res = res
+        return res
+
+    def continued(self, res) -> dict:
+        """The option that continues the next solve from ``res``'s approximation (none for an
+        approximation that learns nothing from steps)."""
+        return {"hessian_init": res.quasi_newton} if res.quasi_newton.learns else {}
+
+    def explore(self, z0, explore: int) -> bool:
+        """The SQP on PCHIP itself, free to cross pieces, for at most ``explore`` iterations;
+        True when the user's callback stopped it."""
+        watch = _Watch(self.callback, _short_steps)
+        res = self.minimize(z0, self.nlp["constraints"], watch, {"maxiter": min(explore, self.maxiter)})
+        self.history += [{**row, "piece": -1, "kink_event": ""} for row in res.history]
+        self.z, self.start = res.x, self.continued(res)
+        self.branches = self.tr.natural_branch(self.z)
+        self.visited = {_signature(self.branches)}
+        return watch.user_stopped(res)
+
+    def piece(self, piece: int) -> bool:
+        """Solve on the current piece and decide what follows; True to go on to another piece."""
+        tr, branches = self.tr, self.branches
+        tr.set_branch(branches)
+        G, owner = tr.piece_rows(branches)
+        piece_cons, m_held, m_sign = piece_constraints(G, owner, branches)
+        watch = _Watch(self.callback, _stalled)
+        res = self.minimize(self.z, list(self.nlp["constraints"]) + piece_cons, watch,
+                            {"maxiter": max(1, self.maxiter - self.nit), **self.start})
+        self.history += [{**row, "piece": piece, "kink_event": ""} for row in res.history]
+        if watch.user_stopped(res):
+            return False
+        gap = np.abs(G @ res.x)
+        secant = [_secant_of(r, len(branches[c].sigma), _held(branches[c])) for c, r in owner]
+        if not res.success:
+            stalled = res.status == Status.CALLBACK_STOP_ITERATION     # the stall watch stopped it
+            return self.hold_corner(piece, res, gap, owner, secant, stalled)
+        # one row per secant on the boundary (its sign row; a held secant's second row adds nothing)
+        on = np.array([k for k in np.flatnonzero(gap <= ON_BOUNDARY)
+                       if secant[k] is None or owner[k][1] == secant[k]], dtype=int)
+        if on.size == 0:
+            self.cert = "kkt"
+            return False
+        tr.set_branch(None)
+        nlp = self.nlp
+        L = lagrangian(nlp["fun"], nlp["constraints"],
+                       res.multipliers["eq"][:res.multipliers["eq"].size - m_held],
+                       res.multipliers["ineq"][:res.multipliers["ineq"].size - m_sign])
+        self.nonsmooth = certify_off_pieces(L, res.x, res.jac, G[on], nlp["bounds"], self.ns_tol)
+        self.nonsmooth["on_boundary"] = [owner[k] for k in on]
+        if self.nonsmooth["holds"]:
+            self.cert = "nonsmooth"
+            return False
+        return self.cross(piece, res, on, owner, secant)
+
+    def hold_corner(self, piece, res, gap, owner, secant, stalled: bool) -> bool:
+        """A stall next to a corner of pieces: hold the secants there at zero and go on."""
+        branches = self.branches
+        near = sorted({(owner[k][0], secant[k]) for k in np.flatnonzero(gap <= STALL_GAP)
+                       if secant[k] is not None and branches[owner[k][0]].sigma[secant[k]] != 0})
+        if not (stalled or res.status in RESUMABLE) or self.nit >= self.maxiter or not near:
+            return False
+        for c, i in near:
+            branches[c] = branches[c].with_secant(i, 0)
+        self.visited.add(_signature(branches))
+        z = res.x
+        for c in {c for c, _ in near}:
+            z = _hold(self.tr, z, c, [i for cc, i in near if cc == c])
+        self.z = z
+        _event(self.events, self.history, self.nit, piece, "hold", near, self.progress)
+        self.start = self.continued(res)
+        return True
+
+    def cross(self, piece, res, on, owner, secant) -> bool:
+        """Cross one failing row, the steepest descent first (an active-set step), into a piece
+        not visited before; when every such piece was visited, the search cycles: stop."""
+        failing = sorted((r["worst"], k, r) for k, r in zip(on, self.nonsmooth["rows"]) if not r["passes"])
+        tr, crossed = self.tr, []
+        for _, k, r in failing:
+            c, row = owner[k]
+            i = secant[k]
+            if i is None:
+                cand = self.branches[c].flipped(row)
+            else:
+                a = np.zeros(tr.n_var)
+                a[tr.layout.ucol[i + 1, c]], a[tr.layout.ucol[i, c]] = 1.0, -1.0
+                cand = self.branches[c].with_secant(i, int(np.sign(a @ r["direction"])) or 1)
+            trial = list(self.branches)
+            trial[c] = cand
+            if _signature(trial) not in self.visited:
+                self.branches = trial
+                crossed.append((c, row if i is None else i))
+                break
+        if not crossed:
+            _event(self.events, self.history, self.nit, piece, "cycle", [owner[k] for _, k, _ in failing],
+                   self.progress)
+            return False
+        self.visited.add(_signature(self.branches))
+        _event(self.events, self.history, self.nit, piece, "cross", crossed, self.progress)
+        self.z, self.start = res.x, self.continued(res)
+        return True
+
+    def result(self) -> OptimizeResult:
+        return _pieces_result(self.res, self.cert, self.nonsmooth, self.events, self.history, self.nit,
+                              self.nfev, self.njev, self.branches)
 
 
 def _pieces_result(res, cert, nonsmooth, events, history, nit, nfev, njev, branches) -> OptimizeResult:
@@ -226,7 +272,8 @@ class _Watch:
 
     def user_stopped(self, res) -> bool:
         """The SQP result ``res`` was stopped by the user's callback (True or StopIteration)."""
-        return res.status == 6 or (res.status == 7 and not self.fired)
+        return res.status == Status.CALLBACK or (res.status == Status.CALLBACK_STOP_ITERATION
+                                                 and not self.fired)
 
 
 def _stalled(seen) -> bool:

@@ -38,6 +38,7 @@ from ..ocp.interpolation import (KINDS, branch_rows, hermite_state as _hermite, 
 from ..ocp.lowering import boundary_rows
 from ..ocp.problem import OCP
 from ..sqp.hessian import Element
+from .layout import CVPLayout, build_layout
 
 #: smoothing of "pchip_smooth" relative to a typical secant (control scale over a mean interval):
 #: secants well below it get the centred-secant Hermite slope (smooth), larger ones PCHIP's
@@ -152,11 +153,8 @@ class CVPTranscription:
         self.M = len(self.intervals)
         # per interval, the control at its half steps as a linear map of nodal values and slopes
         self._weights = [interpolation_matrices(self.nodes, iv.t_half, kind) for iv in self.intervals]
-        self.n_u_vars = N * ocp.n_u
         #: free initial states: their columns come after the shooting states
         self.free0 = ocp.free_initial
-        self.i_x0 = self.n_u_vars + self.dyn.size * (self.M - 1)
-        self.n_var = self.i_x0 + self.free0.size
         self.bnd = boundary_rows(ocp)
         self._rows_per_sample = [
             (k, lohi)
@@ -164,14 +162,11 @@ class CVPTranscription:
             for lohi in ("lo", "hi")
             if np.isfinite(pc.lower if lohi == "lo" else pc.upper)
         ]
-        # equality rows: continuity, then the boundary equalities; inequality rows: the path
-        # samples, the stop within the horizon, then the boundary inequalities
-        self.m_cont = self.dyn.size * (self.M - 1)
-        self.m_eq = self.m_cont + self.bnd.m_eq
-        n_path = sum(iv.samples.size for iv in self.intervals) * len(self._rows_per_sample)
-        self.i_stop_row = n_path if ocp.stop is not None else None
-        self.i_bnd_ineq = n_path + (1 if ocp.stop is not None else 0)
-        self.m_ineq = self.i_bnd_ineq + self.bnd.m_ineq
+        self.layout: CVPLayout = build_layout(
+            N, ocp.n_u, self.dyn.size, self.free0.size, [iv.deps for iv in self.intervals],
+            [iv.samples.size for iv in self.intervals], len(self._rows_per_sample), ocp.stop is not None,
+            self.bnd.m_eq, self.bnd.m_ineq)
+        self.n_var, self.m_eq, self.m_ineq = self.layout.n_var, self.layout.m_eq, self.layout.m_ineq
         self._cache_eval = None
         self._cache_jac = None
         self.branch = None
@@ -181,15 +176,15 @@ class CVPTranscription:
     def split(self, z):
         """(U (N, n_u) in physical units, S (M-1, n_dyn) physical) from scaled z."""
         z = np.asarray(z, dtype=float)
-        N, nu = self.nodes.size, self.ocp.n_u
-        U = z[:self.n_u_vars].reshape(N, nu) * self.ocp.u_scale
-        S = z[self.n_u_vars:self.i_x0].reshape(self.M - 1, self.dyn.size) * self.ocp.x_scale[self.dyn]
+        lay = self.layout
+        U = z[lay.ucol] * self.ocp.u_scale
+        S = z[lay.scol[1:]] * self.ocp.x_scale[self.dyn]
         return U, S
 
     def initial_state(self, z) -> np.ndarray:
         """x(0) at scaled variables z: ``ocp.x0`` with its free components from z."""
         x = self.ocp.x0.copy()
-        x[self.free0] = np.asarray(z, dtype=float)[self.i_x0:] * self.ocp.x_scale[self.free0]
+        x[self.free0] = np.asarray(z, dtype=float)[self.layout.x0_cols] * self.ocp.x_scale[self.free0]
         return x
 
     def join(self, U, S=None, x0=None) -> np.ndarray:
@@ -204,11 +199,11 @@ class CVPTranscription:
     def blocks(self) -> list[np.ndarray]:
         """Disjoint variable blocks, one per CVP node: its nodal controls and, at a shooting node,
         the shooting state there (the block-diagonal Hessian structure of multiple shooting)."""
-        nu, nd = self.ocp.n_u, self.dyn.size
-        out = [list(range(i * nu, (i + 1) * nu)) for i in range(self.nodes.size)]
+        lay = self.layout
+        out = [list(cols) for cols in lay.ucol]
         for j in range(1, self.M):
-            out[self.bidx[j]] += list(range(self.n_u_vars + (j - 1) * nd, self.n_u_vars + j * nd))
-        out[0] += list(range(self.i_x0, self.n_var))           # free initial states: the first node
+            out[self.bidx[j]] += list(lay.scol[j])
+        out[0] += list(lay.x0_cols)           # free initial states: the first node
         return [np.array(b, dtype=int) for b in out]
 
     # -- PCHIP pieces ------------------------------------------------------------
@@ -232,7 +227,6 @@ class CVPTranscription:
     def piece_rows(self, branches) -> tuple[np.ndarray, list]:
         """Unit rows G (scaled variables) of the piece {G z >= 0} of ``branches`` and, per row,
         (control, row of :func:`branch_rows`) to flip it with ``PchipBranch.flipped``."""
-        nu = self.ocp.n_u
         rows, owner = [], []
         for c, b in enumerate(branches):
             G = branch_rows(self.nodes, b) * self.ocp.u_scale[c]
@@ -241,7 +235,7 @@ class CVPTranscription:
                 if norm == 0.0:
                     continue
                 a = np.zeros(self.n_var)
-                a[c:self.n_u_vars:nu] = g / norm
+                a[self.layout.ucol[:, c]] = g / norm
                 rows.append(a)
                 owner.append((c, r))
         return (np.array(rows) if rows else np.zeros((0, self.n_var))), owner
@@ -255,7 +249,7 @@ class CVPTranscription:
 
         def b(v):
             return float(v) if np.isfinite(v) else None
-        return ([(float(a), float(c)) for a, c in zip(lo, hi)] + [(None, None)] * (self.i_x0 - self.n_u_vars)
+        return ([(float(a), float(c)) for a, c in zip(lo, hi)] + [(None, None)] * self.layout.scol[1:].size
                 + [(b(a), b(c)) for a, c in zip(lo0, hi0)])
 
     def initial_guess(self, U, x0=None) -> np.ndarray:
@@ -510,37 +504,44 @@ class CVPTranscription:
 
     # -- Jacobian ---------------------------------------------------------------
     def jacobian(self, z) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """(grad f, J_eq, J_ineq) by structured forward differences (cached)."""
+        """(grad f, J_eq, J_ineq) by structured forward differences (cached): each variable
+        re-integrates only the intervals it acts on (``CVPLayout.interval_cols``), all of them
+        in one batched integrator call."""
         z = np.asarray(z, dtype=float)
         if self._cache_jac is not None and np.array_equal(self._cache_jac[0], z):
             return self._cache_jac[1]
-        ocp = self.ocp
         base = self.evaluate(z)
-        U, S = self.split(z)
-        nu, nd, M = ocp.n_u, self.dyn.size, self.M
-        h = self.fd_step * np.maximum(1.0, np.abs(z))
-        # which (variable, interval) pairs to integrate
-        per_interval = {j: [] for j in range(M)}
-        for v in range(self.n_u_vars):
-            node = v // nu
-            for j, iv in enumerate(self.intervals):
-                if node in iv.deps:
-                    per_interval[j].append(v)
-        for j in range(1, M):
-            for c in range(nd):
-                per_interval[j].append(self.n_u_vars + (j - 1) * nd + c)
-        per_interval[0] += list(range(self.i_x0, self.n_var))      # free initial states
-        # a nodal control perturbs an interval's controls along their exact derivative
-        # (_control_sensitivities); the flight's response to it is the forward difference
+        asm = JacobianAssembly(self, base, self.fd_step * np.maximum(1.0, np.abs(z)))
+        groups = self._perturbed(z, base, asm.h)
+        results = self._integrate_groups(groups)
+        asm.continuity_identity()
+        pieces = self.element_pieces(z)
+        elements = []
+        for j, iv in enumerate(self.intervals):
+            vs = self.layout.interval_cols[j]
+            if vs.size:
+                elements.append(asm.interval(j, iv, vs, results[j], groups[j][1], pieces[j]))
+        out = (asm.g, asm.Je, asm.Ji)
+        self._cache_jac = (z.copy(), out, elements)
+        return out
+
+    def _perturbed(self, z, base, h) -> list:
+        """Per interval, (interval, perturbed start states, perturbed half-step controls): one
+        item per variable of ``CVPLayout.interval_cols``.  A nodal control perturbs an
+        interval's controls along their exact derivative (:meth:`_control_sensitivities`); the
+        flight's response to it is the forward difference."""
+        ocp, lay = self.ocp, self.layout
+        U, _ = self.split(z)
         dudU = self._control_sensitivities(U)
         groups = []
         for j, iv in enumerate(self.intervals):
-            vs = per_interval[j]
-            xst = np.empty((len(vs), ocp.n_x))
-            uv = np.repeat(base["u"][j], len(vs), axis=0)
+            vs = lay.interval_cols[j]
+            xst = np.empty((vs.size, ocp.n_x))
+            uv = np.repeat(base["u"][j], vs.size, axis=0)
             for b, v in enumerate(vs):
-                if v < self.n_u_vars:
-                    node, c = divmod(v, nu)
+                owner = lay.control_of(v)
+                if owner is not None:
+                    node, c = owner
                     uv[b, :, c] += h[v] * ocp.u_scale[c] * dudU[j][c, :, node]
                 zp = z.copy()
                 zp[v] += h[v]
@@ -550,95 +551,16 @@ class CVPTranscription:
                     xst[b] = 0.0
                     xst[b, self.dyn] = self.split(zp)[1][j - 1]
             groups.append((iv, xst, uv))
-        results = self._integrate_groups(groups)
-        g = np.zeros(self.n_var)
-        Je = np.zeros((self.m_eq, self.n_var))
-        Ji = np.zeros((self.m_ineq, self.n_var))
-        # analytic part: d(continuity_j)/d(S_{j+1}) = I (scaled)
-        for j in range(M - 1):
-            for c in range(nd):
-                Je[j * nd + c, self.n_u_vars + j * nd + c] = 1.0
-        row_start = np.cumsum([0] + [iv.samples.size * len(self._rows_per_sample) for iv in self.intervals])
-        elements = []
-        pieces = self.element_pieces(z)
-        j_s = base["j_s"]
-        cin0 = base["cin"]
-        offsets = base["offsets"]
-        nbe = self.bnd.m_eq
-        rows_be, rows_bi = np.arange(self.m_cont, self.m_eq), np.arange(self.i_bnd_ineq, self.m_ineq)
+        return groups
 
-        def add_terminal(vs, hv, x0s, xfs, tfs, el):
-            """Objective and boundary rows of perturbed ends: gradient, Jacobian, element."""
-            d = (self.terminal(x0s, xfs, tfs) - base["terminal"][None]) / hv[:, None]
-            g[vs] += d[:, 0]
-            for J, rows, block, kind in ((Je, rows_be, d[:, 1:1 + nbe].T, "eq"),
-                                         (Ji, rows_bi, d[:, 1 + nbe:].T, "ineq")):
-                if rows.size:
-                    J[np.ix_(rows, vs)] += block
-                    el[kind].append((rows, block))
-        for j, iv in enumerate(self.intervals):
-            vs = per_interval[j]
-            if not vs:
-                continue
-            X, u = results[j]
-            hv = h[vs]
-            g_before = g[vs].copy()
-            el = {"eq": [], "ineq": []}
-            x0s = groups[j][1] if j == 0 else np.repeat(base["x_0"][None], len(vs), 0)
-            # continuity row j
-            if j < M - 1:
-                dend = (X[:, -1][:, self.dyn] - base["X"][j][0, -1, self.dyn]) / ocp.x_scale[self.dyn]
-                Je[j * nd:(j + 1) * nd, vs] -= (dend / hv[:, None]).T
-                el["eq"].append((np.arange(j * nd, (j + 1) * nd), -(dend / hv[:, None]).T))
-            # objective and the stopping state
-            if j == j_s and base["stopped"]:
-                _, (tau, t_s, xf, uf) = self._crossing(iv, X, u, require=True)
-                xf_full = xf.copy()
-                if self.quad.size:
-                    xf_full[:, self.quad] += offsets[j][None]
-                add_terminal(vs, hv, x0s, xf_full, t_s, el)
-                clip = (t_s, xf_full, uf)
-            elif j == j_s:          # no stop: the final state of the last interval
-                xf_full = X[:, -1].copy()
-                if self.quad.size:
-                    xf_full[:, self.quad] += offsets[j][None]
-                add_terminal(vs, hv, x0s, xf_full, np.full(len(vs), ocp.t_max), el)
-                clip = None
-            else:
-                clip = (np.full(len(vs), base["t_s"]), np.repeat(base["x_f"][None], len(vs), 0),
-                        np.repeat(base["u_f"][None], len(vs), 0))
-                # the ends see interval j < j_s through the quadrature states, and interval 0
-                # through the free initial states
-                if (j < j_s and self.quad.size) or (j == 0 and self.free0.size):
-                    xfp = np.repeat(base["x_f"][None], len(vs), 0)
-                    if j < j_s and self.quad.size:
-                        xfp[:, self.quad] += X[:, -1][:, self.quad] - base["quad_inc"][j][None]
-                    add_terminal(vs, hv, x0s, xfp, np.full(len(vs), base["t_s"]), el)
-            vals = self._sample_values(iv, X, u, clip, np.repeat(offsets[j][None], len(vs), 0))
-            # += : a row of an interval after the stop also depends, through the stopping
-            # state, on the variables of the stop's interval (added below or above)
-            own = ((vals - cin0[row_start[j] : row_start[j + 1]][None]) / hv[:, None]).T
-            Ji[row_start[j] : row_start[j + 1], vs] += own
-            el["ineq"].append((np.arange(row_start[j], row_start[j + 1]), own))
-            # clipped rows of later intervals follow the stopping state of interval j_s
-            if j == j_s and base["stopped"]:
-                for jj in range(j + 1, M):
-                    ivj = self.intervals[jj]
-                    vals_j = self._sample_values(ivj, np.repeat(base["X"][jj], len(vs), 0),
-                                                 np.repeat(base["u"][jj], len(vs), 0), clip,
-                                                 np.repeat(offsets[jj][None], len(vs), 0))
-                    later = ((vals_j - cin0[row_start[jj] : row_start[jj + 1]][None]) / hv[:, None]).T
-                    Ji[row_start[jj] : row_start[jj + 1], vs] += later
-                    el["ineq"].append((np.arange(row_start[jj], row_start[jj + 1]), later))
-            if j == M - 1 and ocp.stop is not None:
-                r = self.i_stop_row
-                dv = -ocp.stop(X[:, -1]) / ocp.stop_scale
-                Ji[r, vs] += (dv - cin0[r]) / hv
-                el["ineq"].append((np.array([r]), ((dv - cin0[r]) / hv)[None]))
-            elements.append(_element(np.asarray(vs), g[vs] - g_before, el, pieces[j]))
-        out = (g, Je, Ji)
-        self._cache_jac = (z.copy(), out, elements)
-        return out
+    def stop_crossing(self, iv, X, u):
+        """The stop inside interval ``iv`` for each item (found or not): (tau, t_s, x_f, u_f)."""
+        return self._crossing(iv, X, u, require=True)[1]
+
+    def sample_values(self, iv, X, u, clip=None, offset=None):
+        """Path-constraint rows (scaled, >= 0 feasible) of interval ``iv`` for each item, the
+        samples after the stop ``clip`` = (t_s, x_f, u_f) taking the stopping state."""
+        return self._sample_values(iv, X, u, clip, offset)
 
     def element_pieces(self, z) -> list:
         """Per shooting interval, the PCHIP formulas (Eqs. 4.53-4.57) its interpolant uses at z:
@@ -675,7 +597,6 @@ class CVPTranscription:
         (:meth:`elements`) and the continuity rows' identity part: the same values as
         :meth:`jacobian`, with the multiple-shooting sparsity."""
         els = self.elements(z)
-        nd = self.dyn.size
         parts = {"eq": ([], [], []), "ineq": ([], [], [])}
         for e in els:
             for kind, rows, block in (("eq", e.eq_rows, e.jac_eq), ("ineq", e.ineq_rows, e.jac_ineq)):
@@ -684,11 +605,11 @@ class CVPTranscription:
                     parts[kind][0].append(r.ravel())
                     parts[kind][1].append(c.ravel())
                     parts[kind][2].append(block.ravel())
-        if self.m_cont:         # d(continuity_j)/d(S_{j+1}) = I (scaled)
-            k = np.arange(self.m_cont)
-            parts["eq"][0].append(k)
-            parts["eq"][1].append(self.n_u_vars + (k // nd) * nd + k % nd)
-            parts["eq"][2].append(np.ones(k.size))
+        lay = self.layout
+        if lay.m_continuity:         # d(continuity_j)/d(S_{j+1}) = I (scaled)
+            parts["eq"][0].append(lay.continuity_rows.ravel())
+            parts["eq"][1].append(lay.scol[1:].ravel())
+            parts["eq"][2].append(np.ones(lay.m_continuity))
         out = []
         for kind, m in (("eq", self.m_eq), ("ineq", self.m_ineq)):
             r, c, v = parts[kind]
@@ -722,3 +643,115 @@ class CVPTranscription:
         return lambda t: np.stack(
             [interpolate(nodes, U[:, c], t, kind, eps) for c in range(U.shape[1])], axis=-1
         )
+
+
+class JacobianAssembly:
+    """The Jacobian of one point under assembly, interval by interval: ``g``, ``Je``, ``Ji``
+    (the whole NLP's) and, per interval, its :class:`Element` share.  ``base``: the
+    transcription's evaluation at the point, ``h``: the forward-difference steps."""
+
+    def __init__(self, tr: CVPTranscription, base: dict, h: np.ndarray):
+        self.tr, self.base, self.h = tr, base, h
+        self.lay = tr.layout
+        self.g = np.zeros(tr.n_var)
+        self.Je = np.zeros((tr.m_eq, tr.n_var))
+        self.Ji = np.zeros((tr.m_ineq, tr.n_var))
+
+    def continuity_identity(self) -> None:
+        """The analytic part: d(continuity_j)/d(S_{j+1}) = I (scaled)."""
+        for j in range(self.tr.M - 1):
+            self.Je[self.lay.continuity_rows[j], self.lay.scol[j + 1]] = 1.0
+
+    def interval(self, j: int, iv, vs, flights, x0s, piece) -> Element:
+        """Every row interval j's variables ``vs`` move, from their perturbed ``flights`` (X, u);
+        ``x0s`` their initial states (the first interval's perturbed ones)."""
+        tr, base = self.tr, self.base
+        X, u = flights
+        hv = self.h[vs]
+        g_before = self.g[vs].copy()
+        el = {"eq": [], "ineq": []}
+        if j > 0:
+            x0s = np.repeat(base["x_0"][None], vs.size, 0)
+        if j < tr.M - 1:
+            self.continuity(j, vs, X, hv, el)
+        clip = self.ends(j, iv, vs, X, u, hv, x0s, el)
+        self.samples(j, iv, vs, X, u, hv, clip, el)
+        if j == base["j_s"] and base["stopped"]:
+            self.later_samples(j, vs, hv, clip, el)
+        if j == tr.M - 1 and tr.ocp.stop is not None:
+            self.stop_row(vs, X, hv, el)
+        return _element(np.asarray(vs), self.g[vs] - g_before, el, piece)
+
+    def continuity(self, j, vs, X, hv, el) -> None:
+        """Continuity row j: the interval's end state against the next shooting state."""
+        tr, dyn = self.tr, self.tr.dyn
+        dend = (X[:, -1][:, dyn] - self.base["X"][j][0, -1, dyn]) / tr.ocp.x_scale[dyn]
+        rows = self.lay.continuity_rows[j]
+        self.Je[np.ix_(rows, vs)] -= (dend / hv[:, None]).T
+        el["eq"].append((rows, -(dend / hv[:, None]).T))
+
+    def terminal(self, vs, hv, x0s, xfs, tfs, el) -> None:
+        """Objective and boundary rows of perturbed ends: gradient, Jacobian, element."""
+        d = (self.tr.terminal(x0s, xfs, tfs) - self.base["terminal"][None]) / hv[:, None]
+        self.g[vs] += d[:, 0]
+        nbe = self.tr.bnd.m_eq
+        for J, rows, block, kind in ((self.Je, self.lay.boundary_eq_rows, d[:, 1:1 + nbe].T, "eq"),
+                                     (self.Ji, self.lay.boundary_ineq_rows, d[:, 1 + nbe:].T, "ineq")):
+            if rows.size:
+                J[np.ix_(rows, vs)] += block
+                el[kind].append((rows, block))
+
+    def ends(self, j, iv, vs, X, u, hv, x0s, el):
+        """The objective and the boundary rows as far as interval j moves them; returns the
+        clip of its samples (the perturbed stop in the stop's interval)."""
+        tr, base = self.tr, self.base
+        offset = base["offsets"][j][None]
+        if j == base["j_s"]:
+            if base["stopped"]:
+                _, t_s, xf, uf = tr.stop_crossing(iv, X, u)
+            else:           # no stop: the final state of the last interval
+                t_s, xf, uf = np.full(vs.size, tr.ocp.t_max), X[:, -1], None
+            xf_full = xf.copy()
+            if tr.quad.size:
+                xf_full[:, tr.quad] += offset
+            self.terminal(vs, hv, x0s, xf_full, t_s, el)
+            return (t_s, xf_full, uf) if base["stopped"] else None
+        # the ends see interval j < j_s through the quadrature states, and interval 0 through
+        # the free initial states
+        quad_seen = j < base["j_s"] and tr.quad.size
+        if quad_seen or (j == 0 and tr.free0.size):
+            xfp = np.repeat(base["x_f"][None], vs.size, 0)
+            if quad_seen:
+                xfp[:, tr.quad] += X[:, -1][:, tr.quad] - base["quad_inc"][j][None]
+            self.terminal(vs, hv, x0s, xfp, np.full(vs.size, base["t_s"]), el)
+        return (np.full(vs.size, base["t_s"]), np.repeat(base["x_f"][None], vs.size, 0),
+                np.repeat(base["u_f"][None], vs.size, 0))
+
+    def samples(self, j, iv, vs, X, u, hv, clip, el) -> None:
+        """Interval j's own path rows.  ``+=``: a row of an interval after the stop also depends,
+        through the stopping state, on the variables of the stop's interval."""
+        base, rows = self.base, self.lay.interval_path_rows(j)
+        vals = self.tr.sample_values(iv, X, u, clip, np.repeat(base["offsets"][j][None], vs.size, 0))
+        own = ((vals - base["cin"][rows][None]) / hv[:, None]).T
+        self.Ji[rows, vs] += own
+        el["ineq"].append((np.arange(rows.start, rows.stop), own))
+
+    def later_samples(self, j, vs, hv, clip, el) -> None:
+        """The clipped rows of the intervals after the stop follow the stopping state of the
+        stop's interval j."""
+        tr, base = self.tr, self.base
+        for jj in range(j + 1, tr.M):
+            rows = self.lay.interval_path_rows(jj)
+            vals = tr.sample_values(tr.intervals[jj], np.repeat(base["X"][jj], vs.size, 0),
+                                    np.repeat(base["u"][jj], vs.size, 0), clip,
+                                    np.repeat(base["offsets"][jj][None], vs.size, 0))
+            later = ((vals - base["cin"][rows][None]) / hv[:, None]).T
+            self.Ji[rows, vs] += later
+            el["ineq"].append((np.arange(rows.start, rows.stop), later))
+
+    def stop_row(self, vs, X, hv, el) -> None:
+        """The row asking for the stop within the horizon (the last interval's end)."""
+        ocp, r = self.tr.ocp, self.lay.stop_row
+        dv = -ocp.stop(X[:, -1]) / ocp.stop_scale
+        self.Ji[r, vs] += (dv - self.base["cin"][r]) / hv
+        el["ineq"].append((np.array([r]), ((dv - self.base["cin"][r]) / hv)[None]))

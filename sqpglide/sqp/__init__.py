@@ -1,4 +1,5 @@
 """Hand-written SQP (Appendix A.1): :func:`minimize`, a drop-in for scipy's SLSQP."""
-from .solver import DEFAULTS, STATUS, minimize
+from .options import DEFAULTS, OPTIONS
+from .solver import STATUS, minimize
 
-__all__ = ["minimize", "DEFAULTS", "STATUS"]
+__all__ = ["minimize", "DEFAULTS", "OPTIONS", "STATUS"]

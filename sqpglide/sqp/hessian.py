@@ -29,22 +29,31 @@
   1974), so a CVP Hessian costs about a dozen Jacobians rather than one per variable; its
   eigenvalues are clipped at a floor before it enters the QP.
 
-Each approximation has ``matrix()`` (positive semidefinite: the clipped eigenvalues where an
-update is indefinite), ``raw()`` (the approximation itself, which the SQP convexifies along
-the active constraints when it can, :func:`sqpglide.sqp.solver.minimize`), ``update(s, y) -> theta`` (the
-smallest damping factor of the update, 1 = undamped), ``reset()`` and ``name``; the
-partitioned one is updated by ``update_elements(s, old, new, y_eq, z_in)`` instead, the
-finite-difference one recomputed by ``compute(x, elements, y_eq, z_in)``.
+Every approximation implements one protocol, :class:`HessianApproximation`: ``matrix()``
+(positive semidefinite: the clipped eigenvalues where an update is indefinite), ``raw()`` (the
+approximation itself, which the SQP convexifies along the active constraints when it can),
+``begin(point)`` at the start point, ``update(step) -> theta`` after every accepted step (the
+smallest damping factor of the update, 1 = undamped), ``reseed()`` where the SQP crawls,
+``reset()`` after a failed line search, and the attributes ``name``, ``indefinite`` (``raw()``
+may be indefinite), ``learns`` (it accumulates curvature that another solve can continue from
+with ``hessian_init``) and ``uses_elements`` (it needs the NLP's elements at every point).
+:func:`make_hessian` builds each one whole from the SQP's options; a kind that cannot honour an
+option raises a ``ValueError`` naming it.
 """
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Callable, Protocol
 
 import numpy as np
 
 from .bfgs import damped_bfgs, initial_scaling
 
-HESSIANS = ("bfgs", "block-bfgs", "block-sr1", "partitioned-bfgs", "partitioned-sr1", "fd")
+#: every kind of approximation, with the structure of the NLP it needs (the ``blocks`` or
+#: ``elements`` option of :func:`sqpglide.minimize`)
+HESSIAN_NEEDS = {"bfgs": (), "block-bfgs": ("blocks",), "block-sr1": ("blocks",),
+                 "partitioned-bfgs": ("elements",), "partitioned-sr1": ("elements",), "fd": ("elements",)}
+HESSIANS = tuple(HESSIAN_NEEDS)
 #: eigenvalue floor of a convexified SR1 block, relative to the block's largest eigenvalue
 SR1_FLOOR = 1e-4
 #: SR1 skip rule: update only when |s'(y - Bs)| >= SR1_SKIP ||s|| ||y - Bs||
@@ -54,7 +63,63 @@ SR1_SKIP = 1e-8
 SR1_MIN_STEP = 1e-7
 
 
-class DenseBFGS:
+@dataclass
+class CurvaturePoint:
+    """A point of the SQP as an approximation sees it: x, the NLP's elements there (None when
+    the approximation uses none) and the QP multipliers (y_eq of the equalities, z_in >= 0 of
+    the inequalities, in the solver's internal signs: grad L = g + J_E'y - J_I'z)."""
+    x: np.ndarray
+    elements: list | None = None
+    y_eq: np.ndarray | None = None
+    z_in: np.ndarray | None = None
+
+
+@dataclass
+class CurvatureStep:
+    """An accepted step x -> x+: ``s`` = x+ - x, ``y`` = grad L(x+) - grad L(x) at the same
+    multipliers, ``old`` and ``new`` the two points (their elements for partitioned updates)."""
+    s: np.ndarray
+    y: np.ndarray
+    old: CurvaturePoint | None = None
+    new: CurvaturePoint | None = None
+
+
+class HessianApproximation(Protocol):
+    """What the SQP asks of an approximation of the Hessian of the Lagrangian (module docstring)."""
+    name: str
+    indefinite: bool
+    learns: bool
+    uses_elements: bool
+    elements: Callable | None       # x -> list of Element, for those that use elements
+
+    def matrix(self) -> np.ndarray: ...
+
+    def raw(self) -> np.ndarray: ...
+
+    def begin(self, point: CurvaturePoint) -> None: ...
+
+    def update(self, step: CurvatureStep) -> float: ...
+
+    def reseed(self) -> None: ...
+
+    def reset(self) -> None: ...
+
+
+class _Learning:
+    """The defaults of approximations that learn from steps: nothing to do at the start point,
+    no finite-difference seed to take again."""
+    learns = True
+    uses_elements = False
+    elements = None
+
+    def begin(self, point: CurvaturePoint) -> None:
+        return None
+
+    def reseed(self) -> None:
+        raise ValueError(f"options: hessian_reseed is not available for hessian '{self.name}'")
+
+
+class DenseBFGS(_Learning):
     """Powell-damped BFGS over all variables, scaled by y'y/s'y before the first update."""
     name = "bfgs"
     indefinite = False
@@ -70,7 +135,8 @@ class DenseBFGS:
     def raw(self) -> np.ndarray:
         return self.matrix()
 
-    def update(self, s, y) -> float:
+    def update(self, step: CurvatureStep) -> float:
+        s, y = step.s, step.y
         if not self.scaled:
             self.B = np.eye(self.n) * initial_scaling(s, y)
             self.scaled = True
@@ -119,7 +185,7 @@ def check_blocks(blocks, n: int) -> list[np.ndarray]:
     return out
 
 
-class BlockBFGS:
+class BlockBFGS(_Learning):
     """Block-diagonal quasi-Newton matrix over disjoint ``blocks`` (damped BFGS or SR1 per block)."""
 
     def __init__(self, n: int, blocks, damping: float = 0.2, update: str = "bfgs"):
@@ -149,7 +215,8 @@ class BlockBFGS:
     def _convex(H):
         return convexified(H)
 
-    def update(self, s, y) -> float:
+    def update(self, step: CurvatureStep) -> float:
+        s, y = step.s, step.y
         theta_min = 1.0
         for i, b in enumerate(self.blocks):
             sb, yb = s[b], y[b]
@@ -209,10 +276,17 @@ def convexified(H, floor_rel: float = SR1_FLOOR):
     return (V * np.maximum(np.abs(w), floor)) @ V.T
 
 
-class PartitionedQN:
-    """Partitioned quasi-Newton matrix over overlapping elements (module docstring)."""
+class PartitionedQN(_Learning):
+    """Partitioned quasi-Newton matrix over overlapping elements (module docstring).
 
-    def __init__(self, n: int, damping: float = 0.2, update: str = "sr1"):
+    ``seeder`` (a :class:`FiniteDifferenceHessian` over the same elements; the ``hessian_seed``
+    option): the element matrices are set to finite-difference element Hessians at the first
+    accepted point instead of the first update (``seed_first``), and again after
+    :meth:`reseed`."""
+    uses_elements = True
+
+    def __init__(self, n: int, damping: float = 0.2, update: str = "sr1", seeder=None,
+                 seed_first: bool = True, elements: Callable | None = None):
         if update not in ("bfgs", "sr1"):
             raise ValueError(f"update: 'bfgs' or 'sr1', got {update!r}")
         self.n, self.damping, self.kind = n, damping, update
@@ -221,6 +295,9 @@ class PartitionedQN:
         self.variables: list[np.ndarray] | None = None
         self.H: list[np.ndarray] = []
         self.scaled: list[bool] = []
+        self.seeder = seeder
+        self.seed_pending = seeder is not None and seed_first
+        self.elements = elements
 
     def _layout(self, elements):
         """Fix the element variables at the first update (they must stay the same)."""
@@ -255,15 +332,28 @@ class PartitionedQN:
         B[~covered, ~covered] = 1.0          # variables no element depends on: linear
         return B
 
-    def update(self, s, y) -> float:
-        raise TypeError("partitioned quasi-Newton: use update_elements (it needs the elements)")
-
     def seed(self, elements, H) -> None:
         """Set the element matrices (e.g. finite-difference Hessians) in place of the updates so far."""
         self._layout(elements)
         # BFGS needs positive definite elements to stay so; SR1 elements are clipped in matrix()
         self.H = [convexified(h) if self.kind == "bfgs" else np.array(h, dtype=float) for h in H]
         self.scaled = [True] * len(self.H)
+
+    def reseed(self) -> None:
+        """Take the finite-difference element Hessians again at the next accepted point."""
+        if self.seeder is None:
+            raise ValueError("options: hessian_reseed needs hessian_seed 'fd'")
+        self.seed_pending = True
+
+    def update(self, step: CurvatureStep) -> float:
+        """The seed when one is pending, else every element updated with its own step and
+        Lagrangian gradient difference (:meth:`update_elements`)."""
+        new = step.new
+        if self.seed_pending:
+            self.seed(new.elements, self.seeder.element_hessians(new.x, new.elements, new.y_eq, new.z_in))
+            self.seed_pending = False
+            return 1.0
+        return self.update_elements(step.s, step.old.elements, new.elements, new.y_eq, new.z_in)
 
     def update_elements(self, s, old, new, y_eq, z_in) -> float:
         """Update every element with its own step and Lagrangian gradient difference."""
@@ -282,12 +372,11 @@ class PartitionedQN:
         return theta_min
 
     def start_from(self, B0):
-        """Continue from another partitioned approximation's elements; a matrix (a sum does not
-        split back into elements) leaves the identity start."""
-        if isinstance(B0, PartitionedQN):
-            self.variables = None if B0.variables is None else [v.copy() for v in B0.variables]
-            self.H = [H.copy() for H in B0.H]
-            self.scaled = list(B0.scaled)
+        """Continue from another partitioned approximation's elements (the only start a sum of
+        element matrices can take: a matrix does not split back into elements)."""
+        self.variables = None if B0.variables is None else [v.copy() for v in B0.variables]
+        self.H = [H.copy() for H in B0.H]
+        self.scaled = list(B0.scaled)
 
     def reset(self):
         if self.variables is not None:
@@ -321,9 +410,15 @@ def colouring(variables, n: int) -> list[np.ndarray]:
 
 
 class FiniteDifferenceHessian:
-    """The Hessian of the Lagrangian by coloured forward differences of element gradients."""
+    """The Hessian of the Lagrangian by coloured forward differences of element gradients.
+
+    ``elements``: x -> list of :class:`Element` (for the SQP, the NLP's elements, or the whole
+    NLP as one element).  It learns nothing from steps (each point's Hessian is computed
+    afresh), so it takes no ``hessian_init`` and no seed."""
     name = "fd"
     indefinite = True
+    learns = False
+    uses_elements = True
 
     def __init__(self, n: int, elements, lb=None, ub=None, step: float = FD_HESSIAN_STEP):
         self.n, self.elements, self.step = n, elements, step
@@ -337,8 +432,18 @@ class FiniteDifferenceHessian:
     def matrix(self) -> np.ndarray:
         return self.B
 
-    def update(self, s, y) -> float:
-        raise TypeError("finite-difference Hessian: use update_elements")
+    def begin(self, point: CurvaturePoint) -> None:
+        """The Hessian at the start point, with zero multipliers."""
+        self.compute(point.x, point.elements, point.y_eq, point.z_in)
+
+    def update(self, step: CurvatureStep) -> float:
+        """The Hessian at the new point (nothing is learned from the step itself)."""
+        new = step.new
+        self.compute(new.x, new.elements, new.y_eq, new.z_in)
+        return 1.0
+
+    def reseed(self) -> None:
+        raise ValueError("options: hessian_reseed is not available for hessian 'fd'")
 
     def element_hessians(self, x, base, y_eq, z_in) -> list[np.ndarray]:
         """The elements' Lagrangian Hessians at x (symmetrized), from ``base`` (the elements at
@@ -389,39 +494,66 @@ class FiniteDifferenceHessian:
         tr = np.trace(self.B)
         self.B = self.B_raw = np.eye(self.n) * (tr / self.n if np.isfinite(tr) and tr > 0 else 1.0)
 
-    def start_from(self, B0):
-        pass
 
-
-def make_hessian(kind: str, n: int, blocks=None, damping: float = 0.2, init=None):
-    """The approximation named ``kind`` (see ``HESSIANS``); block kinds need ``blocks``.
-
-    ``init``: an (n, n) matrix to start from (e.g. the ``hess`` of an earlier result; block
-    kinds take its diagonal blocks), or an earlier result's ``quasi_newton`` (a partitioned
-    approximation continues from its elements; other kinds take its matrix).
-    """
-    if kind == "bfgs":
-        h = DenseBFGS(n, damping)
-    elif kind in ("block-bfgs", "block-sr1"):
-        if blocks is None:
-            raise ValueError(f"options: hessian '{kind}' needs 'blocks' (a partition of the variables)")
-        h = BlockBFGS(n, blocks, damping, update=kind.split("-")[1])
-    elif kind in ("partitioned-bfgs", "partitioned-sr1"):
-        h = PartitionedQN(n, damping, update=kind.split("-")[1])
-    elif kind == "fd":
-        return FiniteDifferenceHessian(n, None)
-    else:
-        raise ValueError(f"options: unknown hessian {kind!r} (choose from {', '.join(HESSIANS)})")
-    if hasattr(init, "matrix"):        # an earlier approximation: its state, or its matrix
-        if isinstance(init, PartitionedQN) and isinstance(h, PartitionedQN):
-            h.start_from(init)
-            return h
+def _start_matrix(init, n: int) -> np.ndarray:
+    """``hessian_init`` as a finite (n, n) matrix (an earlier approximation gives its matrix)."""
+    if isinstance(init, (DenseBFGS, BlockBFGS, PartitionedQN, FiniteDifferenceHessian)):
         init = init.matrix()
+    init = np.asarray(init, dtype=float)
+    if init.shape != (n, n) or not np.all(np.isfinite(init)):
+        raise ValueError(f"options: hessian_init must be a finite ({n}, {n}) matrix, got shape {init.shape}")
+    return init
+
+
+def _partitioned(kind: str, n: int, damping: float, init, seeder, elements):
+    """A partitioned approximation, continued from an earlier one's elements (``init``)."""
+    if init is not None and not isinstance(init, PartitionedQN):
+        raise ValueError(f"options: hessian '{kind}' continues only from an earlier partitioned "
+                         "approximation (a result's quasi_newton), not from a matrix, as hessian_init")
+    h = PartitionedQN(n, damping, update=kind.split("-")[1], seeder=seeder,
+                      seed_first=init is None or init.variables is None, elements=elements)
     if init is not None:
-        init = np.asarray(init, dtype=float)
-        if init.shape != (n, n) or not np.all(np.isfinite(init)):
-            raise ValueError(
-                f"options: hessian_init must be a finite ({n}, {n}) matrix, got shape {init.shape}"
-            )
         h.start_from(init)
+    return h
+
+
+def make_hessian(kind: str, n: int, *, blocks=None, damping: float = 0.2, init=None,
+                 elements: Callable | None = None, lb=None, ub=None, seed: str | None = None,
+                 whole: Callable | None = None):
+    """The approximation named ``kind`` (see ``HESSIANS``), built whole.
+
+    ``blocks``: the partition of a block kind (required there, refused elsewhere);
+    ``elements``: x -> list of :class:`Element` (required by the partitioned kinds; the ``fd``
+    kind takes ``whole``, the NLP as one element, when no elements are given); ``lb, ub``: the
+    variable bounds the finite differences stay inside; ``seed``: ``"fd"`` seeds a partitioned
+    approximation with finite-difference element Hessians.  ``init``: an (n, n) matrix to start
+    from (e.g. the ``hess`` of an earlier result; block kinds take its diagonal blocks), or an
+    earlier result's ``quasi_newton`` (a partitioned approximation continues from its elements;
+    the dense and block kinds take its matrix).  An option the kind cannot honour raises a
+    ``ValueError`` naming it.
+    """
+    if kind not in HESSIANS:
+        raise ValueError(f"options: unknown hessian {kind!r} (choose from {', '.join(HESSIANS)})")
+    block_kind, partitioned = kind.startswith("block-"), kind.startswith("partitioned-")
+    if block_kind and blocks is None:
+        raise ValueError(f"options: hessian '{kind}' needs 'blocks' (a partition of the variables)")
+    if blocks is not None and not block_kind:
+        raise ValueError(f"options: blocks are for the block hessians, not for hessian '{kind}'")
+    if kind == "fd" and elements is None:
+        elements = whole
+    if "elements" in HESSIAN_NEEDS[kind] and not callable(elements):
+        raise ValueError(f"options: hessian '{kind}' needs 'elements' (x -> list of Element)")
+    if seed is not None and (seed != "fd" or not partitioned):
+        raise ValueError("options: hessian_seed 'fd' is for the partitioned hessians")
+    if kind == "fd":
+        if init is not None:
+            raise ValueError("options: hessian 'fd' computes its matrix at every point and takes no "
+                             "hessian_init")
+        return FiniteDifferenceHessian(n, elements, lb, ub)
+    if partitioned:
+        seeder = FiniteDifferenceHessian(n, elements, lb, ub) if seed == "fd" else None
+        return _partitioned(kind, n, damping, init, seeder, elements)
+    h = DenseBFGS(n, damping) if kind == "bfgs" else BlockBFGS(n, blocks, damping, update=kind.split("-")[1])
+    if init is not None:
+        h.start_from(_start_matrix(init, n))
     return h
