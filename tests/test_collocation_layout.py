@@ -6,7 +6,7 @@ from sqpglide.collocation import LGTranscription
 from sqpglide.collocation.derivatives import check_hessian_blocks, check_weights, sparse_jacobian
 import sqpglide.collocation.scp_sparse as scp_module
 from sqpglide.collocation.mesh import hessian_start, transfer, transfer_multipliers, warm_start
-from sqpglide.collocation.scp_sparse import _block_matrix, scp_sparse
+from sqpglide.collocation.scp_sparse import block_matrix, scp_sparse
 from sqpglide.qp.backends import spec
 from sqpglide.problems import cstr_ocp
 from sqpglide.sugv.range_problem import range_ocp
@@ -62,7 +62,7 @@ def test_check_row_curvature_is_the_hessian_of_the_check_rows():
     extra = check_hessian_blocks(tr, z, check_weights(tr, lam))
     assert len(extra) == 3                                       # one block per checked interval
     nb = tr.ocp.n_x + tr.ocp.n_u + 1
-    H = _block_matrix(tr, np.zeros((lay.n_points, nb, nb)), 0.0, extra).toarray()
+    H = block_matrix(tr, np.zeros((lay.n_points, nb, nb)), 0.0, extra).toarray()
 
     def grad(zz):
         g, Je, Ji, _ = sparse_jacobian(tr, zz, h=1e-8)

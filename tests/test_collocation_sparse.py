@@ -5,7 +5,7 @@ import pytest
 import sqpglide as sg
 from sqpglide.collocation import LGTranscription
 from sqpglide.collocation.derivatives import hessian_blocks, point_layout, point_weights, sparse_jacobian
-from sqpglide.collocation.scp_sparse import STOP_TESTS, _block_matrix, _convexified, scp_sparse, stop_reason
+from sqpglide.collocation.scp_sparse import STOP_TESTS, block_matrix, convexified, scp_sparse, stop_reason
 from sqpglide.problems import cstr_ocp
 from sqpglide.sugv.range_problem import range_ocp
 
@@ -49,7 +49,7 @@ def test_block_hessian_is_the_lagrangian_hessian_on_the_point_blocks(make, t_gue
         return g + Je.T @ nu - Ji.T @ lam
     _, _, _, info = sparse_jacobian(tr, z)
     mu, eta = point_weights(tr, nu, lam, info["gphi"], info["gstop"])
-    H = _block_matrix(tr, hessian_blocks(tr, z, mu, eta), 0.0).toarray()
+    H = block_matrix(tr, hessian_blocks(tr, z, mu, eta), 0.0).toarray()
     Hfd = np.empty_like(H)
     for j in range(tr.n_var):
         zp, zm = z.copy(), z.copy()
@@ -397,7 +397,7 @@ def test_a_backed_off_interval_holds_its_bound_by_the_margin():
 def test_a_rejected_step_shrinks_the_trust_radius_to_where_the_ratio_would_reach_the_target():
     """A model that predicts a decrease a r at radius r where the merit decreases a r - b r^2 has
     the ratio 1 - (b / a) r; one rejection lands on the radius where it is the target ratio."""
-    from sqpglide.collocation.scp_sparse import RADIUS_SHRINK, RADIUS_TARGET_RATIO, rejected_radius
+    from sqpglide.collocation.scp_core import RADIUS_SHRINK, RADIUS_TARGET_RATIO, rejected_radius
 
     def ratio(r, a, b):
         return (a * r - b * r * r) / (a * r)
@@ -419,19 +419,19 @@ def test_a_subproblem_without_the_rows_its_trust_box_cannot_reach_has_the_full_o
     reached within the box.  Plain: a feasible linearization with one row active; elastic: the
     late rows violated beyond the box's reach, their slacks active."""
     import scipy.sparse as sps
-    from sqpglide.collocation.scp_sparse import _subproblem_solver
+    from sqpglide.collocation.scp_sparse import subproblem_solver
     from sqpglide.qp import QPProblem, check, rows_redundant_in_box, solve_qp
     tr = LGTranscription(_lq_riding_a_bound(), np.linspace(0, 1, 5), 4)
     z = tr.initial_guess(u_const=[u])
     e = tr.evaluate(z)
     g, Je, Ji, _ = sparse_jacobian(tr, z)
     nb = tr.ocp.n_x + tr.ocp.n_u
-    H = _block_matrix(tr, np.zeros((sum(tr.degrees), nb, nb)), 1.0)
+    H = block_matrix(tr, np.zeros((sum(tr.degrees), nb, nb)), 1.0)
     lo, hi = np.full(tr.n_var, -radius), np.full(tr.n_var, radius)
     rho = 10.0
     left_out = rows_redundant_in_box(-Ji, e["cin"], lo, hi)
     assert 0 < left_out.sum() < left_out.size
-    sol = _subproblem_solver(H, g, Je, Ji, lo, hi, rho, "clarabel", None)(e["ceq"], e["cin"], plain)
+    sol = subproblem_solver(H, g, Je, Ji, lo, hi, rho, "clarabel", None)(e["ceq"], e["cin"], plain)
     me, mi, n = Je.shape[0], Ji.shape[0], tr.n_var
     ns = 2 * me + mi
     if plain:
@@ -454,7 +454,7 @@ def test_a_subproblem_without_the_rows_its_trust_box_cannot_reach_has_the_full_o
         assert check(full, sol)[0]                       # the expanded answer passes the full QP's check
 
 
-def test_check_blocks_of_mixed_sizes_are_convexified_in_order_with_their_columns():
+def test_check_blocks_of_mixed_sizes_areconvexified_in_order_with_their_columns():
     rng = np.random.default_rng(5)
 
     def sym(n):
@@ -463,7 +463,7 @@ def test_check_blocks_of_mixed_sizes_are_convexified_in_order_with_their_columns
     points = np.stack([sym(4) for _ in range(3)])
     extra = [(np.arange(n) + 10 * i, sym(n)) for i, n in enumerate((5, 3, 5, 7, 3))]
     floor = 1e-3
-    blocks, out = _convexified((points, extra), floor)
+    blocks, out = convexified((points, extra), floor)
     assert len(out) == len(extra)
     for (c, B), (c2, C) in zip(extra, out):
         assert np.array_equal(c, c2)

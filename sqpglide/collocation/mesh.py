@@ -20,6 +20,7 @@ import math
 import numpy as np
 
 from .legendre_gauss import lagrange_diff_matrix, lagrange_interp_matrix
+from .scp_core import documented, internal
 from .transcription import LGTranscription
 
 
@@ -210,8 +211,7 @@ def transfer_multipliers(old: LGTranscription, z_old, mult: dict, new: LGTranscr
     per interval; the path multipliers through their density eta_i / (w_i dt_i / 2).
     """
     from .derivatives import boundary_weight, point_weights, sparse_jacobian
-    from .scp_sparse import _documented, _internal
-    nu, lam = _internal(mult)
+    nu, lam = internal(mult)
     lo, ln = old.layout, new.layout
     if same_points(old, new):
         lam_new = np.zeros(ln.m_ineq)
@@ -223,7 +223,7 @@ def transfer_multipliers(old: LGTranscription, z_old, mult: dict, new: LGTranscr
             rows_new = ln.interval_check_rows(k)
             if rows_new.size:
                 lam_new[rows_new] = lam[lo.interval_check_rows(k)]
-        return _documented(nu, lam_new)
+        return documented(nu, lam_new)
     ocp = old.ocp
     xs = ocp.x_scale
     _, _, _, info = sparse_jacobian(old, z_old)
@@ -262,7 +262,7 @@ def transfer_multipliers(old: LGTranscription, z_old, mult: dict, new: LGTranscr
         scale = np.array([pc.scale for pc in ocp.path])
         for r, (q, sign) in enumerate(zip(ln.path_q, ln.path_sign)):
             lam_new[ln.path_rows[:, r]] = np.maximum(-sign * eta_n[:, q], 0.0) * scale[q]
-    return _documented(nu_new, lam_new)
+    return documented(nu_new, lam_new)
 
 
 def hessian_start(old: LGTranscription, res, new: LGTranscription, z_new) -> dict:

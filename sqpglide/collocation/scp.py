@@ -24,8 +24,16 @@ import cvxpy as cp
 import numpy as np
 from scipy.optimize import OptimizeResult
 
+from ..errors import SCP_MESSAGES, Status
 from ..sqp.bfgs import damped_bfgs, initial_scaling
-from .scp_sparse import iteration_row
+from .scp_core import (ACCEPT_RATIO, PENALTY_REACHED, TrustRegion, bound_arrays, iteration_row, merit,
+                       violation)
+
+#: the trust radius doubles after an accepted step above this model ratio that reached GROW_AT of
+#: the radius, and halves after an accepted step below SHRINK_RATIO or a rejected one
+GROW_RATIO = 0.75
+GROW_AT = 0.9
+SHRINK_RATIO = 0.25
 
 
 def _factor(B: np.ndarray) -> np.ndarray:
@@ -38,8 +46,61 @@ def _factor(B: np.ndarray) -> np.ndarray:
         return (V * np.sqrt(w)).T
 
 
-def _merit(e, rho):
-    return e["f"] + rho * (np.sum(np.abs(e["ceq"])) + np.sum(np.maximum(-e["cin"], 0.0)))
+class _Subproblem:
+    """The convex subproblem, built once with ``cvxpy.Parameter``s (module docstring)."""
+
+    def __init__(self, n: int, me: int, mi: int, lb, ub, prox: float):
+        self.me, self.mi = me, mi
+        self.dz = dz = cp.Variable(n)
+        P = self.P = {"g": cp.Parameter(n), "z": cp.Parameter(n), "delta": cp.Parameter(nonneg=True),
+                      "L": cp.Parameter((n, n)), "rho": cp.Parameter(nonneg=True)}
+        obj = P["g"] @ dz + 0.5 * cp.sum_squares(P["L"] @ dz) + 0.5 * prox * cp.sum_squares(dz)
+        cons = [cp.norm(dz, "inf") <= P["delta"]]
+        fin_lo, fin_hi = np.isfinite(lb), np.isfinite(ub)
+        if fin_lo.any():
+            cons.append(P["z"][fin_lo] + dz[fin_lo] >= lb[fin_lo])
+        if fin_hi.any():
+            cons.append(P["z"][fin_hi] + dz[fin_hi] <= ub[fin_hi])
+        if me:
+            P["Je"], P["ce"] = cp.Parameter((me, n)), cp.Parameter(me)
+            ve = cp.Variable(me)
+            self.con_eq = P["ce"] + P["Je"] @ dz == ve
+            cons.append(self.con_eq)
+            obj = obj + P["rho"] * cp.norm1(ve)
+        if mi:
+            P["Ji"], P["ci"] = cp.Parameter((mi, n)), cp.Parameter(mi)
+            vi = cp.Variable(mi, nonneg=True)
+            self.con_in = P["ci"] + P["Ji"] @ dz + vi >= 0
+            cons.append(self.con_in)
+            obj = obj + P["rho"] * cp.sum(vi)
+        self.prob = cp.Problem(cp.Minimize(obj), cons)
+
+    def solve(self, z, e, g, Je, Ji, B, delta, rho, solver):
+        """(step or None, nu, lam, seconds) for the linearization at z."""
+        P = self.P
+        P["g"].value, P["z"].value, P["delta"].value = g, z, delta
+        P["L"].value = _factor(B)
+        P["rho"].value = rho
+        if self.me:
+            P["Je"].value, P["ce"].value = Je, e["ceq"]
+        if self.mi:
+            P["Ji"].value, P["ci"].value = Ji, e["cin"]
+        t0 = time.perf_counter()
+        self.prob.solve(solver=solver)
+        seconds = time.perf_counter() - t0
+        if self.dz.value is None:
+            return None, None, None, seconds
+        nu = np.asarray(self.con_eq.dual_value) if self.me else np.zeros(0)
+        lam = np.asarray(self.con_in.dual_value) if self.mi else np.zeros(0)
+        return np.asarray(self.dz.value), nu, lam, seconds
+
+
+def _bfgs_update(B, scaled, s_, y_):
+    """The damped BFGS update of B, scaled by y'y/s'y before the first one."""
+    if not scaled:
+        B = np.eye(s_.size) * initial_scaling(s_, y_)
+    B, _ = damped_bfgs(B, s_, y_)
+    return B, True
 
 
 def scp(
@@ -57,110 +118,59 @@ def scp(
 ) -> OptimizeResult:
     """Minimize the NLP of ``transcription`` (``evaluate``, ``jacobian``, ``bounds``) from z0."""
     tr = transcription
-    z = np.asarray(z0, dtype=float).copy()
-    n = z.size
+    lb, ub = bound_arrays(tr)
+    z = np.clip(np.asarray(z0, dtype=float).copy(), lb, ub)
     e = tr.evaluate(z)
-    me, mi = e["ceq"].size, e["cin"].size
-    bnds = tr.bounds()
-    lb = np.array([-np.inf if b[0] is None else b[0] for b in bnds])
-    ub = np.array([np.inf if b[1] is None else b[1] for b in bnds])
-    z = np.clip(z, lb, ub)
-
-    dz = cp.Variable(n)
-    P = {
-        "g": cp.Parameter(n),
-        "z": cp.Parameter(n),
-        "delta": cp.Parameter(nonneg=True),
-        "L": cp.Parameter((n, n)),
-        "rho": cp.Parameter(nonneg=True),
-    }
-    obj = P["g"] @ dz + 0.5 * cp.sum_squares(P["L"] @ dz) + 0.5 * prox * cp.sum_squares(dz)
-    cons = [cp.norm(dz, "inf") <= P["delta"]]
-    fin_lo, fin_hi = np.isfinite(lb), np.isfinite(ub)
-    if fin_lo.any():
-        cons.append(P["z"][fin_lo] + dz[fin_lo] >= lb[fin_lo])
-    if fin_hi.any():
-        cons.append(P["z"][fin_hi] + dz[fin_hi] <= ub[fin_hi])
-    if me:
-        P["Je"], P["ce"] = cp.Parameter((me, n)), cp.Parameter(me)
-        ve = cp.Variable(me)
-        con_eq = P["ce"] + P["Je"] @ dz == ve
-        cons.append(con_eq)
-        obj = obj + P["rho"] * cp.norm1(ve)
-    if mi:
-        P["Ji"], P["ci"] = cp.Parameter((mi, n)), cp.Parameter(mi)
-        vi = cp.Variable(mi, nonneg=True)
-        con_in = P["ci"] + P["Ji"] @ dz + vi >= 0
-        cons.append(con_in)
-        obj = obj + P["rho"] * cp.sum(vi)
-    prob = cp.Problem(cp.Minimize(obj), cons)
-
-    history, delta, status, nit = [], float(trust), 1, 0
-    B = np.eye(n)
-    scaled = False
+    n, me, mi = z.size, e["ceq"].size, e["cin"].size
+    sub = _Subproblem(n, me, mi, lb, ub, prox)
+    history, status, nit = [], Status.MAXITER, 0
+    region = TrustRegion(float(trust), trust_max, GROW_RATIO, SHRINK_RATIO, at_share=GROW_AT,
+                         extrapolate=False)
+    B, scaled = np.eye(n), False
     g, Je, Ji = tr.jacobian(z)
     t_start = time.perf_counter()
+    gradL = lambda gg, JE, JI, nu, lam: gg + (JE.T @ nu if me else 0.0) - (JI.T @ lam if mi else 0.0)
     for it in range(maxiter):
         e = tr.evaluate(z)
-        P["g"].value, P["z"].value, P["delta"].value = g, z, delta
-        P["L"].value = _factor(B)
-        P["rho"].value = rho
-        if me:
-            P["Je"].value, P["ce"].value = Je, e["ceq"]
-        if mi:
-            P["Ji"].value, P["ci"].value = Ji, e["cin"]
-        t0 = time.perf_counter()
-        prob.solve(solver=solver)
-        solve_time = time.perf_counter() - t0
-        if dz.value is None:
-            status = 5
+        delta = region.radius
+        d, nu, lam, solve_time = sub.solve(z, e, g, Je, Ji, B, delta, rho, solver)
+        if d is None:
+            status = Status.QP_FAILED
             break
-        d = np.asarray(dz.value)
-        nu = np.asarray(con_eq.dual_value) if me else np.zeros(0)
-        lam = np.asarray(con_in.dual_value) if mi else np.zeros(0)
         lam_max = float(np.max(np.abs(np.r_[nu, lam]), initial=0.0))
-        if lam_max >= 0.99 * rho:
+        if lam_max >= PENALTY_REACHED * rho:
             # the slack weight must exceed the multipliers for the L1 merit to be exact
             rho = 2.0 * lam_max + 1.0
             continue
-        phi0 = _merit(e, rho)
+        phi0 = merit(e, rho)
         lin = {"f": e["f"] + g @ d + 0.5 * d @ B @ d, "ceq": e["ceq"] + Je @ d, "cin": e["cin"] + Ji @ d}
-        pred = phi0 - _merit(lin, rho)
-        cv = max(float(np.max(np.abs(e["ceq"]), initial=0.0)), float(np.max(-e["cin"], initial=0.0)))
+        pred = phi0 - merit(lin, rho)
+        cv = violation(e)
         if pred <= tol * (1.0 + abs(phi0)) and cv <= feas_tol:
-            status = 0
+            status = Status.SUCCESS
             history.append(iteration_row(it, e["f"], cv, pred, np.nan, False, delta, 0.0, solve_time,
-                                         prob.status))
+                                         sub.prob.status))
             break
         zt = np.clip(z + d, lb, ub)
-        et = tr.evaluate(zt)
-        actual = phi0 - _merit(et, rho)
-        ratio = actual / pred if pred > 0 else -np.inf
-        accepted = ratio > 0.1
-        history.append(iteration_row(it, e["f"], cv, pred, ratio, accepted, delta, float(np.max(np.abs(d))),
-                                     solve_time, prob.status))
+        ratio = (phi0 - merit(tr.evaluate(zt), rho)) / pred if pred > 0 else -np.inf
+        accepted = ratio > ACCEPT_RATIO
+        step = float(np.max(np.abs(d)))
+        history.append(iteration_row(it, e["f"], cv, pred, ratio, accepted, delta, step, solve_time,
+                                     sub.prob.status))
         if accepted:
             gn, Jen, Jin = tr.jacobian(zt)
-            gradL = lambda gg, JE, JI: gg + (JE.T @ nu if me else 0.0) - (JI.T @ lam if mi else 0.0)
-            s_, y_ = zt - z, gradL(gn, Jen, Jin) - gradL(g, Je, Ji)
-            if not scaled:
-                B = np.eye(n) * initial_scaling(s_, y_)
-                scaled = True
-            B, _ = damped_bfgs(B, s_, y_)
+            y_ = gradL(gn, Jen, Jin, nu, lam) - gradL(g, Je, Ji, nu, lam)
+            B, scaled = _bfgs_update(B, scaled, zt - z, y_)
             z, g, Je, Ji = zt, gn, Jen, Jin
             nit += 1
-            if ratio > 0.75 and np.max(np.abs(d)) > 0.9 * delta:
-                delta = min(2.0 * delta, trust_max)
-        else:
-            delta *= 0.5
-        if ratio < 0.25 and accepted:
-            delta *= 0.5
-        if delta < 1e-12:
-            status = 3
+        region.update(accepted, ratio, step)
+        if region.collapsed:
+            status = Status.NO_STEP
             break
     e = tr.evaluate(z)
-    cv = max(float(np.max(np.abs(e["ceq"]), initial=0.0)), float(np.max(-e["cin"], initial=0.0)))
-    msgs = {0: "SCP converged (small predicted decrease, feasible)", 1: "Iteration limit reached",
-            3: "Trust region collapsed", 5: "Convex subproblem failed"}
-    return OptimizeResult(x=z, fun=e["f"], success=status == 0, status=status, message=msgs[status], nit=nit,
-                          maxcv=cv, history=history, wall_time=time.perf_counter() - t_start)
+    message = SCP_MESSAGES[status]
+    if status == Status.SUCCESS:
+        message += " (small predicted decrease, feasible)"
+    return OptimizeResult(x=z, fun=e["f"], success=status == Status.SUCCESS, status=status, message=message,
+                          nit=nit, maxcv=violation(e), history=history,
+                          wall_time=time.perf_counter() - t_start)

@@ -40,70 +40,27 @@ decrease above ``ftol`` (relative).  The message names the test that held.
 from __future__ import annotations
 
 import time
-from dataclasses import replace
+from dataclasses import dataclass, fields, replace
 
 import numpy as np
 import scipy.sparse as sp
 from scipy.optimize import OptimizeResult
 
+from ..errors import SCP_MESSAGES, Status
 from ..qp import QPProblem, rows_redundant_in_box, solve_qp
 from ..qp.backends import spec
 from .derivatives import check_hessian_blocks, check_weights, hessian_blocks, point_weights, sparse_jacobian
+from .scp_core import (ACCEPT_RATIO, PENALTY_RAISE, PENALTY_REACHED, TrustRegion, at_radius, bound_arrays,
+                       documented, internal, iteration_row, merit, violation)
 
 
-def _documented(nu, lam) -> dict:
-    """The multipliers in the convention of :func:`sqpglide.minimize` (grad f = J_eq' l_eq +
-    J_ineq' l_ineq, l_ineq >= 0) from the SCP's own (nu, lam) of f + nu' c_eq - lam' c_ineq."""
-    return {"eq": -np.asarray(nu, dtype=float), "ineq": np.asarray(lam, dtype=float)}
-
-
-def _internal(mult: dict) -> tuple:
-    """(nu, lam) of the SCP from multipliers in the documented convention."""
-    return -np.asarray(mult["eq"], dtype=float), np.asarray(mult["ineq"], dtype=float)
-
-
-#: factor on the penalty when an infeasible point is stationary for the L1 merit
-PENALTY_RAISE = 10.0
-
-
-#: the model ratio a reduced trust radius aims at after a rejected step, and the bounds of the
-#: reduction (fractions of the rejected step)
-RADIUS_TARGET_RATIO = 0.75
-RADIUS_SHRINK = (0.01, 0.25)
-
-
-def rejected_radius(step: float, ratio: float) -> float:
-    """The trust radius after a step of inf-norm ``step`` was rejected with model ratio ``ratio``.
-
-    The ratio is extrapolated linearly in the radius, ratio(r) = 1 - (1 - ratio) r / step (the
-    model's error grows one order faster in the step than the decrease it predicts: on collocation
-    meshes a linearly predicted decrease of the objective against the quadratic violation of
-    curved constraints), and the radius is where that line reaches ``RADIUS_TARGET_RATIO``,
-    between 1 % and 25 % of the step.  A ratio near the acceptance threshold gives the plain
-    quarter; a ratio of -40 a hundredth in one rejection instead of four quarterings (each one a
-    subproblem and a correction).
-    """
-    lo, hi = RADIUS_SHRINK
-    if not np.isfinite(ratio):
-        return hi * step
-    return step * float(np.clip((1.0 - RADIUS_TARGET_RATIO) / (1.0 - ratio), lo, hi))
-
-
-def _merit(e, rho):
-    return e["f"] + rho * (np.sum(np.abs(e["ceq"])) + np.sum(np.maximum(-e["cin"], 0.0)))
-
-
-def _viol(e):
-    return max(float(np.max(np.abs(e["ceq"]), initial=0.0)), float(np.max(-e["cin"], initial=0.0)))
-
-
-def _convexify(H: np.ndarray, floor: float) -> np.ndarray:
+def convexify_blocks(H: np.ndarray, floor: float) -> np.ndarray:
     w, V = np.linalg.eigh(H)
     w = np.maximum(w, floor)
     return np.einsum("mij,mj,mkj->mik", V, w, V)
 
 
-def _block_matrix(tr, blocks: np.ndarray, prox: float, extra=()) -> sp.csc_matrix:
+def block_matrix(tr, blocks: np.ndarray, prox: float, extra=()) -> sp.csc_matrix:
     """The block Hessian: one (nx+nu(+1)) block per point at its columns (and t_f), plus the
     ``extra`` (columns, block) pairs (the check rows' interval blocks), plus ``prox`` I."""
     lay = tr.layout
@@ -121,26 +78,26 @@ def _block_matrix(tr, blocks: np.ndarray, prox: float, extra=()) -> sp.csc_matri
     return (H + prox * sp.identity(tr.n_var)).tocsc()
 
 
-def _hessian_parts(tr, z, nu, lam, info):
+def hessian_parts(tr, z, nu, lam, info):
     """The point blocks and check-row interval blocks of the Lagrangian's Hessian at z for
     multipliers (nu, lam), exact (second differences)."""
     mu, eta = point_weights(tr, nu, lam, info["gphi"], info["gstop"], info.get("gboundary"))
     return hessian_blocks(tr, z, mu, eta), check_hessian_blocks(tr, z, check_weights(tr, lam))
 
 
-def _convexified(parts, eig_floor):
+def convexified(parts, eig_floor):
     """The point blocks and the check-row interval blocks convexified (the interval blocks in
     one batch per block size)."""
     blocks, extra = parts
     out = [None] * len(extra)
     for size in {B.shape[0] for _, B in extra}:
         idx = [i for i, (_, B) in enumerate(extra) if B.shape[0] == size]
-        for i, B in zip(idx, _convexify(np.stack([extra[i][1] for i in idx]), eig_floor)):
+        for i, B in zip(idx, convexify_blocks(np.stack([extra[i][1] for i in idx]), eig_floor)):
             out[i] = (extra[i][0], B)
-    return _convexify(blocks, eig_floor), out
+    return convexify_blocks(blocks, eig_floor), out
 
 
-def _subproblem_solver(H, g, Je, Ji, lo, hi, rho, qp_solver, qp_settings, count=None):
+def subproblem_solver(H, g, Je, Ji, lo, hi, rho, qp_solver, qp_settings, count=None):
     """``solve(ceq, cin, try_plain)``: the convex subproblem at the current linearization for
     constraint values (ceq, cin) -- the plain one first when ``try_plain`` (a third of the size),
     the elastic one (slacks v_E+, v_E-, v_I weighted by rho) otherwise or when the plain one
@@ -174,7 +131,7 @@ def _subproblem_solver(H, g, Je, Ji, lo, hi, rho, qp_solver, qp_settings, count=
             qp0 = QPProblem(P=H, q=g, G=-Jk, h=ck, A=Je, b=-ceq, lb=lo, ub=hi)
             s0 = qp_answer(qp0, qp_settings)
             if s0.ok:
-                return _expanded(s0, keep, me, False, rho, Ji, cin)
+                return expanded(s0, keep, me, False, rho, Ji, cin)
         ns = 2 * me + mk
         Ie, Ik = sp.identity(me, format="csc"), sp.identity(mk, format="csc")
         qp = QPProblem(P=sp.block_diag([H, sp.csc_matrix((ns, ns))], format="csc"),
@@ -183,11 +140,11 @@ def _subproblem_solver(H, g, Je, Ji, lo, hi, rho, qp_solver, qp_settings, count=
                        G=sp.hstack([-Jk, sp.csc_matrix((mk, 2 * me)), -Ik], format="csc"), h=ck,
                        lb=np.r_[lo, np.zeros(ns)], ub=np.r_[hi, np.full(ns, np.inf)])
         sol = qp_answer(qp, elastic_settings)
-        return _expanded(sol, keep, me, True, rho, Ji, cin)
+        return expanded(sol, keep, me, True, rho, Ji, cin)
     return solve
 
 
-def _expanded(sol, keep, me, elastic, rho, Ji, cin):
+def expanded(sol, keep, me, elastic, rho, Ji, cin):
     """A subproblem answer on the kept inequality rows as one on all rows: the rows left out get
     zero multipliers (and, in the elastic form, zero slacks at their bound, multiplier -rho);
     ``ok`` also requires that the step meets those rows.  The plain form's x gets zero slacks
@@ -219,14 +176,9 @@ def kkt_residuals(tr, z, g, Je, Ji, nu, lam, lb, ub, e) -> dict:
     at_hi = np.isfinite(ub) & (ub - z <= 1e-9) & (r < 0)
     r = np.where(at_lo | at_hi, 0.0, r)
     scale = 1.0 + max(float(np.max(np.abs(nu), initial=0.0)), float(np.max(np.abs(lam), initial=0.0)))
-    return {"stationarity": float(np.max(np.abs(r))) / scale, "feasibility": _viol(e),
+    return {"stationarity": float(np.max(np.abs(r))) / scale, "feasibility": violation(e),
             "complementarity": float(np.max(np.abs(lam * e["cin"]), initial=0.0)) / scale,
             "dual_sign": float(np.max(-lam, initial=0.0))}
-
-
-def at_radius(step: float, radius: float) -> bool:
-    """A step of inf-norm ``step`` that the trust radius cut (within 1 %)."""
-    return step >= 0.99 * radius
 
 
 #: the stop tests of :func:`stop_reason`, as the result's message names them
@@ -254,165 +206,235 @@ def stop_reason(qp_ok: bool, cv: float, kkt: dict, step: float, radius: float, p
     return None
 
 
-def iteration_row(it, f, cv, pred, ratio, accepted, trust, step, qp_time, qp_status, **extra) -> dict:
-    """One SCP iteration of the history (both SCP variants), with extra fields (KKT, ``soc``,
-    ``step_at``: the variable with the largest step component; on the last row of a converged
-    run ``stop``: the test of :func:`stop_reason` that held)."""
-    return {"iter": it, "f": f, "cv": cv, "pred": pred, "ratio": ratio, "accepted": accepted, "trust": trust,
-            "step": step, "qp_time": qp_time, "qp_status": qp_status, **extra}
 
 
-def scp_sparse(
-    tr,
-    z0,
-    *,
-    rho: float = 10.0,
-    rho_max: float = 1e6,
-    trust: float = 1.0,
-    trust_max: float = 100.0,
-    prox: float = 1e-6,
-    eig_floor: float = 1e-6,
-    maxiter: int = 200,
-    xtol: float = 1e-7,
-    feas_tol: float = 1e-7,
-    kkt_tol: float = 1e-6,
-    ftol: float = 1e-10,
-    qp_solver: str = "clarabel",
-    qp_settings: dict | None = None,
-    elastic_below: float = 1e-2,
-    soc_share: float = 0.5,
-    callback=None,
-    warm: dict | None = None,
-) -> OptimizeResult:
+#: the QP backend of the collocation SCP when none is named (it takes the trust box natively;
+#: docs/architecture.md measures it against Clarabel)
+DEFAULT_QP = "clarabel"
+#: a step whose model ratio is below this gets a second-order correction (when its trial point's
+#: violation is above ``soc_share`` of the current one)
+SOC_RATIO = 0.75
+#: the trust radius doubles after an accepted step above this ratio that the radius cut ...
+GROW_RATIO = 0.5
+#: ... and halves after an accepted step below this one
+SHRINK_RATIO = 0.2
+#: the slacks of an answer count as inactive below this (the linearization is satisfiable)
+SLACK_INACTIVE = 1e-8
+
+
+@dataclass(frozen=True)
+class SCPOptions:
+    """The settings of :func:`scp_sparse`, each with its meaning (one owner; a dict of them is
+    checked against these fields, an unknown name refused).
+
+    rho, rho_max: the L1 penalty and its cap; trust, trust_max: the first trust radius (inf-norm,
+    scaled variables) and its cap; prox: the proximal term added to the block Hessian;
+    eig_floor: the eigenvalue floor of each convexified block; maxiter: subproblems at most;
+    xtol, feas_tol, kkt_tol, ftol: the stop tests (:func:`stop_reason`); qp_solver, qp_settings:
+    the QP backend and its extra settings; elastic_below: the violation under which the plain
+    subproblem is tried first; soc_share: the trial violation, as a share of the current one,
+    above which a poor step gets a second-order correction."""
+    rho: float = 10.0
+    rho_max: float = 1e6
+    trust: float = 1.0
+    trust_max: float = 100.0
+    prox: float = 1e-6
+    eig_floor: float = 1e-6
+    maxiter: int = 200
+    xtol: float = 1e-7
+    feas_tol: float = 1e-7
+    kkt_tol: float = 1e-6
+    ftol: float = 1e-10
+    qp_solver: str = DEFAULT_QP
+    qp_settings: dict | None = None
+    elastic_below: float = 1e-2
+    soc_share: float = 0.5
+
+    def __post_init__(self):
+        if not (np.isfinite(self.soc_share) and self.soc_share > 0):
+            raise ValueError(f"soc_share: a positive number, got {self.soc_share!r}")
+
+    @classmethod
+    def of(cls, options=None, **settings) -> "SCPOptions":
+        """Options from an ``SCPOptions``, a dict of settings or keywords (keywords win)."""
+        base = options if isinstance(options, SCPOptions) else cls(**_checked(options or {}))
+        return replace(base, **_checked(settings)) if settings else base
+
+
+def _checked(settings: dict) -> dict:
+    known = {f.name for f in fields(SCPOptions)}
+    unknown = sorted(set(settings) - known)
+    if unknown:
+        raise ValueError(f"scp options: unknown setting(s) {unknown} (known: {', '.join(sorted(known))})")
+    return dict(settings)
+
+
+class SparseSCP:
+    """The state of one :func:`scp_sparse` run: the point z with its evaluation, derivatives and
+    multipliers, the convexified Hessian blocks, the penalty, the trust region, the history."""
+
+    def __init__(self, tr, z0, opts: SCPOptions, callback=None, warm: dict | None = None):
+        self.tr, self.o, self.callback = tr, opts, callback
+        self.lb, self.ub = bound_arrays(tr)
+        self.z = np.clip(np.asarray(z0, dtype=float).copy(), self.lb, self.ub)
+        self.e = tr.evaluate(self.z)
+        self.n, me, mi = self.z.size, self.e["ceq"].size, self.e["cin"].size
+        self.g, self.Je, self.Ji, self.info = sparse_jacobian(tr, self.z, base=self.e)
+        self.nu, self.lam = np.zeros(me), np.zeros(mi)
+        M = sum(tr.degrees)
+        nb = tr.ocp.n_x + tr.ocp.n_u + (1 if tr.free_time else 0)
+        self.blocks, self.extra = convexified((np.zeros((M, nb, nb)), []), opts.eig_floor)
+        self.rho = opts.rho
+        self.region = TrustRegion(float(opts.trust), opts.trust_max, GROW_RATIO, SHRINK_RATIO)
+        self.trust0 = self.region.radius        # the first radius: restored after a penalty raise
+        if warm is not None:
+            self.warm(warm)
+        self.history, self.status, self.nit, self.reason, self.kkt = [], Status.MAXITER, 0, None, None
+        self.nfev = self.njev = 1
+        self.qp_count = {"solves": 0, "iterations": 0}
+        self.t_start = time.perf_counter()
+
+    def warm(self, warm: dict) -> None:
+        """Start from an earlier solve: its penalty, trust radius and multipliers (the first
+        Hessian)."""
+        self.rho = float(warm.get("rho", self.rho))
+        self.region.radius = self.trust0 = float(warm.get("trust", self.region.radius))
+        if warm.get("multipliers") is not None:
+            self.nu, self.lam = internal(warm["multipliers"])
+            parts = hessian_parts(self.tr, self.z, self.nu, self.lam, self.info)
+            self.blocks, self.extra = convexified(parts, self.o.eig_floor)
+
+    def iteration(self, it: int) -> bool:
+        """One subproblem and what follows from it; True when the run ends."""
+        o, delta = self.o, self.region.radius
+        H = block_matrix(self.tr, self.blocks, o.prox, self.extra)
+        lo, hi = np.maximum(self.lb - self.z, -delta), np.minimum(self.ub - self.z, delta)
+        solve = subproblem_solver(H, self.g, self.Je, self.Ji, lo, hi, self.rho, o.qp_solver, o.qp_settings,
+                                  self.qp_count)
+        sol = solve(self.e["ceq"], self.e["cin"], violation(self.e) <= o.elastic_below)
+        if sol.x is None:
+            self.status = Status.QP_FAILED
+            return True
+        d = sol.x[:self.n]
+        nu_new, lam_new = sol.y, np.maximum(sol.z, 0.0)
+        if self.penalty_below_multipliers(sol, nu_new, lam_new):
+            return False
+        phi0 = merit(self.e, self.rho)
+        lin = {"f": self.e["f"] + self.g @ d + 0.5 * d @ (H @ d), "ceq": self.e["ceq"] + self.Je @ d,
+               "cin": self.e["cin"] + self.Ji @ d}
+        pred = phi0 - merit(lin, self.rho)
+        step = float(np.max(np.abs(d), initial=0.0))
+        cv = violation(self.e)
+        self.kkt = kkt_residuals(self.tr, self.z, self.g, self.Je, self.Ji, nu_new, lam_new, self.lb, self.ub,
+                                 self.e)
+        self.reason = stop_reason(bool(sol.ok), cv, self.kkt, step, delta, pred, phi0, feas_tol=o.feas_tol,
+                                  kkt_tol=o.kkt_tol, xtol=o.xtol, ftol=o.ftol)
+        if self.reason is not None:
+            self.nu, self.lam = nu_new, lam_new
+            self.status = Status.SUCCESS
+            self.history.append(iteration_row(it, self.e["f"], cv, pred, np.nan, False, delta, step, sol.time,
+                                              sol.status, qp_ok=True, stop=self.reason, **self.kkt))
+            return True
+        if cv > o.feas_tol and pred <= o.ftol * (1.0 + abs(phi0)) and self.rho < o.rho_max:
+            # an infeasible point where the subproblem predicts no decrease of the L1 merit is a
+            # minimizer of the penalty function, not of the NLP: rho is below a multiplier
+            self.rho = min(PENALTY_RAISE * self.rho, o.rho_max)
+            self.region.radius = max(self.region.radius, self.trust0)
+            return False
+        zt, et, ratio, soc = self.trial(solve, d, phi0, pred, cv)
+        accepted = ratio > ACCEPT_RATIO
+        self.history.append(iteration_row(it, self.e["f"], cv, pred, ratio, accepted, delta, step, sol.time,
+                                          sol.status, qp_ok=bool(sol.ok), soc=soc,
+                                          step_at=int(np.argmax(np.abs(d))) if d.size else -1, **self.kkt))
+        if self.callback is not None:
+            self.callback(self.history[-1])
+        if accepted:
+            self.accept(zt, et, nu_new, lam_new)
+        self.region.update(accepted, ratio, step)
+        if self.region.collapsed:
+            self.status = Status.NO_STEP
+            return True
+        return False
+
+    def penalty_below_multipliers(self, sol, nu_new, lam_new) -> bool:
+        """The linearization is satisfiable and a multiplier reached the penalty: the L1 merit
+        needs rho above the multipliers (while slacks are active, multipliers sit at rho by
+        construction and say nothing).  Raises rho and says True when so."""
+        o = self.o
+        mult = float(np.max(np.abs(np.r_[nu_new, lam_new]), initial=0.0))
+        slack = float(np.max(sol.x[self.n:], initial=0.0))
+        if mult >= PENALTY_REACHED * self.rho and slack <= SLACK_INACTIVE and self.rho < o.rho_max:
+            self.rho = min(2.0 * mult + 1.0, o.rho_max)
+            return True
+        return False
+
+    def trial(self, solve, d, phi0, pred, cv):
+        """The trial point z + d, its model ratio, and a second-order correction (against the
+        Maratos effect of the L1 merit: the same subproblem with the constraint values of the
+        trial point, c(z + d) - J d) when the ratio is below SOC_RATIO and the trial's violation
+        above ``soc_share`` times the current one (a Newton-type restoration would at least halve
+        it; on the SUGV's second mesh, steps along a nearly flat direction cut it by a fifth each
+        for 18 iterations without the correction).  Always the elastic form: the plain one, which
+        must meet the corrected linearization exactly, took 274 subproblems instead of 41 on the
+        first SUGV mesh.  Returns (z, evaluation, ratio, corrected)."""
+        zt = np.clip(self.z + d, self.lb, self.ub)
+        et = self.tr.evaluate(zt)
+        self.nfev += 1
+        actual = phi0 - merit(et, self.rho)
+        ratio = actual / pred if pred > 0 else (1.0 if actual >= 0 and abs(actual) < 1e-14 else -np.inf)
+        if ratio < SOC_RATIO and violation(et) > self.o.soc_share * cv:
+            sol_c = solve(et["ceq"] - self.Je @ d, et["cin"] - self.Ji @ d, False)
+            if sol_c.x is not None:
+                zc = np.clip(self.z + sol_c.x[:self.n], self.lb, self.ub)
+                ec = self.tr.evaluate(zc)
+                self.nfev += 1
+                ratio_c = (phi0 - merit(ec, self.rho)) / pred if pred > 0 else -np.inf
+                if ratio_c > ratio:
+                    return zc, ec, ratio_c, True
+        return zt, et, ratio, False
+
+    def accept(self, zt, et, nu_new, lam_new) -> None:
+        """Move to the accepted point: derivatives, multipliers and Hessian blocks there."""
+        self.z, self.e = zt, et
+        self.nu, self.lam = nu_new, lam_new
+        self.g, self.Je, self.Ji, self.info = sparse_jacobian(self.tr, self.z, base=self.e)
+        self.njev += 1
+        self.blocks, self.extra = convexified(hessian_parts(self.tr, self.z, self.nu, self.lam, self.info),
+                                              self.o.eig_floor)
+        self.nit += 1
+
+    def result(self) -> OptimizeResult:
+        e = self.tr.evaluate(self.z)
+        message = SCP_MESSAGES[self.status]
+        if self.status == Status.SUCCESS:
+            message = f"{message} (feasible; {STOP_TESTS.get(self.reason, '')})"
+        return OptimizeResult(x=self.z, fun=e["f"], success=self.status == Status.SUCCESS, status=self.status,
+                              message=message, nit=self.nit, nfev=self.nfev, njev=self.njev,
+                              nqp=self.qp_count["solves"], qp_iterations=self.qp_count["iterations"],
+                              maxcv=violation(e), kkt=self.kkt, multipliers=documented(self.nu, self.lam),
+                              history=self.history, rho=self.rho, trust=self.region.radius,
+                              wall_time=time.perf_counter() - self.t_start)
+
+
+def scp_sparse(tr, z0, options: SCPOptions | dict | None = None, *, callback=None, warm: dict | None = None,
+               **settings) -> OptimizeResult:
     """Minimize the collocation NLP of ``tr`` from z0; see the module docstring.
 
-    A rejected-looking step (model ratio below 0.75) whose trial point's violation is above
-    ``soc_share`` times the current one gets a second-order correction (``soc`` in the history).
+    ``options``: an :class:`SCPOptions` or a dict of its fields; single settings may also be given
+    as keywords (``scp_sparse(tr, z0, maxiter=50, qp_solver="piqp")``).  ``callback`` is called
+    with each iteration's history row.
 
     The result has, beside scipy's fields, ``nqp`` (QP solves: subproblems, their plain tries
     and corrections) and ``qp_iterations`` (the QP backend's iterations over all of them), a
-    measure of the work that does not vary with the machine's speed.
+    measure of the work that does not vary with the machine's speed, and ``status``
+    (:class:`sqpglide.Status`).
 
     ``warm``: a start from an earlier solve (:func:`.mesh.warm_start`): ``multipliers``
     (``{"eq", "ineq"}`` on this NLP's rows) give the first Hessian, ``rho`` the penalty and
     ``trust`` the first trust radius.  Without it the first step has only the proximal term.
     """
-    if not (np.isfinite(soc_share) and soc_share > 0):
-        raise ValueError(f"soc_share: a positive number, got {soc_share!r}")
-    z = np.asarray(z0, dtype=float).copy()
-    bnds = tr.bounds()
-    lb = np.array([-np.inf if b[0] is None else b[0] for b in bnds])
-    ub = np.array([np.inf if b[1] is None else b[1] for b in bnds])
-    z = np.clip(z, lb, ub)
-    e = tr.evaluate(z)
-    n, me, mi = z.size, e["ceq"].size, e["cin"].size
-    g, Je, Ji, info = sparse_jacobian(tr, z, base=e)
-    nu, lam = np.zeros(me), np.zeros(mi)
-    M = sum(tr.degrees)
-    nb = tr.ocp.n_x + tr.ocp.n_u + (1 if tr.free_time else 0)
-    blocks, extra = _convexified((np.zeros((M, nb, nb)), []), eig_floor)
-    if warm is not None:
-        rho = float(warm.get("rho", rho))
-        trust = float(warm.get("trust", trust))
-        if warm.get("multipliers") is not None:
-            nu, lam = _internal(warm["multipliers"])
-            blocks, extra = _convexified(_hessian_parts(tr, z, nu, lam, info), eig_floor)
-    history, status, nit, delta, reason = [], 1, 0, float(trust), None
-    nfev, njev = 1, 1
-    qp_count = {"solves": 0, "iterations": 0}
-    kkt = None
-    t_start = time.perf_counter()
-    for it in range(maxiter):
-        H = _block_matrix(tr, blocks, prox, extra)
-        lo = np.maximum(lb - z, -delta)
-        hi = np.minimum(ub - z, delta)
-        solve = _subproblem_solver(H, g, Je, Ji, lo, hi, rho, qp_solver, qp_settings, qp_count)
-        sol = solve(e["ceq"], e["cin"], _viol(e) <= elastic_below)
-        if sol.x is None:
-            status = 5
+    run = SparseSCP(tr, z0, SCPOptions.of(options, **settings), callback, warm)
+    for it in range(run.o.maxiter):
+        if run.iteration(it):
             break
-        d = sol.x[:n]
-        nu_new, lam_new = sol.y, np.maximum(sol.z, 0.0)
-        mult = float(np.max(np.abs(np.r_[nu_new, lam_new]), initial=0.0))
-        slack = float(np.max(sol.x[n:], initial=0.0))
-        if mult >= 0.99 * rho and slack <= 1e-8 and rho < rho_max:
-            # the linearization is satisfiable and a multiplier reached the penalty: the L1 merit
-            # needs rho above the multipliers (while slacks are active, multipliers sit at rho
-            # by construction and say nothing)
-            rho = min(2.0 * mult + 1.0, rho_max)
-            continue
-        phi0 = _merit(e, rho)
-        lin = {"f": e["f"] + g @ d + 0.5 * d @ (H @ d), "ceq": e["ceq"] + Je @ d, "cin": e["cin"] + Ji @ d}
-        pred = phi0 - _merit(lin, rho)
-        step = float(np.max(np.abs(d), initial=0.0))
-        cv = _viol(e)
-        kkt = kkt_residuals(tr, z, g, Je, Ji, nu_new, lam_new, lb, ub, e)
-        reason = stop_reason(bool(sol.ok), cv, kkt, step, delta, pred, phi0, feas_tol=feas_tol,
-                             kkt_tol=kkt_tol, xtol=xtol, ftol=ftol)
-        if reason is not None:
-            nu, lam = nu_new, lam_new
-            status = 0
-            history.append(iteration_row(it, e["f"], cv, pred, np.nan, False, delta, step, sol.time,
-                                         sol.status, qp_ok=True, stop=reason, **kkt))
-            break
-        if cv > feas_tol and pred <= ftol * (1.0 + abs(phi0)) and rho < rho_max:
-            # an infeasible point where the subproblem predicts no decrease of the L1 merit is a
-            # minimizer of the penalty function, not of the NLP: rho is below a multiplier
-            rho = min(PENALTY_RAISE * rho, rho_max)
-            delta = max(delta, trust)
-            continue
-        zt = np.clip(z + d, lb, ub)
-        et = tr.evaluate(zt)
-        nfev += 1
-        actual = phi0 - _merit(et, rho)
-        ratio = actual / pred if pred > 0 else (1.0 if actual >= 0 and abs(actual) < 1e-14 else -np.inf)
-        soc = False
-        if ratio < 0.75 and _viol(et) > soc_share * cv:
-            # second-order correction (against the Maratos effect of the L1 merit): the same
-            # subproblem with the constraint values of the trial point, c(z + d) - J d, when the
-            # trial's violation is above soc_share times the current one (a Newton-type
-            # restoration would at least halve it; on the SUGV's second mesh, steps along a nearly
-            # flat direction cut it by a fifth each for 18 iterations without the correction)
-            # (always the elastic one: the plain one, which must meet the corrected
-            # linearization exactly, took 274 subproblems instead of 41 on the first SUGV mesh)
-            sol_c = solve(et["ceq"] - Je @ d, et["cin"] - Ji @ d, False)
-            if sol_c.x is not None:
-                zc = np.clip(z + sol_c.x[:n], lb, ub)
-                ec = tr.evaluate(zc)
-                nfev += 1
-                ratio_c = (phi0 - _merit(ec, rho)) / pred if pred > 0 else -np.inf
-                if ratio_c > ratio:
-                    zt, et, ratio, soc = zc, ec, ratio_c, True
-        accepted = ratio > 0.1
-        history.append(iteration_row(it, e["f"], cv, pred, ratio, accepted, delta, step, sol.time, sol.status,
-                                     qp_ok=bool(sol.ok), soc=soc,
-                                     step_at=int(np.argmax(np.abs(d))) if d.size else -1, **kkt))
-        if callback is not None:
-            callback(history[-1])
-        if accepted:
-            z, e = zt, et
-            nu, lam = nu_new, lam_new
-            g, Je, Ji, info = sparse_jacobian(tr, z, base=e)
-            njev += 1
-            blocks, extra = _convexified(_hessian_parts(tr, z, nu, lam, info), eig_floor)
-            nit += 1
-            if ratio > 0.5 and at_radius(step, delta):
-                delta = min(2.0 * delta, trust_max)
-            elif ratio < 0.2:
-                delta *= 0.5
-        else:
-            delta = rejected_radius(step, ratio)
-        if delta < 1e-12:
-            status = 3
-            break
-    e = tr.evaluate(z)
-    msgs = {
-        0: f"SCP converged (feasible; {STOP_TESTS.get(reason, '')})",
-        1: "Iteration limit reached",
-        3: "Trust region collapsed",
-        5: "Convex subproblem failed",
-    }
-    return OptimizeResult(x=z, fun=e["f"], success=status == 0, status=status, message=msgs[status], nit=nit,
-                          nfev=nfev, njev=njev, nqp=qp_count["solves"], qp_iterations=qp_count["iterations"],
-                          maxcv=_viol(e), kkt=kkt, multipliers=_documented(nu, lam),
-                          history=history, rho=rho, trust=delta, wall_time=time.perf_counter() - t_start)
+    return run.result()

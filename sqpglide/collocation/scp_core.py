@@ -1,0 +1,115 @@
+"""What the two SCPs of the collocation share (:func:`.scp_sparse.scp_sparse`, :func:`.scp.scp`):
+the L1 merit and the violation of an evaluation, the variable bounds as arrays, the multiplier
+conversion between the SCPs' own signs and :func:`sqpglide.minimize`'s, the history row, and the
+trust-region rule with its thresholds named.
+
+An evaluation ``e`` is a transcription's ``evaluate(z)``: ``f`` (scaled objective), ``ceq``
+(= 0 feasible) and ``cin`` (>= 0 feasible).  The SCPs' own multipliers (nu, lam) are those of
+the Lagrangian f + nu'c_eq - lam'c_ineq, lam >= 0.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+#: a step is accepted when the merit decreases by more than this share of the predicted decrease
+ACCEPT_RATIO = 0.1
+#: a step whose inf-norm is at least this share of the trust radius was cut by it
+AT_RADIUS = 0.99
+#: the trust radius at which the SCP gives up (Status.NO_STEP)
+MIN_RADIUS = 1e-12
+#: the model ratio a reduced trust radius aims at after a rejected step, and the bounds of the
+#: reduction (fractions of the rejected step)
+RADIUS_TARGET_RATIO = 0.75
+RADIUS_SHRINK = (0.01, 0.25)
+#: factor on the penalty when an infeasible point is stationary for the L1 merit
+PENALTY_RAISE = 10.0
+#: a multiplier this close to the penalty (as a share of it) means the penalty is too small
+PENALTY_REACHED = 0.99
+
+
+def merit(e: dict, rho: float) -> float:
+    """The L1 merit f + rho (|c_eq|_1 + |min(0, c_ineq)|_1) of an evaluation."""
+    return e["f"] + rho * (np.sum(np.abs(e["ceq"])) + np.sum(np.maximum(-e["cin"], 0.0)))
+
+
+def violation(e: dict) -> float:
+    """The largest constraint violation of an evaluation (inf-norm)."""
+    return max(float(np.max(np.abs(e["ceq"]), initial=0.0)), float(np.max(-e["cin"], initial=0.0)))
+
+
+def bound_arrays(tr) -> tuple[np.ndarray, np.ndarray]:
+    """The transcription's variable bounds as (lb, ub) arrays, None as -inf/+inf."""
+    bnds = tr.bounds()
+    lb = np.array([-np.inf if b[0] is None else b[0] for b in bnds])
+    ub = np.array([np.inf if b[1] is None else b[1] for b in bnds])
+    return lb, ub
+
+
+def documented(nu, lam) -> dict:
+    """The multipliers in the convention of :func:`sqpglide.minimize` (grad f = J_eq' l_eq +
+    J_ineq' l_ineq, l_ineq >= 0) from the SCP's own (nu, lam) of f + nu' c_eq - lam' c_ineq."""
+    return {"eq": -np.asarray(nu, dtype=float), "ineq": np.asarray(lam, dtype=float)}
+
+
+def internal(mult: dict) -> tuple:
+    """(nu, lam) of the SCP from multipliers in the documented convention."""
+    return -np.asarray(mult["eq"], dtype=float), np.asarray(mult["ineq"], dtype=float)
+
+
+def iteration_row(it, f, cv, pred, ratio, accepted, trust, step, qp_time, qp_status, **extra) -> dict:
+    """One SCP iteration of the history (both SCPs), with extra fields (KKT, ``soc``, ``step_at``:
+    the variable with the largest step component; on the last row of a converged run ``stop``:
+    the stop test that held)."""
+    return {"iter": it, "f": f, "cv": cv, "pred": pred, "ratio": ratio, "accepted": accepted, "trust": trust,
+            "step": step, "qp_time": qp_time, "qp_status": qp_status, **extra}
+
+
+def at_radius(step: float, radius: float) -> bool:
+    """A step of inf-norm ``step`` that the trust radius cut (within 1 %)."""
+    return step >= AT_RADIUS * radius
+
+
+def rejected_radius(step: float, ratio: float) -> float:
+    """The trust radius after a step of inf-norm ``step`` was rejected with model ratio ``ratio``.
+
+    The ratio is extrapolated linearly in the radius, ratio(r) = 1 - (1 - ratio) r / step (the
+    model's error grows one order faster in the step than the decrease it predicts: on collocation
+    meshes a linearly predicted decrease of the objective against the quadratic violation of
+    curved constraints), and the radius is where that line reaches ``RADIUS_TARGET_RATIO``,
+    between 1 % and 25 % of the step.  A ratio near the acceptance threshold gives the plain
+    quarter; a ratio of -40 a hundredth in one rejection instead of four quarterings (each one a
+    subproblem and a correction).
+    """
+    lo, hi = RADIUS_SHRINK
+    if not np.isfinite(ratio):
+        return hi * step
+    return step * float(np.clip((1.0 - RADIUS_TARGET_RATIO) / (1.0 - ratio), lo, hi))
+
+
+@dataclass
+class TrustRegion:
+    """The box trust radius of an SCP and its rule: after an accepted step with model ratio above
+    ``grow_ratio`` that the radius cut (``at_share`` of it), the radius doubles up to ``maximum``;
+    below ``shrink_ratio`` it halves; after a rejected step it becomes :func:`rejected_radius`
+    (``extrapolate``) or half of itself."""
+    radius: float
+    maximum: float
+    grow_ratio: float
+    shrink_ratio: float
+    at_share: float = AT_RADIUS
+    extrapolate: bool = True
+
+    def update(self, accepted: bool, ratio: float, step: float) -> None:
+        if accepted:
+            if ratio > self.grow_ratio and step >= self.at_share * self.radius:
+                self.radius = min(2.0 * self.radius, self.maximum)
+            elif ratio < self.shrink_ratio:
+                self.radius *= 0.5
+        else:
+            self.radius = rejected_radius(step, ratio) if self.extrapolate else 0.5 * self.radius
+
+    @property
+    def collapsed(self) -> bool:
+        return self.radius < MIN_RADIUS
