@@ -10,7 +10,7 @@ import math
 import sys
 
 from .errors import InputError
-from .runs.config import HESSIANS
+from .runs.config import add_arguments
 
 DEG = math.pi / 180.0
 
@@ -132,43 +132,9 @@ def build_parser() -> argparse.ArgumentParser:
     r = sub.add_parser("reproduce", help="regenerate the thesis tables and figures")
     r.add_argument("--only", default=None, help="comma-separated run names (default: all)")
     r.add_argument("--out", default="results", help="output directory (default: results/)")
-    r.add_argument("--airframe", default="reference", help="shipped airframe name or TOML file")
-    r.add_argument("--scenario", default="thesis", help="shipped scenario name or TOML file")
-    r.add_argument("--nlp-solver", default="sqpglide", choices=["sqpglide", "slsqp"],
-                   help="NLP solver for the optimization runs (default: sqpglide)")
-    r.add_argument(
-        "--qp-solver",
-        default="clarabel",
-        help="QP backend of the SQP (default: clarabel; see docs/reproduction.md for why not osqp here)",
-    )
-    r.add_argument("--maxiter", type=int, default=600, help="SQP iteration limit per run (default 600)")
-    r.add_argument("--interp", default="pchip", choices=["pchip", "pchip_smooth", "linear", "constant"],
-                   help="control interpolation of the CVP runs (default: pchip, Eqs. 4.52-4.57)")
-    r.add_argument(
-        "--colloc-intervals",
-        type=int,
-        default=40,
-        help="equal mesh intervals (4 LG points each) the collocation run starts from (default 40)",
-    )
-    r.add_argument("--colloc-refinements", type=int, default=1,
-                   help="error-driven hp refinements of the collocation run (default 1)")
-    r.add_argument("--colloc-splits", type=int, default=4,
-                   help="rounds of check points and splits where the dense re-simulation violates a bound "
-                        "(default at most 4)")
-    r.add_argument("--colloc-qp", default="piqp",
-                   help="QP backend of the collocation run's SCP: a qpsolvers backend (default piqp, "
-                        "which takes the trust box natively; clarabel about three times slower, see "
-                        "docs/architecture.md) or cvxpy (the subproblems stated in cvxpy, Clarabel "
-                        "behind it)")
+    add_arguments(r)            # every run option, as RunConfig declares it
     r.add_argument("--resume", action="store_true",
                    help="keep the runs whose record in OUT/runs has identical inputs; run the rest")
-    r.add_argument("--hessian", default=None, choices=list(HESSIANS),
-                   help="Hessian of the SQP on the CVP runs (default: partitioned-sr1, seeded by "
-                        "finite differences; fd: finite differences at every point)")
-    r.add_argument("--jobs", type=int, default=None,
-                   help="runs at a time, each in its own worker process (default: one per core, at most "
-                        "one per run; 1 runs them one after the other in this process). The results do "
-                        "not depend on it; the recorded wall times of runs that shared the machine do")
     r.add_argument("--no-figures", action="store_true", help="skip the PNG figures")
     r.add_argument("--quiet", action="store_true", help="no progress output")
     r.set_defaults(func=_cmd_reproduce)

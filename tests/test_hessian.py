@@ -234,3 +234,30 @@ def test_reseed_options_are_validated():
     with pytest.raises(ValueError, match="hessian_reseed must be a window"):
         sg.minimize(_chained, np.zeros(N_CHAIN), jac=_grad,
                     options={**base, "hessian_seed": "fd", "hessian_reseed": 0})
+
+
+@pytest.mark.parametrize("kind, init, msg", [
+    ("fd", np.eye(N_CHAIN), "hessian 'fd' computes its matrix at every point and takes no hessian_init"),
+    ("partitioned-sr1", np.eye(N_CHAIN), "hessian 'partitioned-sr1' continues only from an earlier partitioned"),
+])
+def test_an_option_a_hessian_cannot_honour_is_refused_by_name(kind, init, msg):
+    """hessian_init was silently ignored by the fd Hessian and by the partitioned ones for a matrix."""
+    opts = {"hessian": kind, "hessian_init": init, "elements": _chained_elements}
+    with pytest.raises(ValueError, match=msg):
+        sg.minimize(_chained, np.zeros(N_CHAIN), jac=_grad, options=opts)
+
+
+def test_blocks_are_refused_by_a_hessian_without_blocks():
+    with pytest.raises(ValueError, match="blocks are for the block hessians, not for hessian 'bfgs'"):
+        sg.minimize(_chain, np.zeros(6), options={"blocks": BLOCKS})
+
+
+def test_a_partitioned_run_continues_from_an_earlier_one():
+    """hessian_init = an earlier result's quasi_newton: the element matrices carry over, so the
+    second solve from the first one's end point starts converged."""
+    opts = {"hessian": "partitioned-bfgs", "elements": _chained_elements}
+    first = sg.minimize(_chained, np.zeros(N_CHAIN), jac=_grad, options=opts)
+    assert first.success and first.quasi_newton.learns
+    again = sg.minimize(_chained, first.x, jac=_grad, options={**opts, "hessian_init": first.quasi_newton})
+    assert again.success and again.nit <= 1
+    np.testing.assert_allclose(again.quasi_newton.H[0], first.quasi_newton.H[0])

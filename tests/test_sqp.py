@@ -299,3 +299,18 @@ def test_a_vanishing_step_is_no_optimum_where_the_multipliers_say_otherwise():
     assert not r.success and r.status == 8
     good = sg.minimize(f, np.array([3.0, 0.0]), constraints=[line], qp_solver="clarabel")
     assert good.success and good.x == pytest.approx([1.0, -2.0], abs=1e-6)
+
+
+def test_disp_prints_every_row_of_the_history_also_of_a_failed_line_search(capsys):
+    """A gradient of the wrong sign: every step goes uphill, the line search fails, the Hessian is
+    reset once, it fails again (Status.NO_STEP).  Each of those rows is in the history and, with
+    disp, printed (two exits used to append to the history without printing)."""
+    from sqpglide.errors import Status
+    from sqpglide.sqp.history import HEADER
+    r = sg.minimize(lambda x: float(x @ x), np.array([1.0, -2.0]), jac=lambda x: -2.0 * x,
+                    qp_solver="clarabel", options={"disp": True})
+    assert r.status == Status.NO_STEP and not r.success and len(r.history) == 2
+    lines = capsys.readouterr().out.splitlines()
+    rows = [line for line in lines[lines.index(HEADER) + 1:] if line[:4].strip().isdigit()]
+    assert len(rows) == len(r.history)
+    assert [int(row.split()[0]) for row in rows] == [h["iter"] for h in r.history]

@@ -40,6 +40,21 @@ def test_a_malformed_spec_names_the_field(tmp_path, text, msg):
         load_spec(_spec(tmp_path, text))
 
 
+def test_a_spec_sets_every_option_reproduce_accepts(tmp_path):
+    """Every sweep setting is a RunConfig option; colloc_qp among them (a spec could not set it)."""
+    from sqpglide.runs.config import SWEEP_SETTINGS
+    assert {"colloc_qp", "maxiter", "hessian", "qp_solver", "interp"} <= set(SWEEP_SETTINGS)
+    spec = load_spec(_spec(tmp_path, SPEC.format(
+        extra='[settings]\ncolloc_qp = "clarabel"\n[[tasks]]\nk = 0.1\nCD0 = 0.0\n')))
+    assert spec.tasks[0].settings == {"colloc_qp": "clarabel"}
+    with pytest.raises(InputError, match=r"^settings\.colloc_qpp: unknown setting"):
+        load_spec(_spec(tmp_path, SPEC.format(
+            extra='[settings]\ncolloc_qpp = "clarabel"\n[[tasks]]\nk = 0.1\nCD0 = 0.0\n')))
+    with pytest.raises(InputError, match=r"^settings\.colloc_qp: 'nosuch' is not available"):
+        load_spec(_spec(tmp_path, SPEC.format(
+            extra='[settings]\ncolloc_qp = "nosuch"\n[[tasks]]\nk = 0.1\nCD0 = 0.0\n')))
+
+
 def test_bad_inputs_are_one_line_and_nothing_is_written(tmp_path, capsys):
     spec = _spec(tmp_path, SPEC.format(extra="[[tasks]]\nk = 0.089\nCD0 = 0.0\n"))
     out = tmp_path / "out"

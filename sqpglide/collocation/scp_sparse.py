@@ -208,8 +208,7 @@ def stop_reason(qp_ok: bool, cv: float, kkt: dict, step: float, radius: float, p
 
 
 
-#: the QP backend of the collocation SCP when none is named (it takes the trust box natively;
-#: docs/architecture.md measures it against Clarabel)
+#: the QP backend of the sparse SCP when none is named
 DEFAULT_QP = "clarabel"
 #: a step whose model ratio is below this gets a second-order correction (when its trial point's
 #: violation is above ``soc_share`` of the current one)

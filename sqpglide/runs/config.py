@@ -1,42 +1,77 @@
 """The configuration of a reproduction: read once from the arguments, validated, then read by
-every runner, the store (as the runs' inputs) and the writers."""
+every runner, the store (as the runs' inputs) and the writers.
+
+:class:`RunConfig` is the one owner of every run option: each field that a user can set is
+declared with its default, its help text, its choices (imported from the module that defines
+them) and its lower bound.  The command line of ``sqpglide reproduce`` is built from these
+declarations (:func:`add_arguments`), and a sweep spec's ``[settings]`` take exactly the fields
+marked for sweeps (:data:`SWEEP_SETTINGS`), checked by the same :meth:`RunConfig.validate`.
+"""
 from __future__ import annotations
 
-from dataclasses import asdict, dataclass, field
+from dataclasses import asdict, dataclass, field, fields
 
+from ..cvp.solve import NLP_SOLVERS
 from ..errors import InputError
+from ..ocp.interpolation import KINDS as INTERPOLATIONS
+from ..sqp.hessian import HESSIANS
 
 #: every run name in order; ``guidance`` last
 RUN_NAMES = ("max_de", "uniform_N10", "uniform_N15", "uniform_N20", "nonuniform_N10", "nonuniform_N15",
              "nonuniform_N20", "nonuniform_N20_chi400", "collocation", "guidance")
-INTERPOLATIONS = ("pchip", "pchip_smooth", "linear", "constant")
-NLP_SOLVERS = ("sqpglide", "slsqp")
-HESSIANS = ("bfgs", "block-bfgs", "block-sr1", "partitioned-bfgs", "partitioned-sr1", "fd")
-
 
 #: the collocation run's QP choice besides the qpsolvers backends: its subproblems stated in cvxpy
 #: (rebuilt from scipy.sparse constants, Clarabel behind it)
 COLLOC_QP_CVXPY = "cvxpy"
 
 
+def _qp_backends() -> tuple:
+    import qpsolvers
+    return tuple(qpsolvers.available_solvers)
+
+
+def _colloc_backends() -> tuple:
+    return _qp_backends() + (COLLOC_QP_CVXPY,)
+
+
+def setting(default, help: str, *, choices=None, minimum: int | None = None, sweep: bool = True, type=str):
+    """A run option: its default, its help text, its choices (a tuple, or a callable giving the
+    installed ones), the least integer it may be, whether a sweep spec may set it."""
+    return field(default=default, metadata={"help": help, "choices": choices, "minimum": minimum,
+                                            "sweep": sweep, "type": type})
+
+
 @dataclass(frozen=True)
 class RunConfig:
     """What to run and with which settings (the ``--`` options of ``sqpglide reproduce``)."""
     names: tuple = RUN_NAMES
-    airframe: str = "reference"
-    scenario: str = "thesis"
-    nlp_solver: str = "sqpglide"
-    qp_solver: str = "clarabel"
-    maxiter: int = 600
-    interp: str = "pchip"
-    hessian: str | None = None          # None: the transcription's default
-    colloc_intervals: int = 40
-    colloc_refinements: int = 1
-    colloc_splits: int = 4
-    colloc_qp: str = "piqp"             # QP backend of the collocation SCP (qpsolvers), or "cvxpy"
+    airframe: str = setting("reference", "shipped airframe name or TOML file", sweep=False)
+    scenario: str = setting("thesis", "shipped scenario name or TOML file", sweep=False)
+    nlp_solver: str = setting("sqpglide", "NLP solver for the optimization runs", choices=NLP_SOLVERS)
+    qp_solver: str = setting("clarabel", "QP backend of the SQP (clarabel: see docs/reproduction.md for "
+                             "why not osqp here)", choices=_qp_backends)
+    maxiter: int = setting(600, "SQP iteration limit per run", minimum=1, type=int)
+    interp: str = setting("pchip", "control interpolation of the CVP runs (pchip: Eqs. 4.52-4.57)",
+                          choices=INTERPOLATIONS)
+    hessian: str | None = setting(None, "Hessian of the SQP on the CVP runs (default: partitioned-sr1, "
+                                  "seeded by finite differences; fd: finite differences at every point)",
+                                  choices=HESSIANS)
+    colloc_intervals: int = setting(40, "equal mesh intervals (4 LG points each) the collocation run starts "
+                                    "from", minimum=1, type=int)
+    colloc_refinements: int = setting(1, "error-driven hp refinements of the collocation run", minimum=0,
+                                      type=int)
+    colloc_splits: int = setting(4, "rounds of check points and splits where the dense re-simulation "
+                                 "violates a bound", minimum=0, type=int)
+    colloc_qp: str = setting("piqp", "QP backend of the collocation run's SCP: a qpsolvers backend "
+                             "(piqp takes the trust box natively; clarabel is about three times slower, "
+                             "see docs/architecture.md) or cvxpy (the subproblems stated in cvxpy)",
+                             choices=_colloc_backends)
     figures: bool = True
     quiet: bool = False
-    jobs: int | None = None             # worker processes; None: one per core, at most one per run
+    jobs: int | None = setting(None, "runs at a time, each in its own worker process (default: one per "
+                               "core, at most one per run; 1 runs them one after the other in this "
+                               "process). The results do not depend on it; the recorded wall times of "
+                               "runs that shared the machine do", minimum=1, sweep=False, type=int)
     extra: dict = field(default_factory=dict)
 
     @classmethod
@@ -48,42 +83,20 @@ class RunConfig:
         if unknown or not names:
             raise InputError(f"--only: unknown run name(s) {', '.join(unknown) or '(none given)'} "
                              f"(choose from {', '.join(RUN_NAMES)})")
-        cfg = cls(names=tuple(n for n in RUN_NAMES if n in names), airframe=args.airframe,
-                  scenario=args.scenario, nlp_solver=args.nlp_solver, qp_solver=args.qp_solver,
-                  maxiter=args.maxiter, interp=args.interp, hessian=getattr(args, "hessian", None),
-                  colloc_intervals=args.colloc_intervals, colloc_refinements=args.colloc_refinements,
-                  colloc_splits=args.colloc_splits, colloc_qp=getattr(args, "colloc_qp", "piqp"),
-                  figures=not args.no_figures, quiet=args.quiet, jobs=getattr(args, "jobs", None))
+        given = {f.name: getattr(args, f.name) for f in SETTINGS if hasattr(args, f.name)}
+        cfg = cls(names=tuple(n for n in RUN_NAMES if n in names), figures=not args.no_figures,
+                  quiet=args.quiet, **given)
         cfg.validate()
         return cfg
 
     def validate(self) -> None:
-        import qpsolvers
-        for opt, v, lo in (("--colloc-intervals", self.colloc_intervals, 1),
-                           ("--colloc-splits", self.colloc_splits, 0),
-                           ("--colloc-refinements", self.colloc_refinements, 0),
-                           ("--maxiter", self.maxiter, 1),
-                           ("--jobs", 1 if self.jobs is None else self.jobs, 1)):
-            if not isinstance(v, int) or v < lo:
-                raise InputError(f"{opt}: must be at least {lo}, got {v}")
-        if self.qp_solver not in qpsolvers.available_solvers:
-            raise InputError(f"--qp-solver: '{self.qp_solver}' is not available "
-                             f"(installed: {', '.join(qpsolvers.available_solvers)})")
-        if self.colloc_qp != COLLOC_QP_CVXPY and self.colloc_qp not in qpsolvers.available_solvers:
-            raise InputError(f"--colloc-qp: '{self.colloc_qp}' is not available (installed: "
-                             f"{', '.join(qpsolvers.available_solvers)}, or {COLLOC_QP_CVXPY})")
-        if self.nlp_solver not in NLP_SOLVERS:
-            raise InputError(f"--nlp-solver: choose from {', '.join(NLP_SOLVERS)}, got {self.nlp_solver!r}")
-        if self.interp not in INTERPOLATIONS:
-            raise InputError(f"--interp: choose from {', '.join(INTERPOLATIONS)}, got {self.interp!r}")
-        if self.hessian is not None and self.hessian not in HESSIANS:
-            raise InputError(f"--hessian: choose from {', '.join(HESSIANS)}, got {self.hessian!r}")
+        """Every setting against its declaration; an InputError names the option."""
+        for f in SETTINGS:
+            check_setting(f, getattr(self, f.name))
 
     def solver_inputs(self, name: str) -> dict:
         """The settings that decide the result of run ``name`` (part of its record's inputs)."""
-        if name == "max_de":
-            return {}
-        if name == "guidance":
+        if name in ("max_de", "guidance"):
             return {}
         if name == "collocation":
             return {"colloc_intervals": self.colloc_intervals,
@@ -94,3 +107,44 @@ class RunConfig:
 
     def to_dict(self) -> dict:
         return asdict(self)
+
+
+#: the declared options, in order
+SETTINGS = tuple(f for f in fields(RunConfig) if "help" in f.metadata)
+#: the options a sweep spec's ``[settings]`` may set
+SWEEP_SETTINGS = tuple(f.name for f in SETTINGS if f.metadata["sweep"])
+
+
+def flag(name: str) -> str:
+    return "--" + name.replace("_", "-")
+
+
+def choices_of(f) -> tuple | None:
+    c = f.metadata["choices"]
+    return c() if callable(c) else c
+
+
+def check_setting(f, value) -> None:
+    """One setting against its declaration (type, lower bound, choices)."""
+    meta, opt = f.metadata, flag(f.name)
+    if value is None and f.default is None:
+        return
+    if meta["type"] is int:
+        lo = meta["minimum"]
+        if isinstance(value, bool) or not isinstance(value, int) or (lo is not None and value < lo):
+            raise InputError(f"{opt}: must be an integer of at least {lo}, got {value!r}")
+        return
+    choices = choices_of(f)
+    if choices is not None and value not in choices:
+        raise InputError(f"{opt}: {value!r} is not available (choose from {', '.join(choices)})")
+
+
+def add_arguments(parser) -> None:
+    """The declared options as ``--`` arguments of ``parser`` (their defaults, their help)."""
+    for f in SETTINGS:
+        meta = f.metadata
+        default = "" if f.default is None else f" (default: {f.default})"
+        static = meta["choices"] if isinstance(meta["choices"], tuple) else None
+        metavar = "{" + ",".join(static) + "}" if static else None
+        parser.add_argument(flag(f.name), type=meta["type"], default=f.default, metavar=metavar,
+                            help=meta["help"] + default)

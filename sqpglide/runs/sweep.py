@@ -34,14 +34,14 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from ..errors import InputError
-from .config import RUN_NAMES, RunConfig
+from .config import RUN_NAMES, SWEEP_SETTINGS, RunConfig
 from .store import RunStore, check_writable, now_utc
 
 #: a member whose refit misses any of the seven published numbers by more than this (relative)
 #: is reported as failed: it is not a member of the family
 CALIBRATION_TOL = 1e-3
-SETTINGS = ("nlp_solver", "qp_solver", "maxiter", "interp", "hessian", "colloc_intervals",
-            "colloc_refinements", "colloc_splits")
+#: what a spec's [settings] may set: the run options of ``sqpglide reproduce`` marked for sweeps
+SETTINGS = SWEEP_SETTINGS
 
 
 @dataclass(frozen=True)
