@@ -238,7 +238,8 @@ def test_reseed_options_are_validated():
 
 @pytest.mark.parametrize("kind, init, msg", [
     ("fd", np.eye(N_CHAIN), "hessian 'fd' computes its matrix at every point and takes no hessian_init"),
-    ("partitioned-sr1", np.eye(N_CHAIN), "hessian 'partitioned-sr1' continues only from an earlier partitioned"),
+    ("partitioned-sr1", np.eye(N_CHAIN),
+     "hessian 'partitioned-sr1' continues only from an earlier partitioned"),
 ])
 def test_an_option_a_hessian_cannot_honour_is_refused_by_name(kind, init, msg):
     """hessian_init was silently ignored by the fd Hessian and by the partitioned ones for a matrix."""

@@ -56,3 +56,17 @@ def test_the_public_surface():
     for name in ("minimize", "OCP", "PathConstraint", "BoundaryConstraint", "solve_cvp", "solve_collocation",
                  "simulate", "Status", "InputError", "plot_sqp_history"):
         assert name in sg.__all__ and getattr(sg, name) is not None
+
+
+def test_no_function_outside_numba_kernels_exceeds_60_code_lines():
+    """The census of studies/function_census.py: every function of the package at most 60 code
+    lines (docstrings, comments and blank lines not counted), numba kernels exempt."""
+    import importlib.util
+    path = Path(__file__).resolve().parents[1] / "studies" / "function_census.py"
+    spec = importlib.util.spec_from_file_location("function_census", path)
+    census = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(census)
+    rows = census.census([PACKAGE])
+    assert len(rows) > 500
+    over = [where for n, where, kernel in rows if n > 60 and not kernel]
+    assert not over, over

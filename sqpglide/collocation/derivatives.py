@@ -128,56 +128,101 @@ def sparse_jacobian(tr, z, h: float = 1e-6, base: dict | None = None):
     (rows and columns from :class:`.layout.LGLayout`).  ``base``: ``tr.evaluate(z)`` when the
     caller has it already (it is not evaluated again)."""
     ocp, lay = tr.ocp, tr.layout
-    nx, nu = ocp.n_x, ocp.n_u
-    xs, tmax = ocp.x_scale, ocp.t_max
+    nx = ocp.n_x
     z = np.asarray(z, dtype=float)
     base = tr.evaluate(z) if base is None else base
     F, G, JF, JG, Ft, Gt = point_jacobians(tr, z, h)
     tf = tr.t_f(z)
     pts = tr.points(z)
-    t_pt, dt_pt, ds_pt, w = pts["t"], pts["dt"], pts["ds"], pts["w"]
-    M = lay.n_points
     pcols = np.hstack([lay.xcol, lay.ucol])                            # (M, nx + nu)
-    half = 0.5 * dt_pt
-    dFz = JF * half[:, None, None]                                     # d(dt/2 F)/d(scaled x, u)
-    dFtf = (0.5 * ds_pt[:, None] * F + half[:, None] * Ft * (t_pt / tf)[:, None]) * tmax if tr.free_time \
-        else np.zeros_like(F)
-    Ez, Etf = _end_state_terms(tr, dFz, dFtf, w)
+    dFz, dFtf = _quadrature_terms(tr, F, JF, Ft, pts, tf)
+    Ez, Etf = _end_state_terms(tr, dFz, dFtf, pts["w"])
+    eq = _defect_triplets(tr, dFz, dFtf, pcols)
+    inner = _continuity_triplets(tr, Ez, Etf, pcols, eq)
+    xf_cols, xf_der = _final_state_map(tr, Ez, Etf, pcols, ~inner)
+    g, gphi = _objective_gradient(tr, base["x_f"], tf, xf_cols, xf_der)
+    gst = None
+    if ocp.stop is not None:
+        gst = _grad_terminal(lambda x: ocp.stop(x), base["x_f"]) / ocp.stop_scale
+        _append(eq, np.full(xf_cols.size, lay.stop_row), xf_cols, xf_der @ gst)
+    ri, ci, vi = _path_triplets(tr, JG, Gt, pts["t"], tf, pcols)
+    if ocp.stop is not None:
+        GS = _stop_gradients(ocp.stop, pts["X"])
+        ri.append(np.repeat(lay.stop_rows, nx)); ci.append(lay.xcol.ravel())
+        vi.append((GS * ocp.x_scale / ocp.stop_scale).ravel())
+    _check_triplets(tr, z, ri, ci, vi, h)
+    gb = _boundary_triplets(tr, base, xf_cols, xf_der, eq, (ri, ci, vi), h)
+    Je = _csr(*eq, (base["ceq"].size, tr.n_var))
+    Ji = _csr(ri, ci, vi, (base["cin"].size, tr.n_var))
+    return g, Je, Ji, {"gphi": gphi, "gstop": gst, "gboundary": gb}
+
+
+def _append(triplets, rows, cols, vals) -> None:
+    """Add one (rows, columns, values) part to a (re, ce, ve) triplet list."""
+    triplets[0].append(rows); triplets[1].append(cols); triplets[2].append(vals)
+
+
+def _quadrature_terms(tr, F, JF, Ft, pts, tf):
+    """d(dt/2 F_i)/d(scaled x_i, u_i) (M, nx, nx + nu) and d(dt/2 F_i)/d(scaled t_f) (M, nx)."""
+    half = 0.5 * pts["dt"]
+    dFz = JF * half[:, None, None]
+    if not tr.free_time:
+        return dFz, np.zeros_like(F)
+    dFtf = (0.5 * pts["ds"][:, None] * F + half[:, None] * Ft * (pts["t"] / tf)[:, None]) * tr.ocp.t_max
+    return dFz, dFtf
+
+
+def _defect_triplets(tr, dFz, dFtf, pcols) -> tuple:
+    """The equality triplets of the collocation defects: the constant part, then
+    -d(dt/2 F_i)/d(point i) scaled by 1/xs (and the t_f column)."""
+    lay, xs = tr.layout, tr.ocp.x_scale
+    nx, nu = tr.ocp.n_x, tr.ocp.n_u
     r0, c0, v0 = _defect_constant_triplets(tr)
-    re, ce, ve = [r0], [c0], [v0]
-    # defects: -d(dt/2 F_i)/d(point i), scaled by 1/xs
-    re.append(np.repeat(lay.defect_rows, nx + nu, axis=1).ravel())
-    ce.append(np.tile(pcols, (1, nx)).ravel())
-    ve.append((-dFz / xs[None, :, None]).ravel())
+    eq = ([r0], [c0], [v0])
+    _append(eq, np.repeat(lay.defect_rows, nx + nu, axis=1).ravel(), np.tile(pcols, (1, nx)).ravel(),
+            (-dFz / xs[None, :, None]).ravel())
     if tr.free_time:
-        re.append(lay.defect_rows.ravel()); ce.append(np.full(M * nx, lay.i_tf))
-        ve.append((-dFtf / xs).ravel())
-    # continuity: x_start(k+1) - x_end(k)
+        _append(eq, lay.defect_rows.ravel(), np.full(lay.n_points * nx, lay.i_tf), (-dFtf / xs).ravel())
+    return eq
+
+
+def _continuity_triplets(tr, Ez, Etf, pcols, eq) -> np.ndarray:
+    """The continuity rows x_start(k+1) - x_end(k) into ``eq``; returns which points belong to
+    intervals 0..K-2 (their end states enter a continuity row)."""
+    lay, xs = tr.layout, tr.ocp.x_scale
+    nx, nu = tr.ocp.n_x, tr.ocp.n_u
     last = lay.n_intervals - 1
-    inner = lay.interval < last                                        # points of intervals 0..K-2
-    if last > 0:
-        cr = lay.continuity_rows                                       # (K-1, nx)
-        re.append(cr.ravel()); ce.append(lay.start_cols[1:].ravel()); ve.append(np.ones(cr.size))
-        re.append(cr[1:].ravel()); ce.append(lay.start_cols[1:last].ravel()); ve.append(-np.ones(cr[1:].size))
-        if lay.x0_cols.size:                                           # x_end(0) on a free x0
-            re.append(cr[0][lay.x0_free]); ce.append(lay.x0_cols); ve.append(-np.ones(lay.x0_cols.size))
-        rows_p = cr[lay.interval[inner]]                               # (Mi, nx)
-        re.append(np.repeat(rows_p, nx + nu, axis=1).ravel())
-        ce.append(np.tile(pcols[inner], (1, nx)).ravel())
-        ve.append((-Ez[inner] / xs[None, :, None]).ravel())
-        if tr.free_time:
-            re.append(rows_p.ravel()); ce.append(np.full(rows_p.size, lay.i_tf))
-            ve.append((-Etf[inner] / xs).ravel())
-    # x_f = the last interval's end state: d x_f / d z as (columns, (n, nx) derivatives)
-    lp = ~inner
+    inner = lay.interval < last
+    if last == 0:
+        return inner
+    cr = lay.continuity_rows                                       # (K-1, nx)
+    _append(eq, cr.ravel(), lay.start_cols[1:].ravel(), np.ones(cr.size))
+    _append(eq, cr[1:].ravel(), lay.start_cols[1:last].ravel(), -np.ones(cr[1:].size))
+    if lay.x0_cols.size:                                           # x_end(0) on a free x0
+        _append(eq, cr[0][lay.x0_free], lay.x0_cols, -np.ones(lay.x0_cols.size))
+    rows_p = cr[lay.interval[inner]]                               # (Mi, nx)
+    _append(eq, np.repeat(rows_p, nx + nu, axis=1).ravel(), np.tile(pcols[inner], (1, nx)).ravel(),
+            (-Ez[inner] / xs[None, :, None]).ravel())
+    if tr.free_time:
+        _append(eq, rows_p.ravel(), np.full(rows_p.size, lay.i_tf), (-Etf[inner] / xs).ravel())
+    return inner
+
+
+def _final_state_map(tr, Ez, Etf, pcols, lp):
+    """x_f = the last interval's end state: d x_f / d z as (columns, (n, nx) derivatives)."""
+    lay, nx = tr.layout, tr.ocp.n_x
     xf_cols = [pcols[lp].ravel()]
     xf_der = [Ez[lp].transpose(0, 2, 1).reshape(-1, nx)]
-    start = lay.start_cols[last]
-    xf_cols.append(start[start >= 0]); xf_der.append(np.diag(xs)[start >= 0])
+    start = lay.start_cols[lay.n_intervals - 1]
+    xf_cols.append(start[start >= 0]); xf_der.append(np.diag(tr.ocp.x_scale)[start >= 0])
     if tr.free_time:
         xf_cols.append(np.array([lay.i_tf])); xf_der.append(Etf[lp].sum(axis=0)[None])
-    xf_cols, xf_der = np.concatenate(xf_cols), np.vstack(xf_der)
-    xf = base["x_f"]
+    return np.concatenate(xf_cols), np.vstack(xf_der)
+
+
+def _objective_gradient(tr, xf, tf, xf_cols, xf_der):
+    """The scaled objective's gradient (and its gradient in x_f, ``gphi``)."""
+    ocp, lay = tr.ocp, tr.layout
     g = np.zeros(tr.n_var)
     gphi = _grad_terminal(lambda x: ocp.objective(x, tf), xf) / ocp.objective_scale
     np.add.at(g, xf_cols, xf_der @ gphi)
@@ -185,21 +230,8 @@ def sparse_jacobian(tr, z, h: float = 1e-6, base: dict | None = None):
         dphi_dtf = (float(ocp.objective(xf, tf * (1 + 1e-6))) - float(ocp.objective(xf, tf * (1 - 1e-6)))) / (
             2e-6 * tf
         )
-        g[lay.i_tf] += dphi_dtf * tmax / ocp.objective_scale
-    gst = None
-    if ocp.stop is not None:
-        gst = _grad_terminal(lambda x: ocp.stop(x), xf) / ocp.stop_scale
-        re.append(np.full(xf_cols.size, lay.stop_row)); ce.append(xf_cols); ve.append(xf_der @ gst)
-    ri, ci, vi = _path_triplets(tr, JG, Gt, t_pt, tf, pcols)
-    if ocp.stop is not None:
-        GS = _stop_gradients(ocp.stop, pts["X"])
-        ri.append(np.repeat(lay.stop_rows, nx)); ci.append(lay.xcol.ravel())
-        vi.append((GS * xs / ocp.stop_scale).ravel())
-    _check_triplets(tr, z, ri, ci, vi, h)
-    gb = _boundary_triplets(tr, base, xf_cols, xf_der, (re, ce, ve), (ri, ci, vi), h)
-    Je = _csr(re, ce, ve, (base["ceq"].size, tr.n_var))
-    Ji = _csr(ri, ci, vi, (base["cin"].size, tr.n_var))
-    return g, Je, Ji, {"gphi": gphi, "gstop": gst, "gboundary": gb}
+        g[lay.i_tf] += dphi_dtf * ocp.t_max / ocp.objective_scale
+    return g, gphi
 
 
 def _boundary_rows_derivatives(tr, x0, xf, tf, h):

@@ -103,6 +103,83 @@ def _bfgs_update(B, scaled, s_, y_):
     return B, True
 
 
+class _Run:
+    """The state of one :func:`scp` run: the point, its derivatives, the BFGS matrix, the
+    penalty, the trust region and the history."""
+
+    def __init__(self, tr, z0, rho, trust, trust_max, prox, tol, feas_tol, solver):
+        self.tr, self.rho, self.tol, self.feas_tol, self.solver = tr, rho, tol, feas_tol, solver
+        self.lb, self.ub = bound_arrays(tr)
+        self.z = np.clip(np.asarray(z0, dtype=float).copy(), self.lb, self.ub)
+        e = tr.evaluate(self.z)
+        n, self.me, self.mi = self.z.size, e["ceq"].size, e["cin"].size
+        self.sub = _Subproblem(n, self.me, self.mi, self.lb, self.ub, prox)
+        self.history, self.status, self.nit = [], Status.MAXITER, 0
+        self.region = TrustRegion(float(trust), trust_max, GROW_RATIO, SHRINK_RATIO, at_share=GROW_AT,
+                                  extrapolate=False)
+        self.B, self.scaled = np.eye(n), False
+        self.g, self.Je, self.Ji = tr.jacobian(self.z)
+        self.t_start = time.perf_counter()
+
+    def gradient_of_lagrangian(self, g, Je, Ji, nu, lam):
+        return g + (Je.T @ nu if self.me else 0.0) - (Ji.T @ lam if self.mi else 0.0)
+
+    def iteration(self, it: int) -> bool:
+        """One subproblem and what follows from it; True when the run ends."""
+        tr, z, g, Je, Ji, B = self.tr, self.z, self.g, self.Je, self.Ji, self.B
+        e = tr.evaluate(z)
+        delta, rho = self.region.radius, self.rho
+        d, nu, lam, solve_time = self.sub.solve(z, e, g, Je, Ji, B, delta, rho, self.solver)
+        if d is None:
+            self.status = Status.QP_FAILED
+            return True
+        lam_max = float(np.max(np.abs(np.r_[nu, lam]), initial=0.0))
+        if lam_max >= PENALTY_REACHED * rho:
+            # the slack weight must exceed the multipliers for the L1 merit to be exact
+            self.rho = 2.0 * lam_max + 1.0
+            return False
+        phi0 = merit(e, rho)
+        lin = {"f": e["f"] + g @ d + 0.5 * d @ B @ d, "ceq": e["ceq"] + Je @ d, "cin": e["cin"] + Ji @ d}
+        pred = phi0 - merit(lin, rho)
+        cv = violation(e)
+        if pred <= self.tol * (1.0 + abs(phi0)) and cv <= self.feas_tol:
+            self.status = Status.SUCCESS
+            self.history.append(iteration_row(it, e["f"], cv, pred, np.nan, False, delta, 0.0, solve_time,
+                                              self.sub.prob.status))
+            return True
+        zt = np.clip(z + d, self.lb, self.ub)
+        ratio = (phi0 - merit(tr.evaluate(zt), rho)) / pred if pred > 0 else -np.inf
+        accepted = ratio > ACCEPT_RATIO
+        step = float(np.max(np.abs(d)))
+        self.history.append(iteration_row(it, e["f"], cv, pred, ratio, accepted, delta, step, solve_time,
+                                          self.sub.prob.status))
+        if accepted:
+            self.accept(zt, nu, lam)
+        self.region.update(accepted, ratio, step)
+        if self.region.collapsed:
+            self.status = Status.NO_STEP
+            return True
+        return False
+
+    def accept(self, zt, nu, lam) -> None:
+        """Move to zt; the BFGS update with the Lagrangian's gradient difference there."""
+        gn, Jen, Jin = self.tr.jacobian(zt)
+        y_ = (self.gradient_of_lagrangian(gn, Jen, Jin, nu, lam)
+              - self.gradient_of_lagrangian(self.g, self.Je, self.Ji, nu, lam))
+        self.B, self.scaled = _bfgs_update(self.B, self.scaled, zt - self.z, y_)
+        self.z, self.g, self.Je, self.Ji = zt, gn, Jen, Jin
+        self.nit += 1
+
+    def result(self) -> OptimizeResult:
+        e = self.tr.evaluate(self.z)
+        message = SCP_MESSAGES[self.status]
+        if self.status == Status.SUCCESS:
+            message += " (small predicted decrease, feasible)"
+        return OptimizeResult(x=self.z, fun=e["f"], success=self.status == Status.SUCCESS, status=self.status,
+                              message=message, nit=self.nit, maxcv=violation(e), history=self.history,
+                              wall_time=time.perf_counter() - self.t_start)
+
+
 def scp(
     transcription,
     z0,
@@ -117,60 +194,8 @@ def scp(
     solver: str = "CLARABEL",
 ) -> OptimizeResult:
     """Minimize the NLP of ``transcription`` (``evaluate``, ``jacobian``, ``bounds``) from z0."""
-    tr = transcription
-    lb, ub = bound_arrays(tr)
-    z = np.clip(np.asarray(z0, dtype=float).copy(), lb, ub)
-    e = tr.evaluate(z)
-    n, me, mi = z.size, e["ceq"].size, e["cin"].size
-    sub = _Subproblem(n, me, mi, lb, ub, prox)
-    history, status, nit = [], Status.MAXITER, 0
-    region = TrustRegion(float(trust), trust_max, GROW_RATIO, SHRINK_RATIO, at_share=GROW_AT,
-                         extrapolate=False)
-    B, scaled = np.eye(n), False
-    g, Je, Ji = tr.jacobian(z)
-    t_start = time.perf_counter()
-    gradL = lambda gg, JE, JI, nu, lam: gg + (JE.T @ nu if me else 0.0) - (JI.T @ lam if mi else 0.0)
+    run = _Run(transcription, z0, rho, trust, trust_max, prox, tol, feas_tol, solver)
     for it in range(maxiter):
-        e = tr.evaluate(z)
-        delta = region.radius
-        d, nu, lam, solve_time = sub.solve(z, e, g, Je, Ji, B, delta, rho, solver)
-        if d is None:
-            status = Status.QP_FAILED
+        if run.iteration(it):
             break
-        lam_max = float(np.max(np.abs(np.r_[nu, lam]), initial=0.0))
-        if lam_max >= PENALTY_REACHED * rho:
-            # the slack weight must exceed the multipliers for the L1 merit to be exact
-            rho = 2.0 * lam_max + 1.0
-            continue
-        phi0 = merit(e, rho)
-        lin = {"f": e["f"] + g @ d + 0.5 * d @ B @ d, "ceq": e["ceq"] + Je @ d, "cin": e["cin"] + Ji @ d}
-        pred = phi0 - merit(lin, rho)
-        cv = violation(e)
-        if pred <= tol * (1.0 + abs(phi0)) and cv <= feas_tol:
-            status = Status.SUCCESS
-            history.append(iteration_row(it, e["f"], cv, pred, np.nan, False, delta, 0.0, solve_time,
-                                         sub.prob.status))
-            break
-        zt = np.clip(z + d, lb, ub)
-        ratio = (phi0 - merit(tr.evaluate(zt), rho)) / pred if pred > 0 else -np.inf
-        accepted = ratio > ACCEPT_RATIO
-        step = float(np.max(np.abs(d)))
-        history.append(iteration_row(it, e["f"], cv, pred, ratio, accepted, delta, step, solve_time,
-                                     sub.prob.status))
-        if accepted:
-            gn, Jen, Jin = tr.jacobian(zt)
-            y_ = gradL(gn, Jen, Jin, nu, lam) - gradL(g, Je, Ji, nu, lam)
-            B, scaled = _bfgs_update(B, scaled, zt - z, y_)
-            z, g, Je, Ji = zt, gn, Jen, Jin
-            nit += 1
-        region.update(accepted, ratio, step)
-        if region.collapsed:
-            status = Status.NO_STEP
-            break
-    e = tr.evaluate(z)
-    message = SCP_MESSAGES[status]
-    if status == Status.SUCCESS:
-        message += " (small predicted decrease, feasible)"
-    return OptimizeResult(x=z, fun=e["f"], success=status == Status.SUCCESS, status=status, message=message,
-                          nit=nit, maxcv=violation(e), history=history,
-                          wall_time=time.perf_counter() - t_start)
+    return run.result()

@@ -10,7 +10,8 @@ from scipy.optimize import OptimizeResult
 from ..ocp.problem import OCP, control_at_start
 from ..ocp.lowering import Lowering, LoweredResult, autoscaled, guess_control, guess_trajectory, lower
 from ..ocp.verify import VERIFY_TOL, compare_with_nlp, dense_verify, worst_violation
-from .mesh import evaluate_polynomials, history_row, solve_hp, transfer
+from .mesh import (evaluate_polynomials, hessian_start, history_row, interval_errors, mesh_solver, solve_hp,
+                   transfer, warm_start)
 from .transcription import LGTranscription
 
 
@@ -159,69 +160,89 @@ def solve_collocation(ocp: OCP, *, mesh=None, degrees=None, n_intervals: int | N
     """
     ocp.check_functions(control_at_start(ocp, u_guess))
     low = lower(ocp, normalize_time=False)
-    ocp = low.ocp
     given = {"n_intervals": n_intervals, "n_graded": n_graded, "chi": chi, "graded_until": graded_until,
              "degrees": degrees, "max_refinements": max_refinements}
-    opt = {k: (v if v is not None else ocp.setting(k, MESH_DEFAULTS[k])) for k, v in given.items()}
-    max_refinements = int(opt["max_refinements"])
-    mesh = (
-        graded_mesh(opt["n_intervals"], opt["n_graded"], opt["chi"], opt["graded_until"])
-        if mesh is None
-        else np.asarray(mesh, dtype=float)
-    )
+    opt = {k: (v if v is not None else low.ocp.setting(k, MESH_DEFAULTS[k])) for k, v in given.items()}
+    mesh = (graded_mesh(opt["n_intervals"], opt["n_graded"], opt["chi"], opt["graded_until"])
+            if mesh is None else np.asarray(mesh, dtype=float))
     degs = list(np.broadcast_to(np.asarray(opt["degrees"], dtype=int), (mesh.size - 1,)))
-    if ocp.unset_scales:
-        ocp = autoscaled(ocp, *_guess(ocp, u_guess, t_guess))
-        low = replace(low, ocp=ocp)
+    if low.ocp.unset_scales:
+        low = replace(low, ocp=autoscaled(low.ocp, *_guess(low.ocp, u_guess, t_guess)))
+    ocp = low.ocp
     tr0 = LGTranscription(ocp, mesh, degs, t_guess=t_guess)
     z0 = tr0.initial_guess(control=u_guess) if callable(u_guess) else tr0.initial_guess(u_const=u_guess)
-    from .mesh import hessian_start, interval_errors, mesh_solver, warm_start
     solve = mesh_solver(solve, scp_options, callback)
     t0 = time.perf_counter()
-    out = solve_hp(ocp, mesh, degs, tol=tol, max_refinements=max_refinements, max_points=max_points, z0=z0,
-                   t_guess=t_guess, progress=progress, solve=solve, transfer_how="simulate",
-                   warm_starts=warm_starts)
-    tr, res = out["transcription"], out["result"]
-    mesh, degs, errs, history = out["mesh"], list(out["degrees"]), out["errors"], out["history"]
-    ver = _verified(tr, res, dense_dt, verify_tol)
-    z_start = None                           # the initial guess of the final mesh's solve
-    checks = [False] * len(degs)
+    out = solve_hp(ocp, mesh, degs, tol=tol, max_refinements=int(opt["max_refinements"]),
+                   max_points=max_points, z0=z0, t_guess=t_guess, progress=progress, solve=solve,
+                   transfer_how="simulate", warm_starts=warm_starts)
+    run = FeasibilityRounds(ocp, out["transcription"], out["result"], out["mesh"], list(out["degrees"]),
+                            out["errors"], out["history"], solve, t_guess=t_guess, tol=tol,
+                            feasibility_tol=feasibility_tol, dense_dt=dense_dt, verify_tol=verify_tol,
+                            warm_starts=warm_starts, progress=progress)
     for _ in range(int(feasibility_refinements)):
-        ks = violated_intervals(tr, res.x, ver, feasibility_tol)
+        if not run.round():
+            break
+    wall = time.perf_counter() - t0
+    tr, res, ver = run.tr, run.res, run.ver
+    ver["verified"] = bool(ver["agrees"] and worst_violation(ver) <= verify_tol)
+    return CollocationResult(tr, res, np.asarray(res.x), run.mesh, run.degs, run.errs, run.history,
+                             tr.t_f(res.x), ver, wall, hp_converged=bool(np.max(run.errs) <= tol),
+                             extra={"z_start_final": run.z_start}, lowering=low)
+
+
+class FeasibilityRounds:
+    """The dense-violation refinement after the hp refinement (:func:`solve_collocation`): the
+    current transcription, its solution and dense check, the mesh with its checked intervals,
+    the mesh history; each :meth:`round` checks, splits or backs off the violating intervals and
+    re-solves."""
+
+    def __init__(self, ocp, tr, res, mesh, degs, errs, history, solve, *, t_guess, tol, feasibility_tol,
+                 dense_dt, verify_tol, warm_starts, progress):
+        self.ocp, self.tr, self.res, self.mesh, self.degs = ocp, tr, res, mesh, degs
+        self.errs, self.history, self.solve, self.t_guess = errs, history, solve, t_guess
+        self.tol, self.feasibility_tol = tol, feasibility_tol
+        self.dense_dt, self.verify_tol = dense_dt, verify_tol
+        self.warm_starts, self.progress = warm_starts, progress
+        self.ver = _verified(tr, res, dense_dt, verify_tol)
+        self.z_start = None                      # the initial guess of the final mesh's solve
+        self.checks = [False] * len(degs)
+
+    def round(self) -> bool:
+        """One round; False when the dense check passes (nothing to refine)."""
+        tr, res, ver = self.tr, self.res, self.ver
+        ks = violated_intervals(tr, res.x, ver, self.feasibility_tol)
         gap = np.zeros(0, dtype=int) if ver["agrees"] else deviating_intervals(tr, res.x, ver)
         if ks.size == 0 and gap.size == 0:
-            break
+            return False
         # checked intervals that still violate although their own defect is within the hp
         # tolerance: the error is inherited from the intervals before, which no split of theirs
         # removes, so they are backed off instead; the others are checked or split
-        held = np.array([k for k in ks if checks[k] and errs[k] <= tol], dtype=int)
+        held = np.array([k for k in ks if self.checks[k] and self.errs[k] <= self.tol], dtype=int)
         margins = backed_off(tr, res.x, ver, held)
         for k in gap:                        # split at once: check points do not hold a stop
-            checks[int(k)] = True
-        mesh, degs, checks, margins, n_new, n_split = _feasibility_step(
-            mesh, degs, checks, margins, np.union1d(np.setdiff1d(ks, held), gap))
-        new_tr = LGTranscription(ocp, mesh, degs, t_guess=t_guess, path_checks=checks, path_margins=margins)
+            self.checks[int(k)] = True
+        self.mesh, self.degs, self.checks, margins, n_new, n_split = _feasibility_step(
+            self.mesh, self.degs, self.checks, margins, np.union1d(np.setdiff1d(ks, held), gap))
+        new_tr = LGTranscription(self.ocp, self.mesh, self.degs, t_guess=self.t_guess,
+                                 path_checks=self.checks, path_margins=margins)
         z_new = transfer(tr, res.x, new_tr, "polynomials") if n_split else res.x
-        z_start = z_new
-        warm = (warm_start if warm_starts else hessian_start)(tr, res, new_tr, z_new)
-        res = solve(new_tr, z_new, warm)
-        tr = new_tr
-        errs = interval_errors(tr, res.x)
-        ver = _verified(tr, res, dense_dt, verify_tol)
-        history.append(history_row(len(history), tr, res, errs, kind="dense-violation checks/splits",
-                                    checked_intervals=int(n_new), split_intervals=int(n_split),
-                                    backed_off_intervals=int(held.size),
-                                    max_margin=float(np.max(margins, initial=0.0)),
-                                    objective_gap=ver["objective_gap"],
-                                    violations={q: {"relative": v.get("relative"), "at_t": v.get("at_t")}
-                                                for q, v in ver["violations"].items()}))
-        if progress is not None:
-            progress(history[-1])
-    wall = time.perf_counter() - t0
-    ver["verified"] = bool(ver["agrees"] and worst_violation(ver) <= verify_tol)
-    return CollocationResult(tr, res, np.asarray(res.x), mesh, degs, errs, history, tr.t_f(res.x), ver, wall,
-                             hp_converged=bool(np.max(errs) <= tol), extra={"z_start_final": z_start},
-                             lowering=low)
+        self.z_start = z_new
+        warm = (warm_start if self.warm_starts else hessian_start)(tr, res, new_tr, z_new)
+        self.res = res = self.solve(new_tr, z_new, warm)
+        self.tr = tr = new_tr
+        self.errs = interval_errors(tr, res.x)
+        self.ver = ver = _verified(tr, res, self.dense_dt, self.verify_tol)
+        self.history.append(history_row(len(self.history), tr, res, self.errs,
+                                         kind="dense-violation checks/splits", checked_intervals=int(n_new),
+                                         split_intervals=int(n_split), backed_off_intervals=int(held.size),
+                                         max_margin=float(np.max(margins, initial=0.0)),
+                                         objective_gap=ver["objective_gap"],
+                                         violations={q: {"relative": v.get("relative"), "at_t": v.get("at_t")}
+                                                     for q, v in ver["violations"].items()}))
+        if self.progress is not None:
+            self.progress(self.history[-1])
+        return True
 
 
 def _guess(ocp: OCP, u_guess, t_guess):

@@ -12,6 +12,7 @@ from scipy.optimize import minimize as scipy_minimize
 from ..ocp.lowering import Lowering, LoweredResult, autoscaled, guess_control, guess_trajectory, lower
 from ..ocp.problem import OCP, control_at_start
 from ..sqp import minimize
+from ..sqp.hessian import HESSIAN_NEEDS
 from ..ocp.verify import compare_with_nlp, dense_verify
 from .pieces import solve_on_pieces
 from .transcription import CVPTranscription
@@ -133,83 +134,104 @@ def solve_cvp(ocp: OCP, nodes, *, kind: str = "pchip", shooting="multiple", u_gu
         raise ValueError(f"nlp_solver: choose from {', '.join(NLP_SOLVERS)}, got {nlp_solver!r}")
     if z0 is None:
         ocp.check_functions(control_at_start(ocp, u_guess))
-    user = ocp
-    low = lower(user, normalize_time=True, t_guess=t_guess)
-    ocp = low.ocp
+    low = lower(ocp, normalize_time=True, t_guess=t_guess)
+    nodes = node_grid(nodes, low.ocp.t_max)
+    u_guess = nodal_guess(low.ocp, u_guess, z0, nodes)
+    if low.ocp.unset_scales and z0 is None:
+        low = replace(low, ocp=autoscaled(low.ocp, *guess_trajectory(low.ocp, guess_control(low.ocp, u_guess,
+                                                                                            nodes))))
+    settings = cvp_settings(low.ocp, nodes.size, dt_max, sample_dt, dense_window)
+    tr = CVPTranscription(low.ocp, nodes, kind=kind, shooting=shooting, samples=samples, **settings)
+    if z0 is None:
+        z0 = tr.initial_guess(np.asarray(u_guess, dtype=float).reshape(tr.nodes.size, low.ocp.n_u))
+    opts = dict(options or {})
+    t0 = time.perf_counter()
+    if nlp_solver == "sqpglide":
+        res = solve_sqpglide(tr, z0, qp_solver, sqp_options(tr, opts), callback, progress)
+    else:
+        res = solve_slsqp(tr, z0, opts, callback)
+    return verified_result(tr, res, low, dense_dt, time.perf_counter() - t0, nlp_solver)
+
+
+def node_grid(nodes, t_max: float) -> np.ndarray:
+    """The node times: as given, or N uniform nodes on [0, t_max] for an integer N."""
     if isinstance(nodes, (int, np.integer)):
         if nodes < 2:
             raise ValueError(f"nodes: at least 2, got {nodes}")
-        nodes = np.linspace(0.0, ocp.t_max, int(nodes))
-    nodes = np.asarray(nodes, dtype=float)
+        nodes = np.linspace(0.0, t_max, int(nodes))
+    return np.asarray(nodes, dtype=float)
+
+
+def nodal_guess(ocp: OCP, u_guess, z0, nodes):
+    """Nodal controls (N, n_u) of the guess: ``u_guess`` (a constant or nodal values), else the
+    middle of the control box; None when the start is ``z0``."""
     if u_guess is None and z0 is None:
         u_guess = ocp.default_control()
-    if u_guess is not None:         # a constant (n_u,) or nodal values (N, n_u)
-        u_guess = np.asarray(u_guess, dtype=float).reshape(-1, ocp.n_u)
-        if u_guess.shape[0] == 1:
-            u_guess = np.tile(u_guess, (nodes.size, 1))
-    if ocp.unset_scales and z0 is None:
-        ocp = autoscaled(ocp, *guess_trajectory(ocp, guess_control(ocp, u_guess, nodes)))
-        low = replace(low, ocp=ocp)
-    settings = cvp_settings(ocp, nodes.size, dt_max, sample_dt, dense_window)
-    tr = CVPTranscription(ocp, nodes, kind=kind, shooting=shooting, samples=samples, **settings)
-    if z0 is None:
-        u_guess = np.asarray(u_guess, dtype=float).reshape(tr.nodes.size, ocp.n_u)
-        z0 = tr.initial_guess(u_guess)
-    opts = dict(options or {})
-    nlp = tr.nlp(sparse=bool(opts.get("sparse", False)) and nlp_solver == "sqpglide")
-    t0 = time.perf_counter()
-    if nlp_solver == "sqpglide":
-        if "hessian" not in opts:
-            # single shooting has no state blocks: one dense matrix over the controls
-            opts["hessian"] = DEFAULT_HESSIAN if tr.M > 1 else "bfgs"
-        if opts["hessian"].startswith("partitioned") and "hessian_seed" not in opts:
-            opts["hessian_seed"] = DEFAULT_SEED
-        if opts.get("hessian_seed") == "fd" and "hessian_reseed" not in opts:
-            opts["hessian_reseed"] = DEFAULT_RESEED
-        if opts["hessian"].startswith("block") and opts.get("blocks") is None:
-            opts["blocks"] = tr.blocks()
-        needs_elements = opts["hessian"].startswith("partitioned") or opts["hessian"] == "fd"
-        if needs_elements and opts.get("elements") is None:
-            opts["elements"] = tr.elements
-        if kind == "pchip":
-            res = solve_on_pieces(tr, z0, qp_solver=qp_solver, options=opts, callback=callback,
-                                  progress=progress)
-        else:
-            res = minimize(
-                nlp["fun"],
-                z0,
-                jac=nlp["jac"],
-                bounds=nlp["bounds"],
-                constraints=nlp["constraints"],
-                qp_solver=qp_solver,
-                options=opts,
-                callback=callback,
-            )
-            res.certificate = "kkt" if res.success else None
-        res.hessian = opts["hessian"]
+    if u_guess is None:
+        return None
+    u_guess = np.asarray(u_guess, dtype=float).reshape(-1, ocp.n_u)
+    return np.tile(u_guess, (nodes.size, 1)) if u_guess.shape[0] == 1 else u_guess
+
+
+def sqp_options(tr: CVPTranscription, opts: dict) -> dict:
+    """Our SQP's options on a CVP NLP: the given ones, with the Hessian defaults (the partitioned
+    SR1 for multiple shooting, dense BFGS for single shooting; seeded and re-seeded) and the
+    structure the Hessian needs (:data:`sqpglide.sqp.hessian.HESSIAN_NEEDS`) from the
+    transcription."""
+    opts = dict(opts)
+    if "hessian" not in opts:
+        # single shooting has no state blocks: one dense matrix over the controls
+        opts["hessian"] = DEFAULT_HESSIAN if tr.M > 1 else "bfgs"
+    if opts["hessian"].startswith("partitioned") and "hessian_seed" not in opts:
+        opts["hessian_seed"] = DEFAULT_SEED
+    if opts.get("hessian_seed") == "fd" and "hessian_reseed" not in opts:
+        opts["hessian_reseed"] = DEFAULT_RESEED
+    structure = {"blocks": tr.blocks, "elements": lambda: tr.elements}
+    for need in HESSIAN_NEEDS.get(opts["hessian"], ()):
+        if opts.get(need) is None:
+            opts[need] = structure[need]()
+    return opts
+
+
+def solve_sqpglide(tr: CVPTranscription, z0, qp_solver: str, opts: dict, callback,
+                   progress) -> OptimizeResult:
+    """Our SQP on the NLP: piece by piece for PCHIP controls, else in one solve."""
+    if tr.kind == "pchip":
+        res = solve_on_pieces(tr, z0, qp_solver=qp_solver, options=opts, callback=callback, progress=progress)
     else:
-        sl = {
-            "maxiter": opts.get("maxiter", 200),
-            "ftol": opts.get("ftol", 1e-10),
-            "disp": opts.get("disp", False),
-        }
-        with warnings.catch_warnings():
-            warnings.simplefilter("ignore")
-            res = scipy_minimize(nlp["fun"], z0, jac=nlp["jac"], bounds=nlp["bounds"],
-                                 constraints=nlp["constraints"], method="SLSQP", options=sl,
-                                 callback=callback)
-        e = tr.evaluate(res.x)
-        res.maxcv = float(max(np.max(np.abs(e["ceq"]), initial=0.0), np.max(-e["cin"], initial=0.0)))
-        res.kkt = None
-        res.history = []
-        res.certificate = None
-    wall = time.perf_counter() - t0
+        nlp = tr.nlp(sparse=bool(opts.get("sparse", False)))
+        res = minimize(nlp["fun"], z0, jac=nlp["jac"], bounds=nlp["bounds"], constraints=nlp["constraints"],
+                       qp_solver=qp_solver, options=opts, callback=callback)
+        res.certificate = "kkt" if res.success else None
+    res.hessian = opts["hessian"]
+    return res
+
+
+def solve_slsqp(tr: CVPTranscription, z0, opts: dict, callback) -> OptimizeResult:
+    """scipy's SLSQP on the same NLP (no certificate, no history)."""
+    nlp = tr.nlp()
+    sl = {"maxiter": opts.get("maxiter", 200), "ftol": opts.get("ftol", 1e-10),
+          "disp": opts.get("disp", False)}
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        res = scipy_minimize(nlp["fun"], z0, jac=nlp["jac"], bounds=nlp["bounds"],
+                             constraints=nlp["constraints"], method="SLSQP", options=sl, callback=callback)
+    e = tr.evaluate(res.x)
+    res.maxcv = float(max(np.max(np.abs(e["ceq"]), initial=0.0), np.max(-e["cin"], initial=0.0)))
+    res.kkt, res.history, res.certificate = None, [], None
+    return res
+
+
+def verified_result(tr: CVPTranscription, res, low: Lowering, dense_dt, wall: float,
+                    nlp_solver: str) -> CVPResult:
+    """The result with its dense re-simulation, compared with the NLP's stop and objective (in
+    the problem's units)."""
+    ocp = low.ocp
     U, _ = tr.split(res.x)
     ev = tr.evaluate(res.x)
     ver = dense_verify(ocp, tr.control(res.x), dense_dt, x0=tr.initial_state(res.x))
     ver["t"] = low.times(ver["t"], ver["x_f"])
     ver["t_f"] = ver["t_s"] = low.t_f(ver["x_f"], ver["t_f"])
-    # the re-simulation's own stop and objective against the NLP's (the problem's units)
     ver.update(compare_with_nlp(ocp, ver, float(ocp.objective(ev["x_f"], ev["t_s"])),
                                 low.t_f(ev["x_f"], ev["t_s"])))
     return CVPResult(tr, res, np.asarray(res.x), tr.nodes, U, ev["t_s"], ver, wall, nlp_solver, lowering=low)

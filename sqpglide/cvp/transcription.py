@@ -89,6 +89,18 @@ class _Interval:
     t_half: np.ndarray     # half-step times
 
 
+def shooting_nodes(shooting, N: int) -> np.ndarray:
+    """The CVP nodes that start a shooting interval (and the last node): every node for
+    ``"multiple"``, the ends for ``"single"``, every k-th for an integer k."""
+    if shooting == "multiple":
+        return np.arange(N)
+    if shooting == "single":
+        return np.array([0, N - 1])
+    if isinstance(shooting, (int, np.integer)) and not isinstance(shooting, bool) and shooting >= 1:
+        return np.unique(np.r_[np.arange(0, N, shooting), N - 1])
+    raise ValueError(f"shooting: 'multiple', 'single' or a positive integer, got {shooting!r}")
+
+
 class CVPTranscription:
     """The NLP of a CVP transcription of ``ocp`` on the node grid ``nodes``.
 
@@ -119,37 +131,13 @@ class CVPTranscription:
         self.kind = kind
         # smoothing of "pchip_smooth": 1e-3 of a typical secant (control scale over a mean interval)
         self.eps = smooth_eps * float(np.max(ocp.u_scale)) / (ocp.t_max / (N - 1))
-        if shooting == "multiple":
-            bidx = np.arange(N)
-        elif shooting == "single":
-            bidx = np.array([0, N - 1])
-        elif isinstance(shooting, (int, np.integer)) and shooting >= 1:
-            bidx = np.unique(np.r_[np.arange(0, N, shooting), N - 1])
-        else:
-            raise ValueError(f"shooting: 'multiple', 'single' or a positive integer, got {shooting!r}")
+        self.bidx = bidx = shooting_nodes(shooting, N)
         self.shooting = shooting
-        self.bidx = bidx
         self.dyn = ocp.dynamic_states
         self.quad = np.array(ocp.quadrature, dtype=int)
         self.fd_step = fd_step
-        self.intervals: list[_Interval] = []
-        for j in range(bidx.size - 1):
-            T0, T1 = self.nodes[bidx[j]], self.nodes[bidx[j + 1]]
-            n = max(1, int(math.ceil((T1 - T0) / dt_max - 1e-9)))
-            dt = (T1 - T0) / n
-            every = max(1, int(round(sample_dt / dt)))
-            steps = np.arange(1, n + 1)
-            t_steps = T0 + steps * dt
-            if samples == "dense":
-                ks = steps[(t_steps <= dense_window + 1e-9) | (steps % every == 0) | (steps == n)]
-            else:   # the CVP nodes inside (T0, T1] only
-                inner = self.nodes[(self.nodes > T0 + 1e-12) & (self.nodes <= T1 + 1e-12)]
-                ks = np.unique(np.clip(np.round((inner - T0) / dt).astype(int), 1, n))
-            if j == 0:
-                ks = np.r_[0, ks]
-            deps = np.arange(max(0, bidx[j] - 1), min(N, bidx[j + 1] + 2))
-            self.intervals.append(_Interval(j, T0, T1, n, dt, deps, ks,
-                                            T0 + 0.5 * dt * np.arange(2 * n + 1)))
+        self.intervals: list[_Interval] = [
+            self._interval(j, dt_max, sample_dt, dense_window, samples) for j in range(bidx.size - 1)]
         self.M = len(self.intervals)
         # per interval, the control at its half steps as a linear map of nodal values and slopes
         self._weights = [interpolation_matrices(self.nodes, iv.t_half, kind) for iv in self.intervals]
@@ -171,6 +159,28 @@ class CVPTranscription:
         self._cache_jac = None
         self.branch = None
         self.n_integrations = 0
+
+    def _interval(self, j: int, dt_max: float, sample_dt: float, dense_window: float,
+                  samples: str) -> _Interval:
+        """Shooting interval j: its RK4 steps (at most ``dt_max``), its path samples (every step
+        in the dense window, every ``sample_dt`` after, and its end; or the CVP nodes inside it)
+        and the control nodes its interpolant depends on."""
+        bidx, N = self.bidx, self.nodes.size
+        T0, T1 = self.nodes[bidx[j]], self.nodes[bidx[j + 1]]
+        n = max(1, int(math.ceil((T1 - T0) / dt_max - 1e-9)))
+        dt = (T1 - T0) / n
+        every = max(1, int(round(sample_dt / dt)))
+        steps = np.arange(1, n + 1)
+        t_steps = T0 + steps * dt
+        if samples == "dense":
+            ks = steps[(t_steps <= dense_window + 1e-9) | (steps % every == 0) | (steps == n)]
+        else:   # the CVP nodes inside (T0, T1] only
+            inner = self.nodes[(self.nodes > T0 + 1e-12) & (self.nodes <= T1 + 1e-12)]
+            ks = np.unique(np.clip(np.round((inner - T0) / dt).astype(int), 1, n))
+        if j == 0:
+            ks = np.r_[0, ks]
+        deps = np.arange(max(0, bidx[j] - 1), min(N, bidx[j + 1] + 2))
+        return _Interval(j, T0, T1, n, dt, deps, ks, T0 + 0.5 * dt * np.arange(2 * n + 1))
 
     # -- variables -----------------------------------------------------------
     def split(self, z):

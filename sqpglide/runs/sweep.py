@@ -75,18 +75,35 @@ def _number(v, where: str) -> float:
 
 def load_spec(path) -> Spec:
     """Read and check a sweep spec; every problem is one InputError naming the field."""
-    path = Path(path)
-    if not path.is_file():
-        raise InputError(f"spec: {path} is not a file")
-    try:
-        data = tomllib.loads(path.read_text())
-    except (tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:
-        raise InputError(f"spec: {path} is not valid TOML ({exc})") from None
+    data = _read_toml(path)
     unknown = set(data) - {"sweep", "settings", "grid", "tasks"}
     if unknown:
         raise InputError(f"spec: unknown table(s) {', '.join(sorted(unknown))} "
                          "(allowed: sweep, settings, grid, tasks)")
-    sw = data.get("sweep")
+    runs, scenario = _sweep_table(data.get("sweep"))
+    settings = _settings(data.get("settings", {}), runs, scenario)
+    members = _grid_members(data.get("grid")) + _listed_members(data.get("tasks", []))
+    if not members:
+        raise InputError("spec: no tasks (give a [grid] or [[tasks]])")
+    unique = {}
+    for k, c in members:
+        t = Task(k, c, tuple(runs), scenario, dict(settings))
+        unique.setdefault(t.id, t)
+    return Spec(str(data["sweep"].get("name", Path(path).stem)), list(unique.values()))
+
+
+def _read_toml(path) -> dict:
+    path = Path(path)
+    if not path.is_file():
+        raise InputError(f"spec: {path} is not a file")
+    try:
+        return tomllib.loads(path.read_text())
+    except (tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:
+        raise InputError(f"spec: {path} is not valid TOML ({exc})") from None
+
+
+def _sweep_table(sw) -> tuple[list, str]:
+    """The [sweep] table's run names and scenario, checked."""
     if not isinstance(sw, dict):
         raise InputError("sweep: the spec needs a [sweep] table with 'runs'")
     bad = set(sw) - {"name", "runs", "scenario"}
@@ -101,7 +118,11 @@ def load_spec(path) -> Spec:
     scenario = sw.get("scenario", "thesis")
     if not isinstance(scenario, str):
         raise InputError(f"sweep.scenario: expected a scenario name or file, got {scenario!r}")
-    settings = data.get("settings", {})
+    return runs, scenario
+
+
+def _settings(settings, runs, scenario) -> dict:
+    """The [settings] table, checked by the same :meth:`RunConfig.validate` as ``reproduce``."""
     if not isinstance(settings, dict):
         raise InputError("settings: expected a table")
     for key in settings:
@@ -112,28 +133,30 @@ def load_spec(path) -> Spec:
     except InputError as exc:
         option, _, rest = str(exc).partition(":")
         raise InputError(f"settings.{option.lstrip('-').replace('-', '_')}:{rest}") from None
+    return settings
+
+
+def _grid_members(grid) -> list:
+    """Every (k, CD0) of a [grid] table."""
+    if grid is None:
+        return []
+    if not isinstance(grid, dict) or set(grid) != {"k", "CD0"}:
+        raise InputError("grid: expected exactly the lists 'k' and 'CD0'")
+    for key in ("k", "CD0"):
+        if not isinstance(grid[key], list) or not grid[key]:
+            raise InputError(f"grid.{key}: expected a non-empty list of numbers")
+    return [(_number(k, "grid.k"), _number(c, "grid.CD0"))
+            for k, c in itertools.product(grid["k"], grid["CD0"])]
+
+
+def _listed_members(tasks) -> list:
+    """The (k, CD0) of each [[tasks]] entry."""
     members = []
-    grid = data.get("grid")
-    if grid is not None:
-        if not isinstance(grid, dict) or set(grid) != {"k", "CD0"}:
-            raise InputError("grid: expected exactly the lists 'k' and 'CD0'")
-        for key in ("k", "CD0"):
-            if not isinstance(grid[key], list) or not grid[key]:
-                raise InputError(f"grid.{key}: expected a non-empty list of numbers")
-        members += [(_number(k, "grid.k"), _number(c, "grid.CD0"))
-                    for k, c in itertools.product(grid["k"], grid["CD0"])]
-    for i, t in enumerate(data.get("tasks", [])):
+    for i, t in enumerate(tasks):
         if not isinstance(t, dict) or set(t) != {"k", "CD0"}:
             raise InputError(f"tasks[{i}]: expected exactly the keys 'k' and 'CD0'")
         members.append((_number(t["k"], f"tasks[{i}].k"), _number(t["CD0"], f"tasks[{i}].CD0")))
-    if not members:
-        raise InputError("spec: no tasks (give a [grid] or [[tasks]])")
-    unique = {}
-    for k, c in members:
-        t = Task(k, c, tuple(runs), scenario, dict(settings))
-        unique.setdefault(t.id, t)
-    tasks = list(unique.values())
-    return Spec(str(sw.get("name", path.stem)), tasks)
+    return members
 
 
 def run_task(task: Task) -> dict:

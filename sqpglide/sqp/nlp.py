@@ -163,77 +163,83 @@ class NLP:
     def derivatives(self, x, f0=None, ceq0=None, cin0=None):
         """Gradient of f and Jacobians of c_E, c_I at x (analytic where given)."""
         self.njev += 1
-        n = self.n
         need_fd_f = self.grad_fun is None and not self.fun_returns_grad
-        need_fd_c = {kind: any(c.jac is None for c in self.cons if c.kind == kind) for kind in ("eq", "ineq")}
+        need_fd_c = any(c.jac is None for c in self.cons)
         g = Je = Ji = None
-        if self.batch is not None and (need_fd_f or need_fd_c["eq"] or need_fd_c["ineq"]):
-            h = self._steps(x)
-            Xp, Xm = self._points(x, h)
-            X = Xp if Xm is None else np.vstack([Xp, Xm])
-            F, CE, CI = self.batch(X)
-            F = np.asarray(F, dtype=float)
-            CE = np.asarray(CE, dtype=float).reshape(X.shape[0], -1)
-            CI = np.asarray(CI, dtype=float).reshape(X.shape[0], -1)
-            self.nfev += X.shape[0]
-            if Xm is None:
-                f0 = self.f(x) if f0 is None else f0
-                ceq0 = self.c_eq(x) if ceq0 is None else ceq0
-                cin0 = self.c_ineq(x) if cin0 is None else cin0
-                g = (F - f0) / h
-                Je = ((CE - ceq0) / h[:, None]).T
-                Ji = ((CI - cin0) / h[:, None]).T
-            else:
-                g = (F[:n] - F[n:]) / (2 * h)
-                Je = ((CE[:n] - CE[n:]) / (2 * h[:, None])).T
-                Ji = ((CI[:n] - CI[n:]) / (2 * h[:, None])).T
-        # objective gradient
+        if self.batch is not None and (need_fd_f or need_fd_c):
+            g, Je, Ji = self._batched_differences(x, f0, ceq0, cin0)
+        g = self._gradient(x, f0, g)
+        return g, self._jacobian("eq", x, Je), self._jacobian("ineq", x, Ji)
+
+    def _batched_differences(self, x, f0, ceq0, cin0):
+        """(grad f, J_eq, J_ineq) by finite differences, every perturbed point in one call of
+        the batched evaluator."""
+        n = self.n
+        h = self._steps(x)
+        Xp, Xm = self._points(x, h)
+        X = Xp if Xm is None else np.vstack([Xp, Xm])
+        F, CE, CI = self.batch(X)
+        F = np.asarray(F, dtype=float)
+        CE = np.asarray(CE, dtype=float).reshape(X.shape[0], -1)
+        CI = np.asarray(CI, dtype=float).reshape(X.shape[0], -1)
+        self.nfev += X.shape[0]
+        if Xm is not None:
+            return ((F[:n] - F[n:]) / (2 * h), ((CE[:n] - CE[n:]) / (2 * h[:, None])).T,
+                    ((CI[:n] - CI[n:]) / (2 * h[:, None])).T)
+        f0 = self.f(x) if f0 is None else f0
+        ceq0 = self.c_eq(x) if ceq0 is None else ceq0
+        cin0 = self.c_ineq(x) if cin0 is None else cin0
+        return (F - f0) / h, ((CE - ceq0) / h[:, None]).T, ((CI - cin0) / h[:, None]).T
+
+    def _gradient(self, x, f0, batched):
+        """The objective gradient: from fun itself, from jac, from the batch, or by differences."""
+        n = self.n
         if self.fun_returns_grad:
             if self._last.get("x") is None or not np.array_equal(self._last["x"], x):
                 self.f(x)
             g = self._last["g"].copy()
         elif self.grad_fun is not None:
             g = np.asarray(self.grad_fun(x, *self.args), dtype=float).ravel()
-        elif g is None:
-            g = self._fd(lambda z: np.array([self.f(z)]), x, np.array([f0 if f0 is not None else self.f(x)]))[
-                0
-            ]
+        elif batched is not None:
+            g = batched
+        else:
+            v0 = np.array([f0 if f0 is not None else self.f(x)])
+            g = self._fd(lambda z: np.array([self.f(z)]), x, v0)[0]
         if g.shape != (n,):
             raise ValueError(f"jac: must return shape ({n},), got {g.shape}")
-        # constraint Jacobians
-        out = {}
-        for kind, base, batched in (("eq", ceq0, Je), ("ineq", cin0, Ji)):
-            blocks, row = [], 0
-            for c in self.cons:
-                if c.kind != kind:
-                    continue
-                if c.jac is not None and sp.issparse(J := c.jac(x, *c.args)):
-                    if J.shape != (c.m, n):
-                        raise ValueError(f"constraint jac: must return shape ({c.m}, {n}), got {J.shape}")
-                    J = sp.csr_matrix(J, dtype=float)
-                elif c.jac is not None:
-                    J = np.atleast_2d(np.asarray(J, dtype=float))
-                    if J.shape != (c.m, n):
-                        J = J.reshape(c.m, n) if J.size == c.m * n else J
-                    if J.shape != (c.m, n):
-                        raise ValueError(f"constraint jac: must return shape ({c.m}, {n}), got {J.shape}")
-                elif batched is not None:
-                    J = batched[row:row + c.m]
-                else:
-                    v0 = np.atleast_1d(np.asarray(c.fun(x, *c.args), dtype=float)).ravel()
-                    J = self._fd(
-                        lambda z, c=c: np.atleast_1d(np.asarray(c.fun(z, *c.args), dtype=float)).ravel(),
-                        x,
-                        v0,
-                    )
-                blocks.append(J)
-                row += c.m
-            if self.sparse or any(sp.issparse(J) for J in blocks):
-                out[kind] = (sp.vstack([sp.csr_matrix(J) for J in blocks], format="csc") if blocks
-                             else sp.csc_matrix((0, n)))
+        return g
+
+    def _constraint_block(self, c, x, batched, row):
+        """One constraint's Jacobian: its jac (dense or sparse), the batch's rows, or differences."""
+        n = self.n
+        if c.jac is not None:
+            J = c.jac(x, *c.args)
+            if sp.issparse(J):
+                J = sp.csr_matrix(J, dtype=float)
             else:
-                out[kind] = np.vstack(blocks) if blocks else np.zeros((0, n))
-        return g, out["eq"], out["ineq"]
+                J = np.atleast_2d(np.asarray(J, dtype=float))
+                if J.shape != (c.m, n) and J.size == c.m * n:
+                    J = J.reshape(c.m, n)
+            if J.shape != (c.m, n):
+                raise ValueError(f"constraint jac: must return shape ({c.m}, {n}), got {J.shape}")
+            return J
+        if batched is not None:
+            return batched[row:row + c.m]
+        fun = lambda z, c=c: np.atleast_1d(np.asarray(c.fun(z, *c.args), dtype=float)).ravel()
+        return self._fd(fun, x, fun(x))
+
+    def _jacobian(self, kind: str, x, batched):
+        """The stacked Jacobian of the constraints of ``kind`` (sparse when asked or given so)."""
+        blocks, row = [], 0
+        for c in self.cons:
+            if c.kind != kind:
+                continue
+            blocks.append(self._constraint_block(c, x, batched, row))
+            row += c.m
+        if self.sparse or any(sp.issparse(J) for J in blocks):
+            return (sp.vstack([sp.csr_matrix(J) for J in blocks], format="csc") if blocks
+                    else sp.csc_matrix((0, self.n)))
+        return np.vstack(blocks) if blocks else np.zeros((0, self.n))
 
     def _fd(self, func, x, v0) -> np.ndarray:
         h = self._steps(x)

@@ -53,6 +53,34 @@ def _quad(u0, um, u1, s):
             + 2.0 * s * (s - 0.5) * u1)
 
 
+@njit(cache=True)
+def _ground_crossing(x, xn, h, u0, um, u1, p, k1, k2, k3, k4, tmp, xt):
+    """The step fraction tau at which h = 0 inside an RK4 step from x (h >= 0) to xn (h < 0):
+    safeguarded Newton on the RK4 step of length tau (Eqs. 4.31-4.34), bisection where Newton
+    leaves the bracket.  Returns (tau, the control there); ``xt`` holds the state at tau."""
+    lo = 0.0
+    hi = h
+    tau = h * x[5] / (x[5] - xn[5])
+    ue = u1
+    for it in range(50):
+        s = tau / h
+        ue = _quad(u0, um, u1, s)
+        _rk4_step(x, tau, u0, _quad(u0, um, u1, 0.5 * s), ue, p, k1, k2, k3, k4, tmp, xt)
+        ht = xt[5]
+        if ht > 0.0:
+            lo = tau
+        else:
+            hi = tau
+        if abs(ht) < 1e-10 or hi - lo < 1e-13:
+            break
+        hdot = xt[0] * np.sin(xt[3] - xt[1])
+        tn = tau - ht / hdot if hdot < 0.0 else 0.5 * (lo + hi)
+        if not (lo < tn < hi):
+            tn = 0.5 * (lo + hi)
+        tau = tn
+    return tau, ue
+
+
 @njit(cache=True, parallel=True)
 def integrate_kernel(x0, t0, dt, nsteps, u, p, stop, store, X, x_end, t_end, u_end, n_out, reason):
     """Integrate B trajectories; see the module docstring.
@@ -86,26 +114,7 @@ def integrate_kernel(x0, t0, dt, nsteps, u, p, stop, store, X, x_end, t_end, u_e
             u1 = u[b, 2 * k + 2]
             _rk4_step(x, h, u0, um, u1, p, k1, k2, k3, k4, tmp, xn)
             if stop and xn[5] < 0.0 and x[5] >= 0.0:
-                lo = 0.0
-                hi = h
-                tau = h * x[5] / (x[5] - xn[5])
-                ue = u1
-                for it in range(50):
-                    s = tau / h
-                    ue = _quad(u0, um, u1, s)
-                    _rk4_step(x, tau, u0, _quad(u0, um, u1, 0.5 * s), ue, p, k1, k2, k3, k4, tmp, xt)
-                    ht = xt[5]
-                    if ht > 0.0:
-                        lo = tau
-                    else:
-                        hi = tau
-                    if abs(ht) < 1e-10 or hi - lo < 1e-13:
-                        break
-                    hdot = xt[0] * np.sin(xt[3] - xt[1])
-                    tn = tau - ht / hdot if hdot < 0.0 else 0.5 * (lo + hi)
-                    if not (lo < tn < hi):
-                        tn = 0.5 * (lo + hi)
-                    tau = tn
+                tau, ue = _ground_crossing(x, xn, h, u0, um, u1, p, k1, k2, k3, k4, tmp, xt)
                 for i in range(7):
                     x[i] = xt[i]
                 reason[b] = REASON_GROUND
