@@ -23,6 +23,8 @@ class _Parser(argparse.ArgumentParser):
 def _cmd_simulate(args) -> int:
     from .sugv.simulate import simulate
     from .sugv.vehicle import get_airframe, get_scenario
+    if not (math.isfinite(args.dt) and args.dt > 0):
+        raise InputError(f"--dt: must be a positive number, got {args.dt}")
     af = get_airframe(args.airframe)
     sc = get_scenario(args.scenario)
     de = args.elevator_deg * DEG
@@ -155,8 +157,6 @@ def build_parser() -> argparse.ArgumentParser:
 def main(argv=None) -> int:
     try:
         args = build_parser().parse_args(argv)
-        if hasattr(args, "dt") and not (math.isfinite(args.dt) and args.dt > 0):
-            raise InputError(f"--dt: must be a positive number, got {args.dt}")
         return args.func(args)
     except InputError as exc:
         print(f"sqpglide: error: {exc}", file=sys.stderr)

@@ -26,8 +26,8 @@ DEFAULT_HESSIAN = "partitioned-sr1"
 #: Jacobian, at the first accepted point)
 DEFAULT_SEED = "fd"
 #: and takes them again where the SQP crawls (``hessian_reseed``: over 8 accepted iterations the
-#: stationarity did not halve); on the seven CVP runs of ``sqpglide reproduce`` it takes chi = 400
-#: from 245 iterations to 124 and the seven from 107 s to 79-86 s (docs/reproduction.md)
+#: stationarity did not halve); on the chi = 400 run of ``sqpglide reproduce`` it halves the
+#: iterations (docs/measurements.md)
 DEFAULT_RESEED = 8
 
 

@@ -4,8 +4,7 @@ The problem is rebuilt for every solve from the ``scipy.sparse`` constants of th
 :class:`~sqpglide.qp.QPProblem` -- no ``cvxpy.Parameter`` -- and canonicalized with cvxpy's
 SciPy backend.  That is what makes the cvxpy-linearized collocation subproblem usable at full
 size: the DPP-compiled form with Parameters holds dense (variables x parameters) coefficient
-tensors (6 minutes and 2.4 GB at 2000 LG points), while the rebuilt one adds about a tenth to
-the solver's own time on a 40 000-variable subproblem (docs/collocation.md).  The answer goes
+tensors, while the rebuilt one adds little to the solver's own time (docs/measurements.md).  The answer goes
 through the same residual check as every other backend's.
 
 Duals in qpsolvers' convention (Lagrangian 1/2 x'Px + q'x + y'(Ax - b) + z'(Gx - h) + z_box'x

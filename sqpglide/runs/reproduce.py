@@ -87,11 +87,10 @@ def run_inputs(name: str, af, sc, cfg: RunConfig) -> dict:
             "settings": cfg.solver_inputs(name)}
 
 
-#: typical wall time (s) of each run by itself on a 2-core machine (docs/reproduction.md); used
-#: only to start the longest runs first when they are spread over worker processes
-TYPICAL_SECONDS = {"collocation": 80.0, "nonuniform_N20_chi400": 62.0, "uniform_N20": 42.0,
-                   "nonuniform_N20": 13.0, "nonuniform_N15": 10.0, "uniform_N15": 9.0, "guidance": 8.0,
-                   "nonuniform_N10": 7.0, "uniform_N10": 6.0, "max_de": 1.0}
+#: the runs from the longest to the shortest (measured: docs/measurements.md); used only to start
+#: the longest runs first when they are spread over worker processes
+LONGEST_FIRST = ("collocation", "nonuniform_N20_chi400", "uniform_N20", "nonuniform_N20", "nonuniform_N15",
+                 "uniform_N15", "guidance", "nonuniform_N10", "uniform_N10", "max_de")
 
 
 def default_jobs(n_runs: int) -> int:
@@ -167,7 +166,8 @@ def run_in_workers(store: RunStore, todo: list[tuple], jobs: int, cfg: RunConfig
     (an interrupt, a lost worker) the workers are stopped before it propagates."""
     say(f"{len(todo)} runs on {jobs} worker processes, the longest first")
     inputs = {name: inp for _, name, inp in todo}
-    order = sorted(todo, key=lambda job: -TYPICAL_SECONDS.get(job[1], 0.0))
+    rank = {name: i for i, name in enumerate(LONGEST_FIRST)}
+    order = sorted(todo, key=lambda job: rank.get(job[1], len(rank)))
     others = set(multiprocessing.active_children())
     pool = ProcessPoolExecutor(jobs, mp_context=multiprocessing.get_context("spawn"),
                                initializer=_worker_init)
