@@ -201,13 +201,16 @@ def test_one_multiplier_sign_convention_for_sqp_scp_and_ipopt():
 
 def test_status_codes_mean_the_same_in_every_solver():
     import sqpglide as sg
+    from sqpglide.collocation.scp import scp
     from sqpglide.collocation.scp_sparse import scp_sparse
-    from sqpglide.sqp.solver import STATUS
-    from sqpglide.errors import MEANINGS
+    from sqpglide.errors import MEANINGS, MESSAGES, SCP_MESSAGES
     from test_collocation_sparse import _lq_riding_a_bound
-    assert set(STATUS) == set(MEANINGS)
+    assert set(MEANINGS) == set(MESSAGES) == set(SCP_MESSAGES) == set(sg.Status)
     tr = LGTranscription(_lq_riding_a_bound(), np.linspace(0, 1, 5), 4)
     z0 = tr.initial_guess(u_const=[0.0])
     sqp = sg.minimize(**tr.nlp(), x0=z0, options={"maxiter": 2})
-    scp = scp_sparse(tr, z0, maxiter=2)
-    assert sqp.status == scp.status == 1 and not (sqp.success or scp.success)
+    sparse = scp_sparse(tr, z0, maxiter=2)
+    small = scp(tr, z0, maxiter=2)
+    for res in (sqp, sparse, small):
+        assert res.status is sg.Status.MAXITER and not res.success
+        assert res.message == SCP_MESSAGES[sg.Status.MAXITER] == MESSAGES[sg.Status.MAXITER]

@@ -148,7 +148,7 @@ def solve_collocation(ocp: OCP, *, mesh=None, degrees=None, n_intervals: int | N
     previous solution (its multipliers copied through the layouts, :func:`.mesh.hessian_start`):
     from the proximal term alone, its first subproblem is nearly a linear program over the
     trust box; on the SUGV pipeline the four rounds took 40 SCP iterations from it, 16 with the
-    Hessian (docs/architecture.md).  ``warm_starts``: every solve after the first also starts from the
+    Hessian (docs/measurements.md).  ``warm_starts``: every solve after the first also starts from the
     previous solve's penalty (:func:`.mesh.warm_start`), and the hp refinements from its
     multipliers.  Off by default: on the SUGV pipeline it saved no time.
 

@@ -44,7 +44,7 @@ BACKENDS: dict[str, dict] = {
              # proximal regularization fell to its floor of 1e-10 and the steps to 1e-2 of their
              # length: 250 iterations, and 7 of 23 failed our check in one SUGV run; with a floor
              # of 1e-8 and iterative refinement at every step, every one passed, mostly in 25-90
-             # (docs/architecture.md)
+             # (docs/measurements.md)
              "degenerate": {"reg_lower_limit": 1e-8, "iterative_refinement_always_enabled": True}},
     "daqp": {"sparse": False, "warm_start": False, "settings": {}},
     # proximal augmented Lagrangian (not a dependency; used when installed): its default

@@ -64,7 +64,7 @@ class RunConfig:
                                  "violates a bound", minimum=0, type=int)
     colloc_qp: str = setting("piqp", "QP backend of the collocation run's SCP: a qpsolvers backend "
                              "(piqp takes the trust box natively; clarabel is about three times slower, "
-                             "see docs/architecture.md) or cvxpy (the subproblems stated in cvxpy)",
+                             "see docs/measurements.md) or cvxpy (the subproblems stated in cvxpy)",
                              choices=_colloc_backends)
     figures: bool = True
     quiet: bool = False
