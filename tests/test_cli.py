@@ -39,10 +39,10 @@ def test_airframe_json(capsys, tmp_path):
     d = json.loads(out)
     assert rc == 0 and set(d) == AF_KEYS
     # a file path gives the same model back
-    from sqpglide.sugv.vehicle import _data_dir
+    from sqpglide.sugv.vehicle import data_dir
 
     rc, out2, _ = run(
-        capsys, "airframe", "--airframe", str(_data_dir("airframes") / "reference.toml"), "--json"
+        capsys, "airframe", "--airframe", str(data_dir("airframes") / "reference.toml"), "--json"
     )
     assert json.loads(out2) == d
 

@@ -234,10 +234,10 @@ def test_check_points_hold_the_bound_between_the_lg_points():
 
 
 def test_feasibility_step_checks_first_then_splits():
-    from sqpglide.collocation.solve import _feasibility_step
+    from sqpglide.collocation.solve import feasibility_step
     mesh = np.linspace(0, 1, 5)
     margins = np.array([[0.0], [0.0], [0.2], [0.0]])
-    m, d, c, mg, n_new, n_split = _feasibility_step(mesh, [4, 4, 6, 4], [False, False, True, False], margins,
+    m, d, c, mg, n_new, n_split = feasibility_step(mesh, [4, 4, 6, 4], [False, False, True, False], margins,
                                                     [1, 2])
     assert (n_new, n_split) == (1, 1)
     assert np.allclose(m, [0, 0.25, 0.5, 0.625, 0.75, 1.0])       # interval 2 halved (6 -> 2 x 3)

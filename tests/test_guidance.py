@@ -5,7 +5,7 @@ import numpy as np
 import pytest
 
 from sqpglide.guidance import ControllerConfig, glide_path_angle, simulate_guidance
-from sqpglide.guidance.closed_loop import _law, _rhs
+from sqpglide.guidance.closed_loop import sliding_law, closed_loop_rhs
 from sqpglide.sugv.vehicle import get_airframe, get_scenario
 
 DEG = math.pi / 180
@@ -47,22 +47,22 @@ def test_equivalent_control_cancels_the_surface_derivative():
     vth, omega = -0.06, 0.001
     de = 0.05
     for _ in range(50):                                     # consistent held elevator
-        de, raw, S0, e0, _ = _law(0, x, vth, omega, de, gamma_c, p, gains, -1.0, 1.0)
+        de, raw, S0, e0, _ = sliding_law(0, x, vth, omega, de, gamma_c, p, gains, -1.0, 1.0)
     z = np.r_[x, vth, omega]
     f = np.empty(9)
-    _rhs(z, vth, omega, de, gamma_c, 0, p, gains, f)
+    closed_loop_rhs(z, vth, omega, de, gamma_c, 0, p, gains, f)
     h = 1e-6
     zp = z + h * f
-    _, _, Sp, _, _ = _law(0, zp[:7], zp[7], zp[8], de, gamma_c, p, gains, -1.0, 1.0)
+    _, _, Sp, _, _ = sliding_law(0, zp[:7], zp[7], zp[8], de, gamma_c, p, gains, -1.0, 1.0)
     zm = z - h * f
-    _, _, Sm, _, _ = _law(0, zm[:7], zm[7], zm[8], de, gamma_c, p, gains, -1.0, 1.0)
+    _, _, Sm, _, _ = sliding_law(0, zm[:7], zm[7], zm[8], de, gamma_c, p, gains, -1.0, 1.0)
     S_dot = (Sp - Sm) / (2 * h)
     # the same derivative with the elevator off its equivalent value is clearly nonzero
     f2 = np.empty(9)
-    _rhs(z, vth, omega, de + 0.01, gamma_c, 0, p, gains, f2)
+    closed_loop_rhs(z, vth, omega, de + 0.01, gamma_c, 0, p, gains, f2)
     zp2, zm2 = z + h * f2, z - h * f2
-    S_dot_off = (_law(0, zp2[:7], zp2[7], zp2[8], de + 0.01, gamma_c, p, gains, -1, 1)[2]
-                 - _law(0, zm2[:7], zm2[7], zm2[8], de + 0.01, gamma_c, p, gains, -1, 1)[2]) / (2 * h)
+    S_dot_off = (sliding_law(0, zp2[:7], zp2[7], zp2[8], de + 0.01, gamma_c, p, gains, -1, 1)[2]
+                 - sliding_law(0, zm2[:7], zm2[7], zm2[8], de + 0.01, gamma_c, p, gains, -1, 1)[2]) / (2 * h)
     assert abs(S_dot) < 1e-4 * abs(S_dot_off)
 
 

@@ -222,7 +222,7 @@ class FeasibilityRounds:
         margins = backed_off(tr, res.x, ver, held)
         for k in gap:                        # split at once: check points do not hold a stop
             self.checks[int(k)] = True
-        self.mesh, self.degs, self.checks, margins, n_new, n_split = _feasibility_step(
+        self.mesh, self.degs, self.checks, margins, n_new, n_split = feasibility_step(
             self.mesh, self.degs, self.checks, margins, np.union1d(np.setdiff1d(ks, held), gap))
         new_tr = LGTranscription(self.ocp, self.mesh, self.degs, t_guess=self.t_guess,
                                  path_checks=self.checks, path_margins=margins)
@@ -294,7 +294,7 @@ def deviating_intervals(tr: LGTranscription, z, report: dict, share: float = 0.1
     return np.unique(np.asarray(out, dtype=int))
 
 
-def _feasibility_step(mesh, degs, checks, margins, ks):
+def feasibility_step(mesh, degs, checks, margins, ks):
     """One round of the dense-violation refinement on intervals ``ks``: an interval without
     check points gets them; one that has them and still violates is split into pieces of 3 LG
     points (max(2, ceil(N/3)) of them, all checked, each with the interval's path margins).

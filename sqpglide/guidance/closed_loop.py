@@ -78,7 +78,7 @@ def glide_path_angle(intended_range: float, h0: float, R0: float = 0.0, h_final:
 
 
 @njit(cache=True)
-def _law(kind, x, vth, omega, de_prev, gamma_c, p, gains, lo, hi):
+def sliding_law(kind, x, vth, omega, de_prev, gamma_c, p, gains, lo, hi):
     """One controller evaluation: (de applied, raw law, S, e, d(vartheta)/dt, de/dt for Omega)."""
     Kp, Ki, Kd, b00, b11, b22, Xi, beta = (
         gains[0],
@@ -118,7 +118,7 @@ def _law(kind, x, vth, omega, de_prev, gamma_c, p, gains, lo, hi):
 
 
 @njit(cache=True)
-def _rhs(x, vth, omega, de, gamma_c, kind, p, gains, out):
+def closed_loop_rhs(x, vth, omega, de, gamma_c, kind, p, gains, out):
     d = derivatives(x[0], x[1], x[2], x[3], x[5], de, p)
     for i in range(7):
         out[i] = d[i]
@@ -147,7 +147,7 @@ def _closed_loop(kind, x0, gamma_c, p, gains, lo, hi, dt, t_max, T, X, U, RAW, S
     for k in range(n + 1):
         if retarget and R_int > z[4]:
             gamma_c = math.atan(-z[5] / (R_int - z[4]))      # (5.8)-(5.9) from the current point
-        cmd, raw, s, e, _ = _law(kind, z[:7], z[7], z[8], de_prev, gamma_c, p, gains, lo, hi)
+        cmd, raw, s, e, _ = sliding_law(kind, z[:7], z[7], z[8], de_prev, gamma_c, p, gains, lo, hi)
         # actuator: first-order lag tau (0: none) and rate limit (inf: none), held over the step
         target = cmd if tau <= 0.0 else act + min(dt / tau, 1.0) * (cmd - act)
         if k == 0 and tau <= 0.0:
@@ -165,16 +165,16 @@ def _closed_loop(kind, x0, gamma_c, p, gains, lo, hi, dt, t_max, T, X, U, RAW, S
         m = k
         if k == n:
             break
-        _rhs(z, z[7], z[8], de, gamma_c, kind, p, gains, k1)
+        closed_loop_rhs(z, z[7], z[8], de, gamma_c, kind, p, gains, k1)
         for i in range(9):
             tmp[i] = z[i] + 0.5 * dt * k1[i]
-        _rhs(tmp, tmp[7], tmp[8], de, gamma_c, kind, p, gains, k2)
+        closed_loop_rhs(tmp, tmp[7], tmp[8], de, gamma_c, kind, p, gains, k2)
         for i in range(9):
             tmp[i] = z[i] + 0.5 * dt * k2[i]
-        _rhs(tmp, tmp[7], tmp[8], de, gamma_c, kind, p, gains, k3)
+        closed_loop_rhs(tmp, tmp[7], tmp[8], de, gamma_c, kind, p, gains, k3)
         for i in range(9):
             tmp[i] = z[i] + dt * k3[i]
-        _rhs(tmp, tmp[7], tmp[8], de, gamma_c, kind, p, gains, k4)
+        closed_loop_rhs(tmp, tmp[7], tmp[8], de, gamma_c, kind, p, gains, k4)
         h_old = z[5]
         for i in range(9):
             z[i] = z[i] + dt / 6.0 * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i])

@@ -128,9 +128,8 @@ def solve_qp(problem: QPProblem, backend: str = "osqp", *, initvals=None, settin
     if "regularize" in s:
         plan.append((backend, "regularized", {**s["settings"], **(settings or {})}))
     if fallback:
-        import qpsolvers as _q
         plan += [(fb, "fallback", spec(fb)["settings"]) for fb in FALLBACKS
-                 if fb != backend and fb in _q.available_solvers]
+                 if fb != backend and fb in qpsolvers.available_solvers]
     attempts, total, best = [], 0.0, None
     for name, label, sett in plan:
         posed = regularized(problem, spec(name)["regularize"]) if label == "regularized" else problem

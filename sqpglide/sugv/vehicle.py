@@ -230,40 +230,38 @@ def load_scenario(path) -> Scenario:
     return scenario_from_dict(_read_toml(path), str(path))
 
 
-def _data_dir(sub: str) -> Path:
+def data_dir(sub: str) -> Path:
     return Path(str(resources.files("sqpglide") / "data" / sub))
 
 
 def shipped_airframes() -> list[str]:
     """Names of the airframes shipped with the package."""
-    return sorted(p.stem for p in _data_dir("airframes").glob("*.toml"))
+    return sorted(p.stem for p in data_dir("airframes").glob("*.toml"))
 
 
 def shipped_scenarios() -> list[str]:
-    return sorted(p.stem for p in _data_dir("scenarios").glob("*.toml"))
+    return sorted(p.stem for p in data_dir("scenarios").glob("*.toml"))
+
+
+def _shipped_or_file(name_or_path, kind: str, sub: str, shipped: list[str], load):
+    """A shipped item of ``sub`` by name, or a TOML file; else one InputError naming --kind."""
+    s = str(name_or_path)
+    if s in shipped:
+        return load(data_dir(sub) / f"{s}.toml")
+    if s.endswith(".toml") or "/" in s or Path(s).exists():
+        return load(Path(s))
+    raise InputError(f"--{kind}: '{s}' is neither a file nor a shipped {kind} ({', '.join(shipped)})")
 
 
 def get_airframe(name_or_path="reference") -> Airframe:
     """A shipped airframe by name (``reference``, ``thesis_polar_k0089``, ...) or a TOML path."""
     if isinstance(name_or_path, Airframe):
         return name_or_path
-    s = str(name_or_path)
-    if s in shipped_airframes():
-        return load_airframe(_data_dir("airframes") / f"{s}.toml")
-    if s.endswith(".toml") or "/" in s or Path(s).exists():
-        return load_airframe(Path(s))
-    raise InputError(f"--airframe: '{s}' is neither a file nor a shipped airframe "
-                     f"({', '.join(shipped_airframes())})")
+    return _shipped_or_file(name_or_path, "airframe", "airframes", shipped_airframes(), load_airframe)
 
 
 def get_scenario(name_or_path="thesis") -> Scenario:
     """A shipped scenario by name (``thesis``) or a TOML path."""
     if isinstance(name_or_path, Scenario):
         return name_or_path
-    s = str(name_or_path)
-    if s in shipped_scenarios():
-        return load_scenario(_data_dir("scenarios") / f"{s}.toml")
-    if s.endswith(".toml") or "/" in s or Path(s).exists():
-        return load_scenario(Path(s))
-    raise InputError(f"--scenario: '{s}' is neither a file nor a shipped scenario "
-                     f"({', '.join(shipped_scenarios())})")
+    return _shipped_or_file(name_or_path, "scenario", "scenarios", shipped_scenarios(), load_scenario)
