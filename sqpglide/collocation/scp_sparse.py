@@ -17,8 +17,8 @@ our QP layer (Clarabel by default; any qpsolvers backend or ``"cvxpy"`` by ``qp_
 Why not cvxpy with Parameters here: cvxpy's DPP compilation of this subproblem with
 ``Parameter``s holds dense (variables x parameters) coefficient tensors, whose compilation grows
 with both (docs/measurements.md), so for meshes of thousands of points the subproblem is stated
-directly in the form the QP solvers take.  The cvxpy-built subproblem remains the small-problem reference (:func:`.scp.scp`), and the two agree on the
-problems where both run (tests).
+directly in the form the QP solvers take.  The cvxpy-built subproblem remains the small-problem
+reference (:func:`.scp.scp`), and the two agree on the problems where both run (tests).
 
 When the current violation is below ``elastic_below`` the subproblem is first tried without
 slacks (a third of the size on collocation meshes); the elastic one is the fallback.
