@@ -9,7 +9,7 @@ the store and prints, per member: the refit residual, the exponential-grid CVP o
 Table 4.1 spacing) R_h and t_s, and the reachable bands of both controllers; which members, if
 any, match the thesis on both (R_h of Table 4.5 within 0.5 %, and 120 and 125 km inside the
 reachable band); the measured cost per task and what a larger grid would take on a cluster.
-Writes ``fig_family_map.png`` and ``family_map.csv`` into ``--out``.
+Writes ``family_map.csv`` and (through the sweep) ``fig_family_map.png`` into ``--out``.
 """
 import argparse
 import csv
@@ -21,7 +21,7 @@ import numpy as np
 
 from sqpglide.runs.tables import thesis_tables
 from sqpglide.runs.store import RunStore
-from sqpglide.runs.sweep import load_spec, run_sweep
+from sqpglide.runs.sweep import load_spec, run_sweep, write_sweep
 
 ROOT = Path(__file__).resolve().parents[1]
 #: a member matches the thesis' optimum when its R_h is within this (relative) of Table 4.5
@@ -102,59 +102,9 @@ def main(argv=None):
         w = csv.DictWriter(fh, fieldnames=keys)
         w.writeheader()
         w.writerows([{k: (json.dumps(v) if isinstance(v, list) else v) for k, v in r.items()} for r in rows])
-    fig = plot(rows, R_th, t_th, out / "fig_family_map.png")
-    print(f"wrote {out / 'family_map.csv'} and {fig}")
+    write_sweep(store, spec, out)       # sweep.csv and the spec's figure, fig_family_map.png
+    print(f"wrote {out / 'family_map.csv'} and {out / 'fig_family_map.png'}")
     return 0
-
-
-def plot(rows, R_th, t_th, path):
-    import matplotlib
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-    done = [r for r in rows if r["status"] == "done"]
-    fig, ax = plt.subplots(1, 3, figsize=(16, 4.6))
-    k = np.array([r["k"] for r in done])
-    c = np.array([r["CD0"] for r in done])
-    for a, key, label, ref in ((ax[0], "R_h_km", "R_h of the CVP optimum (km)", R_th),
-                               (ax[1], "t_s", "t_s of the CVP optimum (s)", t_th)):
-        v = np.array([r[key] for r in done])
-        sc = a.scatter(k, c, c=v, s=160, cmap="viridis")
-        cb = fig.colorbar(sc, ax=a, label=label)
-        cb.ax.axhline(ref, color="r", lw=2)          # the thesis' value on the colour scale
-        uncert = [r for r in done if not r["certificate"]]
-        a.scatter([r["k"] for r in uncert], [r["CD0"] for r in uncert], s=260, facecolors="none",
-                  edgecolors="r", label="optimum not certified")
-        if uncert:
-            a.legend(fontsize=7, loc="center right")
-        for r in done:
-            a.annotate(f"{r[key]:.1f}", (r["k"], r["CD0"]), textcoords="offset points", xytext=(0, 9),
-                       ha="center", fontsize=7)
-        a.set_title(f"{label}; thesis {ref}", fontsize=9)
-    hi = np.array([(r.get("PID_SMC_band") or [np.nan, np.nan])[1] for r in done])
-    sc = ax[2].scatter(k, c, c=hi, s=160, cmap="plasma")
-    cb = fig.colorbar(sc, ax=ax[2], label="upper end of the PID-SMC reachable band (km)")
-    cb.ax.axhline(125.0, color="r", lw=2)            # the thesis' case B
-    for r, h in zip(done, hi):
-        ax[2].annotate(f"{h:.0f}", (r["k"], r["CD0"]), textcoords="offset points", xytext=(0, 9),
-                       ha="center", fontsize=7)
-    ax[2].set_title("guidance reachability (Table 5.1 PID-SMC); the thesis flies 120 and 125 km", fontsize=9)
-    for r in rows:
-        if r["status"] != "done":
-            for a in ax:
-                a.plot(r["k"], r["CD0"], "rx", ms=9)
-    for a in ax:
-        a.set_xlabel("k (induced-drag factor)")
-        a.set_ylabel("CD0")
-        a.grid(alpha=0.3)
-    fig.suptitle(
-        "the airframe family (every member refitted to the thesis' uncontrolled flight; x: refit failed; "
-        "red line on a colour bar: the thesis' value)",
-        fontsize=10,
-    )
-    fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
-    return path
 
 
 if __name__ == "__main__":

@@ -1,7 +1,11 @@
 """``sqpglide sweep``: specs, errors, and a LocalCluster that loses a worker."""
+import io
 import json
 import os
 import signal
+import socket
+import subprocess
+import sys
 import threading
 import time
 
@@ -27,7 +31,7 @@ def _spec(tmp_path, text):
 
 @pytest.mark.parametrize("text, msg", [
     ("[sweep\n", "not valid TOML"),
-    (SPEC.format(extra="[grid]\nk = [0.1]\n"), "grid: expected exactly"),
+    (SPEC.format(extra="[grid]\nk = [0.1]\n"), "grid: a family member needs both 'k' and 'CD0'"),
     (SPEC.format(extra="[[tasks]]\nk = 0.1\nCD0 = -1.0\n"), r"tasks\[0\].CD0"),
     (SPEC.format(extra="[settings]\nmaxiter = 0\n[[tasks]]\nk = 0.1\nCD0 = 0.0\n"), "settings.maxiter"),
     (SPEC.format(extra="[settings]\nspeed = 1\n[[tasks]]\nk = 0.1\nCD0 = 0.0\n"), "settings.speed"),
@@ -68,34 +72,58 @@ def test_bad_inputs_are_one_line_and_nothing_is_written(tmp_path, capsys):
     assert "--out" in capsys.readouterr().err
 
 
-def test_a_killed_worker_neither_loses_nor_duplicates_a_task(tmp_path):
-    from distributed import Client, LocalCluster
+def _free_port() -> int:
+    with socket.socket() as sock:
+        sock.bind(("127.0.0.1", 0))
+        return sock.getsockname()[1]
+
+
+def _start(args) -> subprocess.Popen:
+    return subprocess.Popen([sys.executable, "-m", *args], stdout=subprocess.DEVNULL,
+                            stderr=subprocess.DEVNULL)
+
+
+def test_a_real_cluster_that_loses_a_worker_neither_loses_nor_duplicates_a_task(tmp_path):
+    """``dask scheduler`` and two ``dask worker`` processes on 127.0.0.1 (free ports); the sweep
+    runs with --scheduler; one worker is killed with SIGKILL mid-sweep.  Every task ends "done"
+    exactly once, and --resume recomputes nothing."""
+    from distributed import Client
     ks = (0.089, 0.075, 0.06, 0.045)
-    tasks = "".join(f"[[tasks]]\nk = {k}\nCD0 = 0.0\n" for k in ks)
-    spec = _spec(tmp_path, SPEC.format(extra=tasks))
+    spec = _spec(tmp_path, SPEC.format(extra="".join(f"[[tasks]]\nk = {k}\nCD0 = 0.0\n" for k in ks)))
     out = tmp_path / "out"
-    with LocalCluster(n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None) as cluster, \
-            Client(cluster) as client:
-        result = {}
-        th = threading.Thread(target=lambda: result.update(
-            doc=run_sweep(spec, out, scheduler=cluster.scheduler_address, progress=None)))
-        th.start()
-        records = out / "runs"
-        t0 = time.time()
-        while not (records.exists() and any(records.glob("*.json"))) and time.time() - t0 < 120:
-            time.sleep(0.05)
-        pids = list(client.run(os.getpid).values())
-        os.kill(pids[0], signal.SIGKILL)          # a worker dies while the others are running
-        th.join(timeout=300)
-        assert not th.is_alive()
-    doc = result["doc"]
-    assert [t["status"] for t in doc["tasks"]] == ["done"] * len(ks)
-    assert sorted(t["id"] for t in doc["tasks"]) == sorted({t["id"] for t in doc["tasks"]})
-    files = sorted(p.name for p in (out / "runs").glob("*.json"))
-    assert len(files) == len(ks)
-    on_disk = json.loads((out / "sweep.json").read_text())
-    assert on_disk["tasks"] == doc["tasks"]
-    # --resume: nothing left to run, the records stay as they are
-    before = {f: (out / "runs" / f).read_text() for f in files}
-    run_sweep(spec, out, resume=True, workers=1, progress=None)
-    assert {f: (out / "runs" / f).read_text() for f in files} == before
+    port = _free_port()
+    address = f"tcp://127.0.0.1:{port}"
+    procs = [_start(["distributed.cli.dask_scheduler", "--host", "127.0.0.1", "--port", str(port),
+                     "--no-dashboard"])]
+    try:
+        with Client(address, timeout="60s") as client:
+            procs += [_start(["distributed.cli.dask_worker", address, "--nthreads", "1", "--no-nanny",
+                              "--no-dashboard", "--host", "127.0.0.1"]) for _ in range(2)]
+            client.wait_for_workers(2, timeout=60)
+            result = {}
+            th = threading.Thread(target=lambda: result.update(
+                doc=run_sweep(spec, out, scheduler=address, progress=None)))
+            th.start()
+            records = out / "runs"
+            t0 = time.time()
+            while not (records.exists() and any(records.glob("*.json"))) and time.time() - t0 < 120:
+                time.sleep(0.05)
+            assert th.is_alive(), "the sweep ended before a worker could be killed"
+            os.kill(procs[1].pid, signal.SIGKILL)       # a worker dies while the other one runs
+            th.join(timeout=300)
+            assert not th.is_alive()
+            doc = result["doc"]
+            assert [t["status"] for t in doc["tasks"]] == ["done"] * len(ks)
+            files = sorted(p.name for p in records.glob("*.json"))
+            assert len(files) == len(ks) == len({t["id"] for t in doc["tasks"]})
+            assert json.loads((out / "sweep.json").read_text())["tasks"] == doc["tasks"]
+            # --resume on the same (smaller) cluster: nothing left to run, the records stay
+            before = {f: (records / f).read_text() for f in files}
+            log = io.StringIO()
+            run_sweep(spec, out, resume=True, scheduler=address, progress=log)
+            assert f"{len(ks)} kept, 0 to run" in log.getvalue()
+            assert {f: (records / f).read_text() for f in files} == before
+    finally:
+        for proc in procs:
+            proc.kill()
+            proc.wait(timeout=30)

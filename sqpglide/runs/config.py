@@ -34,11 +34,23 @@ def _colloc_backends() -> tuple:
     return _qp_backends() + (COLLOC_QP_CVXPY,)
 
 
-def setting(default, help: str, *, choices=None, minimum: int | None = None, sweep: bool = True, type=str):
+#: the named initial controls of the CVP runs (``start``); anything else is a file
+STARTS = ("default", "max_de")
+
+
+def setting(default, help: str, *, choices=None, minimum: int | None = None, sweep: bool = True, type=str,
+            check=None):
     """A run option: its default, its help text, its choices (a tuple, or a callable giving the
-    installed ones), the least integer it may be, whether a sweep spec may set it."""
+    installed ones), the least integer it may be, whether a sweep spec may set it, and a check of
+    its own (``check(value)`` raising InputError)."""
     return field(default=default, metadata={"help": help, "choices": choices, "minimum": minimum,
-                                            "sweep": sweep, "type": type})
+                                            "sweep": sweep, "type": type, "check": check})
+
+
+def _check_start(value) -> None:
+    from pathlib import Path
+    if not isinstance(value, str) or not (value in STARTS or Path(value).is_file()):
+        raise InputError(f"--start: {value!r} is neither {' nor '.join(STARTS)} nor a file")
 
 
 @dataclass(frozen=True)
@@ -66,6 +78,13 @@ class RunConfig:
                              "(piqp takes the trust box natively; clarabel is about three times slower, "
                              "see docs/measurements.md) or cvxpy (the subproblems stated in cvxpy)",
                              choices=_colloc_backends)
+    start: str = setting("default", "initial control of the CVP runs: default (δe = 4° at every node), "
+                         "max_de (the upper bound at every node), or a JSON file with the nodal values "
+                         "'de_nodes_deg' (a run record of OUT/runs, or its results)", check=_check_start)
+    seed: int | None = setting(None, "draw the CVP runs' initial control instead: each nodal δe "
+                               "independently "
+                               "uniform on the elevator's box, numpy.random.default_rng(seed)", minimum=0,
+                               type=int)
     figures: bool = True
     quiet: bool = False
     jobs: int | None = setting(None, "runs at a time, each in its own worker process (default: one per "
@@ -102,8 +121,13 @@ class RunConfig:
             return {"colloc_intervals": self.colloc_intervals,
                     "colloc_refinements": self.colloc_refinements, "colloc_splits": self.colloc_splits,
                     "colloc_qp": self.colloc_qp}
-        return {"nlp_solver": self.nlp_solver, "qp_solver": self.qp_solver, "maxiter": self.maxiter,
-                "interp": self.interp, "hessian": self.hessian}
+        out = {"nlp_solver": self.nlp_solver, "qp_solver": self.qp_solver, "maxiter": self.maxiter,
+               "interp": self.interp, "hessian": self.hessian}
+        if self.start != "default":         # the default start is left out: older records stay valid
+            out["start"] = self.start
+        if self.seed is not None:
+            out["seed"] = self.seed
+        return out
 
     def to_dict(self) -> dict:
         return asdict(self)
@@ -124,10 +148,18 @@ def choices_of(f) -> tuple | None:
     return c() if callable(c) else c
 
 
+def setting_choices(name: str) -> tuple | None:
+    """The choices of the option ``name`` (the installed ones for the QP backends), or None."""
+    return choices_of(next(f for f in SETTINGS if f.name == name))
+
+
 def check_setting(f, value) -> None:
     """One setting against its declaration (type, lower bound, choices)."""
     meta, opt = f.metadata, flag(f.name)
     if value is None and f.default is None:
+        return
+    if meta["check"] is not None:
+        meta["check"](value)
         return
     if meta["type"] is int:
         lo = meta["minimum"]

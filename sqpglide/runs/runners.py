@@ -74,6 +74,40 @@ def _verified_summary(ver: dict, af, sc):
     return tr, summary, viol, rel, feasible
 
 
+#: the default initial control of the CVP runs: the elevator at 4 deg at every node
+DEFAULT_START_DEG = 4.0
+
+
+def initial_control(cfg: RunConfig, sc, N: int) -> np.ndarray:
+    """The nodal elevator (rad) the CVP runs start from (``--start``, ``--seed``): with a seed,
+    each node independently uniform on the elevator's box; ``default`` 4 deg (clipped to the
+    box); ``max_de`` the upper bound; else the ``de_nodes_deg`` of a JSON file (a run record or
+    its results), which must have N values."""
+    lo, hi = sc.de_bounds
+    if cfg.seed is not None:
+        return np.random.default_rng(cfg.seed).uniform(lo, hi, N)
+    if cfg.start == "default":
+        return np.full(N, min(max(DEFAULT_START_DEG * DEG, lo), hi))
+    if cfg.start == "max_de":
+        return np.full(N, hi)
+    return _start_from_file(cfg.start, N, lo, hi)
+
+
+def _start_from_file(path, N: int, lo: float, hi: float) -> np.ndarray:
+    import json
+    from pathlib import Path
+
+    from ..errors import InputError
+    try:
+        data = json.loads(Path(path).read_text())
+    except (OSError, ValueError) as exc:
+        raise InputError(f"--start: {path} is not a readable JSON file ({type(exc).__name__})") from None
+    nodes = (data.get("results", data) if isinstance(data, dict) else {}).get("de_nodes_deg")
+    if not isinstance(nodes, list) or len(nodes) != N or not all(isinstance(v, (int, float)) for v in nodes):
+        raise InputError(f"--start: {path} has no list 'de_nodes_deg' of {N} numbers")
+    return np.clip(np.asarray(nodes, dtype=float) * DEG, lo, hi)
+
+
 def _cvp_runner(grid: str, N: int, chi: float | None = None, samples: str = "nodes"):
     def run(af, sc, cfg: RunConfig, progress=None) -> Outcome:
         from ..cvp import make_grid
@@ -91,7 +125,7 @@ def _cvp_runner(grid: str, N: int, chi: float | None = None, samples: str = "nod
             if progress is not None and count[0] % 100 == 0:
                 progress(f"      iteration {count[0]}")
         t0 = time.perf_counter()
-        u0 = np.full(N, min(max(4.0 * DEG, sc.de_bounds[0]), sc.de_bounds[1]))
+        u0 = initial_control(cfg, sc, N)
         solver = cfg.nlp_solver
         res = solve_cvp(
             ocp,
@@ -134,6 +168,8 @@ def _cvp_runner(grid: str, N: int, chi: float | None = None, samples: str = "nod
             n_constraint_rows=res.transcription.m_ineq,
             interpolation=res.transcription.kind,
             de_min_node_step_deg=float(min_node_step(res.U[:, 0])[0] / DEG),
+            start=cfg.start if cfg.seed is None else f"seed {cfg.seed}",
+            de_start_deg=(u0 / DEG).tolist(),
         )
         return Outcome(s, trajectory_arrays(tr), {"sqp_history": res.nlp.history})
     return run

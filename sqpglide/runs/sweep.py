@@ -27,6 +27,7 @@ from __future__ import annotations
 
 import itertools
 import math
+import re
 import sys
 import time
 import tomllib
@@ -34,7 +35,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from ..errors import InputError
-from .config import RUN_NAMES, SWEEP_SETTINGS, RunConfig
+from .config import RUN_NAMES, SWEEP_SETTINGS, RunConfig, setting_choices
 from .store import RunStore, check_writable, now_utc
 
 #: a member whose refit misses any of the seven published numbers by more than this (relative)
@@ -46,25 +47,49 @@ SETTINGS = SWEEP_SETTINGS
 
 @dataclass(frozen=True)
 class Task:
-    k: float
-    CD0: float
+    """One task: an airframe (a family member (k, CD0), refitted on the worker, or the spec's
+    ``airframe`` when k and CD0 are None), the runs to fly, and its run settings (the spec's
+    common [settings] with the task's own on top; ``own`` names the task's own)."""
+    k: float | None
+    CD0: float | None
     runs: tuple
     scenario: str = "thesis"
     settings: dict = field(default_factory=dict)
+    airframe: str = "reference"
+    own: tuple = ()
+
+    @property
+    def member(self) -> bool:
+        return self.k is not None
 
     @property
     def id(self) -> str:
-        return f"k{self.k:.5g}_CD0{self.CD0:.5g}"
+        parts = [f"k{self.k:.5g}_CD0{self.CD0:.5g}"] if self.member else []
+        parts += [f"{key}-{_safe(self.settings[key])}" for key in sorted(self.own)]
+        return "_".join(parts) or "task"
 
     def inputs(self) -> dict:
-        return {"k": self.k, "CD0": self.CD0, "runs": list(self.runs), "scenario": self.scenario,
-                "settings": dict(sorted(self.settings.items())), "calibration_tol": CALIBRATION_TOL}
+        out = {"k": self.k, "CD0": self.CD0, "runs": list(self.runs), "scenario": self.scenario,
+               "settings": dict(sorted(self.settings.items())), "calibration_tol": CALIBRATION_TOL}
+        if not self.member:
+            out["airframe"] = self.airframe
+        return out
+
+
+def _safe(value) -> str:
+    """A setting's value as part of a file name."""
+    return re.sub(r"[^A-Za-z0-9.=+-]", "_", Path(str(value)).name if isinstance(value, str) else str(value))
 
 
 @dataclass
 class Spec:
     name: str
     tasks: list
+    figure: str | None = None
+
+
+#: the figures a spec may name (``[sweep] figure``), written beside sweep.csv
+FIGURES = ("family_map", "multistart", "solver_matrix")
 
 
 def _number(v, where: str) -> float:
@@ -80,16 +105,18 @@ def load_spec(path) -> Spec:
     if unknown:
         raise InputError(f"spec: unknown table(s) {', '.join(sorted(unknown))} "
                          "(allowed: sweep, settings, grid, tasks)")
-    runs, scenario = _sweep_table(data.get("sweep"))
-    settings = _settings(data.get("settings", {}), runs, scenario)
-    members = _grid_members(data.get("grid")) + _listed_members(data.get("tasks", []))
-    if not members:
+    sw = _sweep_table(data.get("sweep"))
+    common = _settings(data.get("settings", {}), "settings", sw)
+    entries = _grid_entries(data.get("grid"), sw) + _listed_entries(data.get("tasks", []), sw)
+    if not entries:
         raise InputError("spec: no tasks (give a [grid] or [[tasks]])")
     unique = {}
-    for k, c in members:
-        t = Task(k, c, tuple(runs), scenario, dict(settings))
+    for member, own in entries:
+        k, c = member if member is not None else (None, None)
+        t = Task(k, c, tuple(sw["runs"]), sw["scenario"], {**common, **own}, sw["airframe"],
+                 tuple(sorted(own)))
         unique.setdefault(t.id, t)
-    return Spec(str(data["sweep"].get("name", Path(path).stem)), list(unique.values()))
+    return Spec(str(sw.get("name", Path(path).stem)), list(unique.values()), sw.get("figure"))
 
 
 def _read_toml(path) -> dict:
@@ -102,86 +129,118 @@ def _read_toml(path) -> dict:
         raise InputError(f"spec: {path} is not valid TOML ({exc})") from None
 
 
-def _sweep_table(sw) -> tuple[list, str]:
-    """The [sweep] table's run names and scenario, checked."""
+SWEEP_KEYS = ("name", "runs", "scenario", "airframe", "figure")
+
+
+def _sweep_table(sw) -> dict:
+    """The [sweep] table: run names, scenario, airframe, figure, checked."""
     if not isinstance(sw, dict):
         raise InputError("sweep: the spec needs a [sweep] table with 'runs'")
-    bad = set(sw) - {"name", "runs", "scenario"}
+    bad = set(sw) - set(SWEEP_KEYS)
     if bad:
-        raise InputError(f"sweep.{sorted(bad)[0]}: unknown key (allowed: name, runs, scenario)")
+        raise InputError(f"sweep.{sorted(bad)[0]}: unknown key (allowed: {', '.join(SWEEP_KEYS)})")
     runs = sw.get("runs")
     if not isinstance(runs, list) or not runs or not all(isinstance(r, str) for r in runs):
         raise InputError("sweep.runs: expected a non-empty list of run names")
     for r in runs:
         if r not in RUN_NAMES:
             raise InputError(f"sweep.runs: unknown run name {r!r} (choose from {', '.join(RUN_NAMES)})")
-    scenario = sw.get("scenario", "thesis")
-    if not isinstance(scenario, str):
-        raise InputError(f"sweep.scenario: expected a scenario name or file, got {scenario!r}")
-    return runs, scenario
+    for key, default in (("scenario", "thesis"), ("airframe", "reference")):
+        if not isinstance(sw.setdefault(key, default), str):
+            raise InputError(f"sweep.{key}: expected a name or a file, got {sw[key]!r}")
+    if sw.get("figure") is not None and sw["figure"] not in FIGURES:
+        raise InputError(f"sweep.figure: {sw['figure']!r} is not a sweep figure "
+                         f"(choose from {', '.join(FIGURES)})")
+    return sw
 
 
-def _settings(settings, runs, scenario) -> dict:
-    """The [settings] table, checked by the same :meth:`RunConfig.validate` as ``reproduce``."""
+def _settings(settings, where: str, sw) -> dict:
+    """Run settings of a table, each checked by the same :meth:`RunConfig.validate` as
+    ``reproduce``; errors name ``where.field``."""
     if not isinstance(settings, dict):
-        raise InputError("settings: expected a table")
+        raise InputError(f"{where}: expected a table")
     for key in settings:
         if key not in SETTINGS:
-            raise InputError(f"settings.{key}: unknown setting (allowed: {', '.join(SETTINGS)})")
+            raise InputError(f"{where}.{key}: unknown setting (allowed: {', '.join(SETTINGS)})")
     try:
-        RunConfig(names=tuple(runs), scenario=scenario, **settings).validate()
+        RunConfig(names=tuple(sw["runs"]), scenario=sw["scenario"], **settings).validate()
     except InputError as exc:
         option, _, rest = str(exc).partition(":")
-        raise InputError(f"settings.{option.lstrip('-').replace('-', '_')}:{rest}") from None
-    return settings
+        raise InputError(f"{where}.{option.lstrip('-').replace('-', '_')}:{rest}") from None
+    return dict(settings)
 
 
-def _grid_members(grid) -> list:
-    """Every (k, CD0) of a [grid] table."""
+def _member(entry: dict, where: str):
+    """(k, CD0) of a grid point or a task, or None for the spec's airframe."""
+    has = [key in entry for key in ("k", "CD0")]
+    if any(has) and not all(has):
+        raise InputError(f"{where}: a family member needs both 'k' and 'CD0'")
+    if not all(has):
+        return None
+    return _number(entry["k"], f"{where}.k"), _number(entry["CD0"], f"{where}.CD0")
+
+
+def grid_values(key: str, values) -> list:
+    """A grid axis: a non-empty list; ``"all"`` for every choice of a setting (every installed
+    QP backend, every Hessian, ...); an integer n for ``seed``: the seeds 0 .. n-1."""
+    if values == "all" and key in SETTINGS:
+        choices = setting_choices(key)
+        if choices is None:
+            raise InputError(f"grid.{key}: 'all' is only for a setting with choices")
+        return list(choices)
+    if key == "seed" and isinstance(values, int) and not isinstance(values, bool) and values >= 1:
+        return list(range(values))
+    if not isinstance(values, list) or not values:
+        raise InputError(f"grid.{key}: expected a non-empty list" + (" or 'all'" if key in SETTINGS else ""))
+    return values
+
+
+def _grid_entries(grid, sw) -> list:
+    """Every combination of a [grid] table's axes: (member or None, own settings)."""
     if grid is None:
         return []
-    if not isinstance(grid, dict) or set(grid) != {"k", "CD0"}:
-        raise InputError("grid: expected exactly the lists 'k' and 'CD0'")
-    for key in ("k", "CD0"):
-        if not isinstance(grid[key], list) or not grid[key]:
-            raise InputError(f"grid.{key}: expected a non-empty list of numbers")
-    return [(_number(k, "grid.k"), _number(c, "grid.CD0"))
-            for k, c in itertools.product(grid["k"], grid["CD0"])]
+    if not isinstance(grid, dict) or not grid:
+        raise InputError("grid: expected a table of lists")
+    for key in grid:
+        if key not in ("k", "CD0") and key not in SETTINGS:
+            raise InputError(f"grid.{key}: unknown setting (allowed: k, CD0, {', '.join(SETTINGS)})")
+    axes = {key: grid_values(key, v) for key, v in grid.items()}
+    out = []
+    for combo in itertools.product(*axes.values()):
+        entry = dict(zip(axes, combo))
+        member = _member(entry, "grid")
+        own = {k: v for k, v in entry.items() if k not in ("k", "CD0")}
+        out.append((member, _settings(own, "grid", sw)))
+    return out
 
 
-def _listed_members(tasks) -> list:
-    """The (k, CD0) of each [[tasks]] entry."""
-    members = []
+def _listed_entries(tasks, sw) -> list:
+    """Each [[tasks]] entry: (member or None, own settings)."""
+    out = []
     for i, t in enumerate(tasks):
-        if not isinstance(t, dict) or set(t) != {"k", "CD0"}:
-            raise InputError(f"tasks[{i}]: expected exactly the keys 'k' and 'CD0'")
-        members.append((_number(t["k"], f"tasks[{i}].k"), _number(t["CD0"], f"tasks[{i}].CD0")))
-    return members
+        if not isinstance(t, dict) or not t:
+            raise InputError(f"tasks[{i}]: expected a table of k, CD0 and run settings")
+        member = _member(t, f"tasks[{i}]")
+        own = {k: v for k, v in t.items() if k not in ("k", "CD0")}
+        out.append((member, _settings(own, f"tasks[{i}]", sw)))
+    return out
 
 
 def run_task(task: Task) -> dict:
     """One task on a worker: the refitted member and its runs.  Never raises: a failure is a
     record with ``status`` "failed" and the error line."""
     t0 = time.perf_counter()
-    out = {"task": task.id, "k": task.k, "CD0": task.CD0}
+    out = {"task": task.id, "k": task.k, "CD0": task.CD0, "settings": dict(task.settings)}
     try:
-        from ..sugv.calibration import TARGET_KEYS, family_member
-        from ..sugv.vehicle import get_scenario
+        from ..sugv.vehicle import get_airframe, get_scenario
         from .runners import RUNS
         from .writers import BULKY
-        fit = family_member(task.k, task.CD0)
-        worst = int(abs(fit.residuals).argmax())
-        out["calibration"] = {"residuals": dict(zip(TARGET_KEYS, map(float, fit.residuals))),
-                              "nfev": fit.nfev}
-        out["airframe"] = fit.airframe.to_dict()
-        if abs(fit.residuals[worst]) > CALIBRATION_TOL:
-            raise ValueError(f"calibration: the refit misses {TARGET_KEYS[worst]} of the uncontrolled flight "
-                             f"by {fit.residuals[worst]:+.1e} (relative): not a member of the family")
+        af = _member_airframe(task, out) if task.member else get_airframe(task.airframe)
         sc = get_scenario(task.scenario)
         cfg = RunConfig(names=task.runs, scenario=task.scenario, figures=False, quiet=True, **task.settings)
         out["results"] = {}
         for name in task.runs:
-            res = RUNS[name](fit.airframe, sc, cfg).results
+            res = RUNS[name](af, sc, cfg).results
             out["results"][name] = {k: v for k, v in res.items() if k not in BULKY}
         out["status"] = "done"
     except Exception as exc:          # the error line goes into the record
@@ -189,6 +248,20 @@ def run_task(task: Task) -> dict:
         out["error"] = f"{type(exc).__name__}: {exc}".splitlines()[0]
     out["wall_time_s"] = time.perf_counter() - t0
     return out
+
+
+def _member_airframe(task: Task, out: dict):
+    """The family member (k, CD0) refitted to the thesis' uncontrolled flight; its residuals go
+    into ``out``; a refit that misses is not a member (ValueError)."""
+    from ..sugv.calibration import TARGET_KEYS, family_member
+    fit = family_member(task.k, task.CD0)
+    worst = int(abs(fit.residuals).argmax())
+    out["calibration"] = {"residuals": dict(zip(TARGET_KEYS, map(float, fit.residuals))), "nfev": fit.nfev}
+    out["airframe"] = fit.airframe.to_dict()
+    if abs(fit.residuals[worst]) > CALIBRATION_TOL:
+        raise ValueError(f"calibration: the refit misses {TARGET_KEYS[worst]} of the uncontrolled flight "
+                         f"by {fit.residuals[worst]:+.1e} (relative): not a member of the family")
+    return fit.airframe
 
 
 def _bar(done: int, total: int, failed: int, t0: float, width: int = 30) -> str:
@@ -252,21 +325,26 @@ def run_sweep(spec_path, out, resume: bool = False, workers: int = 2, scheduler:
 
 
 def write_sweep(store: RunStore, spec: Spec, out: Path) -> dict:
-    """``sweep.json`` (every task with its status) and ``sweep.csv`` (the family table)."""
+    """``sweep.json`` (every task with its status), ``sweep.csv`` (a row per task: its airframe,
+    its own settings, the results of its runs) and the spec's figure (:mod:`.sweep_reports`)."""
     import csv
     import json
+
+    from .sweep_reports import write_report
     rows, tasks = [], []
     for t in spec.tasks:
         rec = store.get(t.id)
         status = rec["status"] if rec else "missing"
         res = rec["results"] if rec else {}
-        tasks.append({"id": t.id, "k": t.k, "CD0": t.CD0, "status": status,
-                      "error": rec.get("error") if rec else None,
+        tasks.append({"id": t.id, "k": t.k, "CD0": t.CD0, "settings": {k: t.settings[k] for k in t.own},
+                      "status": status, "error": rec.get("error") if rec else None,
                       "finished_at": rec["finished_at"] if rec else None})
-        rows.append(family_row(t, res if status == "done" else {}))
-    doc = {"name": spec.name, "finished_at": now_utc(), "store": str(store.dir), "tasks": tasks}
+        rows.append(task_row(t, res if status == "done" else {}, status))
+    written = write_report(spec.figure, [r for r in rows if r["status"] == "done"], spec.tasks[0].runs, out)
+    doc = {"name": spec.name, "finished_at": now_utc(), "store": str(store.dir), "tasks": tasks,
+           "figure": spec.figure, "written": [p.name for p in written]}
     (out / "sweep.json").write_text(json.dumps(doc, indent=2))
-    keys = list(rows[0]) if rows else []
+    keys = list(dict.fromkeys(k for r in rows for k in r))
     with open(out / "sweep.csv", "w", newline="") as fh:
         w = csv.DictWriter(fh, fieldnames=keys)
         w.writeheader()
@@ -274,9 +352,16 @@ def write_sweep(store: RunStore, spec: Spec, out: Path) -> dict:
     return doc
 
 
-def family_row(task: Task, rec: dict) -> dict:
-    """One line of the family table: the member and the results of its runs."""
-    row = {"id": task.id, "k": task.k, "CD0": task.CD0}
+#: the columns of a CVP or collocation run in sweep.csv
+RUN_COLUMNS = ("R_h_km", "R_g_km", "t_s", "certificate", "converged", "feasible_dense", "iterations", "nfev",
+               "wall_time_s")
+
+
+def task_row(task: Task, rec: dict, status: str = "done") -> dict:
+    """One line of the sweep table: the task (member, own settings), its status and the results
+    of its runs."""
+    row = {"id": task.id, "k": task.k, "CD0": task.CD0, **{k: task.settings[k] for k in task.own},
+           "status": status}
     for name, r in (rec.get("results") or {}).items():
         if name == "guidance":
             for label, b in r["bands"].items():
@@ -285,7 +370,7 @@ def family_row(task: Task, rec: dict) -> dict:
             for line in r["rows"]:
                 row[f"{line['controller']}_{line['case']}_error_m"] = line["terminal_error_m"]
         else:
-            for key in ("R_h_km", "R_g_km", "t_s", "certificate", "feasible_dense", "iterations"):
+            for key in RUN_COLUMNS:
                 if key in r:
                     row[f"{name}_{key}"] = r[key]
     return row
