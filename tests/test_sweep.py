@@ -127,3 +127,74 @@ def test_a_real_cluster_that_loses_a_worker_neither_loses_nor_duplicates_a_task(
         for proc in procs:
             proc.kill()
             proc.wait(timeout=30)
+
+
+def test_a_grid_spans_any_run_setting(tmp_path):
+    """'all' is every choice of a setting, an integer n for seed the seeds 0 .. n-1; every task
+    carries its own settings and an id of them; the common settings apply to all."""
+    import qpsolvers
+    from sqpglide.sqp.hessian import HESSIANS
+    text = SPEC.format(extra='[settings]\nmaxiter = 50\n[grid]\nqp_solver = "all"\nhessian = "all"\n')
+    spec = load_spec(_spec(tmp_path, text))
+    assert len(spec.tasks) == len(qpsolvers.available_solvers) * len(HESSIANS)
+    assert {(t.settings["qp_solver"], t.settings["hessian"]) for t in spec.tasks} == {
+        (q, h) for q in qpsolvers.available_solvers for h in HESSIANS}
+    assert all(t.settings["maxiter"] == 50 and not t.member for t in spec.tasks)
+    assert len({t.id for t in spec.tasks}) == len(spec.tasks)
+    seeds = load_spec(_spec(tmp_path, SPEC.format(extra="[grid]\nseed = 3\nk = [0.1]\nCD0 = [0.0]\n")))
+    assert [t.settings["seed"] for t in seeds.tasks] == [0, 1, 2] and all(t.member for t in seeds.tasks)
+    with pytest.raises(InputError, match=r"^grid\.hessian: 'newton' is not available"):
+        load_spec(_spec(tmp_path, SPEC.format(extra='[grid]\nhessian = ["bfgs", "newton"]\n')))
+    with pytest.raises(InputError, match=r"^tasks\[0\]\.start: 'nowhere'"):
+        load_spec(_spec(tmp_path, SPEC.format(extra='[[tasks]]\nstart = "nowhere"\n')))
+    with pytest.raises(InputError, match=r"^grid\.maxiter: 'all' is only for a setting with choices"):
+        load_spec(_spec(tmp_path, SPEC.format(extra='[grid]\nmaxiter = "all"\n')))
+
+
+def test_seeded_starts_are_drawn_in_the_box_and_repeat(tmp_path):
+    import numpy as np
+    from sqpglide import get_scenario
+    from sqpglide.runs.config import RunConfig
+    from sqpglide.runs.runners import initial_control
+    sc = get_scenario("thesis")
+    a, b = (initial_control(RunConfig(seed=7), sc, 20) for _ in range(2))
+    assert np.array_equal(a, b) and np.all((a >= sc.de_bounds[0]) & (a <= sc.de_bounds[1]))
+    assert not np.array_equal(a, initial_control(RunConfig(seed=8), sc, 20))
+    assert np.all(initial_control(RunConfig(start="max_de"), sc, 5) == sc.de_bounds[1])
+    f = tmp_path / "start.json"
+    f.write_text(json.dumps({"results": {"de_nodes_deg": [1.0, 2.0, 3.0]}}))
+    np.testing.assert_allclose(np.rad2deg(initial_control(RunConfig(start=str(f)), sc, 3)), [1, 2, 3])
+    with pytest.raises(InputError, match="has no list 'de_nodes_deg' of 4 numbers"):
+        initial_control(RunConfig(start=str(f)), sc, 4)
+
+
+def test_distinct_optima_group_starts_within_a_metre():
+    from sqpglide.runs.sweep_reports import distinct_optima
+    rows = [{"seed": i, "r_R_g_km": R, "r_R_h_km": R - 0.4, "r_t_s": 800.0, "r_certificate": c,
+             "r_iterations": 10 + i} for i, (R, c) in enumerate(
+        [(119.3401, "kkt"), (119.3405, "nonsmooth"), (119.2, "kkt"), (119.9, None), (119.3396, "kkt")])]
+    optima = distinct_optima(rows, "r")
+    assert [(round(o["R_g_km"], 3), o["starts"]) for o in optima] == [(119.340, 3), (119.2, 1)]
+    assert optima[0]["certificates"] == ["kkt", "nonsmooth"] and optima[0]["iterations_max"] == 14
+    assert optima[0]["start_ids"] == ["seed 1", "seed 0", "seed 4"]
+
+
+def test_a_solver_matrix_sweep_writes_its_table_and_figure(tmp_path):
+    """Two QP backends x two Hessians on one CVP NLP: one row each, with iterations, evaluations,
+    wall time, optimum and certificate, the same optimum whichever pair certified it, and the
+    heat table beside sweep.csv."""
+    import csv
+    text = ('[sweep]\nname = "m"\nruns = ["nonuniform_N10"]\nfigure = "solver_matrix"\n[settings]\n'
+            'maxiter = 200\n[grid]\nqp_solver = ["clarabel", "daqp"]\n'
+            'hessian = ["bfgs", "partitioned-sr1"]\n')
+    out = tmp_path / "out"
+    doc = run_sweep(_spec(tmp_path, text), out, workers=2, progress=None)
+    assert [t["status"] for t in doc["tasks"]] == ["done"] * 4 and doc["written"] == ["fig_solver_matrix.png"]
+    rows = list(csv.DictReader(open(out / "sweep.csv")))
+    assert {(r["qp_solver"], r["hessian"]) for r in rows} == {
+        (q, h) for q in ("clarabel", "daqp") for h in ("bfgs", "partitioned-sr1")}
+    for key in ("iterations", "nfev", "wall_time_s", "R_g_km", "certificate"):
+        assert all(r[f"nonuniform_N10_{key}"] != "" for r in rows)
+    certified = [float(r["nonuniform_N10_R_g_km"]) for r in rows if r["nonuniform_N10_certificate"]]
+    assert certified and max(certified) - min(certified) < 1e-3
+    assert (out / "fig_solver_matrix.png").stat().st_size > 10_000

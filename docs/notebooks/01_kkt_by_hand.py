@@ -12,9 +12,17 @@
 # (The thesis prints $A^* = 3(V/2\pi)^{0.67}$ and $\lambda^* = -1/(\pi R^*)$; the derivation above
 # gives the values checked here.)
 
+# %% [markdown]
+# ## What this notebook teaches
+#
+# This notebook teaches the Karush-Kuhn-Tucker conditions of an equality-constrained problem solved by hand and by
+# the SQP, and how to read the multiplier the SQP returns in the thesis' sign convention.
+# Equations: the Lagrangian (4.3) and its stationarity conditions (Sec. 4.1.1.1).
+
 # %%
 import math
 import sqpglide as sg
+import matplotlib.pyplot as plt
 from sqpglide.problems import tank
 
 V = 1.0
@@ -39,3 +47,26 @@ assert all(abs(numeric[k] - analytic[k]) < 1e-4 * max(1, abs(analytic[k])) for k
 
 # %%
 res.kkt
+
+# %%
+fig, ax = plt.subplots(figsize=(6, 3.5))
+it = [r["iter"] for r in res.history]
+ax.semilogy(it, [max(r["stationarity"], 1e-16) for r in res.history], "o-", label="stationarity")
+ax.semilogy(it, [max(r["cv"], 1e-16) for r in res.history], "s-", label="constraint violation")
+ax.set_xlabel("SQP iteration"); ax.legend(); ax.set_title("the tank problem: KKT residuals")
+fig.tight_layout()
+
+# %% [markdown]
+# ## What to look at
+#
+# * the analytic and numerical optimum agree to the SQP's tolerance, the multiplier included once
+#   its sign is flipped (our convention: $\nabla f = J^\top \lambda_{eq}$);
+# * the iteration table: the violation falls first, then the stationarity, as the SQP approaches the
+#   optimum along the constraint.
+
+# %% [markdown]
+# ## Exercises
+#
+# 1. Double the volume $V$: how do $R^*$, $H^*$ and $\lambda^*$ scale? Check with the solver.
+# 2. Replace the equality by $\pi R^2 H \ge V$. Why does the optimum not change, and what sign has the multiplier now?
+# 3. Start the SQP from $R = H = 0.1$. How many iterations does it take, and which phase of the table grows?

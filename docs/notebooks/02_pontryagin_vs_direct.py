@@ -6,11 +6,16 @@
 # Indirect: control vector iteration (Eq. 4.26) with forward states and backward co-states.
 # Direct: CVP + our SQP on the same problem.
 
+# %% [markdown]
+# ## What this notebook teaches
+#
+# This notebook teaches the indirect method (Pontryagin's minimum principle, control vector iteration, Eqs. 4.15-4.26)
+# against a direct one (CVP + SQP, Eqs. 4.46-4.57) on the CSTR of Sec. 4.1.1.2: the same optimum
+# reached from the co-state equations and from a finite-dimensional NLP.
+
 # %%
 import os
 import numpy as np
-import matplotlib
-matplotlib.use("Agg")
 import matplotlib.pyplot as plt
 from sqpglide.problems import cstr_ocp
 from sqpglide.problems.pontryagin import control_vector_iteration
@@ -52,3 +57,17 @@ for a in ax.flat:
     a.set_xlabel("t")
 fig.tight_layout()
 print("Hamiltonian spread", np.ptp(cvi.hamiltonian))
+
+# %% [markdown]
+# ## What to look at
+#
+# * the Hamiltonian is (nearly) constant along the optimum: the problem is autonomous;
+# * the co-states end at zero: the terminal cost has no state term (transversality);
+# * the CVP control follows the CVI control; the gap in J is the discretization of 21 nodes.
+
+# %% [markdown]
+# ## Exercises
+#
+# 1. Halve the CVI weight `W`. Does it converge in fewer iterations, or does it oscillate?
+# 2. Solve the CVP on 11 and 41 nodes: how does the gap in J to CVI shrink with the node count?
+# 3. Raise the control weight 0.1 to 1.0 in the cost (write your own `OCP`): what happens to the control's saturation?

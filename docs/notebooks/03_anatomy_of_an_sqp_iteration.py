@@ -5,10 +5,14 @@
 # $1 - x_1^2/4 - x_2^2 \ge 0$ (Hock-Schittkowski 14), from the infeasible start (2, 2).
 # Every iteration solves the QP of Appendix A.1, Eq. (2), then a line search on the L1 merit.
 
+# %% [markdown]
+# ## What this notebook teaches
+#
+# This notebook teaches what one SQP iteration does (Appendix A.1): the QP subproblem of Eq. (2), the L1 merit line
+# search, the BFGS update with Powell's damping, and how `result.history` records each of them.
+
 # %%
 import numpy as np
-import matplotlib
-matplotlib.use("Agg")
 import matplotlib.pyplot as plt
 import sqpglide as sg
 from sqpglide.problems import get
@@ -46,3 +50,17 @@ ax[2].plot(it, [r["damping"] for r in h], "o-", label="BFGS theta")
 ax[2].plot(it, [r["step"] for r in h], "s-", label="step alpha"); ax[2].legend()
 fig.tight_layout()
 [(r["iter"], round(r["penalty"], 3), r["active"], r["qp_status"]) for r in h]
+
+# %% [markdown]
+# ## What to look at
+#
+# * the first steps leave the infeasible start towards the constraints, then walk along them;
+# * theta < 1 marks an iteration where Powell's damping kept the BFGS matrix positive definite;
+# * a step length below 1 is the merit line search cutting a step the linearization oversold.
+
+# %% [markdown]
+# ## Exercises
+#
+# 1. Start from (-1, 2). Does the SQP reach the same point, and in how many iterations?
+# 2. Run with `options={"hessian": "fd"}`: how do the iterations and the damping column change?
+# 3. Turn the second-order correction off (`options={"soc": False}`): do the step lengths change?

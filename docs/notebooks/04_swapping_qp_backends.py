@@ -5,9 +5,16 @@
 # own KKT residuals before the SQP uses it; a failed check is retried (OSQP: unpolished, tighter)
 # and then handed to a fallback backend, and each attempt is recorded.
 
+# %% [markdown]
+# ## What this notebook teaches
+#
+# This notebook teaches the QP layer: one problem statement (`QPProblem`) solved by any qpsolvers backend, every
+# answer checked against its own KKT residuals, and what a backend's tolerances do to the SQP.
+
 # %%
 import time
 import sqpglide as sg
+import matplotlib.pyplot as plt
 from sqpglide.problems import get
 from sqpglide.qp import available
 
@@ -33,3 +40,23 @@ loose = sg.minimize(**p.kwargs(), qp_solver="osqp",
                     options={"qp_settings": {"eps_abs": 1e-3, "eps_rel": 1e-3, "polishing": False}})
 statuses = [rec["qp_status"] for rec in loose.history]
 print(loose.message, "| QP statuses:", sorted(set(statuses)))
+
+# %%
+fig, ax = plt.subplots(figsize=(7, 3.5))
+ax.bar([r[0] for r in rows], [max(r[3], 1e-3) for r in rows])
+ax.set_yscale("log"); ax.set_ylabel("QP time over the run (ms)"); ax.set_title("HS 71 by backend")
+fig.tight_layout()
+
+# %% [markdown]
+# ## What to look at
+#
+# * every backend reaches the same optimum: the check makes the answers interchangeable;
+# * the QP time differs by backend, the iteration counts hardly;
+# * with loose OSQP tolerances the answers fail the check and the SQP reports it.
+
+# %% [markdown]
+# ## Exercises
+#
+# 1. Add `options={"qp_fallback": True}` to the loose OSQP run: which backend answers instead?
+# 2. Try the same loop on `get("hs014")`: which backends need a retry?
+# 3. Time each backend on a larger problem (a CVP NLP from notebook 06): which one scales best?

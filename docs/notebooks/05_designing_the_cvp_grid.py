@@ -5,10 +5,15 @@
 # the effect of chi, N and t_m (Figs. 4.21-4.23), and PCHIP vs a cubic spline on box-constrained
 # nodal values (Fig. 4.24).
 
+# %% [markdown]
+# ## What this notebook teaches
+#
+# This notebook teaches how the CVP node grid is built (uniform, Eqs. 4.46-4.47; exponential, Eqs. 4.48-4.51) and why
+# the controls are PCHIP (Eqs. 4.52-4.57): nodes where the release transient needs them, and an
+# interpolant that stays in the elevator's box.
+
 # %%
 import numpy as np
-import matplotlib
-matplotlib.use("Agg")
 import matplotlib.pyplot as plt
 from scipy.interpolate import CubicSpline
 from sqpglide.cvp import exponential_grid, uniform_grid
@@ -45,3 +50,16 @@ ax.plot(tq, p, label="PCHIP"); ax.plot(tq, s, label="cubic spline"); ax.plot(t, 
 ax.axhline(0, color="k", ls="--"); ax.axhline(6, color="k", ls="--"); ax.legend(); ax.set_xscale("symlog")
 print(f"PCHIP range [{p.min():.3f}, {p.max():.3f}], spline range [{s.min():.3f}, {s.max():.3f}]")
 assert p.min() >= -1e-12 and p.max() <= 6 + 1e-12 and (s.min() < 0 or s.max() > 6)
+
+# %% [markdown]
+# ## What to look at
+#
+# * a larger chi packs the nodes into the first seconds, where the short period lives;
+# * PCHIP never leaves [0, 6] deg; the cubic spline overshoots on both sides.
+
+# %% [markdown]
+# ## Exercises
+#
+# 1. Find the chi whose first interval is 1 s for N = 20. Compare with `studies/transient_feasibility.py`.
+# 2. Replace PCHIP by `"pchip_smooth"`: where does it differ, and why does the SQP prefer it near kinks?
+# 3. How many nodes does a uniform grid need for the same first interval as chi = 400, N = 20?

@@ -5,11 +5,15 @@
 # airframe, solved by non-uniform CVP (multiple shooting, our SQP), then checked on a dense
 # re-simulation. The full tables come from `sqpglide reproduce` (see docs/reproduction.md).
 
+# %% [markdown]
+# ## What this notebook teaches
+#
+# This notebook teaches the SUGV range problem end to end (Eqs. 4.29-4.45): the stop at the first crossing of h = 0,
+# non-uniform CVP with our SQP, and the dense re-simulation that checks every optimum.
+
 # %%
 import os
 import numpy as np
-import matplotlib
-matplotlib.use("Agg")
 import sqpglide as sg
 from sqpglide.cvp import make_grid
 from sqpglide.cvp.solve import solve_cvp
@@ -39,3 +43,22 @@ traj = sg.simulate("reference", res.control, dt=0.02)
 uncontrolled = sg.simulate("reference", np.deg2rad(6.0), dt=0.02)
 paths = plot_runs({"max_de": uncontrolled, "nonuniform_N10": traj}, sg.get_scenario(), "nb_out")
 paths
+
+# %%
+from IPython.display import Image, display
+for path in paths[:3]:
+    display(Image(filename=str(path)))
+
+# %% [markdown]
+# ## What to look at
+#
+# * the range and the stop time of the optimum against the uncontrolled flight;
+# * the release transient in the first 30 s: with constraints only at the nodes, Q and LF leave
+#   their bounds between nodes (the dense check says so).
+
+# %% [markdown]
+# ## Exercises
+#
+# 1. Solve with `samples="dense"` (constraints every step in the first 20 s): what does it cost in range?
+# 2. Use N = 15: does the range change by more than a few metres?
+# 3. Start from `u_guess=np.full(N, np.deg2rad(6.0))`: the same optimum?

@@ -15,12 +15,17 @@
 # than the SQP; its status is printed below rather than hidden. With the exact block Hessian the
 # sparse SCP converges in a few dozen iterations.
 
+# %% [markdown]
+# ## What this notebook teaches
+#
+# This notebook teaches direct collocation (Legendre-Gauss, Appendix A.2, Eqs. 7-14) against CVP and against the
+# indirect solution on the CSTR, the solvers of a collocation NLP (dense SQP, cvxpy SCP, sparse
+# SCP), and why path constraints need check points between the LG points.
+
 # %%
 import os
 import time
 import numpy as np
-import matplotlib
-matplotlib.use("Agg")
 import matplotlib.pyplot as plt
 import sqpglide as sg
 from sqpglide.problems import cstr_ocp
@@ -106,3 +111,16 @@ for checks, style in ((False, "-"), (True, "--")):
 ax.axhline(0.0, color="k", lw=0.8)
 ax.set_xlim(0.75, 1.0); ax.set_ylim(-1.5e-4, 3e-4); ax.set_xlabel("t"); ax.set_ylabel("x - 0.7"); ax.legend()
 fig.tight_layout()
+
+# %% [markdown]
+# ## What to look at
+#
+# * the collocated control at the LG points lies on the CVP and CVI controls;
+# * without check points the state dips below its bound between LG points; with them it does not.
+
+# %% [markdown]
+# ## Exercises
+#
+# 1. Use 8 intervals of 3 points instead of 4 of 5: what happens to J and to the dip?
+# 2. Give the cvxpy SCP 400 iterations: does it reach the sparse SCP's optimum?
+# 3. Move the state bound to 0.6: is it still active?

@@ -5,10 +5,15 @@
 # point to the intended range; an integral-action SMC (5.14-5.25) or a PID SMC (5.33) turns the
 # pitch command into elevator deflections, saturated to [0, 6] deg.
 
+# %% [markdown]
+# ## What this notebook teaches
+#
+# This notebook teaches closed-loop range guidance (Ch. 5): the glide-path command (5.8-5.10) tracked by an
+# integral-action sliding-mode controller (5.14-5.25) or a PID sliding-mode controller (5.33),
+# and the metrics of Tables 5.3-5.4 (5.34-5.35).
+
 # %%
 import numpy as np
-import matplotlib
-matplotlib.use("Agg")
 import matplotlib.pyplot as plt
 from sqpglide.guidance import glide_path_angle, simulate_guidance
 
@@ -44,3 +49,17 @@ print(
     f"125 km asked: {far.R_h / 1e3:.2f} km reached, saturated "
     f"{100 * far.saturated_fraction:.0f} % of the time"
 )
+
+# %% [markdown]
+# ## What to look at
+#
+# * both controllers settle the flight-path angle within the first minute;
+# * the sliding surface reaches zero and stays there: the sliding mode;
+# * for 125 km the elevator saturates: the reference airframe cannot glide that far.
+
+# %% [markdown]
+# ## Exercises
+#
+# 1. Find the longest intended range the reference airframe reaches within 100 m (the reachable band).
+# 2. Repeat on the airframe `thesis_polar_k0089`: which controller lands closer at 120 km?
+# 3. Perturb the mass by 10 % (see `studies/guidance_monte_carlo.py`): which controller is more robust?

@@ -8,8 +8,15 @@
 # adds a static parameter, and reads the results.  No scales are given: the solvers choose them
 # along the initial guess.  The field reference is `docs/ocp.md`.
 
+# %% [markdown]
+# ## What this notebook teaches
+#
+# This notebook teaches how to state an optimal control problem of your own with `sqpglide.OCP` (a free final time,
+# boundary conditions, a static parameter) and read the result contract both solvers return.
+
 # %%
 import numpy as np
+import matplotlib.pyplot as plt
 import sqpglide as sg
 
 g = 9.80665
@@ -82,3 +89,26 @@ gp = res.parameters[0]
 dJ = -T * np.sqrt(g) / (2 * gp ** 1.5) + 0.02 * (gp - 9.81)
 print(f"dJ/dg at the optimum: {dJ:.1e};  t_f against T sqrt(g0 / g): {res.t_f - T * np.sqrt(g / gp):.1e}")
 assert res.converged and abs(dJ) < 1e-4
+
+# %%
+tt = np.linspace(0, col.t_f, 200)
+X = col.state(tt)
+fig, ax = plt.subplots(figsize=(5, 3.5))
+ax.plot(X[:, 0], X[:, 1], label="collocation")
+ax.plot(cvp.verification["X"][:, 0], cvp.verification["X"][:, 1], "--", label="CVP (re-simulated)")
+ax.set_xlabel("x (m)"); ax.set_ylabel("y (m)"); ax.legend(); ax.set_title("the brachistochrone")
+fig.tight_layout()
+
+# %% [markdown]
+# ## What to look at
+#
+# * both solvers reach the cycloid's time; `converged` and the re-simulation's `agrees` say the
+#   optimum was certified and checked independently;
+# * the static parameter's optimum makes dJ/dg vanish: the first-order condition holds.
+
+# %% [markdown]
+# ## Exercises
+#
+# 1. Move the end point to (10, 2): how does the optimal time change, and does the path dip below y = 2?
+# 2. Add a path constraint y >= 4 (`sg.PathConstraint`): which solver handles it with fewer iterations?
+# 3. Make the start height a free initial state (`x0_lower`, `x0_upper`) with a price on it.

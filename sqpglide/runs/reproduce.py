@@ -46,11 +46,12 @@ from concurrent.futures import ProcessPoolExecutor, as_completed
 from concurrent.futures.process import BrokenProcessPool
 from contextlib import contextmanager
 
+from ..sugv.vehicle import get_airframe, get_scenario
 from .config import RunConfig
+from .report import write_report
 from .runners import RUNS
 from .store import RunStore
-from .writers import write_figures, write_tables
-from ..sugv.vehicle import get_airframe, get_scenario
+from .writers import run_summaries, write_figures, write_tables
 
 
 
@@ -240,5 +241,6 @@ def run_reproduce(args) -> int:
     print("\n\n".join(texts))
     if cfg.figures:
         written += write_figures(store, records, store.root, af, sc)
+    written.append(write_report(records, store.root, meta, run_summaries(records)))
     say("wrote " + ", ".join(str(p) for p in written))
     return 0

@@ -102,7 +102,8 @@ OPTIONS: dict[str, Option] = {
     "qp_settings": Option(None, "extra backend settings for the QP solves"),
     "qp_fallback": Option(True, "on a failed QP check, retry and try other backends", _flag("qp_fallback")),
     "qp_tol": Option(1e-7, "scaled residual a QP answer must meet", _positive("qp_tol")),
-    "elastic_penalty": Option(None, "initial weight of the elastic slacks (default 100 max(1, |grad f|))",
+    "elastic_penalty": Option(None, "initial weight of the elastic slacks (default: 100 times the larger "
+                              "of 1 and the largest gradient component at x0)",
                               _positive("elastic_penalty", allow_none=True)),
     "hessian": Option("bfgs", "the approximation of the Hessian of the Lagrangian: "
                       "'bfgs' (dense), 'block-bfgs'/'block-sr1' (need 'blocks'), "
