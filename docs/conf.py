@@ -19,6 +19,7 @@ extensions = [
     "sphinx.ext.autosummary",
     "sphinx.ext.napoleon",
     "sphinx.ext.mathjax",
+    "sphinx-mathjax-offline",      # MathJax served from the site itself: it renders without a network
 ]
 
 # the notebooks are jupytext percent-format scripts
@@ -41,6 +42,9 @@ napoleon_numpy_docstring = True
 napoleon_google_docstring = False
 
 html_theme = "pydata_sphinx_theme"
+html_context = {"default_mode": "light"}
+html_static_path = ["_static"]
+html_favicon = "_static/favicon.png"
 html_title = "sqpglide"
 html_theme_options = {"navigation_depth": 2, "show_toc_level": 2}
 suppress_warnings = ["myst.header"]

@@ -164,6 +164,8 @@ def test_the_sites_internal_links_resolve():
     site = _site()
     broken = []
     for page in site.rglob("*.html"):
+        if "_static" in page.relative_to(site).parts:       # the theme's templates, not pages
+            continue
         for link in _parsed(page).links:
             parts = urlsplit(link)
             if parts.scheme or parts.netloc or link.startswith(("mailto:", "javascript:", "data:")):

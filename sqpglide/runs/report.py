@@ -143,8 +143,8 @@ def write_report(records: list[dict], out: Path, meta: dict, runs: list[dict]) -
     thesis = thesis_tables()
     figures = {p.name for p in out.glob("fig_*.png")}
     versions = sorted({str(r.get("code_version")) for r in records})
-    parts = [f"<!DOCTYPE html><html lang='en'><head><meta charset='utf-8'><title>sqpglide reproduction"
-             f"</title><style>{STYLE}</style></head><body>",
+    parts = ["<!DOCTYPE html><html lang='en'><head><meta charset='utf-8'><link rel='icon' href='data:,'>"
+             f"<title>sqpglide reproduction</title><style>{STYLE}</style></head><body>",
              "<h1>sqpglide: the thesis' tables reproduced</h1>",
              f"<p>Airframe <code>{_esc(meta.get('airframe'))}</code> (reconstructed: the thesis does not "
              f"publish its airframe), scenario <code>{_esc(meta.get('scenario'))}</code>; code version "
