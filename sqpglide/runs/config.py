@@ -81,10 +81,9 @@ class RunConfig:
     start: str = setting("default", "initial control of the CVP runs: default (δe = 4° at every node), "
                          "max_de (the upper bound at every node), or a JSON file with the nodal values "
                          "'de_nodes_deg' (a run record of OUT/runs, or its results)", check=_check_start)
-    seed: int | None = setting(None, "draw the CVP runs' initial control instead: each nodal δe "
-                               "independently "
-                               "uniform on the elevator's box, numpy.random.default_rng(seed)", minimum=0,
-                               type=int)
+    seed: int | None = setting(None, "draw the CVP runs' initial control instead: a level uniform on the "
+                               "elevator's box plus at each node an independent perturbation uniform on "
+                               "+-0.5 deg, clipped (numpy.random.default_rng(seed))", minimum=0, type=int)
     figures: bool = True
     quiet: bool = False
     jobs: int | None = setting(None, "runs at a time, each in its own worker process (default: one per "

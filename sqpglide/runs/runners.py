@@ -78,14 +78,30 @@ def _verified_summary(ver: dict, af, sc):
 DEFAULT_START_DEG = 4.0
 
 
+#: a seeded start: a level uniform on the elevator's box, plus at each node an independent
+#: perturbation uniform on +-SEED_SPREAD_DEG, clipped to the box
+SEED_SPREAD_DEG = 0.5
+
+
+def seeded_control(seed: int, lo: float, hi: float, N: int) -> np.ndarray:
+    """The nodal elevator of a seeded start (``numpy.random.default_rng(seed)``): a level c
+    uniform on [lo, hi], and c + e_i at node i with e_i uniform on +-SEED_SPREAD_DEG, clipped to
+    the box.  Flights that all glide (a start with independent nodal values on the whole box
+    mostly stalls and dives in its first seconds), yet differ in level and shape."""
+    rng = np.random.default_rng(seed)
+    level = rng.uniform(lo, hi)
+    spread = SEED_SPREAD_DEG * DEG
+    return np.clip(level + rng.uniform(-spread, spread, N), lo, hi)
+
+
 def initial_control(cfg: RunConfig, sc, N: int) -> np.ndarray:
     """The nodal elevator (rad) the CVP runs start from (``--start``, ``--seed``): with a seed,
-    each node independently uniform on the elevator's box; ``default`` 4 deg (clipped to the
-    box); ``max_de`` the upper bound; else the ``de_nodes_deg`` of a JSON file (a run record or
-    its results), which must have N values."""
+    :func:`seeded_control`; ``default`` 4 deg (clipped to the box); ``max_de`` the upper bound;
+    else the ``de_nodes_deg`` of a JSON file (a run record or its results), which must have N
+    values."""
     lo, hi = sc.de_bounds
     if cfg.seed is not None:
-        return np.random.default_rng(cfg.seed).uniform(lo, hi, N)
+        return seeded_control(cfg.seed, lo, hi, N)
     if cfg.start == "default":
         return np.full(N, min(max(DEFAULT_START_DEG * DEG, lo), hi))
     if cfg.start == "max_de":
