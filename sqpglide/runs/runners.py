@@ -86,8 +86,8 @@ SEED_SPREAD_DEG = 0.5
 def seeded_control(seed: int, lo: float, hi: float, N: int) -> np.ndarray:
     """The nodal elevator of a seeded start (``numpy.random.default_rng(seed)``): a level c
     uniform on [lo, hi], and c + e_i at node i with e_i uniform on +-SEED_SPREAD_DEG, clipped to
-    the box.  Flights that all glide (a start with independent nodal values on the whole box
-    mostly stalls and dives in its first seconds), yet differ in level and shape."""
+    the box: starts that differ in level and shape, near enough to a glide for the SQP (starts
+    with independent nodal values on the whole box kept it in elastic QPs for minutes)."""
     rng = np.random.default_rng(seed)
     level = rng.uniform(lo, hi)
     spread = SEED_SPREAD_DEG * DEG
