@@ -1,13 +1,13 @@
-"""The SQP's Hessian choices on one CVP NLP: iterations, evaluations, wall time, optimum.
+"""How the partitioned SR1 Hessian starts, on one CVP NLP: iterations, evaluations, wall time.
 
-    python studies/hessian_choices.py [--interp linear] [--N 20] [--grid exponential] [--json]
+    python studies/hessian_seeds.py [--interp linear] [--N 20] [--grid exponential] [--json]
 
-Solves non-uniform N = 20 (Table 4.1 spacing, node-constrained, initial guess 4 deg) with each
-Hessian of ``sqpglide.minimize``: dense BFGS, block SR1 per node, partitioned SR1 over the
-shooting intervals from the identity and seeded by finite differences (the CVP default), and
-the finite-difference Hessian at every point.  With ``--interp linear`` the NLP is smooth and
-the iteration counts compare the Hessians alone; with ``pchip`` the piece-by-piece solve adds
-its own iterations.
+Solves non-uniform N = 20 (Table 4.1 spacing, node-constrained, initial guess 4 deg) with the
+partitioned SR1 update over the shooting intervals started from the identity, seeded by
+finite-difference element Hessians (``hessian_seed``), and seeded and re-seeded where it crawls
+(``hessian_reseed``, the CVP default).  With ``--interp linear`` the NLP is smooth and the
+iteration counts compare the starts alone.  The comparison of the Hessian kinds themselves
+(and of the QP backends) is the shipped sweep ``sqpglide/data/sweeps/solver_matrix.toml``.
 """
 import argparse
 import json
@@ -21,11 +21,9 @@ from sqpglide.sugv.range_problem import range_ocp
 
 DEG = np.pi / 180
 CHOICES = (
-    ("bfgs", {"hessian": "bfgs"}),
-    ("block-sr1", {"hessian": "block-sr1"}),
-    ("partitioned-sr1 (identity start)", {"hessian": "partitioned-sr1", "hessian_seed": None}),
-    ("partitioned-sr1 (fd seed, default)", {"hessian": "partitioned-sr1"}),
-    ("fd", {"hessian": "fd"}),
+    ("identity start", {"hessian": "partitioned-sr1", "hessian_seed": None}),
+    ("fd seed, no re-seed", {"hessian": "partitioned-sr1", "hessian_seed": "fd", "hessian_reseed": None}),
+    ("fd seed and re-seed (default)", {"hessian": "partitioned-sr1"}),
 )
 
 
@@ -52,7 +50,8 @@ def main():
         print(json.dumps(rows))
         return
     print(f"{args.grid} N={args.N}, {args.interp} controls, node-constrained, 2 cores")
-    print(f"{'Hessian':36s} {'nit':>5s} {'nfev':>6s} {'wall (s)':>9s} {'R_g (km)':>10s} {'certificate':>12s}")
+    print(f"{'partitioned SR1 start':36s} {'nit':>5s} {'nfev':>6s} {'wall (s)':>9s} {'R_g (km)':>10s} "
+          f"{'certificate':>12s}")
     for r in rows:
         print(f"{r['hessian']:36s} {r['nit']:5d} {r['nfev']:6d} {r['wall_s']:9.1f} {r['R_g_km']:10.4f} "
               f"{str(r['certificate']):>12s}")
