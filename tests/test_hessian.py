@@ -262,3 +262,21 @@ def test_a_partitioned_run_continues_from_an_earlier_one():
     again = sg.minimize(_chained, first.x, jac=_grad, options={**opts, "hessian_init": first.quasi_newton})
     assert again.success and again.nit <= 1
     np.testing.assert_allclose(again.quasi_newton.H[0], first.quasi_newton.H[0])
+
+
+def test_a_non_finite_update_or_seed_leaves_the_matrix_as_it_was():
+    """A gradient difference that overflowed (a flight that blew up at a trial point) must not
+    poison an element: the update is skipped, the SQP goes on with a finite matrix."""
+    from sqpglide.sqp.hessian import update_block
+    H = np.diag([2.0, 3.0])
+    for kind in ("bfgs", "sr1"):
+        H2, scaled, theta = update_block(H, True, np.array([1.0, 0.5]), np.array([np.inf, 1.0]), kind, 0.2)
+        assert np.array_equal(H2, H) and scaled and theta == 1.0
+        H3, _, _ = update_block(H, True, np.array([1.0, 0.5]), np.array([1.0, 2.0]), kind, 0.2)
+        assert np.all(np.isfinite(H3)) and not np.array_equal(H3, H)
+    h = PartitionedQN(N_CHAIN, update="sr1")
+    x = np.linspace(0.8, 1.1, N_CHAIN)
+    els = _chained_elements(x)
+    h.seed(els, [np.full((e.variables.size,) * 2, np.nan) if i == 0 else np.eye(e.variables.size) * 5
+                 for i, e in enumerate(els)])
+    assert np.all(np.isfinite(h.matrix())) and np.array_equal(h.H[0], np.eye(els[0].variables.size))

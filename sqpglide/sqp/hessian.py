@@ -156,7 +156,15 @@ def update_block(H, scaled: bool, s, y, kind: str, damping: float):
     """One block's (or element's) update: (H+, scaled+, theta).  Before its first update with
     s'y > 0 the block is rescaled to y'y/s'y I; then damped BFGS (Powell) or SR1 with the skip
     rule |s'r| >= SR1_SKIP ||s|| ||r||, r = y - Hs (and no SR1 update from a step below
-    SR1_MIN_STEP)."""
+    SR1_MIN_STEP).  An update that would leave the block non-finite (a gradient difference
+    of overflowing size, at a point where the flight blew up) is skipped."""
+    H_new, scaled_new, theta = _updated_block(H, scaled, s, y, kind, damping)
+    if not np.all(np.isfinite(H_new)):
+        return H, scaled, 1.0
+    return H_new, scaled_new, theta
+
+
+def _updated_block(H, scaled: bool, s, y, kind: str, damping: float):
     if not scaled and float(s @ y) > 0:
         H, scaled = np.eye(s.size) * initial_scaling(s, y), True
     if kind == "bfgs":
@@ -335,8 +343,10 @@ class PartitionedQN(_Learning):
     def seed(self, elements, H) -> None:
         """Set the element matrices (e.g. finite-difference Hessians) in place of the updates so far."""
         self._layout(elements)
-        # BFGS needs positive definite elements to stay so; SR1 elements are clipped in matrix()
-        self.H = [convexified(h) if self.kind == "bfgs" else np.array(h, dtype=float) for h in H]
+        # BFGS needs positive definite elements to stay so; SR1 elements are clipped in matrix();
+        # a non-finite finite-difference element (a perturbed flight that blew up) keeps its matrix
+        self.H = [(convexified(h) if self.kind == "bfgs" else np.array(h, dtype=float))
+                  if np.all(np.isfinite(h)) else old for h, old in zip(H, self.H)]
         self.scaled = [True] * len(self.H)
 
     def reseed(self) -> None:
