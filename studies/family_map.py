@@ -21,6 +21,7 @@ import numpy as np
 
 from sqpglide.runs.tables import thesis_tables
 from sqpglide.runs.store import RunStore
+from sqpglide.runs.runners import diagnosis
 from sqpglide.runs.sweep import load_spec, run_sweep, write_sweep
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -39,7 +40,7 @@ def member_rows(store, spec) -> list[dict]:
             g = res["results"]["guidance"]
             row.update(calib=max(abs(v) for v in res["calibration"]["residuals"].values()),
                        R_h_km=cvp["R_h_km"], t_s=cvp["t_s"], certificate=cvp.get("certificate"),
-                       wall_s=res["wall_time_s"])
+                       diagnosis=diagnosis(cvp), wall_s=res["wall_time_s"])
             for label, b in g["bands"].items():
                 row[f"{label}_band"] = b["band_km"]
             for line in g["rows"]:
@@ -86,6 +87,9 @@ def main(argv=None):
             f"{band(ia):>13s} {band(pid):>14s}  {'optimum' if r['matches_optimum'] else '-':7s} "
             f"{'cases' if reach else '-'}"
         )
+    for r in done:
+        if r.get("diagnosis"):
+            print(f"{r['id']}: {r['diagnosis']}")
     both = [r["id"] for r in done if r["matches_optimum"] and r["reaches_cases"]]
     print(
         f"\nthesis (Table 4.5, non-uniform N = 10): R_h {R_th} km, t_s {t_th} s; cases 120 and 125 km reached"

@@ -198,3 +198,13 @@ def test_a_solver_matrix_sweep_writes_its_table_and_figure(tmp_path):
     certified = [float(r["nonuniform_N10_R_g_km"]) for r in rows if r["nonuniform_N10_certificate"]]
     assert certified and max(certified) - min(certified) < 1e-3
     assert (out / "fig_solver_matrix.png").stat().st_size > 10_000
+
+
+def test_an_uncertified_run_carries_its_diagnosis():
+    from sqpglide.runs.runners import diagnosis
+    assert diagnosis({"name": "uniform_N10", "certificate": "kkt"}) is None
+    d = diagnosis({"name": "uniform_N20", "certificate": None, "message": "Line search failed",
+                   "kkt": {"stationarity": 4.4e-4, "feasibility": 2e-3}, "resimulation_agrees": False,
+                   "t_s_nlp": 806.4, "t_s": 783.0})
+    assert d.startswith("no certificate: Line search failed (stationarity 4.4e-04, violation 2.0e-03)")
+    assert "stops 23.4 s before the NLP (a ground touch)" in d

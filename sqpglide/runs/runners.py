@@ -74,6 +74,23 @@ def _verified_summary(ver: dict, af, sc):
     return tr, summary, viol, rel, feasible
 
 
+def diagnosis(s: dict) -> str | None:
+    """Why an optimization run has no certificate, in one line, from its summary: the solver's
+    message with the KKT residuals where it stopped, and whether the dense re-simulation stops
+    before the NLP (the NLP's flight passes through a touch of the ground that the first-crossing
+    stop of Eqs. 4.31-4.33 ends at).  None for a certified run."""
+    if s.get("certificate") or s.get("name") in ("max_de", "guidance"):
+        return None
+    kkt = s.get("kkt") or {}
+    stat, viol = kkt.get("stationarity", math.nan), kkt.get("feasibility", math.nan)
+    out = f"no certificate: {s.get('message', '')} (stationarity {stat:.1e}, violation {viol:.1e})"
+    t_nlp, t_dense = s.get("t_s_nlp"), s.get("t_s")
+    early = t_nlp is not None and t_dense is not None and t_dense < t_nlp
+    if s.get("resimulation_agrees") is False and early:
+        out += f"; the dense re-simulation stops {t_nlp - t_dense:.1f} s before the NLP (a ground touch)"
+    return out
+
+
 #: the default initial control of the CVP runs: the elevator at 4 deg at every node
 DEFAULT_START_DEG = 4.0
 
@@ -187,6 +204,7 @@ def _cvp_runner(grid: str, N: int, chi: float | None = None, samples: str = "nod
             start=cfg.start if cfg.seed is None else f"seed {cfg.seed}",
             de_start_deg=(u0 / DEG).tolist(),
         )
+        s["diagnosis"] = diagnosis(s)
         return Outcome(s, trajectory_arrays(tr), {"sqp_history": res.nlp.history})
     return run
 

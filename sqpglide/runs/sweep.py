@@ -357,6 +357,11 @@ RUN_COLUMNS = ("R_h_km", "R_g_km", "t_s", "certificate", "converged", "feasible_
                "wall_time_s")
 
 
+def diagnosis(results: dict) -> str | None:
+    from .runners import diagnosis as why
+    return why(results)
+
+
 def task_row(task: Task, rec: dict, status: str = "done") -> dict:
     """One line of the sweep table: the task (member, own settings), its status and the results
     of its runs."""
@@ -373,4 +378,6 @@ def task_row(task: Task, rec: dict, status: str = "done") -> dict:
             for key in RUN_COLUMNS:
                 if key in r:
                     row[f"{name}_{key}"] = r[key]
+            if "certificate" in r:
+                row[f"{name}_diagnosis"] = diagnosis(r) or ""
     return row
