@@ -62,11 +62,13 @@ print(f"certified optima agree to {1e3 * (max(certified) - min(certified)):.2f} 
 # %% [markdown]
 # ## What to look at
 #
-# * the two backends take the same iterations to the same optimum for a given Hessian: the QP
-#   answers are checked to one tolerance, so the iterates do not depend on who solved the QP;
+# * for a given Hessian the two backends take nearly the same iterations: their QP answers meet
+#   one tolerance of our check, but differ within it, so the iterates drift apart by rounding and
+#   may end on different local optima (the shipped solver-matrix sweep over N = 20 ends on two,
+#   119.3400 and 119.3372 km, depending on the pair); a run without a certificate is marked;
 # * the partitioned update needs far fewer iterations than dense BFGS: each shooting interval's
 #   curvature is learned from that interval's own gradient differences;
-# * the certified optima agree to the metre whichever pair found them.
+# * the certified optima of this N = 10 NLP agree to the metre whichever pair found them.
 #
 # ## Exercises
 #

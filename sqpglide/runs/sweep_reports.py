@@ -128,7 +128,7 @@ def plot_solver_matrix(rows: list[dict], runs, path: Path) -> Path:
     qps = sorted({str(r.get("qp_solver")) for r in rows})
     hess = sorted({str(r.get("hessian")) for r in rows})
     its = np.full((len(qps), len(hess)), np.nan)
-    text = [["failed"] * len(hess) for _ in qps]
+    text = [["no result"] * len(hess) for _ in qps]
     for r in rows:
         i, j = qps.index(str(r.get("qp_solver"))), hess.index(str(r.get("hessian")))
         if f"{run}_iterations" in r:
