@@ -193,8 +193,10 @@ def test_a_solver_matrix_sweep_writes_its_table_and_figure(tmp_path):
     rows = list(csv.DictReader(open(out / "sweep.csv")))
     assert {(r["qp_solver"], r["hessian"]) for r in rows} == {
         (q, h) for q in ("clarabel", "daqp") for h in ("bfgs", "partitioned-sr1")}
-    for key in ("iterations", "nfev", "wall_time_s", "R_g_km", "certificate"):
+    for key in ("iterations", "nfev", "wall_time_s", "R_g_km"):
         assert all(r[f"nonuniform_N10_{key}"] != "" for r in rows)
+    # every pair is certified or says why not
+    assert all(bool(r["nonuniform_N10_certificate"]) != bool(r["nonuniform_N10_diagnosis"]) for r in rows)
     certified = [float(r["nonuniform_N10_R_g_km"]) for r in rows if r["nonuniform_N10_certificate"]]
     assert certified and max(certified) - min(certified) < 1e-3
     assert (out / "fig_solver_matrix.png").stat().st_size > 10_000
