@@ -155,8 +155,7 @@ class _Run:
                                           self.sub.prob.status))
         if accepted:
             self.accept(zt, nu, lam)
-        self.region.update(accepted, ratio, step)
-        if self.region.collapsed:
+        if self.region.after_step(accepted, ratio, step):
             self.status = Status.NO_STEP
             return True
         return False

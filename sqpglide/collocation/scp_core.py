@@ -113,3 +113,8 @@ class TrustRegion:
     @property
     def collapsed(self) -> bool:
         return self.radius < MIN_RADIUS
+
+    def after_step(self, accepted: bool, ratio: float, step: float) -> bool:
+        """:meth:`update`, then whether the radius collapsed (the SCP ends with Status.NO_STEP)."""
+        self.update(accepted, ratio, step)
+        return self.collapsed

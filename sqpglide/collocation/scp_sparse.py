@@ -348,8 +348,7 @@ class SparseSCP:
             self.callback(self.history[-1])
         if accepted:
             self.accept(zt, et, nu_new, lam_new)
-        self.region.update(accepted, ratio, step)
-        if self.region.collapsed:
+        if self.region.after_step(accepted, ratio, step):
             self.status = Status.NO_STEP
             return True
         return False

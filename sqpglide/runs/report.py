@@ -13,6 +13,7 @@ from pathlib import Path
 
 from .store import now_utc
 from .tables import T44_ROWS, T45_ROWS, comparison_table, thesis_tables
+from .writers import GPOPS_VS_CVP
 
 STYLE = """
 body { font-family: system-ui, sans-serif; max-width: 1200px; margin: 2em auto; padding: 0 1em;
@@ -31,7 +32,6 @@ TABLES = (("Table 4.4: constraint maxima", "table_4_4_constraint_maxima", T44_RO
 GPOPS_TABLES = (("Table 4.6: GPOPS vs CVP, constraint maxima", "table_4_6_gpops_vs_cvp_constraints",
                  T44_ROWS),
                 ("Table 4.7: GPOPS vs CVP, stopping values", "table_4_7_gpops_vs_cvp_stopping", T45_ROWS))
-GPOPS_VS_CVP = ("collocation", "nonuniform_N20", "nonuniform_N20_chi400")
 TRAJECTORY_FIGURES = ("trajectory", "range", "alpha", "Q", "LF", "elevator")
 
 

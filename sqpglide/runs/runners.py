@@ -6,12 +6,15 @@ summary (the SQP history of a CVP run).
 """
 from __future__ import annotations
 
+import json
 import math
 import time
 from dataclasses import dataclass, field
+from pathlib import Path
 
 import numpy as np
 
+from ..errors import InputError
 from ..ocp.interpolation import min_node_step
 from ..sugv.model import params as P
 from ..sugv.simulate import Trajectory, simulate
@@ -127,10 +130,6 @@ def initial_control(cfg: RunConfig, sc, N: int) -> np.ndarray:
 
 
 def _start_from_file(path, N: int, lo: float, hi: float) -> np.ndarray:
-    import json
-    from pathlib import Path
-
-    from ..errors import InputError
     try:
         data = json.loads(Path(path).read_text())
     except (OSError, ValueError) as exc:

@@ -36,6 +36,7 @@ from pathlib import Path
 
 from ..errors import InputError
 from .config import RUN_NAMES, SWEEP_SETTINGS, RunConfig, setting_choices
+from .runners import diagnosis
 from .store import RunStore, check_writable, now_utc
 
 #: a member whose refit misses any of the seven published numbers by more than this (relative)
@@ -355,11 +356,6 @@ def write_sweep(store: RunStore, spec: Spec, out: Path) -> dict:
 #: the columns of a CVP or collocation run in sweep.csv
 RUN_COLUMNS = ("R_h_km", "R_g_km", "t_s", "certificate", "converged", "feasible_dense", "iterations", "nfev",
                "wall_time_s")
-
-
-def diagnosis(results: dict) -> str | None:
-    from .runners import diagnosis as why
-    return why(results)
 
 
 def task_row(task: Task, rec: dict, status: str = "done") -> dict:
