@@ -109,8 +109,9 @@ def test_free_final_time_is_a_state_on_the_normalized_horizon_for_cvp():
 
 def test_unset_scales_are_chosen_and_given_ones_kept():
     ocp = _energy_ocp(x_scale=[2.0, 1.0, 1.0])
-    assert {"u_scale", "objective_scale", "stop_scale"} <= ocp.unset_scales
+    assert {"u_scale", "objective_scale"} <= ocp.unset_scales
     assert "x_scale" not in ocp.unset_scales
+    assert "stop_scale" not in ocp.unset_scales          # no stop: no stop scale to choose
     t, X, U = guess_trajectory(ocp, lambda t: np.full((np.size(t), 1), -1.0))
     s = autoscaled(ocp, t, X, U)
     np.testing.assert_allclose(s.x_scale, [2.0, 1.0, 1.0])          # kept

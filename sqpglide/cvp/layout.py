@@ -73,11 +73,11 @@ class CVPLayout:
         return slice(int(self.path_row_start[j]), int(self.path_row_start[j + 1]))
 
 
-def build_layout(n_nodes: int, n_u: int, n_dyn: int, n_free0: int, deps, samples_per_interval,
-                 rows_per_sample: int, has_stop: bool, m_beq: int, m_bineq: int) -> CVPLayout:
+def build_layout(n_nodes: int, n_u: int, n_dyn: int, n_free0: int, deps, path_rows, has_stop: bool,
+                 m_beq: int, m_bineq: int) -> CVPLayout:
     """The layout of a CVP transcription with ``n_nodes`` nodes and M = len(deps) shooting
-    intervals; ``deps[j]``: the nodes interval j's interpolant depends on;
-    ``samples_per_interval[j]``: its path samples, each with ``rows_per_sample`` rows."""
+    intervals; ``deps[j]``: the nodes interval j's interpolant depends on; ``path_rows[j]``: the
+    rows of its path samples."""
     M = len(deps)
     ucol = np.arange(n_nodes * n_u).reshape(n_nodes, n_u)
     scol = np.full((M, n_dyn), -1, dtype=int)
@@ -91,7 +91,7 @@ def build_layout(n_nodes: int, n_u: int, n_dyn: int, n_free0: int, deps, samples
         cols += list(scol[j]) if j > 0 else list(x0_cols)
         interval_cols.append(np.array(cols, dtype=int))
     m_cont = (M - 1) * n_dyn
-    path_row_start = np.cumsum([0] + [int(k) * rows_per_sample for k in samples_per_interval])
+    path_row_start = np.cumsum([0] + [int(k) for k in path_rows])
     n_path = int(path_row_start[-1])
     stop_row = n_path if has_stop else None
     i_bineq = n_path + (1 if has_stop else 0)

@@ -145,8 +145,13 @@ class PieceSearch:
         return {"hessian_init": res.quasi_newton} if res.quasi_newton.learns else {}
 
     def explore(self, z0, explore: int) -> bool:
-        """The SQP on PCHIP itself, free to cross pieces, for at most ``explore`` iterations;
-        True when the user's callback stopped it."""
+        """The SQP on PCHIP itself, free to cross pieces, for at most ``explore`` iterations (none:
+        the pieces start at z0); True when the user's callback stopped it."""
+        if explore == 0:          # a warm start: the pieces from z0 itself
+            self.z, self.start = np.asarray(z0, dtype=float), {}
+            self.branches = self.tr.natural_branch(self.z)
+            self.visited = {_signature(self.branches)}
+            return False
         watch = _Watch(self.callback, _short_steps)
         res = self.minimize(z0, self.nlp["constraints"], watch, {"maxiter": min(explore, self.maxiter)})
         self.history += [{**row, "piece": -1, "kink_event": ""} for row in res.history]

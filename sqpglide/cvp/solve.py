@@ -13,8 +13,9 @@ from ..ocp.lowering import Lowering, LoweredResult, autoscaled, guess_control, g
 from ..ocp.problem import OCP, control_at_start
 from ..sqp import minimize
 from ..sqp.hessian import HESSIAN_NEEDS
-from ..ocp.verify import compare_with_nlp, dense_verify
-from .pieces import solve_on_pieces
+from ..ocp.verify import DENSE_TOL, compare_with_nlp, dense_verify, violation_peaks
+from .graze import GrazeWatch
+from .pieces import EXPLORE, solve_on_pieces
 from .transcription import CVPTranscription
 
 NLP_SOLVERS = ("sqpglide", "slsqp")
@@ -106,7 +107,8 @@ def solve_cvp(ocp: OCP, nodes, *, kind: str = "pchip", shooting="multiple", u_gu
               nlp_solver: str = "sqpglide", qp_solver: str = "clarabel", options: dict | None = None,
               callback=None, sample_dt: float | None = None, dense_window: float | None = None,
               samples: str = "dense", dt_max: float | None = None, dense_dt: float | None = None,
-              t_guess: float | None = None, progress=None) -> CVPResult:
+              t_guess: float | None = None, progress=None, sample_rounds: int | None = None,
+              graze_stop: bool = True, refine=None, extra_samples=None) -> CVPResult:
     """Transcribe ``ocp`` on ``nodes`` by CVP, solve, and re-simulate densely.
 
     ``nodes``: node times spanning [0, t_max], or an integer N for N uniform nodes; with a free
@@ -129,6 +131,23 @@ def solve_cvp(ocp: OCP, nodes, *, kind: str = "pchip", shooting="multiple", u_gu
     it solves piece by piece (:func:`sqpglide.cvp.pieces.solve_on_pieces`); its result carries
     ``certificate`` ("kkt", "nonsmooth" or None; None for SLSQP) and ``hessian`` (partitioned
     SR1 for multiple shooting, dense BFGS for single shooting unless ``options`` says otherwise).
+
+    Sample refinement (an exchange method for the semi-infinite path constraints): when the
+    converged optimum violates a path bound on the dense re-simulation by more than
+    :data:`sqpglide.ocp.verify.DENSE_TOL` (relative), the local maxima of the violation become
+    additional samples (:func:`sqpglide.ocp.verify.violation_peaks`) and the NLP is solved again
+    from the optimum, for at most ``sample_rounds`` rounds (default :data:`SAMPLE_ROUNDS` with
+    ``samples="dense"``, none with ``samples="nodes"``, the thesis' reading); ``refine`` names
+    the path constraints refined and checked (default all); ``extra_samples`` (times on the
+    transcription's horizon, or a mapping from constraint names to times) are sampled from the
+    start.  The result's
+    ``extra["sample_rounds"]`` lists the rounds (samples added, iterations, worst violation);
+    its ``nlp`` counts iterations and evaluations over all of them.
+
+    With a stop, ``graze_stop`` (default) ends the SQP where its iterates approach a touch of the
+    stopping manifold, the sign that the first-crossing problem has no maximizer
+    (:class:`sqpglide.cvp.graze.GrazeWatch`): the result is then not converged, its message says
+    so, and ``extra["graze"]`` holds the iteration, the touch time and the dip's depth.
     """
     if nlp_solver not in NLP_SOLVERS:
         raise ValueError(f"nlp_solver: choose from {', '.join(NLP_SOLVERS)}, got {nlp_solver!r}")
@@ -141,16 +160,118 @@ def solve_cvp(ocp: OCP, nodes, *, kind: str = "pchip", shooting="multiple", u_gu
         low = replace(low, ocp=autoscaled(low.ocp, *guess_trajectory(low.ocp, guess_control(low.ocp, u_guess,
                                                                                             nodes))))
     settings = cvp_settings(low.ocp, nodes.size, dt_max, sample_dt, dense_window)
-    tr = CVPTranscription(low.ocp, nodes, kind=kind, shooting=shooting, samples=samples, **settings)
+
+    first = {} if extra_samples is None else extra_samples_by_name(low.ocp, extra_samples)
+
+    def transcription(extra=None) -> CVPTranscription:
+        merged = {k: np.union1d(first.get(k, np.zeros(0)), (extra or {}).get(k, np.zeros(0)))
+                  for k in set(first) | set(extra or {})}
+        return CVPTranscription(low.ocp, nodes, kind=kind, shooting=shooting, samples=samples,
+                                extra_samples=merged, **settings)
+
+    def run(tr: CVPTranscription, z, warm: dict | None = None) -> CVPResult:
+        t0 = time.perf_counter()
+        watch = GrazeWatch(tr, callback) if graze_stop and tr.ocp.stop is not None else None
+        cb = callback if watch is None else watch
+        if nlp_solver == "sqpglide":
+            opts = sqp_options(tr, {**(options or {}), **(warm or {})})
+            res = solve_sqpglide(tr, z, qp_solver, opts, cb, progress, explore=0 if warm else EXPLORE)
+        else:
+            res = solve_slsqp(tr, z, dict(options or {}), cb)
+        result = verified_result(tr, res, low, dense_dt, time.perf_counter() - t0, nlp_solver)
+        if watch is not None and watch.found is not None:
+            res.message = watch.message()
+            result.extra["graze"] = watch.found
+        return result
+    tr = transcription()
     if z0 is None:
         z0 = tr.initial_guess(np.asarray(u_guess, dtype=float).reshape(tr.nodes.size, low.ocp.n_u))
-    opts = dict(options or {})
-    t0 = time.perf_counter()
-    if nlp_solver == "sqpglide":
-        res = solve_sqpglide(tr, z0, qp_solver, sqp_options(tr, opts), callback, progress)
-    else:
-        res = solve_slsqp(tr, z0, opts, callback)
-    return verified_result(tr, res, low, dense_dt, time.perf_counter() - t0, nlp_solver)
+    rounds = (SAMPLE_ROUNDS if samples == "dense" else 0) if sample_rounds is None else int(sample_rounds)
+    if rounds < 0:
+        raise ValueError(f"sample_rounds: must be at least 0, got {sample_rounds!r}")
+    names = [pc.name for pc in low.ocp.path] if refine is None else list(refine)
+    unknown = [n for n in names if n not in [pc.name for pc in low.ocp.path]]
+    if unknown:
+        raise ValueError(f"refine: no path constraint named {', '.join(map(repr, unknown))}")
+    return refine_samples(run(tr, z0), transcription, run, rounds, names, progress)
+
+
+def extra_samples_by_name(ocp: OCP, extra) -> dict:
+    """``extra_samples`` of :func:`solve_cvp` as a mapping from path-constraint names to times:
+    a mapping as it is, a sequence of times for every path constraint."""
+    if isinstance(extra, dict):
+        return {k: np.asarray(v, dtype=float).ravel() for k, v in extra.items()}
+    times = np.asarray(extra, dtype=float).ravel()
+    return {pc.name: times for pc in ocp.path}
+
+
+#: rounds of sample refinement of a densely sampled CVP by default
+SAMPLE_ROUNDS = 4
+#: a local maximum of the dense violation joins the samples when it exceeds this share of
+#: DENSE_TOL (so that the refined optimum meets DENSE_TOL with room for the re-simulation's
+#: finer steps)
+PEAK_SHARE = 0.1
+
+
+def path_feasible(report: dict, tol: float = DENSE_TOL, names=None) -> bool:
+    """Every path constraint of a dense report (those in ``names``, default all) within ``tol``
+    relative (the boundary rows are checked by the NLP at its own ends)."""
+    return all(v["relative"] <= tol for name, v in report["violations"].items()
+               if not name.startswith("boundary:") and (names is None or name in names))
+
+
+def refine_samples(result: CVPResult, transcription, run, rounds: int, names, progress=None) -> CVPResult:
+    """Sample refinement (see :func:`solve_cvp`) of the path constraints ``names``:
+    ``transcription(extra_samples)`` builds the NLP with more samples, ``run(tr, z0, warm)``
+    solves and verifies it."""
+    log = [_round_row(0, result, 0, result.nlp.nit, names)]
+    extra = {name: np.zeros(0) for name in names}
+    total = result.wall_time
+    for k in range(1, rounds + 1):
+        if not result.nlp.success or path_feasible(result.verification, names=names):
+            break
+        ver = result.verification
+        peaks = violation_peaks(result.transcription.ocp, ver, PEAK_SHARE * DENSE_TOL,
+                                t=ver["t_transcription"], names=names)
+        new = {name: times[~np.isin(times, extra[name])] for name, times in peaks.items()}
+        added = sum(v.size for v in new.values())
+        if added == 0:
+            break
+        extra = {name: np.union1d(extra[name], new.get(name, np.zeros(0))) for name in names}
+        if progress is not None:
+            progress(f"      sample refinement {k}: {added} samples added at the dense violation peaks")
+        previous = result.nlp
+        result = run(transcription(extra), result.z, warm_start(previous))
+        total += result.wall_time
+        log.append(_round_row(k, result, added, result.nlp.nit, names))
+        _add_counts(result.nlp, previous)
+    result.wall_time = total
+    result.extra["sample_rounds"] = log
+    return result
+
+
+def warm_start(nlp) -> dict:
+    """Our SQP's options that continue from an earlier result ``nlp``: its Hessian approximation
+    (when it learns from steps), and no exploration before the pieces (empty for SLSQP)."""
+    qn = nlp.get("quasi_newton")
+    return {"hessian_init": qn} if qn is not None and qn.learns else {}
+
+
+def _round_row(k: int, result: CVPResult, added: int, iterations: int, names) -> dict:
+    ver = result.verification
+    worst = max((v["relative"] for n, v in ver["violations"].items() if n in names), default=0.0)
+    return {"round": k, "samples_added": added, "constraint_rows": int(result.transcription.m_ineq),
+            "iterations": int(iterations), "certificate": result.nlp.get("certificate"),
+            "max_violation_relative": float(worst), "dense_feasible": bool(path_feasible(ver, names=names))}
+
+
+def _add_counts(nlp, previous) -> None:
+    """The counts and the history of the earlier rounds added to the last round's result."""
+    for key in ("nit", "nfev", "njev"):
+        if key in previous and key in nlp:
+            nlp[key] = nlp[key] + previous[key]
+    if "history" in previous and "history" in nlp:
+        nlp.history = list(previous.history) + list(nlp.history)
 
 
 def node_grid(nodes, t_max: float) -> np.ndarray:
@@ -173,12 +294,20 @@ def nodal_guess(ocp: OCP, u_guess, z0, nodes):
     return np.tile(u_guess, (nodes.size, 1)) if u_guess.shape[0] == 1 else u_guess
 
 
+#: a CVP NLP with at least this many inequality rows (densely sampled path constraints) solves
+#: its QPs on a working set of them (``qp_rows="working_set"``)
+WORKING_SET_ROWS = 1000
+
+
 def sqp_options(tr: CVPTranscription, opts: dict) -> dict:
     """Our SQP's options on a CVP NLP: the given ones, with the Hessian defaults (the partitioned
-    SR1 for multiple shooting, dense BFGS for single shooting; seeded and re-seeded) and the
+    SR1 for multiple shooting, dense BFGS for single shooting; seeded and re-seeded), the QPs on
+    a working set of the rows for a densely sampled NLP (:data:`WORKING_SET_ROWS`), and the
     structure the Hessian needs (:data:`sqpglide.sqp.hessian.HESSIAN_NEEDS`) from the
     transcription."""
     opts = dict(opts)
+    if "qp_rows" not in opts and tr.m_ineq >= WORKING_SET_ROWS:
+        opts["qp_rows"] = "working_set"
     if "hessian" not in opts:
         # single shooting has no state blocks: one dense matrix over the controls
         opts["hessian"] = DEFAULT_HESSIAN if tr.M > 1 else "bfgs"
@@ -194,10 +323,12 @@ def sqp_options(tr: CVPTranscription, opts: dict) -> dict:
 
 
 def solve_sqpglide(tr: CVPTranscription, z0, qp_solver: str, opts: dict, callback,
-                   progress) -> OptimizeResult:
-    """Our SQP on the NLP: piece by piece for PCHIP controls, else in one solve."""
+                   progress, explore: int = EXPLORE) -> OptimizeResult:
+    """Our SQP on the NLP: piece by piece for PCHIP controls (after ``explore`` iterations on
+    PCHIP itself), else in one solve."""
     if tr.kind == "pchip":
-        res = solve_on_pieces(tr, z0, qp_solver=qp_solver, options=opts, callback=callback, progress=progress)
+        res = solve_on_pieces(tr, z0, qp_solver=qp_solver, options=opts, callback=callback, progress=progress,
+                              explore=explore)
     else:
         nlp = tr.nlp(sparse=bool(opts.get("sparse", False)))
         res = minimize(nlp["fun"], z0, jac=nlp["jac"], bounds=nlp["bounds"], constraints=nlp["constraints"],
@@ -230,6 +361,7 @@ def verified_result(tr: CVPTranscription, res, low: Lowering, dense_dt, wall: fl
     U, _ = tr.split(res.x)
     ev = tr.evaluate(res.x)
     ver = dense_verify(ocp, tr.control(res.x), dense_dt, x0=tr.initial_state(res.x))
+    ver["t_transcription"] = ver["t"]
     ver["t"] = low.times(ver["t"], ver["x_f"])
     ver["t_f"] = ver["t_s"] = low.t_f(ver["x_f"], ver["t_f"])
     ver.update(compare_with_nlp(ocp, ver, float(ocp.objective(ev["x_f"], ev["t_s"])),

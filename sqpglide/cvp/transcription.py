@@ -28,7 +28,7 @@ Jacobian in a single batched integrator call.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 import scipy.sparse as sp
@@ -87,6 +87,35 @@ class _Interval:
     deps: np.ndarray       # control nodes its interpolant depends on
     samples: np.ndarray    # step indices of its path samples
     t_half: np.ndarray     # half-step times
+    #: samples between step points (sample refinement): their step k, fraction tau of the step,
+    #: and which of the rows of a sample each has (bool (m, rows per sample))
+    between_k: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=int))
+    between_tau: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    between_rows: np.ndarray = field(default_factory=lambda: np.zeros((0, 0), dtype=bool))
+
+    def n_rows(self, per_sample: int) -> int:
+        """Its path rows: every row at each step sample, the selected ones at the others."""
+        return self.samples.size * per_sample + int(self.between_rows.sum())
+
+
+def extra_sample_rows(ocp: OCP, extra) -> tuple[np.ndarray, np.ndarray]:
+    """The extra samples of a transcription as (times, path-constraint index of each): from a
+    sequence of times (every path constraint at each) or a mapping of constraint names to
+    times."""
+    if isinstance(extra, dict):
+        names = [pc.name for pc in ocp.path]
+        unknown = [k for k in extra if k not in names]
+        if unknown:
+            raise ValueError(f"extra_samples: no path constraint named {', '.join(map(repr, unknown))} "
+                             f"(the problem has {', '.join(names) or 'none'})")
+        pairs = [(float(t), names.index(k)) for k, ts in extra.items() for t in np.ravel(ts)]
+    else:
+        times = np.ravel(np.asarray(extra, dtype=float))
+        pairs = [(float(t), q) for t in times for q in range(len(ocp.path))]
+    times = np.array([t for t, _ in pairs], dtype=float)
+    if times.size and not np.all(np.isfinite(times)):
+        raise ValueError("extra_samples: sample times must be finite")
+    return times, np.array([q for _, q in pairs], dtype=int)
 
 
 def shooting_nodes(shooting, N: int) -> np.ndarray:
@@ -111,11 +140,17 @@ class CVPTranscription:
     lives: sparser samples alias it) and every ``sample_dt`` seconds after;
     ``samples="nodes"`` checks them at the CVP nodes only (a coarse reading of
     the thesis setup: what happens between nodes shows in the dense check).
+    ``extra_samples``: times at which the path constraints are checked as well (a sequence of
+    times for all of them, or a mapping from constraint names to times; between two RK4
+    step points, on the cubic Hermite interpolant of the states there, the control on the
+    quadratic through its three samples in that step), as sample refinement adds them
+    (:func:`sqpglide.cvp.solve.solve_cvp`).
     """
 
     def __init__(self, ocp: OCP, nodes, kind: str = "pchip", shooting="multiple",
                  dt_max: float = 0.1, sample_dt: float = 1.0, dense_window: float = 20.0,
-                 samples: str = "dense", fd_step: float = 1e-7, smooth_eps: float = EPS_FACTOR):
+                 samples: str = "dense", fd_step: float = 1e-7, smooth_eps: float = EPS_FACTOR,
+                 extra_samples=()):
         if samples not in ("dense", "nodes"):
             raise ValueError(f"samples: 'dense' or 'nodes', got {samples!r}")
         self.samples = samples
@@ -136,6 +171,13 @@ class CVPTranscription:
         self.dyn = ocp.dynamic_states
         self.quad = np.array(ocp.quadrature, dtype=int)
         self.fd_step = fd_step
+        self._rows_per_sample = [
+            (k, lohi)
+            for k, pc in enumerate(ocp.path)
+            for lohi in ("lo", "hi")
+            if np.isfinite(pc.lower if lohi == "lo" else pc.upper)
+        ]
+        self.extra_samples = extra_sample_rows(ocp, extra_samples)
         self.intervals: list[_Interval] = [
             self._interval(j, dt_max, sample_dt, dense_window, samples) for j in range(bidx.size - 1)]
         self.M = len(self.intervals)
@@ -144,15 +186,9 @@ class CVPTranscription:
         #: free initial states: their columns come after the shooting states
         self.free0 = ocp.free_initial
         self.bnd = boundary_rows(ocp)
-        self._rows_per_sample = [
-            (k, lohi)
-            for k, pc in enumerate(ocp.path)
-            for lohi in ("lo", "hi")
-            if np.isfinite(pc.lower if lohi == "lo" else pc.upper)
-        ]
         self.layout: CVPLayout = build_layout(
             N, ocp.n_u, self.dyn.size, self.free0.size, [iv.deps for iv in self.intervals],
-            [iv.samples.size for iv in self.intervals], len(self._rows_per_sample), ocp.stop is not None,
+            [iv.n_rows(len(self._rows_per_sample)) for iv in self.intervals], ocp.stop is not None,
             self.bnd.m_eq, self.bnd.m_ineq)
         self.n_var, self.m_eq, self.m_ineq = self.layout.n_var, self.layout.m_eq, self.layout.m_ineq
         self._cache_eval = None
@@ -179,8 +215,26 @@ class CVPTranscription:
             ks = np.unique(np.clip(np.round((inner - T0) / dt).astype(int), 1, n))
         if j == 0:
             ks = np.r_[0, ks]
+        bk, btau, brows = self._between(T0, T1, n, dt, ks)
         deps = np.arange(max(0, bidx[j] - 1), min(N, bidx[j + 1] + 2))
-        return _Interval(j, T0, T1, n, dt, deps, ks, T0 + 0.5 * dt * np.arange(2 * n + 1))
+        return _Interval(j, T0, T1, n, dt, deps, ks, T0 + 0.5 * dt * np.arange(2 * n + 1), bk, btau, brows)
+
+    def _between(self, T0: float, T1: float, n: int, dt: float, ks):
+        """The extra samples in (T0, T1] that are not step samples already: step k, fraction tau
+        in (0, 1) and the rows of each (those of its path constraint); an extra time within 1e-9 of
+        a step point that is no sample is taken between steps at that end."""
+        times, which = self.extra_samples
+        inside = (times > T0) & (times <= T1)
+        pos = np.clip((times[inside] - T0) / dt, 0.0, float(n))
+        k = np.minimum(np.floor(pos), n - 1).astype(int)
+        tau = pos - k
+        on_sample = (np.isclose(tau, 0.0, atol=1e-9) & np.isin(k, ks)) | (np.isclose(tau, 1.0, atol=1e-9)
+                                                                           & np.isin(k + 1, ks))
+        tau = np.clip(tau, 1e-9, 1.0 - 1e-9)
+        owner = np.array([q for q, _ in self._rows_per_sample], dtype=int)
+        rows = owner[None, :] == which[inside][:, None]
+        keep = ~on_sample & rows.any(axis=1)
+        return k[keep], tau[keep], rows[keep]
 
     # -- variables -----------------------------------------------------------
     def split(self, z):
@@ -418,6 +472,10 @@ class CVPTranscription:
         xs = X[:, ks].copy()
         us = u[:, 2 * ks].copy()
         ts = iv.T0 + ks * iv.dt
+        n_step = ks.size
+        if iv.between_k.size:
+            xb, ub, tb = self._between_states(iv, X, u)
+            xs, us, ts = np.concatenate([xs, xb], axis=1), np.concatenate([us, ub], axis=1), np.r_[ts, tb]
         if offset is not None and self.quad.size:
             xs[:, :, self.quad] += offset[:, None, :]
         if clip is not None:
@@ -435,7 +493,35 @@ class CVPTranscription:
             rows.append(((v - pc.lower) if lohi == "lo" else (pc.upper - v)) / pc.scale)
         if not rows:
             return np.zeros((X.shape[0], 0))
-        return np.stack(rows, axis=2).reshape(X.shape[0], -1)     # sample-major
+        out = np.stack(rows, axis=2)                               # (B, samples, rows per sample)
+        steps = out[:, :n_step].reshape(X.shape[0], -1)            # sample-major
+        return np.concatenate([steps, out[:, n_step:][:, iv.between_rows]], axis=1) \
+            if iv.between_k.size else steps
+
+    def _between_states(self, iv, X, u):
+        """States (B, m, n_x), controls (B, m, n_u) and times (m,) at interval ``iv``'s samples
+        between step points: the cubic Hermite interpolant of the step's end states and
+        derivatives, and the quadratic through the step's three control samples."""
+        k, tau = iv.between_k, iv.between_tau
+        B, m = X.shape[0], k.size
+        t0, t1 = iv.T0 + k * iv.dt, iv.T0 + (k + 1) * iv.dt
+        u0, um, u1 = u[:, 2 * k], u[:, 2 * k + 1], u[:, 2 * k + 2]
+        f0 = self.ocp.dynamics(X[:, k], u0, np.broadcast_to(t0, (B, m)))
+        f1 = self.ocp.dynamics(X[:, k + 1], u1, np.broadcast_to(t1, (B, m)))
+        flat = lambda a: a.reshape(B * m, -1)
+        taus = np.tile(tau, B)
+        xb = _hermite(flat(X[:, k]), flat(X[:, k + 1]), flat(f0), flat(f1), np.full(B * m, iv.dt), taus)
+        ub = _quad_u(flat(u0), flat(um), flat(u1), taus)
+        return xb.reshape(B, m, -1), ub.reshape(B, m, -1), iv.T0 + (k + tau) * iv.dt
+
+    def stop_profile(self, z) -> tuple[np.ndarray, np.ndarray]:
+        """The stop function Delta(x) (Eq. 4.31) along the NLP's trajectory at scaled variables z:
+        (times, values) at the RK4 step points before the NLP's stop t_s (needs a stop)."""
+        e = self.evaluate(z)
+        t = np.concatenate([iv.T0 + iv.dt * np.arange(X.shape[1]) for iv, X in zip(self.intervals, e["X"])])
+        D = np.concatenate([self.ocp.stop(X[0]) for X in e["X"]])
+        keep = t < e["t_s"]
+        return t[keep], D[keep]
 
     # -- evaluation ------------------------------------------------------------
     def evaluate(self, z) -> dict:

@@ -167,8 +167,21 @@ def time_scaled(ocp: OCP, t_guess: float | None = None) -> OCP:
         ocp, dynamics=dynamics, x0=np.r_[ocp.x0, guess], x0_lower=np.r_[ocp.x0_lower, lo],
         x0_upper=np.r_[ocp.x0_upper, hi], x_scale=np.r_[ocp.x_scale, hi],
         objective=lambda xf, s: ocp.objective(xf[:n], xf[n]), path=path, boundary=boundary,
-        final_time=1.0, t_max=None, state_names=names, symbolic=None, integrator=None,
+        final_time=1.0, t_max=None, state_names=names, symbolic=None,
+        integrator=None if ocp.integrator is None else _integrator_scaled(ocp.integrator, n),
         defaults=defaults, unset_scales=frozenset(unset))
+
+
+def _integrator_scaled(integrator, n: int):
+    """A problem's own integrator on the normalized horizon: RK4 with step ds on
+    dx/ds = t_f f(x, u, t_f s) is RK4 with step t_f ds on dx/dt = f(x, u, t) (its stages are the
+    same), so each item is integrated in physical time, t_f (its last state) carried along."""
+    def scaled(x0, t0, dt, nsteps, u):
+        x0 = np.asarray(x0, dtype=float)
+        tf = x0[:, n]
+        X = integrator(x0[:, :n], np.asarray(t0) * tf, np.asarray(dt) * tf, nsteps, u)
+        return np.concatenate([X, np.broadcast_to(tf[:, None, None], X.shape[:2] + (1,))], axis=-1)
+    return scaled
 
 
 def _path_scaled(fun, n):

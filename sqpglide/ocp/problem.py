@@ -191,8 +191,8 @@ class OCP:
         self.x0_lower, self.x0_upper = lo, hi
 
     def _resolve_parameters(self):
-        if self.p0 is None:
-            if any(v is not None for v in (self.p_lower, self.p_upper, self.p_scale)):
+        if self.p0 is None or np.size(self.p0) == 0:        # none (or a copy of a problem without)
+            if any(v is not None and np.size(v) for v in (self.p_lower, self.p_upper, self.p_scale)):
                 raise ValueError("OCP.p0: parameter bounds or scales without p0")
             self.p0 = np.zeros(0)
             self.p_lower = self.p_upper = self.p_scale = np.zeros(0)
@@ -226,7 +226,8 @@ class OCP:
             unset.add("objective_scale")
             self.objective_scale = 1.0
         if self.stop_scale is None:
-            unset.add("stop_scale")
+            if self.stop is not None:
+                unset.add("stop_scale")
             self.stop_scale = 1.0
         self.x_scale = _vector(self.x_scale, self.n_x, "OCP.x_scale")
         self.u_scale = _vector(self.u_scale, self.n_u, "OCP.u_scale")

@@ -69,13 +69,9 @@ def dense_verify(ocp: OCP, control, dt: float | None = None, *, x0=None, t_f: fl
             stopped = True
     viol = {}
     for pc in ocp.path:
-        v = pc.fun(X, us, t)
-        rep = np.asarray(pc.report(v), dtype=float)
-        lo = float(pc.report(np.array(pc.lower))) if np.isfinite(pc.lower) else -np.inf
-        hi = float(pc.report(np.array(pc.upper))) if np.isfinite(pc.upper) else np.inf
-        worst = float(max(np.max(lo - rep, initial=0.0), np.max(rep - hi, initial=0.0), 0.0))
-        size = _violation_scale(pc, lo, hi)
-        i = int(np.argmax(np.maximum(lo - rep, rep - hi)))
+        rep, over, lo, hi, size = _path_excess(pc, X, us, t)
+        worst = float(max(np.max(over, initial=0.0), 0.0))
+        i = int(np.argmax(over))
         viol[pc.name] = {"max_violation": worst, "relative": worst / max(size, 1e-300), "unit": pc.unit,
                          "min": float(rep.min()), "max": float(rep.max()), "at_t": float(t[i]),
                          "bounds": [lo, hi]}
@@ -83,6 +79,40 @@ def dense_verify(ocp: OCP, control, dt: float | None = None, *, x0=None, t_f: fl
     return {"t": t, "X": X, "u": us, "t_s": float(t[-1]), "t_f": float(t[-1]), "x_f": X[-1],
             "objective": float(ocp.objective(X[-1], float(t[-1]))), "stopped": stopped,
             "dt": h, "violations": viol}
+
+
+def _path_excess(pc, X, u, t):
+    """One path constraint along a trajectory: its values in reporting units, by how much they
+    exceed a bound (negative inside), the bounds in reporting units, and the size violations
+    are relative to (:func:`_violation_scale`)."""
+    rep = np.asarray(pc.report(pc.fun(X, u, t)), dtype=float)
+    lo = float(pc.report(np.array(pc.lower))) if np.isfinite(pc.lower) else -np.inf
+    hi = float(pc.report(np.array(pc.upper))) if np.isfinite(pc.upper) else np.inf
+    return rep, np.maximum(lo - rep, rep - hi), lo, hi, _violation_scale(pc, lo, hi)
+
+
+#: relative violation of a path bound on the dense grid up to which an optimum is dense-feasible
+DENSE_TOL = 1e-3
+
+
+def violation_peaks(ocp: OCP, report: dict, threshold: float, t=None, names=None) -> dict:
+    """Per path constraint (those in ``names``, default all), the times of the local maxima of
+    its relative violation along a :func:`dense_verify` report that exceed ``threshold`` (the
+    semi-infinite constraint's worst points between the samples of a transcription), sorted;
+    ``t`` replaces the report's times (the transcription's own time, when the report's are the
+    problem's)."""
+    X, u = report["X"], report["u"]
+    t = report["t"] if t is None else np.asarray(t, dtype=float)
+    peaks = {}
+    for pc in ocp.path:
+        if names is not None and pc.name not in names:
+            continue
+        _, over, _, _, size = _path_excess(pc, X, u, t)
+        r = over / max(size, 1e-300)
+        left = np.r_[-np.inf, r[:-1]]
+        right = np.r_[r[1:], -np.inf]
+        peaks[pc.name] = np.unique(t[(r > threshold) & (r >= left) & (r > right)])
+    return peaks
 
 
 #: relative disagreement of the re-simulated objective or final time with the NLP's above which

@@ -95,11 +95,13 @@ class QPSolution:
     iterations: int | None
     time: float                   # seconds, all attempts
     attempts: list = field(default_factory=list)   # (backend, settings label, found, ok)
+    #: on a working set of the rows (:mod:`sqpglide.qp.working_set`): its ``rows`` and ``rounds``
+    working_set: dict | None = None
 
     @property
     def status(self) -> str:
         if self.ok:
-            return "solved" if len(self.attempts) == 1 else "solved_after_retry"
+            return "solved" if all(a["ok"] for a in self.attempts) else "solved_after_retry"
         return "failed_check" if self.found else "not_solved"
 
 

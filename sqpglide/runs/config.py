@@ -18,7 +18,7 @@ from ..sqp.hessian import HESSIANS
 
 #: every run name in order; ``guidance`` last
 RUN_NAMES = ("max_de", "uniform_N10", "uniform_N15", "uniform_N20", "nonuniform_N10", "nonuniform_N15",
-             "nonuniform_N20", "nonuniform_N20_chi400", "collocation", "guidance")
+             "nonuniform_N20", "nonuniform_N20_chi400", "collocation", "ground_arc", "guidance")
 
 #: the collocation run's QP choice besides the qpsolvers backends: its subproblems stated in cvxpy
 #: (rebuilt from scipy.sparse constants, Clarabel behind it)
@@ -116,7 +116,7 @@ class RunConfig:
         """The settings that decide the result of run ``name`` (part of its record's inputs)."""
         if name in ("max_de", "guidance"):
             return {}
-        if name == "collocation":
+        if name in ("collocation", "ground_arc"):
             return {"colloc_intervals": self.colloc_intervals,
                     "colloc_refinements": self.colloc_refinements, "colloc_splits": self.colloc_splits,
                     "colloc_qp": self.colloc_qp}

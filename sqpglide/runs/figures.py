@@ -58,3 +58,32 @@ def plot_runs(trajs: dict, scenario, out: Path, prefix: str = "fig") -> list[Pat
         fig.savefig(path, dpi=110)
         paths.append(path)
     return paths
+
+
+#: the runs of the ground-approach figure, and the seconds before the latest end it shows
+GROUND_RUNS = ("ground_arc", "collocation", "uniform_N20")
+GROUND_WINDOW_S = 80.0
+
+
+def plot_ground_approach(trajs: dict, out: Path) -> list[Path]:
+    """``fig_ground_arc.png``: the altitude and the load factor of the ground-arc optimum, the
+    first-crossing collocation and uniform N = 20 (whose flight ends where it touches the ground)
+    over the last GROUND_WINDOW_S seconds.  Returns the path (none without the ground-arc run)."""
+    if "ground_arc" not in trajs:
+        return []
+    runs = {n: trajs[n] for n in GROUND_RUNS if n in trajs}
+    end = max(float(tr.t[-1]) for tr in runs.values())
+    fig = Figure(figsize=(12, 4))
+    ax_h, ax_lf = fig.subplots(1, 2)
+    for name, tr in runs.items():
+        keep = tr.t >= end - GROUND_WINDOW_S
+        ax_h.plot(tr.t[keep], tr.x[keep, P.H], label=name)
+        ax_lf.plot(tr.t[keep], tr.LF[keep], label=name)
+    ax_h.axhline(0.0, color="k", lw=0.8)
+    ax_h.set(xlabel="t (s)", ylabel="h (m)", title="altitude before the end")
+    ax_lf.set(xlabel="t (s)", ylabel="load factor", title="load factor before the end")
+    ax_h.legend()
+    fig.tight_layout()
+    path = Path(out) / "fig_ground_arc.png"
+    fig.savefig(path, dpi=110)
+    return [path]

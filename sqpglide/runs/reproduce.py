@@ -90,8 +90,8 @@ def run_inputs(name: str, af, sc, cfg: RunConfig) -> dict:
 
 #: the runs from the longest to the shortest (measured: docs/measurements.md); used only to start
 #: the longest runs first when they are spread over worker processes
-LONGEST_FIRST = ("collocation", "nonuniform_N20_chi400", "uniform_N20", "nonuniform_N20", "nonuniform_N15",
-                 "uniform_N15", "guidance", "nonuniform_N10", "uniform_N10", "max_de")
+LONGEST_FIRST = ("ground_arc", "collocation", "nonuniform_N20_chi400", "uniform_N15", "nonuniform_N20",
+                 "uniform_N20", "nonuniform_N15", "guidance", "nonuniform_N10", "uniform_N10", "max_de")
 
 
 def default_jobs(n_runs: int) -> int:
@@ -108,6 +108,27 @@ def run_one(name: str, af, sc, cfg: RunConfig, say) -> tuple:
     t0 = time.perf_counter()
     outcome = RUNS[name](af, sc, cfg, progress=say)
     return outcome, time.perf_counter() - t0
+
+
+#: the thread counts of the compiled libraries (BLAS, OpenMP) a spawned worker reads at import
+THREAD_VARIABLES = ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS")
+
+
+@contextmanager
+def single_threaded_libraries():
+    """Worker processes spawned inside get one BLAS/OpenMP thread each (unless the user set the
+    variables): the runs share the cores, and a BLAS that starts a thread per core in every
+    worker oversubscribes them (docs/measurements.md).  The results do not depend on it."""
+    saved = {k: os.environ.get(k) for k in THREAD_VARIABLES}
+    for k, v in saved.items():
+        if v is None:
+            os.environ[k] = "1"
+    try:
+        yield
+    finally:
+        for k, v in saved.items():
+            if v is None:
+                os.environ.pop(k, None)
 
 
 def _worker_init() -> None:
@@ -174,7 +195,8 @@ def run_in_workers(store: RunStore, todo: list[tuple], jobs: int, cfg: RunConfig
                                initializer=_worker_init)
     done_now = []
     try:
-        futures = [pool.submit(_worker, (label, name, af, sc, cfg)) for label, name, _ in order]
+        with single_threaded_libraries():
+            futures = [pool.submit(_worker, (label, name, af, sc, cfg)) for label, name, _ in order]
         for fut in as_completed(futures):
             try:
                 name, outcome, seconds = fut.result()

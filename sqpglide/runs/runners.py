@@ -81,9 +81,15 @@ def diagnosis(s: dict) -> str | None:
     """Why an optimization run has no certificate, in one line, from its summary: the solver's
     message with the KKT residuals where it stopped, and whether the dense re-simulation stops
     before the NLP (the NLP's flight passes through a touch of the ground that the first-crossing
-    stop of Eqs. 4.31-4.33 ends at).  None for a certified run."""
+    stop of Eqs. 4.31-4.33 ends at); for a run its iterates showed approaching such a touch
+    (:class:`sqpglide.cvp.graze.GrazeWatch`), that finding.  None for a certified run."""
     if s.get("certificate") or s.get("name") in ("max_de", "guidance"):
         return None
+    graze = s.get("graze")
+    if graze:
+        return (f"no maximizer: the supremum is at a touch of the ground (the NLP's flight dips to "
+                f"h = {graze['depth'] * 1e3:.1f} mm at t = {graze['t_touch']:.1f} s and flies on; stopped "
+                f"after {graze['iteration']} iterations); see ground_arc")
     kkt = s.get("kkt") or {}
     stat, viol = kkt.get("stationarity", math.nan), kkt.get("feasibility", math.nan)
     out = f"no certificate: {s.get('message', '')} (stationarity {stat:.1e}, violation {viol:.1e})"
@@ -198,6 +204,8 @@ def _cvp_runner(grid: str, N: int, chi: float | None = None, samples: str = "nod
             nlp_solver=solver,
             constraint_samples=samples,
             n_constraint_rows=res.transcription.m_ineq,
+            sample_rounds=res.extra.get("sample_rounds", []),
+            graze=res.extra.get("graze"),
             interpolation=res.transcription.kind,
             de_min_node_step_deg=float(min_node_step(res.U[:, 0])[0] / DEG),
             start=cfg.start if cfg.seed is None else f"seed {cfg.seed}",
@@ -217,9 +225,37 @@ COLLOCATION = {"n_intervals": 40, "degrees": 4, "max_refinements": 1, "max_point
 
 def run_collocation(af, sc, cfg: RunConfig, progress=None) -> Outcome:
     """hp LG collocation (the GPOPS comparator of Tables 4.6/4.7), verified densely."""
+    return collocation_outcome(af, sc, cfg, "first_crossing", progress)
+
+
+def run_ground_arc(af, sc, cfg: RunConfig, progress=None) -> Outcome:
+    """The range problem made well-posed (``range_ocp(formulation="ground_arc")``: h >= 0 on the
+    whole flight, h(t_f) = 0, t_f free up to t_m), by the collocation run's method and settings;
+    its optimum is the supremum of the first-crossing problem.  Its record adds where the flight
+    comes closest to the ground before its end."""
+    out = collocation_outcome(af, sc, cfg, "ground_arc", progress)
+    out.results.update(closest_approach(out.arrays))
+    return out
+
+
+#: the last seconds of a flight that count as its final descent (not an approach to the ground)
+FINAL_DESCENT_S = 30.0
+
+
+def closest_approach(arrays: dict) -> dict:
+    """The lowest altitude of a flight before its final descent (the last FINAL_DESCENT_S
+    seconds) and when: a flight that touches the ground on the way shows h_min_m = 0 there."""
+    t, h = arrays["t"], arrays["x"][:, P.H]
+    before = t < t[-1] - FINAL_DESCENT_S
+    k = int(np.argmin(h[before]))
+    return {"h_min_before_descent_m": float(h[before][k]), "t_h_min_s": float(t[before][k])}
+
+
+def collocation_outcome(af, sc, cfg: RunConfig, formulation: str, progress=None) -> Outcome:
+    """The collocation run on the range problem stated as ``formulation``, verified densely."""
     from ..collocation.solve import solve_collocation
     from ..sugv.range_problem import range_ocp
-    ocp = range_ocp(af, sc)
+    ocp = range_ocp(af, sc, formulation=formulation)
     de0 = min(max(5.0 * DEG, sc.de_bounds[0]), sc.de_bounds[1])
     guess = simulate(af, de0, sc)
     t_guess = float(guess.t_s) if guess.stop_reason == "ground" else 0.9 * sc.t_max
@@ -248,7 +284,8 @@ def run_collocation(af, sc, cfg: RunConfig, progress=None) -> Outcome:
     ev = res.transcription.evaluate(res.z)
     xf = ev["x_f"]
     s.update(
-        name="collocation",
+        name="collocation" if formulation == "first_crossing" else formulation,
+        formulation=formulation,
         converged=bool(res.nlp.success),
         certificate="kkt" if res.nlp.success and res.nlp.kkt["stationarity"] <= COLLOCATION_KKT else None,
         message=str(res.nlp.message),
@@ -302,5 +339,5 @@ RUNS = {"max_de": run_max_de,
         "nonuniform_N10": _cvp_runner("exponential", 10), "nonuniform_N15": _cvp_runner("exponential", 15),
         "nonuniform_N20": _cvp_runner("exponential", 20),
         "nonuniform_N20_chi400": _cvp_runner("exponential", 20, 400.0, samples="dense"),
-        "collocation": run_collocation,
+        "collocation": run_collocation, "ground_arc": run_ground_arc,
         "guidance": run_guidance}

@@ -36,7 +36,7 @@ def _number(v) -> float:
 
 def cvp_runs(rows: list[dict], runs) -> list[str]:
     """The spec's CVP runs (those with an ``R_g_km`` column)."""
-    return [r for r in runs if r not in ("max_de", "guidance", "collocation")
+    return [r for r in runs if r not in ("max_de", "guidance", "collocation", "ground_arc")
             and any(f"{r}_R_g_km" in row for row in rows)]
 
 

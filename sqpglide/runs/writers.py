@@ -12,7 +12,7 @@ from .tables import T44_ROWS, T45_ROWS, comparison_table, format_table, thesis_t
 
 #: record fields kept out of ``reproduce.json`` (large per-iteration logs stay in the records)
 BULKY = ("sqp_history",)
-GPOPS_VS_CVP = ("collocation", "nonuniform_N20", "nonuniform_N20_chi400")
+GPOPS_VS_CVP = ("collocation", "nonuniform_N20", "nonuniform_N20_chi400", "ground_arc")
 
 
 def run_summaries(records: list[dict]) -> list[dict]:
@@ -28,6 +28,12 @@ def run_summaries(records: list[dict]) -> list[dict]:
     return out
 
 
+def diagnosis_notes(runs: list[dict], show: bool) -> str:
+    """Below a printed table: the diagnosis of every run without a certificate (one line each)."""
+    lines = [f"  {r['name']}: {r['diagnosis']}" for r in runs if show and r.get("diagnosis")]
+    return ("\nnot certified:\n" + "\n".join(lines)) if lines else ""
+
+
 def write_tables(records: list[dict], out: Path, meta: dict) -> tuple[list[Path], list[str]]:
     """Tables 4.4-4.7 and 5.3/5.4 (CSV), ``reproduce.json``; returns (paths, printable texts)."""
     thesis = thesis_tables()
@@ -40,7 +46,8 @@ def write_tables(records: list[dict], out: Path, meta: dict) -> tuple[list[Path]
                 ("table_4_5.csv", "table_4_5_stopping_values", T45_ROWS, "Table 4.5 (stopping values)")):
             write_csv(out / fname, *comparison_table(runs, thesis[key], rows))
             written.append(out / fname)
-            texts.append(format_table(f"{title}, airframe '{airframe}'", runs, thesis[key], rows))
+            texts.append(format_table(f"{title}, airframe '{airframe}'", runs, thesis[key], rows)
+                         + diagnosis_notes(runs, key == "table_4_5_stopping_values"))
         by_name = {r["name"]: r for r in runs}
         if "collocation" in by_name:
             # Tables 4.6/4.7: the thesis' GPOPS column against our collocation, its CVP column
@@ -73,7 +80,7 @@ def write_figures(store, records: list[dict], out: Path, af, sc) -> list[Path]:
     """Trajectory figures (Figs. 4.26-4.43 like), one SQP-history figure per CVP run, the
     GPOPS-vs-CVP overlay and the guidance figures, all from the stored arrays."""
     from ..sqp.plotting import plot_sqp_history
-    from .figures import plot_runs
+    from .figures import plot_ground_approach, plot_runs
     from .runners import trajectory_from
     trajs, written = {}, []
     for rec in records:
@@ -84,7 +91,8 @@ def write_figures(store, records: list[dict], out: Path, af, sc) -> list[Path]:
         if hist:
             written.append(plot_sqp_history(hist, out / f"fig_sqp_{rec['name']}.png",
                                             f"SQP on {rec['name']}"))
-    written += plot_runs({k: v for k, v in trajs.items() if k != "collocation"}, sc, out)
+    written += plot_runs({k: v for k, v in trajs.items() if k not in ("collocation", "ground_arc")}, sc, out)
+    written += plot_ground_approach(trajs, out)
     if "collocation" in trajs:
         pick = [n for n in GPOPS_VS_CVP if n in trajs]
         written += plot_runs({n: trajs[n] for n in pick}, sc, out, prefix="fig_gpops_vs_cvp")

@@ -14,6 +14,7 @@ from .hessian import HESSIANS
 FD_RULES = ("forward", "central")
 CONVEXIFY = ("eigen", "augmented")
 HESSIAN_SEEDS = ("fd",)
+QP_ROWS = ("all", "working_set")
 
 
 @dataclass(frozen=True)
@@ -102,6 +103,9 @@ OPTIONS: dict[str, Option] = {
     "qp_settings": Option(None, "extra backend settings for the QP solves"),
     "qp_fallback": Option(True, "on a failed QP check, retry and try other backends", _flag("qp_fallback")),
     "qp_tol": Option(1e-7, "scaled residual a QP answer must meet", _positive("qp_tol")),
+    "qp_rows": Option("all", "inequality rows of each QP: 'all', or 'working_set' (those near their bound, "
+                      "and those the answer violates; the answer checked on all rows)",
+                      _choice("qp_rows", QP_ROWS)),
     "elastic_penalty": Option(None, "initial weight of the elastic slacks (default: 100 times the larger "
                               "of 1 and the largest gradient component at x0)",
                               _positive("elastic_penalty", allow_none=True)),

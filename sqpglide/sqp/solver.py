@@ -168,7 +168,7 @@ class SQPRun:
 
     def __init__(self, nlp, x, opts: dict, qp_solver: str, callback=None):
         self.nlp, self.opts, self.qp_solver = nlp, opts, qp_solver
-        self.qp = QPCall(qp_solver, opts["qp_settings"], opts["qp_tol"], opts["qp_fallback"])
+        self.qp = QPCall(qp_solver, opts["qp_settings"], opts["qp_tol"], opts["qp_fallback"], opts["qp_rows"])
         self.maxfev = opts["maxfev"] or 200 * (nlp.n + 1) + 1000
         self.t_start = time.perf_counter()
         self.hess = build_hessian(opts, nlp)

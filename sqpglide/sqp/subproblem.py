@@ -19,7 +19,7 @@ from dataclasses import dataclass
 import numpy as np
 import scipy.sparse as sp
 
-from ..qp import QPProblem, solve_qp
+from ..qp import QPProblem, solve_on_working_set, solve_qp
 from .hessian import HessianApproximation
 from .iterate import Iterate, zero_jacobian_rows
 from .merit import l1_violation
@@ -39,19 +39,26 @@ def any_sparse(*mats) -> bool:
 class QPCall:
     """How the SQP's QPs are solved: ``backend`` with extra ``settings``, answers checked to
     ``tol`` (scaled residuals), the retries and fallback backends of :func:`sqpglide.qp.solve_qp`
-    when ``fallback``."""
+    when ``fallback``; ``rows``: ``"all"`` inequality rows in every QP, or ``"working_set"``
+    (:func:`sqpglide.qp.solve_on_working_set`: the rows near their bound, and those the answer
+    violates, with the answer checked on all)."""
     backend: str
     settings: dict | None = None
     tol: float = 1e-7
     fallback: bool = True
+    rows: str = "all"
 
     def __call__(self, problem: QPProblem, initvals=None):
-        return solve_qp(problem, self.backend, initvals=initvals, settings=self.settings, tol=self.tol,
-                        fallback=self.fallback)
+        def solve(p):
+            return solve_qp(p, self.backend, initvals=initvals, settings=self.settings, tol=self.tol,
+                            fallback=self.fallback)
+        if self.rows == "working_set":
+            return solve_on_working_set(problem, solve, tol=self.tol)
+        return solve(problem)
 
     def single(self, problem: QPProblem, initvals=None):
         """One attempt with the backend itself: no retries, no fallbacks."""
-        return QPCall(self.backend, self.settings, self.tol, False)(problem, initvals)
+        return QPCall(self.backend, self.settings, self.tol, False, self.rows)(problem, initvals)
 
 
 @dataclass

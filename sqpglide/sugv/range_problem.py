@@ -9,7 +9,7 @@ from .integrator import integrate
 from .model import params as P
 from .model.aero import load_factor_squared
 from .model.longitudinal import state_derivative
-from ..ocp.problem import OCP, PathConstraint
+from ..ocp.problem import OCP, BoundaryConstraint, PathConstraint
 from .vehicle import Airframe, Scenario, get_airframe, get_scenario
 
 DEG = math.pi / 180.0
@@ -18,28 +18,87 @@ X_SCALE = np.array([100.0, 0.05, 0.02, 0.1, 1e5, 1e4, 1e5])
 U_SCALE = np.array([0.1])
 
 
+#: the formulations of the range problem: the thesis' first-crossing stop, and its closure
+FORMULATIONS = ("first_crossing", "ground_arc", "ground_arc_stop")
+
+
 def range_ocp(airframe: Airframe | str = "reference", scenario: Scenario | str = "thesis",
-              t_max: float | None = None) -> OCP:
+              t_max: float | None = None, formulation: str = "first_crossing") -> OCP:
     """max aleph(t_s) (4.40) s.t. the SUGV dynamics, alpha and Q bounds (4.41-4.42),
     LF <= LF_max (4.43, imposed squared), the elevator box (4.44) and the stop h(t_s) = 0 (4.45).
 
     The objective is stated for minimization: phi = -aleph(t_s).  R and aleph are
     quadrature states (they do not feed back into the dynamics).
+
+    ``formulation="first_crossing"`` (default) is the thesis' problem: the flight ends at the
+    first crossing of h = 0 (4.31-4.33), t_s <= t_m (4.34).  Its feasible set is open at a touch
+    of the ground (a flight that grazes h = 0 ends there, one a hair higher flies on), so the
+    problem can have a supremum and no maximizer.  ``"ground_arc"`` is its closure: h(t) >= 0 a
+    path constraint on the whole flight, the terminal condition h(t_f) = 0 and the final time
+    free in (0, t_m]; its optimum is the first-crossing problem's supremum.  ``"ground_arc_stop"``
+    states the same closure with the first-crossing stop kept and h(t) >= 0 added as a path
+    constraint (the flight may touch h = 0, and a touch does not end it; its end is a crossing
+    with h >= 0 before it, as in ``"ground_arc"``): the form for a transcription on a fixed node
+    grid over [0, t_m] such as the thesis' CVP, whose nodes do not move with t_f.
     """
+    if formulation not in FORMULATIONS:
+        raise ValueError(f"formulation: {formulation!r} is not one of {', '.join(FORMULATIONS)}")
     af = get_airframe(airframe)
     sc = get_scenario(scenario)
     p = af.parameter_vector(sc.g)
+    if formulation == "ground_arc":
+        return _ground_arc(af, sc, p, sc.t_max if t_max is None else t_max)
+    path = _path(sc, p) + ([_altitude_row()] if formulation == "ground_arc_stop" else [])
+    name = "sugv_range" if formulation == "first_crossing" else "sugv_range_ground_arc_stop"
+    return OCP(dynamics=_dynamics(p), x0=sc.x0.copy(), t_max=sc.t_max if t_max is None else t_max,
+               u_lower=[sc.de_bounds[0]], u_upper=[sc.de_bounds[1]],
+               objective=lambda xf, tf: -xf[P.ALEPH], objective_scale=1e5,
+               path=path, stop=lambda x: x[..., P.H], stop_scale=1e4,
+               quadrature=(P.R, P.ALEPH), x_scale=X_SCALE, u_scale=U_SCALE, integrator=_fast(p),
+               state_names=P.STATE_NAMES, name=f"{name}[{af.name}]",
+               symbolic=lambda: _symbolic(p, altitude_row=formulation == "ground_arc_stop"),
+               defaults=SUGV_SETTINGS)
 
+
+#: the altitude row of the ground-arc formulation: h >= 0 with the scale of a metre, so that the
+#: dense check's 1e-3 relative criterion means a millimetre
+H_PATH_SCALE = 1.0
+
+
+def _ground_arc(af, sc, p, t_max: float) -> OCP:
+    """The closure of the first-crossing problem (see :func:`range_ocp`): h(t) >= 0 on the flight,
+    h(t_f) = 0, t_f free in (0, t_m]."""
+    path = _path(sc, p) + [_altitude_row()]
+    ground = BoundaryConstraint("ground", lambda x0, xf, tf: np.array([xf[P.H]]), 0.0, 0.0, scale=1e4)
+    return OCP(dynamics=_dynamics(p), x0=sc.x0.copy(), final_time=(0.0, t_max),
+               u_lower=[sc.de_bounds[0]], u_upper=[sc.de_bounds[1]],
+               objective=lambda xf, tf: -xf[P.ALEPH], objective_scale=1e5, path=path, boundary=[ground],
+               quadrature=(P.R, P.ALEPH), x_scale=X_SCALE, u_scale=U_SCALE, integrator=_fast(p),
+               state_names=P.STATE_NAMES, name=f"sugv_range_ground_arc[{af.name}]",
+               symbolic=lambda: _symbolic(p, ground_arc=True), defaults=SUGV_SETTINGS)
+
+
+def _altitude_row() -> PathConstraint:
+    return PathConstraint("h", lambda x, u, t: x[..., P.H], 0.0, np.inf, scale=H_PATH_SCALE, unit="m")
+
+
+def _dynamics(p):
     def dynamics(x, u, t):
         return state_derivative(x, u[..., 0], p)
+    return dynamics
 
+
+def _fast(p):
     def fast(x0, t0, dt, nsteps, u):
         return integrate(x0, t0, dt, nsteps, u[..., 0], p, stop=False, store=True)["X"]
+    return fast
 
+
+def _path(sc, p) -> list:
+    """The path constraints of Table 4.3: alpha and Q bounds (4.41-4.42), LF <= LF_max (4.43)."""
     def lf2(x, u, t):
         return load_factor_squared(x[..., 0], x[..., 1], x[..., 2], x[..., 5], u[..., 0], p)
-
-    path = [
+    return [
         PathConstraint("alpha", lambda x, u, t: x[..., P.ALPHA], *sc.alpha_bounds, scale=0.05,
                        report=lambda v: v / DEG, unit="deg"),
         PathConstraint("Q", lambda x, u, t: x[..., P.QRATE], *sc.Q_bounds, scale=0.02,
@@ -47,13 +106,6 @@ def range_ocp(airframe: Airframe | str = "reference", scenario: Scenario | str =
         PathConstraint("LF", lf2, -np.inf, sc.LF_max ** 2, scale=0.01,
                        report=np.sqrt, unit=""),
     ]
-    return OCP(dynamics=dynamics, x0=sc.x0.copy(), t_max=sc.t_max if t_max is None else t_max,
-               u_lower=[sc.de_bounds[0]], u_upper=[sc.de_bounds[1]],
-               objective=lambda xf, tf: -xf[P.ALEPH], objective_scale=1e5,
-               path=path, stop=lambda x: x[..., P.H], stop_scale=1e4,
-               quadrature=(P.R, P.ALEPH), x_scale=X_SCALE, u_scale=U_SCALE, integrator=fast,
-               state_names=P.STATE_NAMES, name=f"sugv_range[{af.name}]", symbolic=lambda: _symbolic(p),
-               defaults=SUGV_SETTINGS)
 
 
 #: the transcription settings of the range problem: RK4 steps of 0.1 s, path samples every
@@ -64,10 +116,14 @@ SUGV_SETTINGS = {"dt_max": 0.1, "sample_dt": 1.0, "dense_window": 20.0, "dense_d
                  "max_refinements": 2}
 
 
-def _symbolic(p) -> dict:
+def _symbolic(p, ground_arc: bool = False, altitude_row: bool = False) -> dict:
     """CasADi twin of the range problem (for the IPOPT cross-check of the collocation NLP)."""
     from .model import symbolic as S
-    return {"dynamics": lambda x, u, t: S.derivative(x, u[0], p),
-            "path": [lambda x, u, t: x[P.ALPHA], lambda x, u, t: x[P.QRATE],
-                     lambda x, u, t: S.load_factor_squared(x, u[0], p)],
-            "stop": lambda x: x[P.H], "objective": lambda xf, tf: -xf[P.ALEPH]}
+    path = [lambda x, u, t: x[P.ALPHA], lambda x, u, t: x[P.QRATE],
+            lambda x, u, t: S.load_factor_squared(x, u[0], p)]
+    path += [lambda x, u, t: x[P.H]] if ground_arc or altitude_row else []
+    twin = {"dynamics": lambda x, u, t: S.derivative(x, u[0], p), "objective": lambda xf, tf: -xf[P.ALEPH],
+            "path": path}
+    if ground_arc:
+        return {**twin, "boundary": [lambda x0, xf, tf: xf[P.H]]}
+    return {**twin, "stop": lambda x: x[P.H]}
