@@ -8,7 +8,9 @@ then flies its optimal control again with the dense integrator (step ``--dt``):
 * without the stop (Eq. 4.33) at the first crossing: the lowest altitude on the way, and where
   the flight crosses h = 0 for good;
 * with the stop, from release states a few millimetres higher: whether the same control then
-  clears the ground, and how far it flies.
+  clears the ground, and how far it flies;
+* the load factor and the pitch rate of the dive and the pull-up, between the last node before
+  the touch and 10 s after it: the node-sampled NLP does not see them.
 
 The stop makes the range discontinuous at a touch: a flight that grazes the ground and levels
 off ends there, one a hair higher flies on.  The NLP's own discretization (RK4 steps of at most
@@ -27,6 +29,8 @@ from sqpglide.sugv.range_problem import range_ocp
 
 DEG = np.pi / 180
 RAISED_MM = (0.0, 2.0, 5.0, 10.0)
+#: the pull-up after the touch whose load factor is reported, seconds after the flight is up again
+PULL_UP_AFTER_S = 10.0
 
 
 def main():
@@ -63,6 +67,16 @@ def main():
     again = back + int(np.argmax(h[back:] < 0.0)) if np.any(h[back:] < 0.0) else len(h) - 1
     print(f", above again at {t[back]:.2f} s, down for good at {t[again]:.2f} s with R_g "
           f"{free.x[again, P.ALEPH] / 1e3:.4f} km, R_h {free.x[again, P.R] / 1e3:.4f} km")
+    # what the dive and the pull-up cost: the path constraints between the last node before
+    # the touch and the touch's end, which the node-sampled NLP does not see
+    nodes = res.nodes
+    before = nodes[nodes < t[low]].max()
+    span = (t >= before) & (t <= t[back] + PULL_UP_AFTER_S)
+    lf = free.LF[span]
+    q = free.x[span, P.QRATE] / DEG
+    print(f"between the node at {before:.1f} s and {t[back] + PULL_UP_AFTER_S:.1f} s: load factor up to "
+          f"{lf.max():.4f} (bound {sc.LF_max}), Q from {q.min():.3f} to {q.max():.3f} deg/s (bounds "
+          f"{sc.Q_bounds[0] / DEG:.0f}, {sc.Q_bounds[1] / DEG:.0f})")
     print(f"{'release raised (mm)':>20s} {'stop (s)':>9s} {'R_g (km)':>9s} {'R_h (km)':>9s}")
     for raised_mm in RAISED_MM:
         x0 = sc.x0.copy()

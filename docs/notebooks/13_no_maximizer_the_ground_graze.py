@@ -50,6 +50,17 @@ if first is not None:
     print(f"first below h = 0 at {t[first]:.2f} s, lowest {1e3 * h[first:].min():.1f} mm after it")
 
 # %% [markdown]
+# The dive and the pull-up: the load factor between the last node before the dip and 10 s after
+# it, where the node-sampled NLP checks nothing.
+
+# %%
+if first is not None:
+    before = res.nodes[res.nodes < t[first]].max()
+    span = (t >= before) & (t <= t[first] + 10.0)
+    print(f"load factor up to {free.LF[span].max():.4f} between {before:.1f} s and {t[first] + 10.0:.1f} s "
+          f"(bound LF_max = {sc.LF_max})")
+
+# %% [markdown]
 # Raised by a few millimetres at the release, the same control clears the touch and flies on:
 # the range is discontinuous there.
 
@@ -67,13 +78,18 @@ for raised_mm in (0.0, 2.0, 5.0, 10.0):
 #   first-crossing stop ends it there;
 # * a release a few millimetres higher clears the dip and flies kilometres further: the range, as
 #   a function of the control, jumps at the touch, so no control attains the supremum;
-# * the closure of the problem, h(t) >= 0 on the whole flight with h(t_f) = 0, has a maximizer
-#   again, and its optimum is the supremum of the thesis' problem.
+# * the SQP's message: the graze watch (`sqpglide.cvp.graze.GrazeWatch`) saw the stop function's
+#   interior minimum fall to millimetres and stopped the run early, uncertified;
+# * the load factor of the pull-up after the dip: it exceeds LF_max between two nodes, where the
+#   node-sampled NLP does not look, which is why the touch can pay;
+# * the closure of the problem, h(t) >= 0 on the whole flight with h(t_f) = 0
+#   (`range_ocp(formulation="ground_arc")`, the `ground_arc` run of `sqpglide reproduce`), has a
+#   maximizer again, and its optimum is the supremum of the thesis' problem.
 #
 # ## Exercises
 #
 # 1. Solve the same problem on the exponential grid (`make_grid("exponential", ...)`): does its
 #    optimum come near the ground before the end?
-# 2. State the closure yourself as an `OCP`: a path constraint h >= 0, a boundary condition
-#    h(t_f) = 0 and a free final time, and solve it by collocation.
+# 2. Solve the closure, `range_ocp(af, sc, formulation="ground_arc")`, by collocation
+#    (`sg.solve_collocation`): does its flight come near the ground before the end?
 # 3. Why does a finer RK4 step in the NLP (`dt_max`) move where the SQP's last point lies?

@@ -7,11 +7,29 @@ from __future__ import annotations
 import math
 from pathlib import Path
 
+import numpy as np
 from matplotlib.figure import Figure
 
 from ..sugv.model import params as P
 
 DEG = math.pi / 180.0
+
+
+#: a whole-flight panel draws every point of the first seconds (the release transient) and one
+#: point per DRAW_STEP_S after (a line at the figure's resolution; the arrays stay dense)
+TRANSIENT_S = 30.0
+DRAW_STEP_S = 0.5
+
+
+def drawn_points(t):
+    """The points of a dense flight a whole-flight panel draws (bool mask): all in the first
+    TRANSIENT_S seconds, then about one per DRAW_STEP_S, and the last."""
+    t = np.asarray(t, dtype=float)
+    step = max(1, int(round(DRAW_STEP_S / max(float(np.median(np.diff(t))) if t.size > 1 else 1.0, 1e-12))))
+    keep = t <= TRANSIENT_S
+    keep[::step] = True
+    keep[-1] = True
+    return keep
 
 
 def plot_runs(trajs: dict, scenario, out: Path, prefix: str = "fig") -> list[Path]:
@@ -41,10 +59,8 @@ def plot_runs(trajs: dict, scenario, out: Path, prefix: str = "fig") -> list[Pat
         for ax, window in zip(axes[0], ((0.0, 30.0), None) if zoom else (None,)):
             for name, tr in trajs.items():
                 x, y = get(tr)
-                if window is not None:
-                    m = tr.t <= window[1]
-                    x, y = x[m], y[m]
-                ax.plot(x, y, label=name, lw=1.2)
+                m = tr.t <= window[1] if window is not None else drawn_points(tr.t)
+                ax.plot(x[m], y[m], label=name, lw=1.2)
             for b in bounds or []:
                 ax.axhline(b, color="k", ls="--", lw=0.8)
             ax.set_xlabel(xl)

@@ -16,7 +16,10 @@ Runs (by name):
   the previous control re-simulated) and up to 4 rounds of refinement of the intervals where the dense
   re-simulation still violates a bound by more than 2.5e-4 relative (``--colloc-splits``):
   a violating interval first gets check points (the bounds imposed between its LG points),
-  one that has them and still violates is split.
+  one that has them and still violates is split;
+* ``ground_arc`` (beyond the thesis): the range problem made well-posed, h >= 0 on the whole
+  flight, h(t_f) = 0, t_f free (``range_ocp(formulation="ground_arc")``), by the collocation
+  run's method and settings: the supremum of the first-crossing problem.
 
 CVP runs: PCHIP controls (``--interp``), multiple shooting, our SQP (or SLSQP
 with ``--nlp-solver slsqp``) on the identical NLP; initial guess: the elevator
@@ -25,7 +28,7 @@ or multi-start.  The thesis-grid runs impose the path constraints at the CVP
 nodes (our reading of the thesis setup; with dense sampling these grids are
 infeasible for the reconstructed airframe, see docs/reproduction.md); the
 chi = 400 run imposes them densely (every 0.1 s in the first 20 s, every 1 s
-after).  Every run is verified on a dense grid (dt = 0.02 s) before it is
+after) and refines its samples where the dense check still finds a violation.  Every run is verified on a dense grid (dt = 0.02 s) before it is
 reported.
 
 Every run is written to the run store (``OUT/runs/<name>.json`` and ``.npz``, see
@@ -237,6 +240,17 @@ def _flags(s: dict) -> str:
     return f": R_h = {s['R_h_km']:.3f} km, {state}, {dense} on the dense grid"
 
 
+def draw_figures(store: RunStore, records: list[dict], cfg: RunConfig, af, sc) -> list:
+    """The figures of the records (:func:`~sqpglide.runs.writers.write_figures`), drawn on as many
+    worker processes as the runs had (one: in this process)."""
+    jobs = cfg.jobs if cfg.jobs is not None else default_jobs(len(records))
+    if jobs <= 1:
+        return write_figures(store, records, store.root, af, sc)
+    with ProcessPoolExecutor(jobs, mp_context=multiprocessing.get_context("spawn"),
+                             initializer=_worker_init) as pool:
+        return write_figures(store, records, store.root, af, sc, pool=pool)
+
+
 def run_reproduce(args) -> int:
     cfg = RunConfig.from_args(args)
     af, sc = get_airframe(cfg.airframe), get_scenario(cfg.scenario)
@@ -262,7 +276,7 @@ def run_reproduce(args) -> int:
     written, texts = write_tables(records, store.root, meta)
     print("\n\n".join(texts))
     if cfg.figures:
-        written += write_figures(store, records, store.root, af, sc)
+        written += draw_figures(store, records, cfg, af, sc)
     written.append(write_report(records, store.root, meta, run_summaries(records)))
     say("wrote " + ", ".join(str(p) for p in written))
     return 0

@@ -76,28 +76,48 @@ def write_tables(records: list[dict], out: Path, meta: dict) -> tuple[list[Path]
     return written, texts
 
 
-def write_figures(store, records: list[dict], out: Path, af, sc) -> list[Path]:
-    """Trajectory figures (Figs. 4.26-4.43 like), one SQP-history figure per CVP run, the
-    GPOPS-vs-CVP overlay and the guidance figures, all from the stored arrays."""
+def figure_tasks(records: list[dict]) -> list[tuple]:
+    """The figures of the finished ``records`` as independent tasks for :func:`draw`: one
+    SQP-history figure per CVP run, the trajectory figures (Figs. 4.26-4.43 like), the
+    GPOPS-vs-CVP overlay, the ground approach and the guidance figures."""
+    done = [r for r in records if r["status"] == "done"]
+    flown = [r["name"] for r in done if r.get("arrays") and r["name"] != "guidance"]
+    tasks = [("runs", tuple(n for n in flown if n not in ("collocation", "ground_arc")))]   # longest first
+    if "collocation" in flown:
+        tasks.append(("gpops_vs_cvp", tuple(n for n in GPOPS_VS_CVP if n in flown)))
+    if "ground_arc" in flown:
+        tasks.append(("ground", tuple(flown)))
+    if any(r["name"] == "guidance" for r in done):
+        tasks.append(("guidance", ()))
+    return tasks + [("sqp_history", r["name"]) for r in done if r["results"].get("sqp_history")]
+
+
+def draw(task: tuple, root, af, sc) -> list[Path]:
+    """Draw one figure task of :func:`figure_tasks` from the run store under ``root`` into
+    ``root``; returns the paths written."""
     from ..sqp.plotting import plot_sqp_history
     from .figures import plot_ground_approach, plot_runs
     from .runners import trajectory_from
-    trajs, written = {}, []
-    for rec in records:
-        if rec["status"] != "done" or not rec.get("arrays") or rec["name"] == "guidance":
-            continue
-        trajs[rec["name"]] = trajectory_from(store.arrays(rec["name"]), af, sc)
-        hist = rec["results"].get("sqp_history")
-        if hist:
-            written.append(plot_sqp_history(hist, out / f"fig_sqp_{rec['name']}.png",
-                                            f"SQP on {rec['name']}"))
-    written += plot_runs({k: v for k, v in trajs.items() if k not in ("collocation", "ground_arc")}, sc, out)
-    written += plot_ground_approach(trajs, out)
-    if "collocation" in trajs:
-        pick = [n for n in GPOPS_VS_CVP if n in trajs]
-        written += plot_runs({n: trajs[n] for n in pick}, sc, out, prefix="fig_gpops_vs_cvp")
-    guidance = next((r for r in records if r["name"] == "guidance" and r["status"] == "done"), None)
-    if guidance is not None:
+    from .store import RunStore
+    store, out = RunStore(root), Path(root)
+    kind, what = task
+    if kind == "sqp_history":
+        hist = store.get(what)["results"]["sqp_history"]
+        return [plot_sqp_history(hist, out / f"fig_sqp_{what}.png", f"SQP on {what}")]
+    if kind == "guidance":
         from .guidance_tables import plot_guidance
-        written += plot_guidance(store.arrays("guidance"), out)
-    return written
+        return plot_guidance(store.arrays("guidance"), out)
+    trajs = {n: trajectory_from(store.arrays(n), af, sc) for n in what}
+    if kind == "ground":
+        return plot_ground_approach(trajs, out)
+    return plot_runs(trajs, sc, out, prefix="fig_gpops_vs_cvp" if kind == "gpops_vs_cvp" else "fig")
+
+
+def write_figures(store, records: list[dict], out: Path, af, sc, pool=None) -> list[Path]:
+    """Every figure of :func:`figure_tasks`, from the stored records and arrays; with ``pool``
+    (a ``concurrent.futures`` executor) drawn in parallel, the order of the paths unchanged."""
+    tasks = figure_tasks(records)
+    if pool is None:
+        return [p for task in tasks for p in draw(task, out, af, sc)]
+    futures = [pool.submit(draw, task, out, af, sc) for task in tasks]
+    return [p for fut in futures for p in fut.result()]
