@@ -28,8 +28,8 @@ or multi-start.  The thesis-grid runs impose the path constraints at the CVP
 nodes (our reading of the thesis setup; with dense sampling these grids are
 infeasible for the reconstructed airframe, see docs/reproduction.md); the
 chi = 400 run imposes them densely (every 0.1 s in the first 20 s, every 1 s
-after) and refines its samples where the dense check still finds a violation.  Every run is verified on a dense grid (dt = 0.02 s) before it is
-reported.
+after) and refines its samples where the dense check still finds a violation.  Every run is
+verified on a dense grid (dt = 0.02 s) before it is reported.
 
 Every run is written to the run store (``OUT/runs/<name>.json`` and ``.npz``, see
 :mod:`sqpglide.runs.store`) the moment it finishes; the tables, ``reproduce.json`` and the
