@@ -5,13 +5,16 @@ IPOPT on the identical collocation NLP.
                                 [--json FILE]
 
 Per gallery problem (:data:`sqpglide.problems.GALLERY`) and method: the objective, its
-relative gap to the known optimum, iterations, wall time and whether the result is converged
-(collocation: NLP, hp tolerance and dense verification; CVP: a certificate and an agreeing
-re-simulation).  IPOPT (CasADi, exact Hessian; skipped without casadi) solves the final
-collocation mesh's NLP from the same initial guess the hp pipeline started from, so its
-objective is the collocation NLP's own optimum and the SCP's gap to it is the SCP's.  CVP runs
-with linear interpolation on ``--cvp-nodes`` uniform nodes (fractions of t_f for a free final
-time); its gap includes the error of that control grid.
+relative gap to the known optimum (and whether it is within the reference's stated accuracy),
+iterations, wall time and whether the result is converged (collocation: NLP, hp tolerance with
+every switch on a mesh point, and dense verification; CVP: a certificate and an agreeing
+re-simulation).  The collocation row also has ``ipopt_wall_s`` and ``ratio`` = ``wall_s /
+ipopt_wall_s`` and why the hp refinement stopped (``hp_reason``).  IPOPT (CasADi, exact
+Hessian; skipped without casadi) solves the final collocation mesh's NLP from the same initial
+guess the hp pipeline started from, so its objective is the collocation NLP's own optimum and
+the SCP's gap to it is the SCP's.  CVP runs with linear interpolation on ``--cvp-nodes``
+uniform nodes (fractions of t_f for a free final time); its gap includes the error of that
+control grid.
 """
 import argparse
 import json
@@ -22,38 +25,57 @@ from sqpglide.collocation.solve import nlp_objective
 from sqpglide.problems import GALLERY, known_optimum
 
 
-def _row(problem, method, objective, optimum, nit, wall, converged, note=""):
-    return {"problem": problem, "method": method, "objective": float(objective),
-            "gap": abs(objective - optimum) / abs(optimum), "iterations": int(nit), "wall_s": float(wall),
-            "converged": bool(converged), "note": note}
+#: the collocation's default hp tolerance: a gap below it (or below the reference's own accuracy,
+#: whichever is larger) is within what the reference and the method can tell apart
+HP_TOL = 1e-6
+
+
+def _row(problem, method, objective, optimum, accuracy, nit, wall, converged, note="", **extra):
+    gap = abs(objective - optimum) / abs(optimum)
+    return {"problem": problem, "method": method, "objective": float(objective), "gap": gap,
+            "accuracy": float(accuracy), "within_accuracy": bool(gap <= max(accuracy, HP_TOL)),
+            "iterations": int(nit), "wall_s": float(wall), "converged": bool(converged), "note": note,
+            **extra}
+
+
+def ipopt_on_final_mesh(col, guess) -> dict:
+    """IPOPT (CasADi) on the collocation's final-mesh NLP, cold, from the guess the hp pipeline
+    started from: its objective, iterations, success and wall time (or None without casadi)."""
+    try:
+        from sqpglide.collocation.ipopt import solve_ipopt
+    except ImportError:
+        return None
+    tr = col.transcription
+    z0 = tr.initial_guess(control=guess["u_guess"]) if callable(guess["u_guess"]) else \
+        tr.initial_guess(u_const=guess["u_guess"])
+    t0 = time.perf_counter()
+    ip = solve_ipopt(tr, z0)
+    return {"objective": nlp_objective(tr, ip.x), "nit": ip.nit, "success": bool(ip.success),
+            "wall_s": time.perf_counter() - t0}
 
 
 def run(name: str, cvp_nodes: int) -> list:
-    make, _, guess, _ = GALLERY[name]
+    entry = GALLERY[name]
+    make, guess, acc = entry.make, entry.guess, entry.accuracy
     optimum = known_optimum(name)
-    rows = []
     t0 = time.perf_counter()
     col = solve_collocation(make(), **guess)
     wall = time.perf_counter() - t0
     nit = sum(h["iterations"] for h in col.history)
-    rows.append(_row(name, "collocation (SCP, hp)", col.objective, optimum, nit, wall, col.converged,
-                     f"{col.n_points} LG points, hp {'met' if col.hp_converged else 'not met'}"))
-    try:
-        from sqpglide.collocation.ipopt import solve_ipopt
-        tr = col.transcription
-        z0 = tr.initial_guess(control=guess["u_guess"]) if callable(guess["u_guess"]) else \
-            tr.initial_guess(u_const=guess["u_guess"])
-        t0 = time.perf_counter()
-        ip = solve_ipopt(tr, z0)
-        wall = time.perf_counter() - t0
-        rows.append(_row(name, "IPOPT (final mesh)", nlp_objective(tr, ip.x), optimum, ip.nit, wall,
-                         ip.success, "same NLP, cold start"))
-    except ImportError:
+    ip = ipopt_on_final_mesh(col, guess)
+    timing = {} if ip is None else {"ipopt_wall_s": ip["wall_s"], "ratio": wall / ip["wall_s"]}
+    rows = [_row(name, "collocation (SCP, hp)", col.objective, optimum, acc, nit, wall, col.converged,
+                 f"{col.n_points} LG points, {len(col.history)} meshes, hp: {col.hp_reason}",
+                 hp_reason=col.hp_reason, verified=col.verified, **timing)]
+    if ip is None:
         rows.append({"problem": name, "method": "IPOPT (final mesh)", "note": "casadi not installed"})
+    else:
+        rows.append(_row(name, "IPOPT (final mesh)", ip["objective"], optimum, acc, ip["nit"], ip["wall_s"],
+                         ip["success"], "same NLP, cold start"))
     t0 = time.perf_counter()
     cvp = solve_cvp(make(), cvp_nodes, kind="linear", options={"maxiter": 400}, **guess)
     wall = time.perf_counter() - t0
-    rows.append(_row(name, f"CVP (linear, N={cvp_nodes})", cvp.objective, optimum, cvp.nlp.nit, wall,
+    rows.append(_row(name, f"CVP (linear, N={cvp_nodes})", cvp.objective, optimum, acc, cvp.nlp.nit, wall,
                      cvp.nlp.certificate is not None and cvp.verification["agrees"],
                      f"certificate {cvp.nlp.certificate}"))
     return rows
@@ -70,7 +92,8 @@ def main():
         if p not in GALLERY:
             ap.error(f"--problems: unknown problem {p!r} (choose from {', '.join(GALLERY)})")
     rows = []
-    print(f"{'problem':<17} {'method':<24} {'objective':>14} {'gap':>9} {'its':>5} {'wall s':>7} conv  note")
+    print(f"{'problem':<17} {'method':<24} {'objective':>14} {'gap':>9} {'its':>5} {'wall s':>7} "
+          f"{'ratio':>6} conv  note")
     for p in names:
         for r in run(p, args.cvp_nodes):
             rows.append(r)
@@ -79,8 +102,9 @@ def main():
                 print(f"{head} {'':>45} {r['note']}")
                 continue
             conv = "yes" if r["converged"] else "no"
+            ratio = f"{r['ratio']:6.1f}" if "ratio" in r else f"{'':6}"
             print(f"{head} {r['objective']:>14.8f} {r['gap']:>9.1e} {r['iterations']:>5d} "
-                  f"{r['wall_s']:>7.2f} {conv:<5} {r['note']}")
+                  f"{r['wall_s']:>7.2f} {ratio} {conv:<5} {r['note']}", flush=True)
     if args.json:
         with open(args.json, "w") as fh:
             json.dump(rows, fh, indent=1)

@@ -4,7 +4,10 @@ import numpy as np
 import pytest
 
 from sqpglide import solve_collocation, solve_cvp
-from sqpglide.problems import brachistochrone, design_parameter, goddard, min_time
+from sqpglide.collocation.mesh import place_switches, switches
+from sqpglide.collocation.transcription import LGTranscription
+from sqpglide.problems import (GALLERY, brachistochrone, bryson_denham, design_parameter, goddard,
+                               hyper_sensitive, known_optimum, min_time, moon_lander, van_der_pol, zermelo)
 from sqpglide.problems.cstr import cstr_ocp
 
 
@@ -58,14 +61,14 @@ def test_a_static_parameter_is_found_by_both_methods():
 
 
 def test_goddard_rocket_reaches_the_published_altitude():
-    """Bang-singular-bang thrust: the hp error estimate does not settle on the singular arc
-    within the default refinements, so the result is not reported converged; the optimum the
-    NLP reaches (KKT) and its dense re-simulation both agree with the published 1.01283."""
+    """Bang-singular-bang thrust: with the switches on mesh points the hp refinement settles
+    within the default refinements; the optimum (KKT) and its dense re-simulation agree with the
+    published 1.01283 to its 5 digits."""
     col = solve_collocation(goddard.goddard_ocp(), **goddard.GUESS)
+    assert col.converged and col.hp_reason == "tolerance"
     assert col.nlp.success and col.kkt["stationarity"] < 1e-5
-    assert _rel(-col.objective, goddard.H_F_PUBLISHED) < 1e-4
+    assert _rel(-col.objective, goddard.H_F_PUBLISHED) < GALLERY["goddard"].accuracy
     assert col.verification["objective_gap"] < 1e-4
-    assert not col.hp_converged or col.converged
     # CVP: 21 linear nodes, within 1e-4 of the published altitude; with the dense BFGS Hessian
     # (the partitioned SR1 default crawls on the singular arc: 1201 iterations, docs/ocp.md)
     cvp = solve_cvp(goddard.goddard_ocp(), 21, kind="linear", options={"hessian": "bfgs", "maxiter": 400},
@@ -81,3 +84,67 @@ def test_cstr_collocation_and_cvp_agree_with_pontryagin():
     assert col.converged and _rel(col.objective, cvi.cost) < 2e-3
     cvp = solve_cvp(cstr_ocp(), 41, kind="linear", u_guess=[0.5])
     assert cvp.nlp.certificate == "kkt" and _rel(cvp.objective, col.objective) < 1e-3
+
+
+def test_a_switch_gets_a_mesh_point_moved_onto_it():
+    """The moon lander's thrust switches from 0 to 3 once; on the default first mesh the switch
+    falls inside an interval.  Its estimate from the control's integral is within that
+    interval's length of the analytic one, and that interval is split there (no mesh point is
+    near); a mesh point within a quarter of the interval moves instead."""
+    ocp = moon_lander.moon_lander_ocp()
+    opt = moon_lander.moon_lander_optimum()
+    col = solve_collocation(ocp, max_refinements=0, feasibility_refinements=0, **moon_lander.GUESS)
+    found = switches(col.transcription, col.z)
+    assert len(found) == 1
+    assert abs(found[0] - opt["t_switch"] / opt["t_f"]) < 0.1
+    mesh, degs, moved = place_switches(col.mesh, col.degrees, found)
+    assert mesh.size == col.mesh.size + 1 and moved > 0 and np.any(mesh == found[0])
+    assert LGTranscription(col.transcription.ocp, mesh, degs).n_var > col.transcription.n_var
+    # a mesh point near: it moves; a point at the switch already: nothing moves
+    mesh2, degs2, moved2 = place_switches(np.array([0.0, 0.5, 1.0]), [4, 5], [0.45])
+    assert list(mesh2) == [0.0, 0.45, 1.0] and degs2 == [4, 5] and moved2 == pytest.approx(0.05)
+    assert place_switches(mesh2, degs2, [0.45])[2] == 0.0
+
+
+def test_moon_lander_converges_on_its_bang_bang_thrust():
+    opt = moon_lander.moon_lander_optimum()
+    assert opt["objective"] == pytest.approx(np.sqrt(68.0), rel=1e-14)
+    col = solve_collocation(moon_lander.moon_lander_ocp(), **moon_lander.GUESS)
+    assert col.converged and col.hp_reason == "tolerance"
+    assert _rel(col.objective, opt["objective"]) < 1e-8 and _rel(col.t_f, opt["t_f"]) < 1e-7
+    assert np.min(np.abs(col.mesh * col.t_f - opt["t_switch"])) < 1e-6     # a mesh point on the switch
+    t = np.array([0.3, 0.9, 1.1, 1.5, 2.5, 4.0])
+    np.testing.assert_allclose(col.control(t)[:, 0], np.where(t < opt["t_switch"], 0.0, 3.0), atol=1e-6)
+
+
+def test_bryson_denham_rides_its_state_constraint():
+    opt = bryson_denham.bryson_denham_optimum()
+    col = solve_collocation(bryson_denham.bryson_denham_ocp(), **bryson_denham.GUESS)
+    assert col.converged and _rel(col.objective, opt["objective"]) < 1e-5
+    a, b = opt["arc"]
+    t = np.linspace(a + 0.02, b - 0.02, 7)
+    np.testing.assert_allclose(col.state(t)[:, 0], bryson_denham.L_BOUND, atol=1e-5)   # on the arc
+    assert np.max(col.verification["X"][:, 0]) <= bryson_denham.L_BOUND * (1 + 1e-3)     # never above
+
+
+def test_zermelo_follows_the_linear_tangent_law():
+    opt = zermelo.zermelo_optimum()
+    col = solve_collocation(zermelo.zermelo_ocp(), **zermelo.GUESS)
+    assert col.converged and _rel(col.t_f, opt["t_f"]) < 1e-8
+    t = np.linspace(0.1, 0.9, 5) * opt["t_f"]
+    np.testing.assert_allclose(np.tan(col.control(t)[:, 0]), np.tan(opt["theta0"]) - zermelo.C * t, atol=1e-4)
+
+
+def test_hyper_sensitive_meets_the_two_boundary_layers():
+    col = solve_collocation(hyper_sensitive.hyper_sensitive_ocp(), **hyper_sensitive.GUESS)
+    assert col.converged and _rel(col.objective, hyper_sensitive.hyper_sensitive_optimum()) < 1e-7
+    assert abs(col.state(np.array([25.0]))[0, 0]) < 1e-6                # at rest in the middle
+
+
+def test_van_der_pol_agrees_with_an_independent_shooting_solve():
+    pytest.importorskip("casadi")
+    ref = known_optimum("van_der_pol")
+    col = solve_collocation(van_der_pol.van_der_pol_ocp(), **van_der_pol.GUESS)
+    assert col.nlp.success and col.hp_converged
+    assert _rel(col.objective, ref) < 1e-6
+    assert col.verification["agrees"]

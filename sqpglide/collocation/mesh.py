@@ -12,6 +12,18 @@ which is zero at the LG points by construction and sees what the polynomials do 
 degree N + ceil(log(e_k/tol)/log(N)) when that stays within ``p_max`` (p-refinement, for smooth
 solutions), otherwise it is split into max(2, ceil((N + increase)/p_min)) equal intervals of
 degree ``p_min`` (h-refinement, the subinterval count of Patterson & Rao), at most ``max_split``.
+
+Switches (the nonsmoothness detection of Liu, Hager & Rao 2015, from the control): a control
+that changes by more than ``SWITCH_JUMP`` of its box between two consecutive LG points switches
+between them.  A polynomial cannot follow the jump, and refining the interval where it happens
+only shrinks the error linearly with its length; instead a mesh point is put at the switch
+(:func:`switches`, :func:`place_switches`): its time is estimated from the collocated control
+over the interval(s) around the jump (the levels on either side and the control's integral by
+the LG weights, which is what the collocation's quadrature sees), and the nearest mesh point is
+moved there, or the interval split there when no mesh point is near.  The estimate sharpens as
+the mesh point approaches the switch; a switch counts as resolved once the move is below
+``SWITCH_TOL`` of t_f.  :func:`solve_hp` stops when every interval's error is within ``tol``
+and every switch is resolved, and says why it stopped (:data:`HP_REASONS`).
 """
 from __future__ import annotations
 
@@ -67,6 +79,74 @@ def refine(mesh, degrees, errors, tol: float, p_min: int = 3, p_max: int = 12, m
                 new_mesh.append(a + (b - a) * j / split)
                 new_deg.append(int(p_min))
     return np.array(new_mesh), new_deg
+
+
+#: a change of the control between two consecutive LG points, as a share of its box, that is
+#: a switch
+SWITCH_JUMP = 0.5
+#: a switch is resolved when the mesh point at it moves by less than this share of t_f
+SWITCH_TOL = 1e-7
+#: why :func:`solve_hp` stopped
+HP_REASONS = {"tolerance": "every interval's error estimate within tol and every switch on a mesh point",
+              "refinements": "the refinement limit", "points": "the LG point limit"}
+
+
+def switches(tr: LGTranscription, z, jump: float = SWITCH_JUMP) -> list:
+    """The switches of the collocated control: for each control component and each pair of
+    consecutive LG points whose values differ by more than ``jump`` of the component's box, the
+    estimated switch time as a fraction of t_f.
+
+    The estimate uses the interval(s) holding the two points (span [a, b] of length L): with
+    the levels u_a (first point of the span) and u_b (last), the single switch time s that gives
+    the span's control integral I (LG quadrature) is a + (I - u_b L) / (u_a - u_b).  Jumps of
+    one component between the same two points count once.  Returns sorted fractions."""
+    ocp = tr.ocp
+    pts = tr.points(z)
+    U, w, dt = pts["U"], pts["w"], pts["dt"]
+    lay = tr.layout
+    k_of = np.asarray(lay.interval)
+    width = np.asarray(ocp.u_upper, dtype=float) - np.asarray(ocp.u_lower, dtype=float)
+    tf = tr.t_f(z)
+    out = []
+    for c in range(ocp.n_u):
+        if not np.isfinite(width[c]) or width[c] <= 0:
+            continue
+        for j in np.flatnonzero(np.abs(np.diff(U[:, c])) > jump * width[c]):
+            span = np.flatnonzero((k_of >= k_of[j]) & (k_of <= k_of[j + 1]))
+            a, b = tf * tr.s[k_of[j]], tf * tr.s[k_of[j + 1] + 1]
+            ua, ub = U[span[0], c], U[span[-1], c]
+            if abs(ua - ub) <= jump * width[c]:
+                continue
+            integral = float(np.sum(0.5 * w[span] * dt[span] * U[span, c]))
+            s_switch = a + (integral - ub * (b - a)) / (ua - ub)
+            out.append(float(np.clip(s_switch, a, b) / tf))
+    return sorted(set(out))
+
+
+def place_switches(mesh, degrees, fractions, p_min: int = 3):
+    """A mesh with a point at each switch fraction: the nearest interior mesh point moves there
+    when it lies within a quarter of the interval holding the switch, otherwise that interval is
+    split there (both parts keep its degree, at least ``p_min``).  Returns (mesh, degrees, the
+    largest move or split distance as a fraction of t_f)."""
+    mesh = np.asarray(mesh, dtype=float).copy()
+    degrees = list(degrees)
+    moved = 0.0
+    for f in fractions:
+        k = int(np.clip(np.searchsorted(mesh, f, side="right") - 1, 0, len(degrees) - 1))
+        length = mesh[k + 1] - mesh[k]
+        near = k if f - mesh[k] <= mesh[k + 1] - f else k + 1
+        if 0 < near < mesh.size - 1 and abs(mesh[near] - f) <= 0.25 * length:
+            lo, hi = mesh[near - 1], mesh[near + 1]
+            if lo < f < hi:
+                moved = max(moved, abs(mesh[near] - f))
+                mesh[near] = f
+            continue
+        if mesh[k] < f < mesh[k + 1]:
+            moved = max(moved, min(f - mesh[k], mesh[k + 1] - f))
+            N = max(int(degrees[k]), p_min)
+            mesh = np.insert(mesh, k + 1, f)
+            degrees[k:k + 1] = [N, N]
+    return mesh, degrees, moved
 
 
 def evaluate_polynomials(tr: LGTranscription, z, t) -> tuple[np.ndarray, np.ndarray]:
@@ -179,18 +259,23 @@ def solve_hp(ocp, mesh=(0.0, 1.0), degrees=3, tol: float = 1e-6, max_refinements
     for it in range(max_refinements + 1):
         res = solve(tr, z, warm)
         errs = interval_errors(tr, res.x)
-        history.append(history_row(it, tr, res, errs))
+        new_mesh, new_deg, moved = place_switches(mesh, degrees, switches(tr, res.x))
+        resolved = moved <= SWITCH_TOL
+        history.append(history_row(it, tr, res, errs, switch_move=float(moved)))
         if progress is not None:
             progress(history[-1])
-        if errs.max() <= tol or sum(degrees) >= max_points or it == max_refinements:
+        reason = ("tolerance" if errs.max() <= tol and resolved else "points" if sum(degrees) >= max_points
+                  else "refinements" if it == max_refinements else None)
+        if reason is not None:
             break
-        new_mesh, new_deg = refine(mesh, degrees, errs, tol)
+        if resolved:
+            new_mesh, new_deg = refine(mesh, degrees, errs, tol)
         new_tr = LGTranscription(ocp, new_mesh, new_deg, t_guess=t_guess)
         z = transfer(tr, res.x, new_tr, transfer_how)
         warm = warm_start(tr, res, new_tr, z) if warm_starts else None
         tr, mesh, degrees = new_tr, new_mesh, new_deg
     return {"transcription": tr, "result": res, "mesh": mesh, "degrees": degrees, "errors": errs,
-            "history": history, "converged": bool(errs.max() <= tol)}
+            "history": history, "converged": reason == "tolerance", "reason": reason}
 
 
 def same_points(old: LGTranscription, new: LGTranscription) -> bool:

@@ -61,7 +61,8 @@ class CollocationResult(LoweredResult):
     t_f: float
     verification: dict               # dense_verify report of the re-simulated control
     wall_time: float
-    hp_converged: bool = False       # every interval's error estimate within the hp tolerance
+    hp_converged: bool = False       # every interval's error estimate within tol, every switch placed
+    hp_reason: str = ""              # why the hp refinement stopped (a key of mesh.HP_REASONS)
     extra: dict = field(default_factory=dict)
     lowering: Lowering | None = None
 
@@ -187,7 +188,9 @@ def solve_collocation(ocp: OCP, *, mesh=None, degrees=None, n_intervals: int | N
     tr, res, ver = run.tr, run.res, run.ver
     ver["verified"] = bool(ver["agrees"] and worst_violation(ver) <= verify_tol)
     return CollocationResult(tr, res, np.asarray(res.x), run.mesh, run.degs, run.errs, run.history,
-                             tr.t_f(res.x), ver, wall, hp_converged=bool(np.max(run.errs) <= tol),
+                             tr.t_f(res.x), ver, wall,
+                             hp_converged=bool(out["converged"] and np.max(run.errs) <= tol),
+                             hp_reason=str(out["reason"]),
                              extra={"z_start_final": run.z_start}, lowering=low)
 
 
