@@ -529,3 +529,44 @@ def test_the_sparse_scp_names_the_stop_test_that_held():
     reason = r.history[-1]["stop"]
     assert r.success and reason in STOP_TESTS
     assert r.message == f"SCP converged (feasible; {STOP_TESTS[reason]})"
+
+
+def test_the_trust_box_leaves_the_quadrature_states_out():
+    """The running cost of the hyper-sensitive problem is a quadrature state: outside the box its
+    step follows the other columns', and the SCP needs fewer subproblems to the same optimum."""
+    from sqpglide.collocation.scp_sparse import trusted_columns
+    from sqpglide.problems.hyper_sensitive import hyper_sensitive_ocp
+    ocp = hyper_sensitive_ocp()
+    tr = LGTranscription(ocp, np.linspace(0, 1, 11), 4)
+    lay = tr.layout
+    free = trusted_columns(tr)
+    quad = np.r_[np.asarray(lay.xcol)[:, 1], np.asarray(lay.start_cols)[:, 1]]
+    quad = quad[quad >= 0]
+    assert not free[quad].any() and free.sum() == tr.n_var - np.unique(quad).size
+    assert trusted_columns(tr, quadrature_too=True).all()
+    z0 = tr.initial_guess()
+    out = scp_sparse(tr, z0, maxiter=300)
+    boxed = scp_sparse(tr, z0, maxiter=300, trust_quadrature=True)
+    assert out.success and boxed.success
+    assert out.fun == pytest.approx(boxed.fun, rel=1e-6)
+    assert out.nit < boxed.nit
+
+
+def test_a_model_more_curved_than_the_merit_gets_flatter():
+    """The curvature rule: an accepted step inside the radius with ratio near 2 scales the blocks
+    down by CURVATURE_CUT (to CURVATURE_MIN at most); a rejection restores them; a step at the
+    radius says nothing about the curvature."""
+    from sqpglide.collocation.scp_sparse import CURVATURE_CUT, CURVATURE_MIN, SCPOptions, SparseSCP
+    tr = LGTranscription(cstr_ocp(), np.linspace(0, 1, 5), 3)
+    run = SparseSCP(tr, tr.initial_guess(u_const=[0.5]), SCPOptions())
+    run.adapt_curvature(True, 1.97, 0.01, 1.0)
+    assert run.curvature == pytest.approx(1 / CURVATURE_CUT)
+    H = run.model_hessian()
+    assert np.allclose(H.toarray(), block_matrix(tr, run.blocks / CURVATURE_CUT, run.o.prox, []).toarray())
+    run.adapt_curvature(True, 1.97, 1.0, 1.0)                  # at the radius: unchanged
+    assert run.curvature == pytest.approx(1 / CURVATURE_CUT)
+    for _ in range(20):
+        run.adapt_curvature(True, 1.97, 0.01, 1.0)
+    assert run.curvature == pytest.approx(CURVATURE_MIN)
+    run.adapt_curvature(False, -1.0, 0.5, 1.0)
+    assert run.curvature == 1.0

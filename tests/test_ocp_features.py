@@ -215,3 +215,26 @@ def test_status_codes_mean_the_same_in_every_solver():
     for res in (sqp, sparse, small):
         assert res.status is sg.Status.MAXITER and not res.success
         assert res.message == SCP_MESSAGES[sg.Status.MAXITER] == MESSAGES[sg.Status.MAXITER]
+
+
+def test_piecewise_resimulation_restarts_at_mesh_points():
+    """x' = x + u on [0, 2] (unstable, growth e^t): from exact mesh-point states the restarted
+    re-simulation has no restart defect and reproduces the exact end state, while an open-loop
+    re-simulation from a start off by 1e-4 misses it by e^2 times that; a start off by 1e-4 at
+    one mesh point shows as gaps at it (1e-4) and at the next (1e-4 e^0.25, the largest)."""
+    from sqpglide.ocp.verify import dense_verify, piecewise_verify
+    ocp = OCP(dynamics=lambda x, u, t: x + u, x0=[1.0], t_max=2.0, u_lower=[-1.0], u_upper=[1.0],
+              objective=lambda xf, tf: xf[0])
+    u = lambda t: np.full_like(np.asarray(t, dtype=float), -0.5)[..., None]   # noqa: E731
+    exact = lambda t: 0.5 + 0.5 * np.exp(t)                                     # noqa: E731
+    t_mesh = np.linspace(0.0, 2.0, 9)
+    starts = exact(t_mesh)[:, None]
+    pw = piecewise_verify(ocp, u, t_mesh, starts, dt=1e-3)
+    assert pw["restart_defect"] < 1e-10 and abs(pw["x_f"][0] - exact(2.0)) < 1e-9
+    off = dense_verify(ocp, u, 1e-3, x0=[1.0 + 1e-4])
+    assert abs(off["x_f"][0] - exact(2.0)) == pytest.approx(1e-4 * np.exp(2.0), rel=1e-3)
+    starts[3, 0] += 1e-4
+    pw = piecewise_verify(ocp, u, t_mesh, starts, dt=1e-3)
+    size = 1.0 + np.max(np.abs(pw["X"]))
+    assert pw["restart_defect"] == pytest.approx(1e-4 * np.exp(0.25) / size, rel=1e-3)
+    assert pw["restart_defect_at"] == pytest.approx(t_mesh[4])

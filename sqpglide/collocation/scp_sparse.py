@@ -23,6 +23,10 @@ reference (:func:`.scp.scp`), and the two agree on the problems where both run (
 When the current violation is below ``elastic_below`` the subproblem is first tried without
 slacks (a third of the size on collocation meshes); the elastic one is the fallback.
 
+The trust box bounds every column but the quadrature states' (:func:`trusted_columns`), and
+the Hessian blocks are scaled down after steps whose ratio says the model is more curved than
+the merit (:meth:`SparseSCP.adapt_curvature`).
+
 A rejected step cuts the trust radius to where the model's ratio, extrapolated linearly in the
 radius, would be 0.75 (:func:`rejected_radius`, 1 %-25 % of the step), not by a fixed quarter.
 
@@ -218,6 +222,11 @@ GROW_RATIO = 0.5
 SHRINK_RATIO = 0.2
 #: the slacks of an answer count as inactive below this (the linearization is satisfiable)
 SLACK_INACTIVE = 1e-8
+#: an accepted step inside the radius with a model ratio above this (a quadratic model whose
+#: minimizer is d, of a merit that is linear along d, has ratio 2) scales the Hessian blocks down
+#: by CURVATURE_CUT, to CURVATURE_MIN of themselves at most; a rejected step or one below
+#: SHRINK_RATIO restores them (:meth:`SparseSCP.adapt_curvature`)
+FLAT_RATIO, CURVATURE_CUT, CURVATURE_MIN = 1.5, 10.0, 1e-6
 
 
 @dataclass(frozen=True)
@@ -231,7 +240,8 @@ class SCPOptions:
     xtol, feas_tol, kkt_tol, ftol: the stop tests (:func:`stop_reason`); qp_solver, qp_settings:
     the QP backend and its extra settings; elastic_below: the violation under which the plain
     subproblem is tried first; soc_share: the trial violation, as a share of the current one,
-    above which a poor step gets a second-order correction."""
+    above which a poor step gets a second-order correction; trust_quadrature: whether the trust
+    region also bounds the quadrature states' columns (:func:`trusted_columns`)."""
     rho: float = 10.0
     rho_max: float = 1e6
     trust: float = 1.0
@@ -247,6 +257,7 @@ class SCPOptions:
     qp_settings: dict | None = None
     elastic_below: float = 1e-2
     soc_share: float = 0.5
+    trust_quadrature: bool = False
 
     def __post_init__(self):
         if not (np.isfinite(self.soc_share) and self.soc_share > 0):
@@ -267,6 +278,21 @@ def _checked(settings: dict) -> dict:
     return dict(settings)
 
 
+def trusted_columns(tr, quadrature_too: bool = False) -> np.ndarray:
+    """The columns the trust region bounds: all but the quadrature states' (``OCP.quadrature``)
+    unless ``quadrature_too``.  A quadrature state enters its defects and continuity rows
+    linearly and feeds back into nothing, so its linearization is exact and its step is set by
+    the other columns' (which the radius bounds); boxing it too cut the CSTR's steps by the
+    radius in the running cost alone (docs/measurements.md)."""
+    trusted = np.ones(tr.n_var, dtype=bool)
+    q = list(tr.ocp.quadrature)
+    if q and not quadrature_too:
+        lay = tr.layout
+        cols = np.r_[np.asarray(lay.xcol)[:, q].ravel(), np.asarray(lay.start_cols)[:, q].ravel()]
+        trusted[cols[cols >= 0]] = False
+    return trusted
+
+
 class SparseSCP:
     """The state of one :func:`scp_sparse` run: the point z with its evaluation, derivatives and
     multipliers, the convexified Hessian blocks, the penalty, the trust region, the history."""
@@ -274,6 +300,7 @@ class SparseSCP:
     def __init__(self, tr, z0, opts: SCPOptions, callback=None, warm: dict | None = None):
         self.tr, self.o, self.callback = tr, opts, callback
         self.lb, self.ub = bound_arrays(tr)
+        self.trusted = trusted_columns(tr, opts.trust_quadrature)
         self.z = np.clip(np.asarray(z0, dtype=float).copy(), self.lb, self.ub)
         self.e = tr.evaluate(self.z)
         self.n, me, mi = self.z.size, self.e["ceq"].size, self.e["cin"].size
@@ -281,8 +308,9 @@ class SparseSCP:
         self.nu, self.lam = np.zeros(me), np.zeros(mi)
         M = sum(tr.degrees)
         nb = tr.ocp.n_x + tr.ocp.n_u + (1 if tr.free_time else 0)
-        self.blocks, self.extra = convexified((np.zeros((M, nb, nb)), []), opts.eig_floor)
-        self.rho = opts.rho
+        self.parts = (np.zeros((M, nb, nb)), [])
+        self.blocks, self.extra = convexified(self.parts, opts.eig_floor)
+        self.rho, self.curvature = opts.rho, 1.0
         self.region = TrustRegion(float(opts.trust), opts.trust_max, GROW_RATIO, SHRINK_RATIO)
         self.trust0 = self.region.radius        # the first radius: restored after a penalty raise
         if warm is not None:
@@ -299,14 +327,15 @@ class SparseSCP:
         self.region.radius = self.trust0 = float(warm.get("trust", self.region.radius))
         if warm.get("multipliers") is not None:
             self.nu, self.lam = internal(warm["multipliers"])
-            parts = hessian_parts(self.tr, self.z, self.nu, self.lam, self.info)
-            self.blocks, self.extra = convexified(parts, self.o.eig_floor)
+            self.parts = hessian_parts(self.tr, self.z, self.nu, self.lam, self.info)
+            self.blocks, self.extra = convexified(self.parts, self.o.eig_floor)
 
     def iteration(self, it: int) -> bool:
         """One subproblem and what follows from it; True when the run ends."""
         o, delta = self.o, self.region.radius
-        H = block_matrix(self.tr, self.blocks, o.prox, self.extra)
-        lo, hi = np.maximum(self.lb - self.z, -delta), np.minimum(self.ub - self.z, delta)
+        H = self.model_hessian()
+        radius = np.where(self.trusted, delta, np.inf)
+        lo, hi = np.maximum(self.lb - self.z, -radius), np.minimum(self.ub - self.z, radius)
         solve = subproblem_solver(H, self.g, self.Je, self.Ji, lo, hi, self.rho, o.qp_solver, o.qp_settings,
                                   self.qp_count)
         sol = solve(self.e["ceq"], self.e["cin"], violation(self.e) <= o.elastic_below)
@@ -321,7 +350,7 @@ class SparseSCP:
         lin = {"f": self.e["f"] + self.g @ d + 0.5 * d @ (H @ d), "ceq": self.e["ceq"] + self.Je @ d,
                "cin": self.e["cin"] + self.Ji @ d}
         pred = phi0 - merit(lin, self.rho)
-        step = float(np.max(np.abs(d), initial=0.0))
+        step = float(np.max(np.abs(d[self.trusted]), initial=0.0))
         cv = violation(self.e)
         self.kkt = kkt_residuals(self.tr, self.z, self.g, self.Je, self.Ji, nu_new, lam_new, self.lb, self.ub,
                                  self.e)
@@ -346,6 +375,7 @@ class SparseSCP:
                                           step_at=int(np.argmax(np.abs(d))) if d.size else -1, **self.kkt))
         if self.callback is not None:
             self.callback(self.history[-1])
+        self.adapt_curvature(accepted, ratio, step, delta)
         if accepted:
             self.accept(zt, et, nu_new, lam_new)
         if self.region.after_step(accepted, ratio, step):
@@ -396,9 +426,28 @@ class SparseSCP:
         self.nu, self.lam = nu_new, lam_new
         self.g, self.Je, self.Ji, self.info = sparse_jacobian(self.tr, self.z, base=self.e)
         self.njev += 1
-        self.blocks, self.extra = convexified(hessian_parts(self.tr, self.z, self.nu, self.lam, self.info),
-                                              self.o.eig_floor)
+        self.parts = hessian_parts(self.tr, self.z, self.nu, self.lam, self.info)
+        self.blocks, self.extra = convexified(self.parts, self.o.eig_floor)
         self.nit += 1
+
+    def adapt_curvature(self, accepted: bool, ratio: float, step: float, radius: float) -> None:
+        """Scale the Hessian blocks of the next subproblems (``curvature``): down by CURVATURE_CUT
+        after an accepted step inside the radius whose ratio is above FLAT_RATIO (the model is
+        more curved than the merit: where the dynamics are linear in a control, clipping the
+        negative eigenvalue of a block that couples it with a state gives the control a
+        curvature the merit does not have; on Goddard's first mesh the SCP crept by steps of
+        gradient/curvature with ratio 1.97 for 130 iterations), down to CURVATURE_MIN; back to 1
+        after a rejected step or a ratio below SHRINK_RATIO."""
+        if accepted and ratio > FLAT_RATIO and not at_radius(step, radius):
+            self.curvature = max(self.curvature / CURVATURE_CUT, CURVATURE_MIN)
+        elif not accepted or ratio < SHRINK_RATIO:
+            self.curvature = 1.0
+
+    def model_hessian(self) -> sp.csc_matrix:
+        """The quadratic term of the subproblem: the convexified blocks times ``curvature``,
+        plus ``prox`` I."""
+        return block_matrix(self.tr, self.curvature * self.blocks, self.o.prox,
+                            [(c, self.curvature * B) for c, B in self.extra])
 
     def result(self) -> OptimizeResult:
         e = self.tr.evaluate(self.z)

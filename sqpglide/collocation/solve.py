@@ -9,7 +9,7 @@ from scipy.optimize import OptimizeResult
 
 from ..ocp.problem import OCP, control_at_start
 from ..ocp.lowering import Lowering, LoweredResult, autoscaled, guess_control, guess_trajectory, lower
-from ..ocp.verify import VERIFY_TOL, compare_with_nlp, dense_verify, worst_violation
+from ..ocp.verify import VERIFY_TOL, compare_with_nlp, dense_verify, piecewise_verify, worst_violation
 from .mesh import (evaluate_polynomials, hessian_start, history_row, interval_errors, mesh_solver, solve_hp,
                    transfer, warm_start)
 from .transcription import LGTranscription
@@ -154,7 +154,9 @@ def solve_collocation(ocp: OCP, *, mesh=None, degrees=None, n_intervals: int | N
     multipliers.  Off by default: on the SUGV pipeline it saved no time.
 
     Mesh settings left as None come from the problem (``OCP.defaults``), else
-    ``MESH_DEFAULTS``; the dense step from ``defaults["dense_dt"]``, else 1/5000 of the horizon.
+    ``MESH_DEFAULTS``; SCP settings from ``scp_options``, else the problem's
+    ``defaults["scp_options"]``, else :class:`.scp_sparse.SCPOptions`; the dense step from
+    ``defaults["dense_dt"]``, else 1/5000 of the horizon.
     Static parameters become constant states with free initial values
     (:func:`sqpglide.ocp.lowering.parameters_as_states`); scales the problem leaves unset are chosen
     along the initial guess (:func:`sqpglide.ocp.lowering.autoscaled`).
@@ -172,7 +174,7 @@ def solve_collocation(ocp: OCP, *, mesh=None, degrees=None, n_intervals: int | N
     ocp = low.ocp
     tr0 = LGTranscription(ocp, mesh, degs, t_guess=t_guess)
     z0 = tr0.initial_guess(control=u_guess) if callable(u_guess) else tr0.initial_guess(u_const=u_guess)
-    solve = mesh_solver(solve, scp_options, callback)
+    solve = mesh_solver(solve, {**ocp.setting("scp_options", {}), **(scp_options or {})}, callback)
     t0 = time.perf_counter()
     out = solve_hp(ocp, mesh, degs, tol=tol, max_refinements=int(opt["max_refinements"]),
                    max_points=max_points, z0=z0, t_guess=t_guess, progress=progress, solve=solve,
@@ -186,7 +188,7 @@ def solve_collocation(ocp: OCP, *, mesh=None, degrees=None, n_intervals: int | N
             break
     wall = time.perf_counter() - t0
     tr, res, ver = run.tr, run.res, run.ver
-    ver["verified"] = bool(ver["agrees"] and worst_violation(ver) <= verify_tol)
+    ver.update(_settled(tr, res, ver, run.dense_dt, verify_tol))
     return CollocationResult(tr, res, np.asarray(res.x), run.mesh, run.degs, run.errs, run.history,
                              tr.t_f(res.x), ver, wall,
                              hp_converged=bool(out["converged"] and np.max(run.errs) <= tol),
@@ -269,6 +271,27 @@ def _verified(tr, res, dense_dt, verify_tol) -> dict:
                        x0=tr.initial_state(res.x), t_f=tr.t_f(res.x) if ocp.free_final_time else None)
     ver.update(compare_with_nlp(ocp, ver, nlp_objective(tr, res.x), tr.t_f(res.x), verify_tol))
     return ver
+
+
+def _settled(tr, res, ver, dense_dt, verify_tol) -> dict:
+    """``verified`` and how (``resimulation``): the open-loop re-simulation ``ver`` agrees with
+    the NLP and meets every bound within ``verify_tol``; else the re-simulation restarted at every
+    mesh point from the collocated state (:func:`~sqpglide.ocp.verify.piecewise_verify`) does,
+    and its restart defects are within ``verify_tol`` too.  The second is for unstable systems,
+    whose open-loop re-simulation amplifies the control's interpolation error over the horizon;
+    its summary is kept under ``piecewise`` whichever way it ends."""
+    if ver["agrees"] and worst_violation(ver) <= verify_tol:
+        return {"verified": True, "resimulation": "open_loop"}
+    ocp = tr.ocp
+    t_mesh = np.asarray(tr.s, dtype=float) * tr.t_f(res.x)
+    starts = evaluate_polynomials(tr, res.x, t_mesh)[0]
+    pw = piecewise_verify(ocp, lambda t: evaluate_polynomials(tr, res.x, t)[1], t_mesh, starts, dense_dt)
+    pw.update(compare_with_nlp(ocp, pw, nlp_objective(tr, res.x), tr.t_f(res.x), verify_tol))
+    ok = bool(pw["agrees"] and worst_violation(pw) <= verify_tol and pw["restart_defect"] <= verify_tol)
+    keys = ("objective_gap", "t_f_gap", "agrees", "restart_defect", "restart_defect_at")
+    summary = {k: pw[k] for k in keys}
+    summary.update(worst_violation=worst_violation(pw), verified=ok)
+    return {"verified": ok, "resimulation": "piecewise" if ok else "open_loop", "piecewise": summary}
 
 
 def deviating_intervals(tr: LGTranscription, z, report: dict, share: float = 0.1) -> np.ndarray:

@@ -43,13 +43,57 @@ def dense_verify(ocp: OCP, control, dt: float | None = None, *, x0=None, t_f: fl
     u = np.asarray(control(th), dtype=float).reshape(2 * n + 1, ocp.n_u)
     X = ocp.integrate(x0[None], np.zeros(1), np.array([h]), np.array([n]), u[None])[0]
     t = h * np.arange(n + 1)
-    us = u[::2]
+    return trajectory_report(ocp, t, X, u[::2], x0)
+
+
+def piecewise_verify(ocp: OCP, control, t_mesh, starts, dt: float | None = None) -> dict:
+    """Re-simulation restarted at every mesh point (a multiple-shooting re-simulation): piece k
+    integrates ``control`` from ``starts[k]`` over [t_mesh[k], t_mesh[k+1]] with steps of at
+    most ``dt`` (:func:`dense_step`), all pieces in one batched call.  An unstable system
+    amplifies the control's interpolation error over a whole horizon (an open-loop
+    re-simulation of a correct optimum can miss its end state), not over one interval.
+
+    Returns the :func:`trajectory_report` of the stitched trajectory (each piece's end replaced
+    by the next piece's start) and ``restart_defect``: the largest gap between a piece's end and
+    the next start, per state relative to 1 + the state's largest magnitude along the
+    trajectory, with ``restart_defect_at`` (the mesh point, s)."""
+    dt = dense_step(ocp, dt)
+    t_mesh = np.asarray(t_mesh, dtype=float)
+    starts = np.atleast_2d(np.asarray(starts, dtype=float))
+    lengths = np.diff(t_mesh)
+    n = np.maximum(1, np.ceil(lengths / dt - 1e-9).astype(int))
+    h = lengths / n
+    m = int(n.max())
+    th = t_mesh[:-1, None] + 0.5 * h[:, None] * np.minimum(np.arange(2 * m + 1)[None, :], 2 * n[:, None])
+    u = np.asarray(control(th.ravel()), dtype=float).reshape(th.shape[0], 2 * m + 1, ocp.n_u)
+    X = ocp.integrate(starts[:-1], t_mesh[:-1], h, n, u)
+    ends = X[np.arange(n.size), n]
+    ts, Xs, us = [], [], []
+    for k in range(n.size):
+        last = n[k] + 1 if k == n.size - 1 else n[k]
+        ts.append(t_mesh[k] + h[k] * np.arange(last))
+        Xs.append(X[k, :last])
+        us.append(u[k, :2 * last - 1:2])
+    Xall = np.vstack(Xs)
+    size = 1.0 + np.max(np.abs(Xall), axis=0)
+    gaps = np.max(np.abs(ends[:-1] - starts[1:-1]) / size, axis=1) if n.size > 1 else np.zeros(0)
+    rep = trajectory_report(ocp, np.concatenate(ts), Xall, np.vstack(us), starts[0])
+    k = int(np.argmax(gaps)) if gaps.size else 0
+    rep.update(restart_defect=float(gaps.max(initial=0.0)),
+               restart_defect_at=float(t_mesh[k + 1]) if gaps.size else float(t_mesh[-1]))
+    return rep
+
+
+def trajectory_report(ocp: OCP, t, X, us, x0) -> dict:
+    """The stop, path and boundary checks and the objective of a re-simulated trajectory (states
+    ``X`` and controls ``us`` at times ``t``): the report :func:`dense_verify` describes."""
     stopped = False
     if ocp.stop is not None:
         D = ocp.stop(X)
         cross = np.flatnonzero((D[:-1] >= 0) & (D[1:] < 0))
         if cross.size:
             k = int(cross[0])
+            h = t[k + 1] - t[k]
             f0 = ocp.dynamics(X[k], us[k], t[k])
             f1 = ocp.dynamics(X[k + 1], us[k + 1], t[k + 1])
             tau = D[k] / (D[k] - D[k + 1])
@@ -78,7 +122,9 @@ def dense_verify(ocp: OCP, control, dt: float | None = None, *, x0=None, t_f: fl
     viol.update(_boundary_violations(ocp, x0, X[-1], float(t[-1])))
     return {"t": t, "X": X, "u": us, "t_s": float(t[-1]), "t_f": float(t[-1]), "x_f": X[-1],
             "objective": float(ocp.objective(X[-1], float(t[-1]))), "stopped": stopped,
-            "dt": h, "violations": viol}
+            "dt": float(np.max(np.diff(t), initial=0.0)), "violations": viol}
+
+
 
 
 def _path_excess(pc, X, u, t):

@@ -110,10 +110,12 @@ def _path(sc, p) -> list:
 
 #: the transcription settings of the range problem: RK4 steps of 0.1 s, path samples every
 #: step in the first 20 s (the short period of the release transient) and every second after,
-#: a dense check at 0.02 s, and a collocation mesh graded towards the release
+#: a dense check at 0.02 s, a collocation mesh graded towards the release, and a trust region
+#: on every column, R and aleph included (without them in it the SCP takes a longer path to the
+#: same optimum: docs/measurements.md)
 SUGV_SETTINGS = {"dt_max": 0.1, "sample_dt": 1.0, "dense_window": 20.0, "dense_dt": 0.02,
                  "n_intervals": 300, "n_graded": 60, "chi": 1000.0, "graded_until": 0.02, "degrees": 4,
-                 "max_refinements": 2}
+                 "max_refinements": 2, "scp_options": {"trust_quadrature": True}}
 
 
 def _symbolic(p, ground_arc: bool = False, altitude_row: bool = False) -> dict:
