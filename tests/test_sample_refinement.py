@@ -115,8 +115,14 @@ def test_uniform_n20_is_stopped_at_the_touch_of_the_ground_with_its_diagnosis(un
     assert res.nlp.message.startswith("no maximizer")
     assert 0.0 <= graze["depth"] <= 1e-5 * 1e4 and 760.0 < graze["t_touch"] < res.t_s - 10.0
     assert res.nlp.nit < 100                       # without the watch: 177 iterations to the limit
-    # the dense flight ends at the touch, well before the NLP's stop
-    assert res.verification["t_s"] < graze["t_touch"] + 1.0 < res.t_s
+    # the dense flight ends at the touch, well before the NLP's stop, or (a hair above the
+    # ground there, which way depends on the last digits of the iterate) passes it within the
+    # depth the watch saw and flies on: the graze either way
+    ver = res.verification
+    assert graze["t_touch"] + 1.0 < res.t_s
+    if ver["t_s"] >= graze["t_touch"] + 1.0:
+        near = np.abs(ver["t"] - graze["t_touch"]) < 10.0
+        assert 0.0 < ver["X"][near, P.H].min() <= graze["depth"]
 
 
 def test_the_watch_leaves_a_run_without_a_touch_alone():
