@@ -71,12 +71,14 @@ def test_goddard_rocket_reaches_the_published_altitude():
     assert col.nlp.success and col.kkt["stationarity"] < 1e-5
     assert _rel(-col.objective, goddard.H_F_PUBLISHED) < GALLERY["goddard"].accuracy
     assert col.verification["objective_gap"] < 1e-4
-    # CVP: 21 linear nodes, within 1e-4 of the published altitude; with the dense BFGS Hessian
-    # (the partitioned SR1 default crawls on the singular arc: 1201 iterations, docs/ocp.md)
-    cvp = solve_cvp(goddard.goddard_ocp(), 21, kind="linear", options={"hessian": "bfgs", "maxiter": 400},
-                    **goddard.GUESS)
+    # CVP: 21 linear nodes, default options, within 1e-4 of the published altitude.  The
+    # partitioned SR1 crawls on the singular arc through its re-seeds and gives way to a dense
+    # BFGS (without that switch: no certificate in 400 iterations, docs/ocp.md)
+    cvp = solve_cvp(goddard.goddard_ocp(), 21, kind="linear", **goddard.GUESS)
     assert cvp.nlp.certificate == "kkt" and cvp.verification["agrees"]
     assert _rel(-cvp.objective, goddard.H_F_PUBLISHED) < 1e-4
+    used = [r["hessian"] for r in cvp.nlp.history]
+    assert used[0] == "partitioned-sr1" and used[-1] == "bfgs"
 
 
 def test_cstr_collocation_and_cvp_agree_with_pontryagin():

@@ -280,3 +280,18 @@ def test_a_non_finite_update_or_seed_leaves_the_matrix_as_it_was():
     h.seed(els, [np.full((e.variables.size,) * 2, np.nan) if i == 0 else np.eye(e.variables.size) * 5
                  for i, e in enumerate(els)])
     assert np.all(np.isfinite(h.matrix())) and np.array_equal(h.H[0], np.eye(els[0].variables.size))
+
+
+def test_a_switch_to_dense_bfgs_needs_the_reseed_and_continues_as_one():
+    from sqpglide.sqp.hessian import DenseBFGS, continuation
+    from sqpglide.sqp.options import resolve
+    with pytest.raises(ValueError, match="hessian_switch needs hessian_reseed"):
+        resolve({"hessian_switch": 2})
+    with pytest.raises(ValueError, match="hessian_switch"):
+        resolve({"hessian": "partitioned-sr1", "hessian_seed": "fd", "hessian_reseed": 8,
+                 "hessian_switch": 0})
+    dense = DenseBFGS(3)
+    opts = continuation(dense)
+    assert opts["hessian_init"] is dense and opts["hessian"] == "bfgs"
+    assert opts["hessian_seed"] is None and opts["hessian_reseed"] is None and opts["hessian_switch"] is None
+    assert continuation(None) == {}

@@ -27,6 +27,7 @@ from scipy.optimize import OptimizeResult
 from ..errors import Status
 from ..ocp.interpolation import ROWS_PER_END
 from ..sqp import minimize
+from ..sqp.hessian import continuation
 from ..sqp.nonsmooth import NS_TOL, certify_off_pieces, lagrangian
 
 #: |a'z| below which a piece row counts as on the boundary (scaled variables, unit rows)
@@ -140,9 +141,9 @@ class PieceSearch:
         return res
 
     def continued(self, res) -> dict:
-        """The option that continues the next solve from ``res``'s approximation (none for an
-        approximation that learns nothing from steps)."""
-        return {"hessian_init": res.quasi_newton} if res.quasi_newton.learns else {}
+        """The options that continue the next solve from ``res``'s approximation
+        (:func:`sqpglide.sqp.hessian.continuation`)."""
+        return continuation(res.quasi_newton)
 
     def explore(self, z0, explore: int) -> bool:
         """The SQP on PCHIP itself, free to cross pieces, for at most ``explore`` iterations (none:

@@ -12,7 +12,7 @@ from scipy.optimize import minimize as scipy_minimize
 from ..ocp.lowering import Lowering, LoweredResult, autoscaled, guess_control, guess_trajectory, lower
 from ..ocp.problem import OCP, control_at_start
 from ..sqp import minimize
-from ..sqp.hessian import HESSIAN_NEEDS
+from ..sqp.hessian import HESSIAN_NEEDS, continuation
 from ..ocp.verify import DENSE_TOL, compare_with_nlp, dense_verify, violation_peaks
 from .graze import GrazeWatch
 from .pieces import EXPLORE, solve_on_pieces
@@ -30,6 +30,10 @@ DEFAULT_SEED = "fd"
 #: stationarity did not halve); on the chi = 400 run of ``sqpglide reproduce`` it halves the
 #: iterations (docs/measurements.md)
 DEFAULT_RESEED = 8
+#: and gives way to a dense BFGS at the third stall (``hessian_switch``): the SQP still crawls
+#: after two re-seeds, so the elements' curvature is wrong where only their sum sees it
+#: (docs/ocp.md); the chi = 400 run of ``sqpglide reproduce`` converges after its second
+DEFAULT_SWITCH = 3
 
 
 @dataclass
@@ -124,13 +128,15 @@ def solve_cvp(ocp: OCP, nodes, *, kind: str = "pchip", shooting="multiple", u_gu
     forward simulation.  ``nlp_solver``: ``"sqpglide"`` (our SQP with
     ``qp_solver``) or ``"slsqp"`` (scipy, same NLP).  Our SQP uses the partitioned SR1 Hessian
     over :meth:`CVPTranscription.elements`, seeded with finite-difference element Hessians
-    at the start and again where it crawls (``DEFAULT_HESSIAN``, ``DEFAULT_SEED``,
-    ``DEFAULT_RESEED``), unless ``options`` names another (block kinds get
+    at the start and again where it crawls, and replaced by a dense BFGS when it still crawls
+    after two re-seeds (``DEFAULT_HESSIAN``, ``DEFAULT_SEED``,
+    ``DEFAULT_RESEED``, ``DEFAULT_SWITCH``), unless ``options`` names another (block kinds get
     :meth:`CVPTranscription.blocks`); ``options={"sparse": True}`` passes the Jacobians as
     :meth:`CVPTranscription.sparse_jacobian`.  With PCHIP controls
     it solves piece by piece (:func:`sqpglide.cvp.pieces.solve_on_pieces`); its result carries
-    ``certificate`` ("kkt", "nonsmooth" or None; None for SLSQP) and ``hessian`` (partitioned
-    SR1 for multiple shooting, dense BFGS for single shooting unless ``options`` says otherwise).
+    ``certificate`` ("kkt", "nonsmooth" or None; None for SLSQP) and ``hessian`` (the one it
+    started with: partitioned SR1 for multiple shooting, dense BFGS for single shooting unless
+    ``options`` says otherwise; each iteration's record names the one it used).
 
     Sample refinement (an exchange method for the semi-infinite path constraints): when the
     converged optimum violates a path bound on the dense re-simulation by more than
@@ -253,8 +259,7 @@ def refine_samples(result: CVPResult, transcription, run, rounds: int, names, pr
 def warm_start(nlp) -> dict:
     """Our SQP's options that continue from an earlier result ``nlp``: its Hessian approximation
     (when it learns from steps), and no exploration before the pieces (empty for SLSQP)."""
-    qn = nlp.get("quasi_newton")
-    return {"hessian_init": qn} if qn is not None and qn.learns else {}
+    return continuation(nlp.get("quasi_newton"))
 
 
 def _round_row(k: int, result: CVPResult, added: int, iterations: int, names) -> dict:
@@ -315,6 +320,7 @@ def sqp_options(tr: CVPTranscription, opts: dict) -> dict:
         opts["hessian_seed"] = DEFAULT_SEED
     if opts.get("hessian_seed") == "fd" and "hessian_reseed" not in opts:
         opts["hessian_reseed"] = DEFAULT_RESEED
+        opts.setdefault("hessian_switch", DEFAULT_SWITCH)
     structure = {"blocks": tr.blocks, "elements": lambda: tr.elements}
     for need in HESSIAN_NEEDS.get(opts["hessian"], ()):
         if opts.get(need) is None:

@@ -527,6 +527,19 @@ def _partitioned(kind: str, n: int, damping: float, init, seeder, elements):
     return h
 
 
+def continuation(qn) -> dict:
+    """The options that continue another solve from the approximation ``qn`` (a result's
+    ``quasi_newton``): none for one that learns nothing from steps; ``hessian_init`` for the
+    others, and for one that uses no elements also its own kind without seeds (the dense BFGS
+    that a crawling partitioned approximation gave way to, ``hessian_switch``, goes on as one)."""
+    if qn is None or not qn.learns:
+        return {}
+    if qn.uses_elements:
+        return {"hessian_init": qn}
+    return {"hessian_init": qn, "hessian": qn.name, "hessian_seed": None, "hessian_reseed": None,
+            "hessian_switch": None}
+
+
 def make_hessian(kind: str, n: int, *, blocks=None, damping: float = 0.2, init=None,
                  elements: Callable | None = None, lb=None, ub=None, seed: str | None = None,
                  whole: Callable | None = None):

@@ -122,6 +122,10 @@ OPTIONS: dict[str, Option] = {
                            _choice("hessian_seed", HESSIAN_SEEDS, allow_none=True)),
     "hessian_reseed": Option(None, "with hessian_seed 'fd': a window W of accepted iterations; the seed is "
                              "taken again where the SQP crawls (StallMonitor)", _reseed),
+    "hessian_switch": Option(None, "with hessian_reseed: at the stall of this number (the ones before it "
+                             "re-seed), the approximation gives way to a dense BFGS started from its "
+                             "matrix, for the rest of the run",
+                             _count("hessian_switch", 1, allow_none=True)),
     "sparse": Option(False, "Jacobians and QP matrices as scipy.sparse CSC (dense-only QP backends get "
                      "them dense); on by itself when a jac is sparse"),
     "convexify": Option("eigen", "an indefinite (SR1, fd) Hessian in the QP: 'eigen' (its eigenvalues "
@@ -144,6 +148,8 @@ def resolve(options: dict | None) -> dict:
             check(value)
     if given.get("hessian_reseed") is not None and given.get("hessian_seed") != "fd":
         raise ValueError("options: hessian_reseed needs hessian_seed 'fd'")
+    if given.get("hessian_switch") is not None and given.get("hessian_reseed") is None:
+        raise ValueError("options: hessian_switch needs hessian_reseed")
     return {**DEFAULTS, **given}
 
 

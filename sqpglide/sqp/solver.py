@@ -178,6 +178,7 @@ class SQPRun:
         self.hess.begin(CurvaturePoint(self.it.x, self.it.elements, np.zeros(me), np.zeros(mi)))
         window = opts["hessian_reseed"]
         self.monitor = StallMonitor(int(window)) if window is not None else None
+        self.reseeds = 0
         g_max = float(np.max(np.abs(self.it.g), initial=0.0))
         self.rho_el = opts["elastic_penalty"] or 100.0 * max(1.0, g_max)
         self.mu = None
@@ -315,7 +316,7 @@ class SQPRun:
         feasible = a.kkt["feasibility"] <= RESEED_FEASIBLE * self.opts["feas_tol"]
         reseed = self.monitor is not None and self.monitor.stalled(a.kkt["stationarity"], feasible)
         if reseed:
-            self.hess.reseed()
+            self.restart_curvature()
         step = CurvatureStep(new.x - old.x, new.lagrangian_gradient(self.y, self.z)
                              - old.lagrangian_gradient(self.y, self.z),
                              CurvaturePoint(old.x, old.elements, self.y, self.z),
@@ -326,6 +327,24 @@ class SQPRun:
         self.record(a.rec)
         self.it = new
         self.d_prev = a.d
+
+    def restart_curvature(self) -> None:
+        """The SQP crawls (:class:`StallMonitor`): finite-difference element Hessians at the new
+        point replace the learned ones; at the ``hessian_switch``-th stall, a dense BFGS started
+        from the approximation's matrix replaces it for the rest of the run.
+        The elements' convexified curvature can be wrong along a direction that only their sum
+        sees: on Goddard's singular arc the SQP crept with full steps, its stationarity falling
+        by a few per cent per iteration through 22 re-seeds (docs/ocp.md); the dense BFGS learns
+        the curvature of the whole Lagrangian.  (From a scaled identity instead, it did not
+        converge in the 317 iterations left.)"""
+        self.reseeds += 1
+        switch = self.opts["hessian_switch"]
+        if switch is None or self.reseeds < switch:
+            self.hess.reseed()
+            return
+        self.hess = make_hessian("bfgs", self.nlp.n, damping=self.opts["damping"],
+                                 init=self.hess.matrix())
+        self.elements, self.monitor = None, None
 
     def after_step(self, rec: dict) -> bool:
         """The callback and the evaluation budget after an accepted step; True to stop."""
