@@ -77,8 +77,18 @@ def run(name: str, cvp_nodes: int) -> list:
     wall = time.perf_counter() - t0
     rows.append(_row(name, f"CVP (linear, N={cvp_nodes})", cvp.objective, optimum, acc, cvp.nlp.nit, wall,
                      cvp.nlp.certificate is not None and cvp.verification["agrees"],
-                     f"certificate {cvp.nlp.certificate}"))
+                     f"certificate {cvp.nlp.certificate}{hessian_switch_note(cvp.nlp.history)}"))
     return rows
+
+
+def hessian_switch_note(history) -> str:
+    """', hessian A -> B at iteration k' when the run's Hessian approximation changed
+    (``hessian_switch``), else ''."""
+    names = [r["hessian"] for r in history]
+    for k in range(1, len(names)):
+        if names[k] != names[k - 1]:
+            return f", hessian {names[k - 1]} -> {names[k]} at iteration {k}"
+    return ""
 
 
 def main():
