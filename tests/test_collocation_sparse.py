@@ -570,3 +570,18 @@ def test_a_model_more_curved_than_the_merit_gets_flatter():
     assert run.curvature == pytest.approx(CURVATURE_MIN)
     run.adapt_curvature(False, -1.0, 0.5, 1.0)
     assert run.curvature == 1.0
+
+
+def test_refine_reduces_degrees_where_the_error_has_room_to_spare():
+    """Mesh size reduction: an interval far below the tolerance loses degrees by the error model
+    of the increase (a factor N per degree) with a factor N of margin, never below p_min; one
+    within a factor N^2 of the tolerance keeps its degree; one over it is refined as before."""
+    from sqpglide.collocation.mesh import degree_reduction, refine
+    tol = 1e-6
+    assert degree_reduction(8, tol / 8 ** 2, tol) == 1 and degree_reduction(8, tol / 8, tol) == 0
+    assert degree_reduction(8, tol / 8 ** 5 / 2, tol) == 4
+    mesh, deg = refine([0.0, 0.5, 0.75, 1.0], [8, 8, 4], [tol / 8 ** 5 / 2, tol / 4, 1e-4], tol)
+    assert list(mesh) == [0.0, 0.5, 0.75, 1.0] and deg == [4, 8, 8]
+    mesh, deg = refine([0.0, 1.0], [4], [0.0], tol)
+    assert deg == [3]                                           # p_min
+    assert refine([0.0, 1.0], [8], [1e-12], tol, reduce=False)[1] == [8]

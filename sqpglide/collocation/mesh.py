@@ -11,7 +11,9 @@ which is zero at the LG points by construction and sees what the polynomials do 
 (the aliasing the thesis problem is prone to).  Refinement: an interval with e_k > tol gets
 degree N + ceil(log(e_k/tol)/log(N)) when that stays within ``p_max`` (p-refinement, for smooth
 solutions), otherwise it is split into max(2, ceil((N + increase)/p_min)) equal intervals of
-degree ``p_min`` (h-refinement, the subinterval count of Patterson & Rao), at most ``max_split``.
+degree ``p_min`` (h-refinement, the subinterval count of Patterson & Rao), at most ``max_split``;
+an interval more than N^2 below tol loses degrees by the same error model (the mesh size
+reduction of Liu, Hager & Rao, :func:`degree_reduction`).
 
 Switches (the nonsmoothness detection of Liu, Hager & Rao 2015, from the control): a control
 that changes by more than ``SWITCH_JUMP`` of its box between two consecutive LG points switches
@@ -59,15 +61,22 @@ def interval_errors(tr: LGTranscription, z, n_check: int = 25) -> np.ndarray:
     return np.array(errs)
 
 
-def refine(mesh, degrees, errors, tol: float, p_min: int = 3, p_max: int = 12, max_split: int = 8):
-    """New (mesh fractions, degrees) from the per-interval errors."""
+def refine(mesh, degrees, errors, tol: float, p_min: int = 3, p_max: int = 12, max_split: int = 8,
+           reduce: bool = True):
+    """New (mesh fractions, degrees) from the per-interval errors.
+
+    An interval over ``tol`` gets a higher degree or is split (module docstring).  With
+    ``reduce``, one whose error is below tol / N^2 loses degrees (Liu, Hager & Rao's mesh size
+    reduction, by the same model of the error as the increase: a factor N per degree):
+    floor(log(tol / e) / log(N)) - 1 of them, keeping a factor N of margin, down to ``p_min``."""
     mesh = np.asarray(mesh, dtype=float)
     new_mesh, new_deg = [mesh[0]], []
     for k, (N, e) in enumerate(zip(degrees, errors)):
         a, b = mesh[k], mesh[k + 1]
         if e <= tol:
             new_mesh.append(b)
-            new_deg.append(int(N))
+            cut = degree_reduction(N, e, tol) if reduce else 0
+            new_deg.append(int(max(p_min, N - cut)) if N > p_min else int(N))
             continue
         inc = max(1, math.ceil(math.log(e / tol) / math.log(max(N, 2))))
         if N + inc <= p_max:
@@ -79,6 +88,14 @@ def refine(mesh, degrees, errors, tol: float, p_min: int = 3, p_max: int = 12, m
                 new_mesh.append(a + (b - a) * j / split)
                 new_deg.append(int(p_min))
     return np.array(new_mesh), new_deg
+
+
+def degree_reduction(N: int, e: float, tol: float) -> int:
+    """Degrees an interval of degree N with error e <= tol can lose: the error model of the
+    increase (a factor N per degree) with a factor N of margin; 0 above tol / N^2."""
+    if e <= 0.0:
+        return N
+    return max(0, math.floor(math.log(tol / e) / math.log(max(N, 2))) - 1)
 
 
 #: a change of the control between two consecutive LG points, as a share of its box, that is
