@@ -585,3 +585,17 @@ def test_refine_reduces_degrees_where_the_error_has_room_to_spare():
     mesh, deg = refine([0.0, 1.0], [4], [0.0], tol)
     assert deg == [3]                                           # p_min
     assert refine([0.0, 1.0], [8], [1e-12], tol, reduce=False)[1] == [8]
+
+
+def test_refined_meshes_start_warm_unless_the_problem_says_otherwise():
+    """By default every solve after the first starts from the previous one's penalty and
+    multipliers: on the hyper-sensitive problem the refined meshes then take fewer SCP
+    iterations to the same optimum.  The SUGV range problem turns it off."""
+    from sqpglide.problems.hyper_sensitive import hyper_sensitive_ocp
+    warm = sg.solve_collocation(hyper_sensitive_ocp())
+    cold = sg.solve_collocation(hyper_sensitive_ocp(), warm_starts=False)
+    assert warm.converged and cold.converged
+    assert warm.objective == pytest.approx(cold.objective, rel=1e-8)
+    its = [sum(h["iterations"] for h in r.history[1:]) for r in (warm, cold)]
+    assert its[0] < its[1]
+    assert range_ocp().setting("warm_starts", True) is False

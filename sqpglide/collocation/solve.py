@@ -126,7 +126,7 @@ def solve_collocation(ocp: OCP, *, mesh=None, degrees=None, n_intervals: int | N
                       max_points: int = 4000, scp_options: dict | None = None, solve=None, progress=None,
                       callback=None,
                       dense_dt: float | None = None, feasibility_refinements: int = 4,
-                      feasibility_tol: float = 2.5e-4, warm_starts: bool = False,
+                      feasibility_tol: float = 2.5e-4, warm_starts: bool | None = None,
                       verify_tol: float = VERIFY_TOL) -> CollocationResult:
     """hp collocation of ``ocp`` (Appendix A.2) solved by :func:`.scp_sparse.scp_sparse`
     (or by ``solve(transcription, z0) -> OptimizeResult`` on every mesh, e.g. IPOPT).
@@ -151,7 +151,10 @@ def solve_collocation(ocp: OCP, *, mesh=None, degrees=None, n_intervals: int | N
     trust box; on the SUGV pipeline the four rounds took 40 SCP iterations from it, 16 with the
     Hessian (docs/measurements.md).  ``warm_starts``: every solve after the first also starts from the
     previous solve's penalty (:func:`.mesh.warm_start`), and the hp refinements from its
-    multipliers.  Off by default: on the SUGV pipeline it saved no time.
+    multipliers; None takes the problem's ``defaults["warm_starts"]``, else True.  On the
+    gallery it cut the SCP iterations of the refined meshes and let Goddard's refinement settle
+    (docs/ocp.md); the SUGV range problem turns it off (on its pipeline it saved no time and
+    ended one round short of dense feasibility, docs/measurements.md).
 
     Mesh settings left as None come from the problem (``OCP.defaults``), else
     ``MESH_DEFAULTS``; SCP settings from ``scp_options``, else the problem's
@@ -162,6 +165,7 @@ def solve_collocation(ocp: OCP, *, mesh=None, degrees=None, n_intervals: int | N
     along the initial guess (:func:`sqpglide.ocp.lowering.autoscaled`).
     """
     ocp.check_functions(control_at_start(ocp, u_guess))
+    warm_starts = bool(ocp.setting("warm_starts", True)) if warm_starts is None else bool(warm_starts)
     low = lower(ocp, normalize_time=False)
     given = {"n_intervals": n_intervals, "n_graded": n_graded, "chi": chi, "graded_until": graded_until,
              "degrees": degrees, "max_refinements": max_refinements}
