@@ -64,8 +64,8 @@ def test_goddard_rocket_reaches_the_published_altitude():
     """Bang-singular-bang thrust: the final mesh's NLP carries a KKT certificate, and the optimum
     and its dense re-simulation agree with the published 1.01283 to its 5 digits.  Whether the hp
     refinement settles within the default refinements is not asserted: the collocated thrust
-    rings on the singular arc and the error estimate ends near its tolerance, on one side or the
-    other (docs/ocp.md, "What is still slow")."""
+    rings on the singular arc, the error estimate moves from one refinement to the next, and
+    the SCP's path depends on rounding (docs/ocp.md, the paragraph after the gallery table)."""
     col = solve_collocation(goddard.goddard_ocp(), **goddard.GUESS)
     assert col.hp_reason in ("tolerance", "refinements", "points")
     assert col.nlp.success and col.kkt["stationarity"] < 1e-5
