@@ -76,7 +76,7 @@ def refine(mesh, degrees, errors, tol: float, p_min: int = 3, p_max: int = 12, m
         if e <= tol:
             new_mesh.append(b)
             cut = degree_reduction(N, e, tol) if reduce else 0
-            new_deg.append(int(max(p_min, N - cut)) if N > p_min else int(N))
+            new_deg.append(int(max(min(N, p_min), N - cut)))
             continue
         inc = max(1, math.ceil(math.log(e / tol) / math.log(max(N, 2))))
         if N + inc <= p_max:

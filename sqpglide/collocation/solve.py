@@ -271,10 +271,21 @@ def _verified(tr, res, dense_dt, verify_tol) -> dict:
     """The dense re-simulation of the collocated control and its comparison with the NLP's
     final time and objective (:func:`~sqpglide.ocp.verify.compare_with_nlp`), one dict."""
     ocp = tr.ocp
-    ver = dense_verify(ocp, lambda t: evaluate_polynomials(tr, res.x, t)[1], dense_dt,
+    ver = dense_verify(ocp, _control(tr, res.x), dense_dt,
                        x0=tr.initial_state(res.x), t_f=tr.t_f(res.x) if ocp.free_final_time else None)
-    ver.update(compare_with_nlp(ocp, ver, nlp_objective(tr, res.x), tr.t_f(res.x), verify_tol))
-    return ver
+    return _against_nlp(tr, res.x, ver, verify_tol)
+
+
+def _control(tr, z):
+    """The collocated control of z as a function of time (the re-simulations' input)."""
+    return lambda t: evaluate_polynomials(tr, z, t)[1]
+
+
+def _against_nlp(tr, z, report: dict, verify_tol) -> dict:
+    """A re-simulation ``report`` with its comparison with the NLP's final time and objective
+    (:func:`~sqpglide.ocp.verify.compare_with_nlp`) added."""
+    report.update(compare_with_nlp(tr.ocp, report, nlp_objective(tr, z), tr.t_f(z), verify_tol))
+    return report
 
 
 def _settled(tr, res, ver, dense_dt, verify_tol) -> dict:
@@ -286,11 +297,10 @@ def _settled(tr, res, ver, dense_dt, verify_tol) -> dict:
     its summary is kept under ``piecewise`` whichever way it ends."""
     if ver["agrees"] and worst_violation(ver) <= verify_tol:
         return {"verified": True, "resimulation": "open_loop"}
-    ocp = tr.ocp
     t_mesh = np.asarray(tr.s, dtype=float) * tr.t_f(res.x)
     starts = evaluate_polynomials(tr, res.x, t_mesh)[0]
-    pw = piecewise_verify(ocp, lambda t: evaluate_polynomials(tr, res.x, t)[1], t_mesh, starts, dense_dt)
-    pw.update(compare_with_nlp(ocp, pw, nlp_objective(tr, res.x), tr.t_f(res.x), verify_tol))
+    pw = _against_nlp(tr, res.x, piecewise_verify(tr.ocp, _control(tr, res.x), t_mesh, starts, dense_dt),
+                      verify_tol)
     ok = bool(pw["agrees"] and worst_violation(pw) <= verify_tol and pw["restart_defect"] <= verify_tol)
     keys = ("objective_gap", "t_f_gap", "agrees", "restart_defect", "restart_defect_at")
     summary = {k: pw[k] for k in keys}

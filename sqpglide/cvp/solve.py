@@ -32,7 +32,7 @@ DEFAULT_SEED = "fd"
 DEFAULT_RESEED = 8
 #: and gives way to a dense BFGS at the third stall (``hessian_switch``): the SQP still crawls
 #: after two re-seeds, so the elements' curvature is wrong where only their sum sees it
-#: (docs/ocp.md); the chi = 400 run of ``sqpglide reproduce`` converges after its second
+#: (docs/ocp.md); the chi = 400 run of ``sqpglide reproduce`` converges after its second stall
 DEFAULT_SWITCH = 3
 
 
@@ -195,8 +195,9 @@ def solve_cvp(ocp: OCP, nodes, *, kind: str = "pchip", shooting="multiple", u_gu
     rounds = (SAMPLE_ROUNDS if samples == "dense" else 0) if sample_rounds is None else int(sample_rounds)
     if rounds < 0:
         raise ValueError(f"sample_rounds: must be at least 0, got {sample_rounds!r}")
-    names = [pc.name for pc in low.ocp.path] if refine is None else list(refine)
-    unknown = [n for n in names if n not in [pc.name for pc in low.ocp.path]]
+    known = [pc.name for pc in low.ocp.path]
+    names = known if refine is None else list(refine)
+    unknown = [n for n in names if n not in known]
     if unknown:
         raise ValueError(f"refine: no path constraint named {', '.join(map(repr, unknown))}")
     return refine_samples(run(tr, z0), transcription, run, rounds, names, progress)

@@ -125,8 +125,6 @@ def trajectory_report(ocp: OCP, t, X, us, x0) -> dict:
             "dt": float(np.max(np.diff(t), initial=0.0)), "violations": viol}
 
 
-
-
 def _path_excess(pc, X, u, t):
     """One path constraint along a trajectory: its values in reporting units, by how much they
     exceed a bound (negative inside), the bounds in reporting units, and the size violations
