@@ -9,7 +9,9 @@ relative gap to the known optimum (and whether it is within the reference's stat
 iterations, wall time and whether the result is converged (collocation: NLP, hp tolerance with
 every switch on a mesh point, and dense verification; CVP: a certificate and an agreeing
 re-simulation).  The collocation row also has ``ipopt_wall_s`` and ``ratio`` = ``wall_s /
-ipopt_wall_s`` and why the hp refinement stopped (``hp_reason``).  IPOPT (CasADi, exact
+ipopt_wall_s``, ``at_pace`` (at most PACE_ITERATIONS SCP iterations and a wall time within
+max(PACE_RATIO x IPOPT, PACE_FLOOR_S); the last line counts them) and why the hp refinement
+stopped (``hp_reason``).  IPOPT (CasADi, exact
 Hessian; skipped without casadi) solves the final collocation mesh's NLP from the same initial
 guess the hp pipeline started from, so its objective is the collocation NLP's own optimum and
 the SCP's gap to it is the SCP's.  CVP runs with linear interpolation on ``--cvp-nodes``
@@ -25,6 +27,9 @@ from sqpglide.collocation.solve import nlp_objective
 from sqpglide.problems import GALLERY, known_optimum
 
 
+#: the pace a collocation row is held to: at most PACE_ITERATIONS SCP iterations over all its
+#: meshes and a wall time within PACE_RATIO times IPOPT's on the final mesh, or PACE_FLOOR_S
+PACE_ITERATIONS, PACE_RATIO, PACE_FLOOR_S = 150, 5.0, 2.0
 #: the collocation's default hp tolerance: a gap below it (or below the reference's own accuracy,
 #: whichever is larger) is within what the reference and the method can tell apart
 HP_TOL = 1e-6
@@ -63,7 +68,8 @@ def run(name: str, cvp_nodes: int) -> list:
     wall = time.perf_counter() - t0
     nit = sum(h["iterations"] for h in col.history)
     ip = ipopt_on_final_mesh(col, guess)
-    timing = {} if ip is None else {"ipopt_wall_s": ip["wall_s"], "ratio": wall / ip["wall_s"]}
+    timing = {} if ip is None else {"ipopt_wall_s": ip["wall_s"], "ratio": wall / ip["wall_s"],
+                                    "at_pace": at_pace(nit, wall, ip["wall_s"])}
     rows = [_row(name, "collocation (SCP, hp)", col.objective, optimum, acc, nit, wall, col.converged,
                  f"{col.n_points} LG points, {len(col.history)} meshes, hp: {col.hp_reason}",
                  hp_reason=col.hp_reason, verified=col.verified, **timing)]
@@ -79,6 +85,21 @@ def run(name: str, cvp_nodes: int) -> list:
                      cvp.nlp.certificate is not None and cvp.verification["agrees"],
                      f"certificate {cvp.nlp.certificate}{hessian_switch_note(cvp.nlp.history)}"))
     return rows
+
+
+def at_pace(iterations: int, wall: float, ipopt_wall: float) -> bool:
+    """Whether a collocation row keeps the pace (PACE_ITERATIONS, PACE_RATIO, PACE_FLOOR_S)."""
+    return bool(iterations <= PACE_ITERATIONS and wall <= max(PACE_RATIO * ipopt_wall, PACE_FLOOR_S))
+
+
+def pace_summary(rows) -> str:
+    """One line: how many collocation rows keep the pace, and the ones that do not."""
+    col = [r for r in rows if "at_pace" in r]
+    slow = [f"{r['problem']} ({r['iterations']} iterations, {r['wall_s']:.1f} s)"
+            for r in col if not r["at_pace"]]
+    head = (f"pace (at most {PACE_ITERATIONS} SCP iterations, wall at most max({PACE_RATIO:g} x IPOPT, "
+            f"{PACE_FLOOR_S:g} s)): {len(col) - len(slow)} of {len(col)}")
+    return head + (f"; not: {', '.join(slow)}" if slow else "")
 
 
 def hessian_switch_note(history) -> str:
@@ -115,6 +136,7 @@ def main():
             ratio = f"{r['ratio']:6.1f}" if "ratio" in r else f"{'':6}"
             print(f"{head} {r['objective']:>14.8f} {r['gap']:>9.1e} {r['iterations']:>5d} "
                   f"{r['wall_s']:>7.2f} {ratio} {conv:<5} {r['note']}", flush=True)
+    print(pace_summary(rows))
     if args.json:
         with open(args.json, "w") as fh:
             json.dump(rows, fh, indent=1)

@@ -113,15 +113,17 @@ def test_transferred_multipliers_are_close_to_the_new_meshes_own(make):
 
 
 def test_a_warm_started_check_round_takes_a_newton_step_at_once():
-    """From the previous optimum, the cold SCP's first step has only the proximal term and
+    """From the previous optimum, the cold merit SCP's first step has only the proximal term and
     moves far (to 0.15 on this problem) before coming back; the warm one's is the small Newton
-    correction, and it ends at a more accurate KKT point in no more subproblems."""
+    correction, and it ends at a more accurate KKT point in no more subproblems.  (The merit
+    rule is the SUGV's, whose check rounds start this way; under the filter the cold first step
+    is already short on this problem.)"""
     ocp = _lq_riding_a_bound()
     plain = LGTranscription(ocp, np.linspace(0, 1, 6), 4)
-    r0 = scp_sparse(plain, plain.initial_guess(u_const=[0.0]))
+    r0 = scp_sparse(plain, plain.initial_guess(u_const=[0.0]), acceptance="merit")
     checked = LGTranscription(ocp, np.linspace(0, 1, 6), 4, path_checks=True)
-    cold = scp_sparse(checked, r0.x)
-    warm = scp_sparse(checked, r0.x, warm=warm_start(plain, r0, checked, r0.x))
+    cold = scp_sparse(checked, r0.x, acceptance="merit")
+    warm = scp_sparse(checked, r0.x, warm=warm_start(plain, r0, checked, r0.x), acceptance="merit")
     assert cold.success and warm.success
     assert warm.fun == pytest.approx(cold.fun, rel=1e-8)
     assert warm.history[0]["step"] < 0.1 * cold.history[0]["step"]
@@ -133,15 +135,15 @@ def test_a_check_round_started_from_the_hessian_alone_keeps_the_penalty_and_the_
     """The start the feasibility rounds use (:func:`hessian_start`): the previous multipliers
     for the first Hessian only.  The penalty and trust radius start afresh (the defaults), the
     first step is the small Newton correction rather than the proximal term's long one, and
-    the optimum is the cold start's."""
+    the optimum is the cold start's (under the merit rule, the SUGV's, as above)."""
     ocp = _lq_riding_a_bound()
     plain = LGTranscription(ocp, np.linspace(0, 1, 6), 4)
-    r0 = scp_sparse(plain, plain.initial_guess(u_const=[0.0]))
+    r0 = scp_sparse(plain, plain.initial_guess(u_const=[0.0]), acceptance="merit")
     checked = LGTranscription(ocp, np.linspace(0, 1, 6), 4, path_checks=True)
     start = hessian_start(plain, r0, checked, r0.x)
     assert set(start) == {"multipliers"}
-    cold = scp_sparse(checked, r0.x)
-    hs = scp_sparse(checked, r0.x, warm=start)
+    cold = scp_sparse(checked, r0.x, acceptance="merit")
+    hs = scp_sparse(checked, r0.x, warm=start, acceptance="merit")
     assert cold.success and hs.success
     assert hs.fun == pytest.approx(cold.fun, rel=1e-8)
     assert hs.history[0]["step"] < 0.1 * cold.history[0]["step"]

@@ -5,7 +5,8 @@ import pytest
 import sqpglide as sg
 from sqpglide.collocation import LGTranscription
 from sqpglide.collocation.derivatives import hessian_blocks, point_layout, point_weights, sparse_jacobian
-from sqpglide.collocation.scp_sparse import STOP_TESTS, block_matrix, convexified, scp_sparse, stop_reason
+from sqpglide.collocation.scp_sparse import (STOP_TESTS, SCPOptions, block_matrix, convexified, scp_sparse,
+                                             stop_reason)
 from sqpglide.problems import cstr_ocp
 from sqpglide.sugv.range_problem import range_ocp
 
@@ -283,7 +284,8 @@ def test_initial_guess_from_a_control_history():
 
 
 def test_every_qp_of_the_sparse_scp_gets_the_callers_settings(monkeypatch):
-    """The second-order-correction QP too (the LQ problem takes that correction)."""
+    """The second-order-correction QP too (under the merit rule the LQ problem takes that
+    correction)."""
     from sqpglide.collocation import scp_sparse as mod
     seen = []
     real = mod.solve_qp
@@ -295,8 +297,8 @@ def test_every_qp_of_the_sparse_scp_gets_the_callers_settings(monkeypatch):
     monkeypatch.setattr(mod, "solve_qp", spy)
     tr = LGTranscription(lq_ocp(), np.linspace(0, 1, 3), 4)
     settings = {"max_iter": 150}
-    r = scp_sparse(tr, tr.initial_guess(u_const=[0.0]), qp_settings=settings)
-    assert r.success and any(h["soc"] for h in r.history)
+    r = scp_sparse(tr, tr.initial_guess(u_const=[0.0]), qp_settings=settings, acceptance="merit")
+    assert r.success and any(h.get("soc") for h in r.history)
     assert seen and all(s == settings for s in seen)
 
 
@@ -599,3 +601,53 @@ def test_refined_meshes_start_warm_unless_the_problem_says_otherwise():
     its = [sum(h["iterations"] for h in r.history[1:]) for r in (warm, cold)]
     assert its[0] < its[1]
     assert range_ocp().setting("warm_starts", True) is False
+
+
+def test_the_filter_takes_a_point_that_improves_on_every_entry_in_one_measure():
+    """A point dominated by an entry (or by the current point) is refused, one better in either
+    violation or objective than each is taken, and a new entry removes those it dominates."""
+    from sqpglide.collocation.scp_core import Filter
+    f = Filter(theta0=1.0)
+    f.add(1.0, 5.0)
+    f.add(0.5, 6.0)
+    current = (0.2, 7.0)
+    assert not f.acceptable(0.6, 6.5, current)           # worse than (0.5, 6.0) in both
+    assert not f.acceptable(0.3, 7.5, current)           # worse than the current point in both
+    assert f.acceptable(0.1, 8.0, current)               # less violation than every entry
+    assert f.acceptable(2.0, 4.0, current)               # a lower objective than every entry
+    assert not f.acceptable(1e5, -1e9, current)          # above theta_max
+    f.add(0.4, 4.0)                                      # dominates both entries
+    assert f.entries == [(0.4, 4.0)]
+
+
+def test_an_f_type_step_needs_an_objective_decrease_a_theta_type_one_only_the_filter():
+    from sqpglide.collocation.scp_core import Filter, filter_verdict
+    f = Filter(theta0=1e-3)
+    current = (1e-6, 1.0)
+    # the model promises an objective decrease that dominates the violation: f-type
+    v = filter_verdict(f, current, (1e-6 * (1 - 1e-3), 1.0 + 1e-9), dq=1e-2, dtheta=0.0)
+    assert v.f_type and not v.accepted                   # filter-acceptable, but f went up
+    v = filter_verdict(f, current, (2e-6, 1.0 - 5e-3), dq=1e-2, dtheta=0.0)
+    assert v.f_type and v.accepted and v.ratio == pytest.approx(0.5) and not v.augment
+    # a large violation: theta-type; accepted on the filter alone, and it augments the filter
+    current = (1.0, 1.0)
+    v = filter_verdict(f, current, (0.5, 1.2), dq=1e-3, dtheta=0.8)
+    assert not v.f_type and v.accepted and v.augment and v.ratio == pytest.approx(0.625)
+
+
+def test_the_filter_and_the_merit_reach_the_same_cstr_optimum_the_filter_in_fewer_steps():
+    """The CSTR's first mesh from the mid-box guess: both acceptance rules end at the same KKT
+    point; the merit refuses the long steps that raise the violation (IPOPT's first one raises it
+    from 0.1 to 7), so it needs several times the filter's subproblems."""
+    tr = LGTranscription(cstr_ocp(), np.linspace(0, 1, 11), 4)
+    z0 = tr.initial_guess(u_const=[0.6])
+    by = {rule: scp_sparse(tr, z0, acceptance=rule, maxiter=300) for rule in ("filter", "merit")}
+    assert all(r.success and r.kkt["stationarity"] < 1e-6 for r in by.values())
+    assert by["filter"].fun == pytest.approx(by["merit"].fun, rel=1e-7)
+    assert np.max(np.abs(by["filter"].x - by["merit"].x)) < 1e-3
+    assert 2 * len(by["filter"].history) < len(by["merit"].history)
+
+
+def test_an_unknown_acceptance_rule_is_refused_by_name():
+    with pytest.raises(ValueError, match="acceptance"):
+        SCPOptions(acceptance="armijo")

@@ -118,3 +118,79 @@ class TrustRegion:
         """:meth:`update`, then whether the radius collapsed (the SCP ends with Status.NO_STEP)."""
         self.update(accepted, ratio, step)
         return self.collapsed
+
+
+#: the filter's envelope: a trial point is acceptable to an entry (theta_j, f_j) when its
+#: violation is below (1 - FILTER_GAMMA_THETA) theta_j or its objective below
+#: f_j - FILTER_GAMMA_F theta_j (the constants of Waechter & Biegler 2006, Sec. 2.3)
+FILTER_GAMMA_THETA, FILTER_GAMMA_F = 1e-5, 1e-8
+#: no trial point is acceptable above THETA_MAX_FACTOR max(1, theta_0)
+THETA_MAX_FACTOR = 1e4
+#: the switching condition: a step is of f-type when its predicted objective decrease dq
+#: satisfies dq^SWITCH_F > theta^SWITCH_THETA (Waechter & Biegler's s_phi, s_theta with delta = 1)
+SWITCH_F, SWITCH_THETA = 2.3, 1.1
+#: an f-type step is accepted when the objective decreases by this share of dq (Armijo)
+F_ARMIJO = 1e-4
+
+
+def l1_violation(e: dict) -> float:
+    """theta = |c_eq|_1 + |min(0, c_ineq)|_1 of an evaluation (the filter's violation)."""
+    return float(np.sum(np.abs(e["ceq"])) + np.sum(np.maximum(-e["cin"], 0.0)))
+
+
+class Filter:
+    """The filter of a filter SQP (Fletcher & Leyffer 2002): a list of (theta, f) pairs, none
+    dominating another; a trial point must improve on every one of them, and on the current
+    point, in violation or in objective (by the envelope above), and stay below theta_max."""
+
+    def __init__(self, theta0: float):
+        self.entries: list[tuple[float, float]] = []
+        self.theta_max = THETA_MAX_FACTOR * max(1.0, float(theta0))
+
+    def acceptable(self, theta: float, f: float, current: tuple[float, float]) -> bool:
+        if not theta <= self.theta_max:
+            return False
+        return all(theta <= (1.0 - FILTER_GAMMA_THETA) * tj or f <= fj - FILTER_GAMMA_F * tj
+                   for tj, fj in (*self.entries, current))
+
+    def add(self, theta: float, f: float) -> None:
+        """Add (theta, f), removing the entries it dominates."""
+        self.entries = [(t, g) for t, g in self.entries if t < theta or g < f] + [(theta, f)]
+
+
+@dataclass(frozen=True)
+class FilterVerdict:
+    """A trial point judged by the filter: ``accepted``, the model ratio (objective decrease over
+    its prediction for an f-type step, violation decrease over its prediction for a theta-type
+    one), ``f_type`` (the switching condition held) and ``augment`` (an accepted theta-type step
+    adds the current point to the filter)."""
+    accepted: bool
+    ratio: float
+    f_type: bool
+
+    @property
+    def augment(self) -> bool:
+        return self.accepted and not self.f_type
+
+
+def filter_verdict(filt: Filter, current: tuple[float, float], trial: tuple[float, float], dq: float,
+                   dtheta: float) -> FilterVerdict:
+    """The filter's verdict on a trial point ``(theta, f)`` from ``current`` = (theta_k, f_k),
+    with the model's predicted objective decrease ``dq`` = -(g'd + d'Hd/2) and violation
+    decrease ``dtheta`` (theta_k - theta of the linearization at d).  An f-type step (the
+    switching condition: the model promises an objective decrease that dominates the
+    violation, ``dq^SWITCH_F > theta_k^SWITCH_THETA``) must also decrease f by F_ARMIJO of dq;
+    a theta-type step needs only the filter (Waechter & Biegler 2006, with a trust region for the
+    line search as in Fletcher, Leyffer & Toint 2002)."""
+    theta0, f0 = current
+    theta, f = trial
+    ok = filt.acceptable(theta, f, current)
+    f_type = dq > 0.0 and dq ** SWITCH_F > theta0 ** SWITCH_THETA
+    if f_type:
+        ratio = (f0 - f) / dq
+        return FilterVerdict(bool(ok and ratio >= F_ARMIJO), float(ratio), True)
+    if dtheta > 0.0:
+        ratio = (theta0 - theta) / dtheta
+    else:
+        ratio = 1.0 if ok else -np.inf
+    return FilterVerdict(bool(ok), float(ratio), False)

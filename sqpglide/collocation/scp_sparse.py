@@ -1,7 +1,7 @@
 """Sequential convex programming for large collocation NLPs: sparse subproblems, block Hessian.
 
 The same convex subproblem as :func:`sqpglide.collocation.scp.scp` (linearized constraints with
-"virtual control" slacks, L1 penalty rho, box trust region, merit-ratio acceptance), but
+"virtual control" slacks, L1 penalty rho, box trust region), but
 
 * the Jacobians are the sparse structured ones of :mod:`.derivatives` (n_x + n_u vectorized
   dynamics evaluations for the whole mesh), and
@@ -26,6 +26,12 @@ slacks (a third of the size on collocation meshes); the elastic one is the fallb
 The trust box bounds every column but the quadrature states' (:func:`trusted_columns`), and
 the Hessian blocks are scaled down after steps whose ratio says the model is more curved than
 the merit (:meth:`SparseSCP.adapt_curvature`).
+
+A trial point is judged by a filter (``acceptance="filter"``, the default: it must improve on
+the filter's (violation, objective) pairs in one or the other, an f-type step also decrease the
+objective; :func:`.scp_core.filter_verdict`) or by the L1 merit (``"merit"``: a decrease of at
+least ACCEPT_RATIO of the predicted one).  Under the filter the penalty weights only the
+elastic slacks and is steered up when they keep the violation (:meth:`SparseSCP.steer_penalty`).
 
 A rejected step cuts the trust radius to where the model's ratio, extrapolated linearly in the
 radius, would be 0.75 (:func:`rejected_radius`, 1 %-25 % of the step), not by a fixed quarter.
@@ -53,8 +59,9 @@ from ..errors import SCP_MESSAGES, Status
 from ..qp import QPProblem, rows_redundant_in_box, solve_qp
 from ..qp.backends import spec
 from .derivatives import check_hessian_blocks, check_weights, hessian_blocks, point_weights, sparse_jacobian
-from .scp_core import (ACCEPT_RATIO, PENALTY_RAISE, PENALTY_REACHED, TrustRegion, at_radius, bound_arrays,
-                       documented, internal, iteration_row, merit, violation)
+from .scp_core import (ACCEPT_RATIO, PENALTY_RAISE, PENALTY_REACHED, Filter, TrustRegion, at_radius,
+                       bound_arrays, documented, filter_verdict, internal, iteration_row, l1_violation, merit,
+                       violation)
 
 
 def convexify_blocks(H: np.ndarray, floor: float) -> np.ndarray:
@@ -227,6 +234,11 @@ SLACK_INACTIVE = 1e-8
 #: by CURVATURE_CUT, to CURVATURE_MIN of themselves at most; a rejected step or one below
 #: SHRINK_RATIO restores them (:meth:`SparseSCP.adapt_curvature`)
 FLAT_RATIO, CURVATURE_CUT, CURVATURE_MIN = 1.5, 10.0, 1e-6
+#: under the filter, an elastic step inside the radius that removes less than this share of the
+#: violation (its slacks active) raises the penalty by PENALTY_RAISE (:meth:`SparseSCP.steer_penalty`)
+PENALTY_STEER = 0.1
+#: the acceptance rules of :class:`SCPOptions` (``acceptance``)
+ACCEPTANCE = ("filter", "merit")
 
 
 @dataclass(frozen=True)
@@ -241,7 +253,10 @@ class SCPOptions:
     the QP backend and its extra settings; elastic_below: the violation under which the plain
     subproblem is tried first; soc_share: the trial violation, as a share of the current one,
     above which a poor step gets a second-order correction; trust_quadrature: whether the trust
-    region also bounds the quadrature states' columns (:func:`trusted_columns`)."""
+    region also bounds the quadrature states' columns (:func:`trusted_columns`); acceptance: how
+    a trial point is judged, ``"filter"`` (a trial point must improve on the filter's entries in
+    violation or objective, an f-type step also decrease the objective, :func:`.scp_core.filter_verdict`)
+    or ``"merit"`` (the L1 merit decreases by ACCEPT_RATIO of its predicted decrease)."""
     rho: float = 10.0
     rho_max: float = 1e6
     trust: float = 1.0
@@ -258,8 +273,11 @@ class SCPOptions:
     elastic_below: float = 1e-2
     soc_share: float = 0.5
     trust_quadrature: bool = False
+    acceptance: str = "filter"
 
     def __post_init__(self):
+        if self.acceptance not in ACCEPTANCE:
+            raise ValueError(f"acceptance: one of {', '.join(ACCEPTANCE)}, got {self.acceptance!r}")
         if not (np.isfinite(self.soc_share) and self.soc_share > 0):
             raise ValueError(f"soc_share: a positive number, got {self.soc_share!r}")
 
@@ -313,6 +331,7 @@ class SparseSCP:
         self.rho, self.curvature = opts.rho, 1.0
         self.region = TrustRegion(float(opts.trust), opts.trust_max, GROW_RATIO, SHRINK_RATIO)
         self.trust0 = self.region.radius        # the first radius: restored after a penalty raise
+        self.filter = Filter(l1_violation(self.e))
         if warm is not None:
             self.warm(warm)
         self.history, self.status, self.nit, self.reason, self.kkt = [], Status.MAXITER, 0, None, None
@@ -368,8 +387,9 @@ class SparseSCP:
             self.rho = min(PENALTY_RAISE * self.rho, o.rho_max)
             self.region.radius = max(self.region.radius, self.trust0)
             return False
-        zt, et, ratio, soc = self.trial(solve, d, phi0, pred, cv)
-        accepted = ratio > ACCEPT_RATIO
+        if o.acceptance == "filter" and self.steer_penalty(sol, lin, step, delta, cv):
+            return False
+        zt, et, ratio, soc, accepted = self.trial(solve, d, H, phi0, pred, cv)
         self.history.append(iteration_row(it, self.e["f"], cv, pred, ratio, accepted, delta, step, sol.time,
                                           sol.status, qp_ok=bool(sol.ok), soc=soc,
                                           step_at=int(np.argmax(np.abs(d))) if d.size else -1, **self.kkt))
@@ -395,30 +415,69 @@ class SparseSCP:
             return True
         return False
 
-    def trial(self, solve, d, phi0, pred, cv):
-        """The trial point z + d, its model ratio, and a second-order correction (against the
-        Maratos effect of the L1 merit: the same subproblem with the constraint values of the
-        trial point, c(z + d) - J d) when the ratio is below SOC_RATIO and the trial's violation
-        above ``soc_share`` times the current one (a Newton-type restoration would at least halve
-        it; on the SUGV's second mesh, steps along a nearly flat direction cut it by a fifth each
-        for 18 iterations without the correction).  Always the elastic form: the plain one, which
-        must meet the corrected linearization exactly, took 274 subproblems instead of 41 on the
-        first SUGV mesh.  Returns (z, evaluation, ratio, corrected)."""
+    def steer_penalty(self, sol, lin, step, delta, cv) -> bool:
+        """Under the filter the penalty only weights the elastic slacks; when they are active,
+        the step is inside the radius and it removes less than PENALTY_STEER of the violation,
+        the subproblem prefers objective to feasibility: the penalty is below a multiplier.
+        Raises it by PENALTY_RAISE and says True (one Bryson-Denham mesh otherwise ended at an
+        infeasible stationary point of the penalty function)."""
+        o = self.o
+        slack = float(np.max(sol.x[self.n:], initial=0.0))
+        if cv <= o.feas_tol or slack <= SLACK_INACTIVE or at_radius(step, delta) or self.rho >= o.rho_max:
+            return False
+        theta = l1_violation(self.e)
+        if theta - l1_violation(lin) >= PENALTY_STEER * theta:
+            return False
+        self.rho = min(PENALTY_RAISE * self.rho, o.rho_max)
+        return True
+
+    def judge(self, d, H, et, phi0, pred):
+        """(ratio, accepted, augment) of the trial evaluation ``et`` of the step d: by the merit
+        (ratio of actual to predicted merit decrease) or by the filter
+        (:func:`.scp_core.filter_verdict`)."""
+        if self.o.acceptance == "merit":
+            actual = phi0 - merit(et, self.rho)
+            ratio = actual / pred if pred > 0 else (1.0 if actual >= 0 and abs(actual) < 1e-14 else -np.inf)
+            return ratio, ratio > ACCEPT_RATIO, False
+        theta0 = l1_violation(self.e)
+        lin = {"ceq": self.e["ceq"] + self.Je @ d, "cin": self.e["cin"] + self.Ji @ d}
+        dq = -(float(self.g @ d) + 0.5 * float(d @ (H @ d)))
+        v = filter_verdict(self.filter, (theta0, self.e["f"]), (l1_violation(et), et["f"]), dq,
+                           theta0 - l1_violation(lin))
+        return v.ratio, v.accepted, v.augment
+
+    def trial(self, solve, d, H, phi0, pred, cv):
+        """The trial point z + d, its model ratio and verdict (:meth:`judge`), and a second-order
+        correction (against the Maratos effect: the same subproblem with the constraint values of
+        the trial point, c(z + d) - J d) when the step is rejected (by the merit: its ratio is
+        below SOC_RATIO) and the trial's violation is above ``soc_share`` times the current one
+        (a Newton-type restoration would at least halve it; on the SUGV's second mesh, steps
+        along a nearly flat direction cut it by a fifth each for 18 iterations without the
+        correction).  The correction is judged against the prediction of d.  Always the
+        elastic form: the plain one, which must meet the corrected linearization exactly, took
+        274 subproblems instead of 41 on the first SUGV mesh.  An accepted step that the filter
+        takes as theta-type adds the current point to the filter.  Returns (z, evaluation,
+        ratio, corrected, accepted)."""
         zt = np.clip(self.z + d, self.lb, self.ub)
         et = self.tr.evaluate(zt)
         self.nfev += 1
-        actual = phi0 - merit(et, self.rho)
-        ratio = actual / pred if pred > 0 else (1.0 if actual >= 0 and abs(actual) < 1e-14 else -np.inf)
-        if ratio < SOC_RATIO and violation(et) > self.o.soc_share * cv:
+        ratio, accepted, augment = self.judge(d, H, et, phi0, pred)
+        soc = False
+        poor = ratio < SOC_RATIO if self.o.acceptance == "merit" else not accepted
+        if poor and violation(et) > self.o.soc_share * cv:
             sol_c = solve(et["ceq"] - self.Je @ d, et["cin"] - self.Ji @ d, False)
             if sol_c.x is not None:
                 zc = np.clip(self.z + sol_c.x[:self.n], self.lb, self.ub)
                 ec = self.tr.evaluate(zc)
                 self.nfev += 1
-                ratio_c = (phi0 - merit(ec, self.rho)) / pred if pred > 0 else -np.inf
-                if ratio_c > ratio:
-                    return zc, ec, ratio_c, True
-        return zt, et, ratio, False
+                verdict = self.judge(d, H, ec, phi0, pred)
+                better = verdict[0] > ratio if self.o.acceptance == "merit" else verdict[1]
+                if better:
+                    zt, et, soc = zc, ec, True
+                    ratio, accepted, augment = verdict
+        if augment:
+            self.filter.add(l1_violation(self.e), self.e["f"])
+        return zt, et, ratio, soc, accepted
 
     def accept(self, zt, et, nu_new, lam_new) -> None:
         """Move to the accepted point: derivatives, multipliers and Hessian blocks there."""

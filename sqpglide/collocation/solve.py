@@ -114,6 +114,12 @@ class CollocationResult(LoweredResult):
 
 #: the mesh of a problem that names none (``OCP.defaults``): 10 equal intervals of 4 LG points,
 #: up to 10 hp refinements (each splits or raises the degree of the intervals over the tolerance)
+#: how a refined mesh gets its initial guess when the problem does not say (``defaults["transfer"]``):
+#: the previous solution's polynomials, as GPOPS-II does; ``"simulate"`` re-integrates the states
+#: under the previous control (the SUGV range problem's choice: from its polynomials its second
+#: mesh took 234 SCP iterations instead of 11), which costs a 4000-step RK4 flight per refinement
+#: and drifts on unstable dynamics
+TRANSFER = "polynomials"
 MESH_DEFAULTS = {"n_intervals": 10, "n_graded": 0, "chi": 1000.0, "graded_until": 0.02, "degrees": 4,
                  "max_refinements": 10}
 
@@ -182,7 +188,7 @@ def solve_collocation(ocp: OCP, *, mesh=None, degrees=None, n_intervals: int | N
     t0 = time.perf_counter()
     out = solve_hp(ocp, mesh, degs, tol=tol, max_refinements=int(opt["max_refinements"]),
                    max_points=max_points, z0=z0, t_guess=t_guess, progress=progress, solve=solve,
-                   transfer_how="simulate", warm_starts=warm_starts)
+                   transfer_how=ocp.setting("transfer", TRANSFER), warm_starts=warm_starts)
     run = FeasibilityRounds(ocp, out["transcription"], out["result"], out["mesh"], list(out["degrees"]),
                             out["errors"], out["history"], solve, t_guess=t_guess, tol=tol,
                             feasibility_tol=feasibility_tol, dense_dt=dense_dt, verify_tol=verify_tol,

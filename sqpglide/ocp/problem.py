@@ -84,7 +84,8 @@ class OCP:
     one (bounds per component, equal bounds fix it).  ``p0`` (with ``p_lower``, ``p_upper``,
     ``p_scale``, ``parameter_names``) adds static parameters.  ``defaults``: transcription
     settings this problem recommends (``dt_max``, ``sample_dt``, ``dense_window``, ``dense_dt``,
-    ``n_intervals``, ``n_graded``, ``chi``, ``graded_until``, ``degrees``, ``warm_starts``, and
+    ``n_intervals``, ``n_graded``, ``chi``, ``graded_until``, ``degrees``, ``warm_starts``,
+    ``transfer`` (how a refined mesh's guess is made, :func:`sqpglide.collocation.mesh.transfer`), and
     ``scp_options``, a dict of :class:`sqpglide.collocation.scp_sparse.SCPOptions` fields that the
     collocation's own ``scp_options`` override); what it does not name is set relative to the horizon
     (:meth:`setting`).

@@ -112,10 +112,14 @@ def _path(sc, p) -> list:
 #: step in the first 20 s (the short period of the release transient) and every second after,
 #: a dense check at 0.02 s, a collocation mesh graded towards the release, and a trust region
 #: on every column, R and aleph included (without them in it the SCP takes a longer path to the
-#: same optimum), and cold hp solves (warm ones saved no time: docs/measurements.md)
+#: same optimum), refined meshes started from a re-simulation of the previous control (from
+#: its polynomials the second mesh took 234 SCP iterations instead of 11), the L1-merit
+#: acceptance (the filter took 129 SCP iterations over the pipeline instead of 43, to the same
+#: optimum) and cold hp solves (warm ones saved no time: docs/measurements.md)
 SUGV_SETTINGS = {"dt_max": 0.1, "sample_dt": 1.0, "dense_window": 20.0, "dense_dt": 0.02,
                  "n_intervals": 300, "n_graded": 60, "chi": 1000.0, "graded_until": 0.02, "degrees": 4,
-                 "max_refinements": 2, "scp_options": {"trust_quadrature": True}, "warm_starts": False}
+                 "max_refinements": 2, "scp_options": {"trust_quadrature": True, "acceptance": "merit"},
+                 "warm_starts": False, "transfer": "simulate"}
 
 
 def _symbolic(p, ground_arc: bool = False, altitude_row: bool = False) -> dict:
