@@ -238,3 +238,18 @@ def test_piecewise_resimulation_restarts_at_mesh_points():
     size = 1.0 + np.max(np.abs(pw["X"]))
     assert pw["restart_defect"] == pytest.approx(1e-4 * np.exp(0.25) / size, rel=1e-3)
     assert pw["restart_defect_at"] == pytest.approx(t_mesh[4])
+
+
+def test_both_transfers_refine_to_the_same_optimum_and_an_unknown_one_is_refused_first():
+    """A refined mesh starts from the previous polynomials (the default) or from a re-simulation
+    (``defaults["transfer"] = "simulate"``): the same optimum either way (the CSTR, refined
+    twice); a misspelt transfer is refused before anything is solved."""
+    from dataclasses import replace
+
+    from sqpglide.problems import cstr_ocp
+    by = {how: solve_collocation(replace(cstr_ocp(), defaults={"transfer": how}), max_refinements=2)
+          for how in ("polynomials", "simulate")}
+    assert all(len(r.history) == 3 for r in by.values())
+    assert by["polynomials"].objective == pytest.approx(by["simulate"].objective, rel=1e-7)
+    with pytest.raises(ValueError, match=r"defaults\['transfer'\]"):
+        solve_collocation(_energy_ocp(defaults={"transfer": "simulated"}), u_guess=[0.0])

@@ -1,7 +1,8 @@
 """What the two SCPs of the collocation share (:func:`.scp_sparse.scp_sparse`, :func:`.scp.scp`):
 the L1 merit and the violation of an evaluation, the variable bounds as arrays, the multiplier
-conversion between the SCPs' own signs and :func:`sqpglide.minimize`'s, the history row, and the
-trust-region rule with its thresholds named.
+conversion between the SCPs' own signs and :func:`sqpglide.minimize`'s, the history row, the
+trust-region rule with its thresholds named, and the filter of the sparse SCP (:class:`Filter`,
+:func:`filter_verdict`).
 
 An evaluation ``e`` is a transcription's ``evaluate(z)``: ``f`` (scaled objective), ``ceq``
 (= 0 feasible) and ``cin`` (>= 0 feasible).  The SCPs' own multipliers (nu, lam) are those of

@@ -120,6 +120,7 @@ class CollocationResult(LoweredResult):
 #: mesh took 234 SCP iterations instead of 11), which costs a 4000-step RK4 flight per refinement
 #: and drifts on unstable dynamics
 TRANSFER = "polynomials"
+TRANSFERS = ("polynomials", "simulate")
 MESH_DEFAULTS = {"n_intervals": 10, "n_graded": 0, "chi": 1000.0, "graded_until": 0.02, "degrees": 4,
                  "max_refinements": 10}
 
@@ -171,6 +172,9 @@ def solve_collocation(ocp: OCP, *, mesh=None, degrees=None, n_intervals: int | N
     along the initial guess (:func:`sqpglide.ocp.lowering.autoscaled`).
     """
     ocp.check_functions(control_at_start(ocp, u_guess))
+    how = ocp.setting("transfer", TRANSFER)
+    if how not in TRANSFERS:
+        raise ValueError(f"OCP.defaults['transfer']: one of {', '.join(TRANSFERS)}, got {how!r}")
     warm_starts = bool(ocp.setting("warm_starts", True)) if warm_starts is None else bool(warm_starts)
     low = lower(ocp, normalize_time=False)
     given = {"n_intervals": n_intervals, "n_graded": n_graded, "chi": chi, "graded_until": graded_until,
@@ -188,7 +192,7 @@ def solve_collocation(ocp: OCP, *, mesh=None, degrees=None, n_intervals: int | N
     t0 = time.perf_counter()
     out = solve_hp(ocp, mesh, degs, tol=tol, max_refinements=int(opt["max_refinements"]),
                    max_points=max_points, z0=z0, t_guess=t_guess, progress=progress, solve=solve,
-                   transfer_how=ocp.setting("transfer", TRANSFER), warm_starts=warm_starts)
+                   transfer_how=how, warm_starts=warm_starts)
     run = FeasibilityRounds(ocp, out["transcription"], out["result"], out["mesh"], list(out["degrees"]),
                             out["errors"], out["history"], solve, t_guess=t_guess, tol=tol,
                             feasibility_tol=feasibility_tol, dense_dt=dense_dt, verify_tol=verify_tol,
