@@ -32,7 +32,7 @@ PENALTY_REACHED = 0.99
 
 def merit(e: dict, rho: float) -> float:
     """The L1 merit f + rho (|c_eq|_1 + |min(0, c_ineq)|_1) of an evaluation."""
-    return e["f"] + rho * (np.sum(np.abs(e["ceq"])) + np.sum(np.maximum(-e["cin"], 0.0)))
+    return e["f"] + rho * l1_violation(e)
 
 
 def violation(e: dict) -> float:

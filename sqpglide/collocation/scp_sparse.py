@@ -366,8 +366,10 @@ class SparseSCP:
         if self.penalty_below_multipliers(sol, nu_new, lam_new):
             return False
         phi0 = merit(self.e, self.rho)
-        lin = {"f": self.e["f"] + self.g @ d + 0.5 * d @ (H @ d), "ceq": self.e["ceq"] + self.Je @ d,
+        Hd = H @ d
+        lin = {"f": self.e["f"] + self.g @ d + 0.5 * d @ Hd, "ceq": self.e["ceq"] + self.Je @ d,
                "cin": self.e["cin"] + self.Ji @ d}
+        dq = -(float(self.g @ d) + 0.5 * float(d @ Hd))       # the model's objective decrease
         pred = phi0 - merit(lin, self.rho)
         step = float(np.max(np.abs(d[self.trusted]), initial=0.0))
         cv = violation(self.e)
@@ -389,7 +391,7 @@ class SparseSCP:
             return False
         if o.acceptance == "filter" and self.steer_penalty(sol, lin, step, delta, cv):
             return False
-        zt, et, ratio, soc, accepted = self.trial(solve, d, H, phi0, pred, cv)
+        zt, et, ratio, soc, accepted = self.trial(solve, d, lin, dq, phi0, pred, cv)
         self.history.append(iteration_row(it, self.e["f"], cv, pred, ratio, accepted, delta, step, sol.time,
                                           sol.status, qp_ok=bool(sol.ok), soc=soc,
                                           step_at=int(np.argmax(np.abs(d))) if d.size else -1, **self.kkt))
@@ -431,22 +433,20 @@ class SparseSCP:
         self.rho = min(PENALTY_RAISE * self.rho, o.rho_max)
         return True
 
-    def judge(self, d, H, et, phi0, pred):
-        """(ratio, accepted, augment) of the trial evaluation ``et`` of the step d: by the merit
-        (ratio of actual to predicted merit decrease) or by the filter
-        (:func:`.scp_core.filter_verdict`)."""
+    def judge(self, lin, dq, et, phi0, pred):
+        """(ratio, accepted, augment) of the trial evaluation ``et`` of a step whose linearization
+        is ``lin`` and whose model objective decrease is ``dq``: by the merit (ratio of actual to
+        predicted merit decrease ``pred``) or by the filter (:func:`.scp_core.filter_verdict`)."""
         if self.o.acceptance == "merit":
             actual = phi0 - merit(et, self.rho)
             ratio = actual / pred if pred > 0 else (1.0 if actual >= 0 and abs(actual) < 1e-14 else -np.inf)
             return ratio, ratio > ACCEPT_RATIO, False
         theta0 = l1_violation(self.e)
-        lin = {"ceq": self.e["ceq"] + self.Je @ d, "cin": self.e["cin"] + self.Ji @ d}
-        dq = -(float(self.g @ d) + 0.5 * float(d @ (H @ d)))
         v = filter_verdict(self.filter, (theta0, self.e["f"]), (l1_violation(et), et["f"]), dq,
                            theta0 - l1_violation(lin))
         return v.ratio, v.accepted, v.augment
 
-    def trial(self, solve, d, H, phi0, pred, cv):
+    def trial(self, solve, d, lin, dq, phi0, pred, cv):
         """The trial point z + d, its model ratio and verdict (:meth:`judge`), and a second-order
         correction (against the Maratos effect: the same subproblem with the constraint values of
         the trial point, c(z + d) - J d) when the step is rejected (by the merit: its ratio is
@@ -461,7 +461,7 @@ class SparseSCP:
         zt = np.clip(self.z + d, self.lb, self.ub)
         et = self.tr.evaluate(zt)
         self.nfev += 1
-        ratio, accepted, augment = self.judge(d, H, et, phi0, pred)
+        ratio, accepted, augment = self.judge(lin, dq, et, phi0, pred)
         soc = False
         poor = ratio < SOC_RATIO if self.o.acceptance == "merit" else not accepted
         if poor and violation(et) > self.o.soc_share * cv:
@@ -470,7 +470,7 @@ class SparseSCP:
                 zc = np.clip(self.z + sol_c.x[:self.n], self.lb, self.ub)
                 ec = self.tr.evaluate(zc)
                 self.nfev += 1
-                verdict = self.judge(d, H, ec, phi0, pred)
+                verdict = self.judge(lin, dq, ec, phi0, pred)
                 better = verdict[0] > ratio if self.o.acceptance == "merit" else verdict[1]
                 if better:
                     zt, et, soc = zc, ec, True
