@@ -9,12 +9,13 @@ relative gap to the known optimum (and whether it is within the reference's stat
 iterations, wall time and whether the result is converged (collocation: NLP, hp tolerance with
 every switch on a mesh point, and dense verification; CVP: a certificate and an agreeing
 re-simulation).  The collocation row also has ``ipopt_wall_s`` and ``ratio`` = ``wall_s /
-ipopt_wall_s``, ``at_pace`` (at most PACE_ITERATIONS SCP iterations and a wall time within
-max(PACE_RATIO x IPOPT, PACE_FLOOR_S); the last line counts them) and why the hp refinement
-stopped (``hp_reason``).  IPOPT (CasADi, exact
+ipopt_wall_s``, ``at_pace`` (at most PACE_ITERATIONS NLP iterations and a wall time within
+max(PACE_RATIO x IPOPT, PACE_FLOOR_S); the last line counts them), why the hp refinement
+stopped (``hp_reason``) and which NLP solver solved its meshes (``solvers``, from
+``nlp="ipm"``, the default, with its SCP fallback).  IPOPT (CasADi, exact
 Hessian; skipped without casadi) solves the final collocation mesh's NLP from the same initial
 guess the hp pipeline started from, so its objective is the collocation NLP's own optimum and
-the SCP's gap to it is the SCP's.  CVP runs with linear interpolation on ``--cvp-nodes``
+the collocation's gap to it is the NLP solver's.  CVP runs with linear interpolation on ``--cvp-nodes``
 uniform nodes (fractions of t_f for a free final time); its gap includes the error of that
 control grid.
 """
@@ -27,7 +28,7 @@ from sqpglide.collocation.solve import nlp_objective
 from sqpglide.problems import GALLERY, known_optimum
 
 
-#: the pace a collocation row is held to: at most PACE_ITERATIONS SCP iterations over all its
+#: the pace a collocation row is held to: at most PACE_ITERATIONS NLP iterations over all its
 #: meshes and a wall time within PACE_RATIO times IPOPT's on the final mesh, or PACE_FLOOR_S
 PACE_ITERATIONS, PACE_RATIO, PACE_FLOOR_S = 150, 5.0, 2.0
 #: the collocation's default hp tolerance: a gap below it (or below the reference's own accuracy,
@@ -70,9 +71,11 @@ def run(name: str, cvp_nodes: int) -> list:
     ip = ipopt_on_final_mesh(col, guess)
     timing = {} if ip is None else {"ipopt_wall_s": ip["wall_s"], "ratio": wall / ip["wall_s"],
                                     "at_pace": at_pace(nit, wall, ip["wall_s"])}
-    rows = [_row(name, "collocation (SCP, hp)", col.objective, optimum, acc, nit, wall, col.converged,
+    solvers = sorted({h.get("solver", "?") for h in col.history})
+    label = f"collocation ({'+'.join(s.upper() for s in solvers)}, hp)"
+    rows = [_row(name, label, col.objective, optimum, acc, nit, wall, col.converged,
                  f"{col.n_points} LG points, {len(col.history)} meshes, hp: {col.hp_reason}",
-                 hp_reason=col.hp_reason, verified=col.verified, **timing)]
+                 hp_reason=col.hp_reason, verified=col.verified, solvers=solvers, **timing)]
     if ip is None:
         rows.append({"problem": name, "method": "IPOPT (final mesh)", "note": "casadi not installed"})
     else:
@@ -97,7 +100,7 @@ def pace_summary(rows) -> str:
     col = [r for r in rows if "at_pace" in r]
     slow = [f"{r['problem']} ({r['iterations']} iterations, {r['wall_s']:.1f} s)"
             for r in col if not r["at_pace"]]
-    head = (f"pace (at most {PACE_ITERATIONS} SCP iterations, wall at most max({PACE_RATIO:g} x IPOPT, "
+    head = (f"pace (at most {PACE_ITERATIONS} NLP iterations, wall at most max({PACE_RATIO:g} x IPOPT, "
             f"{PACE_FLOOR_S:g} s)): {len(col) - len(slow)} of {len(col)}")
     return head + (f"; not: {', '.join(slow)}" if slow else "")
 

@@ -8,8 +8,12 @@ from sqpglide.ocp.verify import VERIFY_TOL
 
 
 def _solve(**kw):
+    """The skim problem on the coarse first mesh alone: its NLP skims the manifold between
+    collocation points.  (One hp refinement already puts a mesh point at the control's switch,
+    where the skim is, and its re-simulation agrees: the machinery under test needs the
+    unrefined mesh.)"""
     return solve_collocation(skim_ocp(), mesh=np.linspace(0, 1, 8), degrees=4, u_guess=[-0.2], t_guess=2.5,
-                             max_refinements=2, max_points=200, dense_dt=1e-3, **kw)
+                             max_refinements=0, max_points=200, dense_dt=1e-3, **kw)
 
 
 def test_a_gap_between_the_nlp_and_its_resimulation_is_not_verified():
@@ -18,8 +22,8 @@ def test_a_gap_between_the_nlp_and_its_resimulation_is_not_verified():
     r = _solve(feasibility_refinements=0)
     v = r.verification
     assert r.nlp.success
-    assert -r.objective == pytest.approx(SKIM_RANGE, rel=1e-4)
-    assert v["objective_gap"] > VERIFY_TOL
+    assert -r.objective == pytest.approx(SKIM_RANGE, rel=1e-3)
+    assert v["objective_gap"] > 100 * VERIFY_TOL
     assert v["objective_gap"] == pytest.approx(abs(v["objective"] - r.objective) / abs(r.objective))
     assert not v["agrees"] and not r.verified and not r.converged
 

@@ -61,14 +61,15 @@ def test_a_static_parameter_is_found_by_both_methods():
 
 
 def test_goddard_rocket_reaches_the_published_altitude():
-    """Bang-singular-bang thrust: the final mesh's NLP carries a KKT certificate, and the optimum
-    and its dense re-simulation agree with the published 1.01283 to its 5 digits.  Whether the hp
-    refinement settles within the default refinements is not asserted: the collocated thrust
-    rings on the singular arc, the error estimate moves from one refinement to the next, and
-    the SCP's path depends on rounding (docs/ocp.md, the paragraph after the gallery table)."""
+    """Bang-singular-bang thrust: with default settings the hp refinement settles (every
+    interval within the tolerance, the coast switch on a mesh point) within the default
+    refinements and 150 interior-point iterations over all meshes, the final mesh's NLP carries
+    a KKT certificate, and the optimum and its dense re-simulation agree with the published
+    1.01283 to its 5 digits."""
     col = solve_collocation(goddard.goddard_ocp(), **goddard.GUESS)
-    assert col.hp_reason in ("tolerance", "refinements", "points")
-    assert col.nlp.success and col.kkt["stationarity"] < 1e-5
+    assert col.converged and col.hp_reason == "tolerance"
+    assert sum(h["iterations"] for h in col.history) <= 150
+    assert col.nlp.success and col.kkt["stationarity"] < 1e-6
     assert _rel(-col.objective, goddard.H_F_PUBLISHED) < GALLERY["goddard"].accuracy
     assert col.verification["objective_gap"] < 1e-4
     # CVP: 21 linear nodes, default options, within 1e-4 of the published altitude.  The

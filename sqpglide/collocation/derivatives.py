@@ -154,7 +154,7 @@ def sparse_jacobian(tr, z, h: float = 1e-6, base: dict | None = None):
     gb = _boundary_triplets(tr, base, xf_cols, xf_der, eq, (ri, ci, vi), h)
     Je = _csr(*eq, (base["ceq"].size, tr.n_var))
     Ji = _csr(ri, ci, vi, (base["cin"].size, tr.n_var))
-    return g, Je, Ji, {"gphi": gphi, "gstop": gst, "gboundary": gb}
+    return g, Je, Ji, {"gphi": gphi, "gstop": gst, "gboundary": gb, "xf_cols": xf_cols, "xf_der": xf_der}
 
 
 def _append(triplets, rows, cols, vals) -> None:
@@ -484,3 +484,38 @@ def check_hessian_blocks(tr, z, eta_c, h: float = 1e-4) -> list:
         keep = cols >= 0                                       # a given x0 is not a variable
         out.append((cols[keep], 0.5 * (Hk + Hk.T)[np.ix_(keep, keep)]))
     return out
+
+
+def terminal_hessian_block(tr, z, nu_e, lam_i, info, h: float = 1e-4):
+    """The curvature of the terminal functions, (columns, block): the Hessian of
+    Phi(x_f, t_f) = f / f_scale + nu_stop stop / stop_scale + nu_b' B_eq - lam_b' B_in in
+    (x_f, t_f) by second differences, mapped to z through d(x_f, t_f)/dz (``info["xf_cols"]``,
+    ``info["xf_der"]`` of :func:`sparse_jacobian`): T' H_Phi T.  The curvature of the map itself
+    is in the point blocks (:func:`point_weights`); the boundary rows' dependence on a free
+    x_0 is left out."""
+    ocp, lay = tr.ocp, tr.layout
+    nx = ocp.n_x
+    nu_e, lam_i = np.asarray(nu_e, dtype=float), np.asarray(lam_i, dtype=float)
+    e0 = tr.evaluate(z)
+    x0 = e0["x_0"]
+
+    def Phi(v):
+        xf, tf = v[:nx], v[nx] * ocp.t_max if tr.free_time else ocp.t_max
+        out = float(ocp.objective(xf, tf)) / ocp.objective_scale
+        if ocp.stop is not None:
+            out += nu_e[lay.stop_row] * float(np.atleast_1d(ocp.stop(xf))[0]) / ocp.stop_scale
+        if tr.bnd.m_eq + tr.bnd.m_ineq:
+            be, bi = tr.bnd.rows(x0, xf, tf)
+            out += float(nu_e[lay.boundary_eq_rows] @ be) - float(lam_i[lay.boundary_ineq_rows] @ bi)
+        return out
+
+    v0 = np.r_[e0["x_f"], [z[tr.i_tf]] if tr.free_time else []]
+    H = second_differences(lambda V: np.array([Phi(v) for v in V]), v0[None, :], h)[0]
+    cols_xf, der = np.asarray(info["xf_cols"]), np.asarray(info["xf_der"])     # (n_c,), (n_c, nx)
+    cols = np.unique(np.r_[cols_xf, [tr.i_tf] if tr.free_time else []].astype(int))
+    T = np.zeros((cols.size, v0.size))
+    np.add.at(T, (np.searchsorted(cols, cols_xf), slice(0, nx)), der)
+    if tr.free_time:
+        T[np.searchsorted(cols, tr.i_tf), nx] += 1.0
+    B = T @ H @ T.T
+    return cols, 0.5 * (B + B.T)

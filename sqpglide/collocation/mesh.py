@@ -24,8 +24,10 @@ over the interval(s) around the jump (the levels on either side and the control'
 the LG weights, which is what the collocation's quadrature sees), and the nearest mesh point is
 moved there, or the interval split there when no mesh point is near.  The estimate sharpens as
 the mesh point approaches the switch; a switch counts as resolved once the move is below
-``SWITCH_TOL`` of t_f.  :func:`solve_hp` stops when every interval's error is within ``tol``
-and every switch is resolved, and says why it stopped (:data:`HP_REASONS`).
+``SWITCH_TOL`` of t_f.  While a switch moves, the other intervals are refined by their errors
+in the same step (:func:`refined_around_switches`).  :func:`solve_hp` stops when every
+interval's error is within ``tol`` and every switch is resolved, and says why it stopped
+(:data:`HP_REASONS`).
 """
 from __future__ import annotations
 
@@ -99,8 +101,10 @@ def degree_reduction(N: int, e: float, tol: float) -> int:
 
 
 #: a change of the control between two consecutive LG points, as a share of its box, that is
-#: a switch
-SWITCH_JUMP = 0.5
+#: a switch when the problem does not say (``OCP.defaults["switch_jump"]``): Goddard's thrust
+#: leaves its bound for the singular arc by 0.4 of its box, and with 0.5 that junction went
+#: undetected and its interval's error kept the refinement from settling
+SWITCH_JUMP = 0.25
 #: a switch is resolved when the mesh point at it moves by less than this share of t_f
 SWITCH_TOL = 1e-7
 #: why :func:`solve_hp` stopped
@@ -233,12 +237,20 @@ def history_row(refinement: int, tr: LGTranscription, res, errs, **extra) -> dic
     return {"refinement": refinement, "intervals": len(tr.degrees), "points": int(sum(tr.degrees)),
             "variables": int(tr.n_var), "max_error": float(np.max(errs)), "objective": float(res.fun),
             "success": bool(res.success), "iterations": int(getattr(res, "nit", 0)),
-            "wall_time_s": float(getattr(res, "wall_time", np.nan)), **extra}
+            "wall_time_s": float(getattr(res, "wall_time", np.nan)),
+            "solver": str(getattr(res, "solver", "user")), **extra}
 
 
-def mesh_solver(solve, scp_options, callback):
-    """``solve(tr, z, warm)``: the sparse SCP (with ``warm``, see :func:`warm_start`) or a user's
-    ``solve(tr, z)`` (which gets the warm start only if it takes a ``warm`` keyword)."""
+#: the NLP solvers of the collocation (``nlp`` of :func:`mesh_solver`)
+NLPS = ("ipm", "scp")
+
+
+def mesh_solver(solve, scp_options, callback, nlp: str = "scp", ipm_options: dict | None = None):
+    """``solve(tr, z, warm)``: the NLP solver of every mesh.  A user's ``solve(tr, z)`` (which
+    gets the warm start only if it takes a ``warm`` keyword); else ``nlp="scp"``, the sparse SCP
+    (with ``warm``, see :func:`warm_start`), or ``nlp="ipm"``, the interior-point method
+    (:func:`.ipm.ipm`) with the SCP as its fallback (:func:`ipm_then_scp`).  The result's
+    ``solver`` says which one gave it."""
     if solve is not None:
         import inspect
         try:
@@ -248,26 +260,55 @@ def mesh_solver(solve, scp_options, callback):
         if takes_warm:
             return solve
         return lambda tr, z, warm=None: solve(tr, z)
+    if nlp not in NLPS:
+        raise ValueError(f"nlp: one of {', '.join(NLPS)}, got {nlp!r}")
     from .scp_sparse import scp_sparse
 
     def scp(tr, z, warm=None):
-        return scp_sparse(tr, z, **{"maxiter": 300, **(scp_options or {})}, callback=callback, warm=warm)
-    return scp
+        res = scp_sparse(tr, z, **{"maxiter": 300, **(scp_options or {})}, callback=callback, warm=warm)
+        res.solver = "scp"
+        return res
+    if nlp == "scp":
+        return scp
+    return lambda tr, z, warm=None: ipm_then_scp(tr, z, warm, scp, ipm_options, callback)
+
+
+def ipm_then_scp(tr, z, warm, scp, ipm_options=None, callback=None):
+    """The interior-point method from z (warm from the previous mesh's multipliers when
+    ``warm`` has them, cold if that fails), and the SCP ``scp(tr, z, warm)`` when neither
+    converges (the method has no restoration phase).  The result says ``solver`` ("ipm" or
+    "scp") and, after a fallback, ``fallback_from`` (the interior point's message); its
+    ``nit`` counts the iterations of every attempt."""
+    from .ipm import ipm
+    tries = [warm, None] if warm and warm.get("multipliers") is not None else [None]
+    spent = 0
+    for start in tries:
+        res = ipm(tr, z, ipm_options, callback=callback, warm=start)
+        spent += res.nit
+        if res.success:
+            res.nit, res.solver = spent, "ipm"
+            return res
+    out = scp(tr, z, warm)
+    out.fallback_from = res.message
+    out.nit += spent
+    return out
 
 
 def solve_hp(ocp, mesh=(0.0, 1.0), degrees=3, tol: float = 1e-6, max_refinements: int = 8,
              max_points: int = 400, solve=None, z0=None, t_guess: float | None = None, progress=None,
              callback=None, scp_options: dict | None = None, transfer_how: str = "polynomials",
-             warm_starts: bool = False):
+             warm_starts: bool = False, nlp: str = "scp", ipm_options: dict | None = None,
+             switch_jump: float = SWITCH_JUMP):
     """Solve, estimate, refine until every interval error <= tol or the size limit.
 
-    ``solve(transcription, z0) -> OptimizeResult`` defaults to the sparse SCP
-    (:func:`.scp_sparse.scp_sparse`); pass e.g. ``lambda tr, z: minimize(**tr.nlp(), x0=z)`` for
+    ``solve(transcription, z0) -> OptimizeResult`` defaults to ``nlp`` (:func:`mesh_solver`;
+    here ``"scp"``, the sparse SCP :func:`.scp_sparse.scp_sparse`; :func:`.solve.solve_collocation`
+    defaults to the interior point); pass e.g. ``lambda tr, z: minimize(**tr.nlp(), x0=z)`` for
     our dense SQP.  Returns a dict with the final transcription, result, mesh, degrees, the
     per-interval errors and the refinement history (one row per solved mesh); ``progress`` is
     called with each history row, ``callback`` with each SCP iteration record.
     """
-    solve = mesh_solver(solve, scp_options, callback)
+    solve = mesh_solver(solve, scp_options, callback, nlp, ipm_options)
     mesh = np.asarray(mesh, dtype=float)
     degrees = list(np.broadcast_to(np.asarray(degrees, dtype=int), (mesh.size - 1,)))
     tr = LGTranscription(ocp, mesh, degrees, t_guess=t_guess)
@@ -276,7 +317,7 @@ def solve_hp(ocp, mesh=(0.0, 1.0), degrees=3, tol: float = 1e-6, max_refinements
     for it in range(max_refinements + 1):
         res = solve(tr, z, warm)
         errs = interval_errors(tr, res.x)
-        new_mesh, new_deg, moved = place_switches(mesh, degrees, switches(tr, res.x))
+        new_mesh, new_deg, moved = place_switches(mesh, degrees, switches(tr, res.x, switch_jump))
         resolved = moved <= SWITCH_TOL
         history.append(history_row(it, tr, res, errs, switch_move=float(moved)))
         if progress is not None:
@@ -285,14 +326,26 @@ def solve_hp(ocp, mesh=(0.0, 1.0), degrees=3, tol: float = 1e-6, max_refinements
                   else "refinements" if it == max_refinements else None)
         if reason is not None:
             break
-        if resolved:
-            new_mesh, new_deg = refine(mesh, degrees, errs, tol)
+        new_mesh, new_deg = (refine(mesh, degrees, errs, tol) if resolved
+                             else refined_around_switches(degrees, new_mesh, new_deg, errs, tol))
         new_tr = LGTranscription(ocp, new_mesh, new_deg, t_guess=t_guess)
         z = transfer(tr, res.x, new_tr, transfer_how)
         warm = warm_start(tr, res, new_tr, z) if warm_starts else None
         tr, mesh, degrees = new_tr, new_mesh, new_deg
     return {"transcription": tr, "result": res, "mesh": mesh, "degrees": degrees, "errors": errs,
             "history": history, "converged": reason == "tolerance", "reason": reason}
+
+
+def refined_around_switches(degrees, moved_mesh, moved_degrees, errs, tol: float):
+    """A mesh whose switch points moved (``moved_mesh``, :func:`place_switches`) with every
+    interval also refined by its error as :func:`refine` would (raised, split or reduced); when
+    a switch split an interval (the errors no longer match the intervals) the moved mesh as it
+    is.  Refining while a switch settles saves the meshes that would otherwise only move it:
+    on Goddard's rocket, with the switches placed first and the rest refined after, the error
+    estimate was still 3e-5 after the default ten refinements."""
+    if len(moved_degrees) != len(degrees):
+        return moved_mesh, moved_degrees
+    return refine(moved_mesh, moved_degrees, errs, tol)
 
 
 def same_points(old: LGTranscription, new: LGTranscription) -> bool:

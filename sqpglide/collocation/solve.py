@@ -10,8 +10,9 @@ from scipy.optimize import OptimizeResult
 from ..ocp.problem import OCP, control_at_start
 from ..ocp.lowering import Lowering, LoweredResult, autoscaled, guess_control, guess_trajectory, lower
 from ..ocp.verify import VERIFY_TOL, compare_with_nlp, dense_verify, piecewise_verify, worst_violation
-from .mesh import (evaluate_polynomials, hessian_start, history_row, interval_errors, mesh_solver, solve_hp,
-                   transfer, warm_start)
+from .ipm import IPMOptions
+from .mesh import (NLPS, SWITCH_JUMP, evaluate_polynomials, hessian_start, history_row, interval_errors,
+                   mesh_solver, solve_hp, transfer, warm_start)
 from .transcription import LGTranscription
 
 
@@ -112,8 +113,10 @@ class CollocationResult(LoweredResult):
         return evaluate_polynomials(self.transcription, self.z, t)[0]
 
 
-#: the mesh of a problem that names none (``OCP.defaults``): 10 equal intervals of 4 LG points,
-#: up to 10 hp refinements (each splits or raises the degree of the intervals over the tolerance)
+#: the NLP solver of the collocation when neither the call nor the problem names one
+#: (``defaults["nlp"]``): the interior point took the gallery's meshes in a tenth of the SCP's
+#: iterations (docs/ocp.md)
+NLP = "ipm"
 #: how a refined mesh gets its initial guess when the problem does not say (``defaults["transfer"]``):
 #: the previous solution's polynomials, as GPOPS-II does; ``"simulate"`` re-integrates the states
 #: under the previous control (the SUGV range problem's choice: from its polynomials its second
@@ -121,6 +124,8 @@ class CollocationResult(LoweredResult):
 #: and drifts on unstable dynamics
 TRANSFER = "polynomials"
 TRANSFERS = ("polynomials", "simulate")
+#: the mesh of a problem that names none (``OCP.defaults``): 10 equal intervals of 4 LG points,
+#: up to 10 hp refinements (each splits or raises the degree of the intervals over the tolerance)
 MESH_DEFAULTS = {"n_intervals": 10, "n_graded": 0, "chi": 1000.0, "graded_until": 0.02, "degrees": 4,
                  "max_refinements": 10}
 
@@ -131,12 +136,16 @@ def solve_collocation(ocp: OCP, *, mesh=None, degrees=None, n_intervals: int | N
                       t_guess: float | None = None, tol: float = 1e-6,
                       max_refinements: int | None = None,
                       max_points: int = 4000, scp_options: dict | None = None, solve=None, progress=None,
-                      callback=None,
+                      callback=None, nlp: str | None = None, ipm_options: dict | None = None,
                       dense_dt: float | None = None, feasibility_refinements: int = 4,
                       feasibility_tol: float = 2.5e-4, warm_starts: bool | None = None,
                       verify_tol: float = VERIFY_TOL) -> CollocationResult:
-    """hp collocation of ``ocp`` (Appendix A.2) solved by :func:`.scp_sparse.scp_sparse`
-    (or by ``solve(transcription, z0) -> OptimizeResult`` on every mesh, e.g. IPOPT).
+    """hp collocation of ``ocp`` (Appendix A.2), every mesh's NLP solved by ``nlp``: ``"ipm"``,
+    the interior-point method (:func:`.ipm.ipm`, with the SCP as its fallback on a mesh where it
+    finds no step), or ``"scp"``, the sparse SCP (:func:`.scp_sparse.scp_sparse`); None takes
+    the problem's ``defaults["nlp"]``, else NLP (``"ipm"``).  Or by ``solve(transcription, z0)
+    -> OptimizeResult`` on every mesh, e.g. IPOPT.  ``ipm_options`` (over the problem's
+    ``defaults["ipm_options"]``): :class:`.ipm.IPMOptions` fields.
 
     Initial mesh: ``mesh`` (fractions of t_f) or :func:`graded_mesh` (``n_intervals`` equal
     intervals, the first graded for the release transient), each interval with ``degrees`` LG
@@ -175,6 +184,11 @@ def solve_collocation(ocp: OCP, *, mesh=None, degrees=None, n_intervals: int | N
     how = ocp.setting("transfer", TRANSFER)
     if how not in TRANSFERS:
         raise ValueError(f"OCP.defaults['transfer']: one of {', '.join(TRANSFERS)}, got {how!r}")
+    nlp = ocp.setting("nlp", NLP) if nlp is None else nlp
+    if nlp not in NLPS:
+        raise ValueError(f"nlp: one of {', '.join(NLPS)}, got {nlp!r}")
+    ipm_options = {**ocp.setting("ipm_options", {}), **(ipm_options or {})}
+    IPMOptions.of(ipm_options)                          # an unknown or bad setting is refused here
     warm_starts = bool(ocp.setting("warm_starts", True)) if warm_starts is None else bool(warm_starts)
     low = lower(ocp, normalize_time=False)
     given = {"n_intervals": n_intervals, "n_graded": n_graded, "chi": chi, "graded_until": graded_until,
@@ -188,11 +202,13 @@ def solve_collocation(ocp: OCP, *, mesh=None, degrees=None, n_intervals: int | N
     ocp = low.ocp
     tr0 = LGTranscription(ocp, mesh, degs, t_guess=t_guess)
     z0 = tr0.initial_guess(control=u_guess) if callable(u_guess) else tr0.initial_guess(u_const=u_guess)
-    solve = mesh_solver(solve, {**ocp.setting("scp_options", {}), **(scp_options or {})}, callback)
+    solve = mesh_solver(solve, {**ocp.setting("scp_options", {}), **(scp_options or {})}, callback, nlp,
+                        ipm_options)
     t0 = time.perf_counter()
     out = solve_hp(ocp, mesh, degs, tol=tol, max_refinements=int(opt["max_refinements"]),
                    max_points=max_points, z0=z0, t_guess=t_guess, progress=progress, solve=solve,
-                   transfer_how=how, warm_starts=warm_starts)
+                   transfer_how=how, warm_starts=warm_starts,
+                   switch_jump=float(ocp.setting("switch_jump", SWITCH_JUMP)))
     run = FeasibilityRounds(ocp, out["transcription"], out["result"], out["mesh"], list(out["degrees"]),
                             out["errors"], out["history"], solve, t_guess=t_guess, tol=tol,
                             feasibility_tol=feasibility_tol, dense_dt=dense_dt, verify_tol=verify_tol,

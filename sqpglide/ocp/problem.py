@@ -85,10 +85,13 @@ class OCP:
     ``p_scale``, ``parameter_names``) adds static parameters.  ``defaults``: transcription
     settings this problem recommends (``dt_max``, ``sample_dt``, ``dense_window``, ``dense_dt``,
     ``n_intervals``, ``n_graded``, ``chi``, ``graded_until``, ``degrees``, ``warm_starts``,
-    ``transfer`` (how a refined mesh's guess is made, :func:`sqpglide.collocation.mesh.transfer`), and
-    ``scp_options``, a dict of :class:`sqpglide.collocation.scp_sparse.SCPOptions` fields that the
-    collocation's own ``scp_options`` override); what it does not name is set relative to the horizon
-    (:meth:`setting`).
+    ``transfer`` (how a refined mesh's guess is made, :func:`sqpglide.collocation.mesh.transfer`),
+    ``nlp`` (the collocation's NLP solver, ``"ipm"`` or ``"scp"``), ``switch_jump`` (the control
+    change between consecutive LG points, as a share of its box, that counts as a switch,
+    :func:`sqpglide.collocation.mesh.switches`), ``scp_options`` and
+    ``ipm_options``, dicts of :class:`sqpglide.collocation.scp_sparse.SCPOptions` and
+    :class:`sqpglide.collocation.ipm.IPMOptions` fields that the collocation's own options
+    override); what it does not name is set relative to the horizon (:meth:`setting`).
     """
     dynamics: Callable
     x0: np.ndarray

@@ -115,11 +115,15 @@ def _path(sc, p) -> list:
 #: same optimum), refined meshes started from a re-simulation of the previous control (from
 #: its polynomials the second mesh took 234 SCP iterations instead of 11), the L1-merit
 #: acceptance (the filter took 129 SCP iterations over the pipeline instead of 43, to the same
-#: optimum) and cold hp solves (warm ones saved no time: docs/measurements.md)
+#: optimum), cold hp solves (warm ones saved no time: docs/measurements.md), the SCP as the NLP
+#: solver and a switch only where the elevator jumps by half its box (with a quarter, a switch
+#: was placed in the release transient of the first mesh and the dense-violation rounds then
+#: ended at the SCP's iteration limit, R_g 115.75 km)
 SUGV_SETTINGS = {"dt_max": 0.1, "sample_dt": 1.0, "dense_window": 20.0, "dense_dt": 0.02,
                  "n_intervals": 300, "n_graded": 60, "chi": 1000.0, "graded_until": 0.02, "degrees": 4,
                  "max_refinements": 2, "scp_options": {"trust_quadrature": True, "acceptance": "merit"},
-                 "warm_starts": False, "transfer": "simulate"}
+                 "warm_starts": False, "transfer": "simulate", "nlp": "scp",
+                 "switch_jump": 0.5}
 
 
 def _symbolic(p, ground_arc: bool = False, altitude_row: bool = False) -> dict:

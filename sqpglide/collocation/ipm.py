@@ -1,0 +1,550 @@
+"""A primal-dual interior-point method for the collocation NLP: exact Hessian, filter line search.
+
+The method of Waechter & Biegler (2006, "On the implementation of an interior-point filter
+line-search algorithm for large-scale nonlinear programming", Math. Program. 106), on the NLP of
+:class:`~.transcription.LGTranscription` with our own derivatives:
+
+* the inequality rows c_in(z) >= 0 get slacks s >= 0 (c_in(z) - s = 0), so the variables are
+  w = (z, s) with bounds L <= w <= U and the constraints c(w) = 0;
+* the barrier problem min f(z) - mu sum ln(w - L) - mu sum ln(U - w) s.t. c(w) = 0 is solved
+  approximately for a decreasing sequence of mu (the monotone Fiacco-McCormick rule);
+* each step is the Newton step of its primal-dual equations, a sparse symmetric system with
+  the Hessian of the Lagrangian (:func:`.scp_sparse.hessian_parts`: exact blocks from second
+  differences, and the terminal functions' curvature, :func:`.derivatives.terminal_hessian_block`),
+  solved by LU;
+* where the Hessian is not positive definite on the constraints' null space, delta_w I is
+  added until the matrix has the inertia of a minimum (from the pivots of a symmetric LU), or,
+  where the LU had to pivot off the diagonal, until the step has positive curvature (the test
+  of Chiang & Zavala 2016, "An inertia-free filter line-search algorithm for large-scale
+  nonlinear programming", Comput. Optim. Appl. 64); delta_w follows Waechter & Biegler's rule;
+* the step length comes from the fraction-to-the-boundary rule and a backtracking line search
+  whose trial points a filter of (violation, barrier objective) pairs judges, with one
+  second-order correction at the full step.
+
+Why an interior-point method beside the SCP (:mod:`.scp_sparse`): on problems whose control
+enters linearly (singular and bang-bang arcs), the SCP's block-wise convexified Hessian gives
+the control a curvature the problem does not have, and its single trust radius holds every
+column to the step the most curved one allows; on Goddard's rocket it needed 643 iterations
+where IPOPT needs 22 (docs/ocp.md).  The exact Hessian, corrected only where the reduced
+Hessian is indefinite, does not have that problem.
+
+There is no feasibility restoration phase: when the line search finds no acceptable step, the
+method ends with Status.NO_STEP and the caller may fall back to the SCP
+(:func:`sqpglide.collocation.solve.solve_collocation` does).
+
+Convergence is declared by the same certificate as the SCP's: the KKT residuals of the NLP at
+the current point with the method's multipliers (bound multipliers included) below ``kkt_tol``
+and the violation below ``feas_tol``.
+
+Multipliers: the method's own are those of f + y'c(w) - zl'(w - L) - zu'(U - w); the result
+carries them in :func:`sqpglide.minimize`'s convention (:func:`.scp_core.documented`).
+"""
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, fields, replace
+
+import numpy as np
+import scipy.sparse as sp
+import scipy.sparse.linalg as spla
+from scipy.optimize import OptimizeResult
+
+from ..errors import MESSAGES, Status
+from .derivatives import sparse_jacobian, terminal_hessian_block
+from .scp_core import bound_arrays, documented, internal, violation
+from .scp_sparse import block_matrix, hessian_parts
+
+#: the fraction-to-the-boundary parameter is max(TAU_MIN, 1 - mu)
+TAU_MIN = 0.99
+#: the barrier problem counts as solved when its error is below KAPPA_EPS mu; mu then becomes
+#: max(tol / 10, min(KAPPA_MU mu, mu^THETA_MU))
+KAPPA_EPS, KAPPA_MU, THETA_MU = 10.0, 0.2, 1.5
+#: the filter's envelope and switching condition, and the Armijo share (Waechter & Biegler, Sec. 2)
+GAMMA_THETA, GAMMA_PHI, S_THETA, S_PHI, ETA_PHI = 1e-5, 1e-8, 1.1, 2.3, 1e-4
+#: the violation limits of the filter (times max(1, theta_0)): above the first, no trial point;
+#: below the second, the Armijo condition decides an f-type step
+THETA_MAX_FACTOR, THETA_MIN_FACTOR = 1e4, 1e-4
+#: the smallest step length tried
+ALPHA_MIN = 1e-10
+#: the Hessian correction delta_w: the first try, the factors up (first time / after) and
+#: down, the largest (Waechter & Biegler, Algorithm IC)
+DELTA_FIRST, DELTA_UP_FIRST, DELTA_UP, DELTA_DOWN, DELTA_MAX = 1e-4, 100.0, 8.0, 1.0 / 3.0, 1e20
+#: the shift of the constraint block in the LU that counts the inertia
+INERTIA_EPS = 1e-10
+#: the smallest delta_w tried after a corrected step, and a pivot this small (relative) is zero
+DELTA_MIN, ZERO_PIVOT = 1e-20, 0.0
+#: the curvature a step must have (d'(W + Sigma + delta I) d >= CURVATURE_MIN d'd)
+CURVATURE_MIN = 1e-10
+#: the regularization of the constraint block when the matrix is singular (times mu^(1/4))
+DELTA_C = 1e-8
+#: the initial slack from a bound: min(BOUND_PUSH max(1, |L|), BOUND_FRAC (U - L))
+BOUND_PUSH, BOUND_FRAC = 1e-2, 1e-2
+#: a warm start (the multipliers of a solve on the previous mesh) begins at this mu, the
+#: variables pushed this far inside their bounds, the bound multipliers on the central path
+WARM_MU, WARM_PUSH = 1e-8, 1e-8
+#: least-squares first multipliers larger than this are replaced by zero
+Y_INIT_MAX = 1e3
+#: the scaling cap of the optimality error (IPOPT's s_max)
+S_MAX = 100.0
+#: the bound multipliers are kept within [mu / (KAPPA_SIGMA d), KAPPA_SIGMA mu / d]
+KAPPA_SIGMA = 1e10
+IPM_MESSAGES = {**MESSAGES, Status.SUCCESS: "Interior point converged",
+                Status.NO_STEP: "Line search found no acceptable step"}
+
+
+@dataclass(frozen=True)
+class IPMOptions:
+    """The settings of :func:`ipm`, each with its meaning (one owner; unknown names refused).
+
+    mu_init: the first barrier parameter of a cold start; tol: the barrier error at which mu reaches its last
+    value (tol / 10); maxiter: Newton steps at most; kkt_tol, feas_tol: the certificate that
+    ends the run (the KKT residuals and the violation, as for the SCP)."""
+    mu_init: float = 0.1
+    tol: float = 1e-9
+    maxiter: int = 300
+    kkt_tol: float = 1e-6
+    feas_tol: float = 1e-7
+
+    def __post_init__(self):
+        for name in ("mu_init", "tol", "kkt_tol", "feas_tol"):
+            v = getattr(self, name)
+            if not (np.isfinite(v) and v > 0):
+                raise ValueError(f"ipm options: {name} must be a positive number, got {v!r}")
+        if int(self.maxiter) < 1:
+            raise ValueError(f"ipm options: maxiter must be at least 1, got {self.maxiter!r}")
+
+    @classmethod
+    def of(cls, options=None, **settings) -> "IPMOptions":
+        """Options from an ``IPMOptions``, a dict of settings or keywords (keywords win)."""
+        base = options if isinstance(options, IPMOptions) else cls(**_checked(options or {}))
+        return replace(base, **_checked(settings)) if settings else base
+
+
+def _checked(settings: dict) -> dict:
+    known = {f.name for f in fields(IPMOptions)}
+    unknown = sorted(set(settings) - known)
+    if unknown:
+        raise ValueError(f"ipm options: unknown setting(s) {unknown} (known: {', '.join(sorted(known))})")
+    return dict(settings)
+
+
+def pushed_inside(w, lo, hi, push: float = BOUND_PUSH):
+    """w moved at least min(push max(1, |bound|), BOUND_FRAC (hi - lo)) inside each finite
+    bound (Waechter & Biegler, Sec. 3.6)."""
+    w = np.asarray(w, dtype=float).copy()
+    width = np.where(np.isfinite(lo) & np.isfinite(hi), hi - lo, np.inf)
+    frac = min(push, BOUND_FRAC)
+    pl = np.minimum(push * np.maximum(1.0, np.abs(np.where(np.isfinite(lo), lo, 0.0))), frac * width)
+    pu = np.minimum(push * np.maximum(1.0, np.abs(np.where(np.isfinite(hi), hi, 0.0))), frac * width)
+    w = np.where(np.isfinite(lo), np.maximum(w, lo + pl), w)
+    return np.where(np.isfinite(hi), np.minimum(w, hi - pu), w)
+
+
+def fraction_to_boundary(v, dv, tau) -> float:
+    """The largest alpha in (0, 1] with v + alpha dv >= (1 - tau) v, for v > 0."""
+    neg = dv < 0
+    if not neg.any():
+        return 1.0
+    return float(min(1.0, np.min(-tau * v[neg] / dv[neg])))
+
+
+class Filter:
+    """The (theta, phi) pairs no trial point may be worse than in both (with the margins
+    GAMMA_THETA, GAMMA_PHI), and the violation limit theta_max."""
+
+    def __init__(self, theta_max: float):
+        self.theta_max = theta_max
+        self.entries: list[tuple[float, float]] = []
+
+    def acceptable(self, theta: float, phi: float) -> bool:
+        if not (np.isfinite(theta) and np.isfinite(phi)) or theta >= self.theta_max:
+            return False
+        return all(theta < t or phi < p for t, p in self.entries)
+
+    def add(self, theta: float, phi: float) -> None:
+        t, p = (1.0 - GAMMA_THETA) * theta, phi - GAMMA_PHI * theta
+        self.entries = [(a, b) for a, b in self.entries if a < t or b < p] + [(t, p)]
+
+
+class InteriorPoint:
+    """The state of one :func:`ipm` run: the primal w = (z, s), the multipliers (y, zl, zu), the
+    barrier parameter, the filter, the Hessian correction, the history."""
+
+    def __init__(self, tr, z0, opts: IPMOptions, callback=None, warm: dict | None = None):
+        self.tr, self.o, self.callback = tr, opts, callback
+        lb, ub = bound_arrays(tr)
+        self.warm_started = warm is not None and warm.get("multipliers") is not None
+        push = WARM_PUSH if self.warm_started else BOUND_PUSH
+        e0 = tr.evaluate(np.clip(np.asarray(z0, dtype=float), lb, ub))
+        self.n, self.me, self.mi = lb.size, e0["ceq"].size, e0["cin"].size
+        self.L = np.r_[lb, np.zeros(self.mi)]
+        self.U = np.r_[ub, np.full(self.mi, np.inf)]
+        self.fl, self.fu = np.isfinite(self.L), np.isfinite(self.U)
+        z = pushed_inside(np.clip(np.asarray(z0, dtype=float), lb, ub), lb, ub, push)
+        e = tr.evaluate(z)
+        s = pushed_inside(np.maximum(e["cin"], 0.0), self.L[self.n:], self.U[self.n:], push)
+        self.w = np.r_[z, s]
+        self.mu = float(WARM_MU if self.warm_started else opts.mu_init)
+        self.y = np.zeros(self.me + self.mi)
+        self.zl = np.where(self.fl, 1.0, 0.0)
+        self.zu = np.where(self.fu, 1.0, 0.0)
+        self.delta_last, self.kkt_solve = 0.0, None
+        self.history, self.status, self.nit, self.kkt = [], Status.MAXITER, 0, None
+        self.nfev = self.njev = 0
+        self.t_start = time.perf_counter()
+        self.evaluate_point(e)
+        if self.warm_started:
+            nu, lam = internal(warm["multipliers"])
+            self.y = np.r_[nu, -lam]
+            self.zl, self.zu = self.central_bound_multipliers()
+        else:
+            self.y = self.least_squares_multipliers()
+        self.filter = Filter(THETA_MAX_FACTOR * max(1.0, self.theta))
+
+    # --- evaluations -------------------------------------------------------------------------
+    def gaps(self, fill: float = 1.0):
+        """(w - L, U - w) where the bounds are finite, ``fill`` where they are not."""
+        dl = np.where(self.fl, self.w - np.where(self.fl, self.L, 0.0), fill)
+        du = np.where(self.fu, np.where(self.fu, self.U, 0.0) - self.w, fill)
+        return dl, du
+
+    def constraints(self, w, e) -> np.ndarray:
+        return np.r_[e["ceq"], e["cin"] - w[self.n:]]
+
+    def barrier(self, w, e) -> float:
+        """f - mu sum ln(w - L) - mu sum ln(U - w) (inf outside the bounds)."""
+        dl, du = w[self.fl] - self.L[self.fl], self.U[self.fu] - w[self.fu]
+        if (dl <= 0).any() or (du <= 0).any():
+            return np.inf
+        return float(e["f"] - self.mu * (np.sum(np.log(dl)) + np.sum(np.log(du))))
+
+    def evaluate_point(self, e=None) -> None:
+        """The evaluation, derivatives and Hessian parts at the current w."""
+        z = self.w[:self.n]
+        self.e = self.tr.evaluate(z) if e is None else e
+        self.nfev += 1
+        self.g, self.Je, self.Ji, self.info = sparse_jacobian(self.tr, z, base=self.e)
+        self.njev += 1
+        self.A = (sp.bmat([[self.Je, None], [self.Ji, -sp.identity(self.mi)]], format="csr") if self.mi
+                  else self.Je.tocsr())
+        self.c = self.constraints(self.w, self.e)
+        self.theta = float(np.sum(np.abs(self.c)))
+
+    def central_bound_multipliers(self):
+        """zl = mu / (w - L), zu = mu / (U - w): the bound multipliers of the central path at w."""
+        dl, du = self.gaps()
+        return np.where(self.fl, self.mu / dl, 0.0), np.where(self.fu, self.mu / du, 0.0)
+
+    def least_squares_multipliers(self) -> np.ndarray:
+        """The y that minimize the dual residual |grad f + A'y - zl + zu| at the start, or zero
+        when they are larger than Y_INIT_MAX (Waechter & Biegler, Sec. 3.6): without them the
+        first Hessian lacks the curvature of every Lagrange term carried by a quadrature
+        state, and the first step is unbounded along it."""
+        nw, m = self.w.size, self.y.size
+        K = sp.bmat([[sp.identity(nw), self.A.T], [self.A, None]], format="csc")
+        try:
+            sol = spla.splu(K).solve(np.r_[-(self.grad_w() - self.zl + self.zu), np.zeros(m)])
+        except RuntimeError:
+            return np.zeros(m)
+        y = sol[nw:]
+        small = np.all(np.isfinite(y)) and float(np.max(np.abs(y), initial=0.0)) <= Y_INIT_MAX
+        return y if small else np.zeros(m)
+
+    def lagrangian_hessian(self) -> sp.csc_matrix:
+        """The Hessian of the Lagrangian in w (zero in the slacks) at the current multipliers."""
+        nu, lam = self.y[:self.me], -self.y[self.me:]
+        blocks, extra = hessian_parts(self.tr, self.w[:self.n], nu, lam, self.info)
+        extra = [*extra, terminal_hessian_block(self.tr, self.w[:self.n], nu, lam, self.info)]
+        W = block_matrix(self.tr, blocks, 0.0, extra)
+        return sp.block_diag([W, sp.csc_matrix((self.mi, self.mi))], format="csc") if self.mi else W
+
+    # --- the optimality error and the barrier rule --------------------------------------------
+    def grad_w(self) -> np.ndarray:
+        return np.r_[self.g, np.zeros(self.mi)]
+
+    def dual_residual(self) -> np.ndarray:
+        return self.grad_w() + self.A.T @ self.y - self.zl + self.zu
+
+    def error(self, mu: float) -> float:
+        """The scaled optimality error E_mu of the barrier problem (Waechter & Biegler, Eq. 5)."""
+        m = self.y.size
+        zsum = float(np.sum(np.abs(self.zl)) + np.sum(np.abs(self.zu)))
+        nb = int(self.fl.sum() + self.fu.sum())
+        s_d = max(S_MAX, (float(np.sum(np.abs(self.y))) + zsum) / max(1, m + nb)) / S_MAX
+        s_c = max(S_MAX, zsum / max(1, nb)) / S_MAX
+        dl, du = self.gaps(0.0)
+        comp = max(float(np.max(np.abs(self.zl * dl - mu * self.fl), initial=0.0)),
+                   float(np.max(np.abs(self.zu * du - mu * self.fu), initial=0.0)))
+        return max(float(np.max(np.abs(self.dual_residual()), initial=0.0)) / s_d,
+                   float(np.max(np.abs(self.c), initial=0.0)), comp / s_c)
+
+    def update_barrier(self) -> None:
+        """Lower mu while the barrier problem is solved to KAPPA_EPS mu; a new mu starts a new
+        filter."""
+        floor = self.o.tol / 10.0
+        while self.mu > floor and self.error(self.mu) <= KAPPA_EPS * self.mu:
+            self.mu = max(floor, min(KAPPA_MU * self.mu, self.mu ** THETA_MU))
+            self.filter = Filter(self.filter.theta_max)
+
+    # --- the certificate ----------------------------------------------------------------------
+    def certificate(self) -> dict:
+        """The NLP's KKT residuals at z with the method's multipliers, the SCP's scaling:
+        stationarity (bound multipliers included), feasibility, complementarity of the inequality
+        rows and of the bounds, dual sign."""
+        n = self.n
+        r = self.g + self.Je.T @ self.y[:self.me] + self.Ji.T @ self.y[self.me:] - self.zl[:n] + self.zu[:n]
+        lam = -self.y[self.me:]
+        scale = 1.0 + float(np.max(np.abs(self.y), initial=0.0))
+        dl, du = (v[:n] for v in self.gaps(0.0))
+        comp = max(float(np.max(np.abs(lam * self.e["cin"]), initial=0.0)),
+                   float(np.max(np.abs(self.zl[:n] * dl), initial=0.0)),
+                   float(np.max(np.abs(self.zu[:n] * du), initial=0.0)))
+        return {"stationarity": float(np.max(np.abs(r), initial=0.0)) / scale,
+                "feasibility": violation(self.e), "complementarity": comp / scale,
+                "dual_sign": float(np.max(-lam, initial=0.0))}
+
+    def certified(self) -> bool:
+        """The certificate holds, mu is at its last value and its barrier problem is solved
+        (a point of a larger mu, or one not yet centred for the last, is biased by the barrier:
+        on Goddard's first mesh the residuals were within 1e-6 at mu = 2e-6 with the objective
+        5e-5 from the optimum; on Van der Pol's last mesh, complementarity products of 5e-9 at
+        the last mu left it 3e-6 from IPOPT's optimum of the same NLP)."""
+        k, o = self.kkt, self.o
+        return bool(self.mu <= o.tol / 10.0 and self.error(self.mu) <= KAPPA_EPS * self.mu
+                    and k["feasibility"] <= o.feas_tol and k["stationarity"] <= o.kkt_tol
+                    and k["complementarity"] <= o.kkt_tol and k["dual_sign"] <= o.kkt_tol)
+
+    # --- the Newton step ----------------------------------------------------------------------
+    def sigma(self) -> np.ndarray:
+        dl, du = self.gaps()
+        return np.where(self.fl, self.zl / dl, 0.0) + np.where(self.fu, self.zu / du, 0.0)
+
+    def barrier_gradient(self) -> np.ndarray:
+        dl, du = self.gaps()
+        return self.grad_w() - np.where(self.fl, self.mu / dl, 0.0) + np.where(self.fu, self.mu / du, 0.0)
+
+    def factor(self, K, delta_w: float, delta_c: float):
+        """(solve, negative pivots) for the primal-dual matrix M = K + diag(delta_w I, -delta_c I),
+        K = [[H, A'], [A, 0]]; (None, None) when singular.  ``solve(rhs)`` uses SuperLU's
+        partially pivoted LU of M.  The inertia comes from a second, symmetric LU (SuperLU's
+        symmetric mode, no off-diagonal pivots, the diagonal shifted by +-INERTIA_EPS so that the
+        zero diagonal of the constraint block does not force a pivot), whose U diagonal has the
+        signs of M's eigenvalues (Sylvester); when SuperLU still had to pivot off the diagonal
+        (on the gallery, mostly without a correction: structurally zero diagonal entries) the
+        count is None, unknown."""
+        nw, m = self.w.size, self.y.size
+        shift = np.r_[np.full(nw, delta_w), np.full(m, -delta_c)]
+        M = (K + sp.diags(shift)).tocsc()
+        try:
+            lu = spla.splu(M)
+        except RuntimeError:
+            return None, None
+        eps = np.r_[np.full(nw, INERTIA_EPS), np.full(m, -INERTIA_EPS)]
+        try:
+            sym = spla.splu((M + sp.diags(eps)).tocsc(), permc_spec="MMD_AT_PLUS_A", diag_pivot_thresh=0.0,
+                            options={"SymmetricMode": True})
+        except RuntimeError:
+            return lu.solve, None
+        d = sym.U.diagonal()
+        if not np.array_equal(sym.perm_r, sym.perm_c) or np.any(np.abs(d) <= ZERO_PIVOT):
+            return lu.solve, None
+        return lu.solve, int(np.sum(d < 0))
+
+    def newton_step(self):
+        """(dw, dy, delta_w): the primal-dual step for the current mu with the smallest Hessian
+        correction delta_w that gives the matrix the inertia of a minimum (as many negative
+        eigenvalues as constraints; Algorithm IC of Waechter & Biegler), or None.  When the
+        inertia is unknown (:meth:`factor`), positive curvature along the step stands in for it
+        (Chiang & Zavala)."""
+        nw, m = self.w.size, self.y.size
+        H = self.lagrangian_hessian() + sp.diags(self.sigma())
+        K = sp.bmat([[H, self.A.T], [self.A, None]], format="csc")
+        rhs = -np.r_[self.barrier_gradient() + self.A.T @ self.y, self.c]
+        delta_c, delta_w = 0.0, 0.0
+        for _ in range(60):
+            lu, neg = self.factor(K, delta_w, delta_c)
+            if lu is None and delta_c == 0.0:
+                delta_c = DELTA_C * self.mu ** 0.25
+                continue
+            if lu is not None:
+                sol = lu(rhs)
+                dw = sol[:nw]
+                good = neg == m if neg is not None else \
+                    float(dw @ (H @ dw)) + delta_w * float(dw @ dw) >= CURVATURE_MIN * float(dw @ dw)
+                if good and np.all(np.isfinite(sol)):
+                    if delta_w > 0:
+                        self.delta_last = delta_w
+                    self.kkt_solve = lu
+                    return dw, sol[nw:], delta_w
+            delta_w = self.next_delta(delta_w)
+            if delta_w > DELTA_MAX:
+                return None
+        return None
+
+    def next_delta(self, delta_w: float) -> float:
+        """The next Hessian correction to try after ``delta_w`` failed (Algorithm IC): from zero,
+        DELTA_FIRST or a third of the last one used; else times DELTA_UP_FIRST (no correction
+        used yet) or DELTA_UP."""
+        if delta_w == 0.0:
+            return DELTA_FIRST if self.delta_last == 0.0 else max(DELTA_MIN, DELTA_DOWN * self.delta_last)
+        return delta_w * (DELTA_UP_FIRST if self.delta_last == 0.0 else DELTA_UP)
+
+    def bound_steps(self, dw):
+        """The steps of the bound multipliers for the primal step dw."""
+        dl, du = self.gaps()
+        dzl = np.where(self.fl, self.mu / dl - self.zl - self.zl / dl * dw, 0.0)
+        dzu = np.where(self.fu, self.mu / du - self.zu + self.zu / du * dw, 0.0)
+        return dzl, dzu
+
+    def primal_max_step(self, dw) -> float:
+        """The fraction-to-the-boundary step of the primal variables along dw."""
+        tau = max(TAU_MIN, 1.0 - self.mu)
+        dl, du = self.w[self.fl] - self.L[self.fl], self.U[self.fu] - self.w[self.fu]
+        return min(fraction_to_boundary(dl, dw[self.fl], tau), fraction_to_boundary(du, -dw[self.fu], tau))
+
+    def max_steps(self, dw, dzl, dzu):
+        """The fraction-to-the-boundary steps (primal, bound multipliers)."""
+        tau = max(TAU_MIN, 1.0 - self.mu)
+        a_p = self.primal_max_step(dw)
+        a_d = min(fraction_to_boundary(self.zl[self.fl], dzl[self.fl], tau),
+                  fraction_to_boundary(self.zu[self.fu], dzu[self.fu], tau))
+        return a_p, a_d
+
+    # --- the line search ----------------------------------------------------------------------
+    def trial(self, w):
+        e = self.tr.evaluate(w[:self.n])
+        self.nfev += 1
+        c = self.constraints(w, e)
+        return e, c, float(np.sum(np.abs(c))), self.barrier(w, e)
+
+    def judge(self, theta_t, phi_t, phi0, alpha, gd):
+        """(accepted, f_type) of a trial point by the filter and the sufficient-decrease
+        conditions (Waechter & Biegler, Sec. 2.3)."""
+        if not self.filter.acceptable(theta_t, phi_t):
+            return False, False
+        theta = self.theta
+        theta_min = THETA_MIN_FACTOR * max(1.0, self.filter.theta_max / THETA_MAX_FACTOR)
+        f_type = gd < 0 and alpha * (-gd) ** S_PHI > theta ** S_THETA and theta <= theta_min
+        if f_type:
+            return phi_t <= phi0 + ETA_PHI * alpha * gd, True
+        return theta_t <= (1.0 - GAMMA_THETA) * theta or phi_t <= phi0 - GAMMA_PHI * theta, False
+
+    def line_search(self, dw, a_max):
+        """The accepted (w, e, alpha, corrected) or None: backtracking from the fraction-to-
+        the-boundary step, a second-order correction when the full step raised the violation."""
+        phi0 = self.barrier(self.w, self.e)
+        gd = float(self.barrier_gradient() @ dw)
+        alpha = a_max
+        while alpha >= ALPHA_MIN:
+            w_t = self.w + alpha * dw
+            e_t, c_t, theta_t, phi_t = self.trial(w_t)
+            ok, f_type = self.judge(theta_t, phi_t, phi0, alpha, gd)
+            if ok:
+                return self.accepted(w_t, e_t, alpha, False, f_type, phi0)
+            if alpha == a_max and theta_t >= self.theta:
+                soc = self.corrected(dw, a_max, c_t, phi0, gd)
+                if soc is not None:
+                    return soc
+            alpha *= 0.5
+        return None
+
+    def corrected(self, dw, a_max, c_t, phi0, gd):
+        """One second-order correction: the step for the constraint values a c(w) + c(w + a dw)."""
+        lu = self.kkt_solve
+        if lu is None:
+            return None
+        rhs = -np.r_[self.barrier_gradient() + self.A.T @ self.y, a_max * self.c + c_t]
+        dws = lu(rhs)[:self.w.size]
+        a = self.primal_max_step(dws)
+        w_t = self.w + a * dws
+        e_t, _, theta_t, phi_t = self.trial(w_t)
+        ok, f_type = self.judge(theta_t, phi_t, phi0, a_max, gd)
+        return self.accepted(w_t, e_t, a, True, f_type, phi0) if ok else None
+
+    def accepted(self, w_t, e_t, alpha, soc, f_type, phi0):
+        if not f_type:
+            self.filter.add(self.theta, phi0)
+        return w_t, e_t, alpha, soc
+
+    # --- one iteration ------------------------------------------------------------------------
+    def iteration(self, it: int) -> bool:
+        """One Newton step and its line search; True when the run ends."""
+        self.update_barrier()
+        self.kkt = self.certificate()
+        if self.certified():
+            self.status = Status.SUCCESS
+            self.history.append(self.row(it, np.nan, False, 0.0, stop="kkt"))
+            return True
+        step = self.newton_step()
+        if step is None:
+            self.status = Status.NO_STEP
+            return True
+        dw, dy, delta_w = step
+        dzl, dzu = self.bound_steps(dw)
+        a_p, a_d = self.max_steps(dw, dzl, dzu)
+        found = self.line_search(dw, a_p)
+        if found is None:
+            self.status = Status.NO_STEP
+            self.history.append(self.row(it, np.nan, False, delta_w))
+            return True
+        w_t, e_t, alpha, soc = found
+        step = float(np.max(np.abs(dw[:self.n]), initial=0.0))
+        self.history.append(self.row(it, alpha, soc, delta_w, step=step))
+        if self.callback is not None:
+            self.callback(self.history[-1])
+        self.w = w_t
+        self.y = self.y + alpha * dy
+        self.zl, self.zu = self.zl + a_d * dzl, self.zu + a_d * dzu
+        self.evaluate_point(e_t)
+        self.keep_bound_multipliers()
+        self.nit += 1
+        return False
+
+    def keep_bound_multipliers(self) -> None:
+        """The bound multipliers kept within a factor KAPPA_SIGMA of mu / distance (Eq. 16)."""
+        dl, du = self.gaps()
+        k, mu = KAPPA_SIGMA, self.mu
+        self.zl = np.where(self.fl, np.clip(self.zl, mu / (k * dl), k * mu / dl), 0.0)
+        self.zu = np.where(self.fu, np.clip(self.zu, mu / (k * du), k * mu / du), 0.0)
+
+    def row(self, it, alpha, soc, delta_w, **extra) -> dict:
+        return {"iter": it, "f": self.e["f"], "cv": violation(self.e), "mu": self.mu, "alpha": alpha,
+                "soc": soc, "delta_w": delta_w, **(self.kkt or {}), **extra}
+
+    def result(self) -> OptimizeResult:
+        z = self.w[:self.n]
+        nu, lam = self.y[:self.me], -self.y[self.me:]
+        message = IPM_MESSAGES[self.status]
+        if self.status == Status.SUCCESS:
+            message = f"{message} (feasible; KKT residuals within tolerance)"
+        mult = documented(nu, lam)
+        mult["lower"], mult["upper"] = self.zl[:self.n].copy(), self.zu[:self.n].copy()
+        return OptimizeResult(x=z, fun=self.e["f"], success=self.status == Status.SUCCESS, status=self.status,
+                              message=message, nit=self.nit, nfev=self.nfev, njev=self.njev, nqp=0,
+                              qp_iterations=0, maxcv=violation(self.e), kkt=self.kkt, multipliers=mult,
+                              history=self.history, mu=self.mu, wall_time=time.perf_counter() - self.t_start)
+
+
+def ipm(tr, z0, options: IPMOptions | dict | None = None, *, callback=None, warm: dict | None = None,
+        **settings) -> OptimizeResult:
+    """Minimize the collocation NLP of ``tr`` from z0 by the interior-point method of the module
+    docstring.  ``options``: an :class:`IPMOptions` or a dict of its fields (keywords win);
+    ``callback`` is called with each iteration's history row.  ``warm`` with ``multipliers``
+    (:func:`.mesh.hessian_start`, a solve on the previous mesh) starts warm: those multipliers,
+    mu = WARM_MU, the variables WARM_PUSH inside their bounds, the bound multipliers on the
+    central path; without, the first multipliers are the least-squares ones, mu = ``mu_init``.
+
+    The result has scipy's fields, ``kkt`` (the certificate's residuals), ``multipliers``
+    (``eq``, ``ineq``, ``lower``, ``upper`` in :func:`sqpglide.minimize`'s convention), ``mu``
+    (the last barrier parameter), ``history`` (a row per iteration: objective, violation, mu,
+    step length, whether corrected, delta_w, the residuals) and ``status``
+    (:class:`sqpglide.Status`)."""
+    run = InteriorPoint(tr, z0, IPMOptions.of(options, **settings), callback, warm)
+    for it in range(run.o.maxiter):
+        if run.iteration(it):
+            break
+    else:
+        run.kkt = run.certificate()
+        if run.certified():
+            run.status = Status.SUCCESS
+    return run.result()

@@ -1,0 +1,112 @@
+"""The interior-point method of the collocation NLP: IPOPT's optimum on the same NLPs, the
+Hessian it needs, its options and its fallback."""
+import numpy as np
+import pytest
+
+from sqpglide import solve_collocation
+from sqpglide.collocation.derivatives import sparse_jacobian, terminal_hessian_block
+from sqpglide.collocation.ipm import IPMOptions, ipm
+from sqpglide.collocation.scp_sparse import block_matrix, hessian_parts, scp_sparse
+from sqpglide.problems import GALLERY, design_parameter
+
+
+def _first_mesh(name):
+    """The transcription of a gallery problem's first mesh (scales as the pipeline chooses
+    them) and the pipeline's initial guess on it."""
+    entry = GALLERY[name]
+    col = solve_collocation(entry.make(), max_refinements=0, feasibility_refinements=0,
+                            solve=lambda tr, z: _Stub(z), **entry.guess)
+    return col.transcription, col.z
+
+
+class _Stub:
+    """A 'solve' that returns its start: the pipeline's first guess, unsolved."""
+    def __init__(self, z):
+        self.x, self.fun, self.success, self.nit = z, 0.0, False, 0
+
+
+@pytest.mark.parametrize("name, most", [("goddard", 40), ("cstr", 40), ("hyper_sensitive", 40),
+                                        ("design_parameter", 15)])
+def test_the_interior_point_reaches_ipopts_optimum_of_the_same_nlp(name, most):
+    """From the same guess, a KKT certificate at IPOPT's optimum.  On Goddard's first mesh the
+    SCP ends at its 300-iteration limit with the objective 7e-3 short of it."""
+    pytest.importorskip("casadi")
+    from sqpglide.collocation.ipopt import solve_ipopt
+    tr, z0 = _first_mesh(name)
+    ours, ref = ipm(tr, z0), solve_ipopt(tr, z0)
+    assert ours.success and ref.success
+    assert ours.kkt["stationarity"] <= 1e-6 and ours.maxcv <= 1e-7
+    assert ours.fun == pytest.approx(ref.fun, rel=1e-7, abs=1e-9)
+    assert ours.nit <= most
+
+
+def test_the_interior_point_and_the_scp_find_the_static_parameter():
+    """p = u = 1/2, J = 1/4 (analytic), by both NLP solvers on the same mesh."""
+    tr, z0 = _first_mesh("design_parameter")
+    a, b = ipm(tr, z0), scp_sparse(tr, z0, maxiter=300)
+    assert a.success and b.success
+    assert a.fun == pytest.approx(b.fun, rel=1e-8)
+    col = solve_collocation(design_parameter.design_parameter_ocp(), **design_parameter.GUESS)
+    assert col.converged and col.objective == pytest.approx(0.25, rel=1e-8)
+    assert {h["solver"] for h in col.history} == {"ipm"}
+
+
+def test_the_terminal_functions_complete_the_lagrangian_hessian():
+    """The point blocks miss the curvature of the terminal objective 1/2 p^2 in the final state;
+    with the terminal block the matrix is the Hessian of the Lagrangian on every column
+    (against differences of its gradient)."""
+    tr, z = _first_mesh("design_parameter")
+    rng = np.random.default_rng(2)
+    z = z + 1e-2 * rng.standard_normal(z.size)
+    e = tr.evaluate(z)
+    nu, lam = rng.standard_normal(e["ceq"].size), rng.random(e["cin"].size)
+
+    def grad_lagrangian(zz):
+        g, Je, Ji, _ = sparse_jacobian(tr, zz, h=1e-8)
+        return g + Je.T @ nu - Ji.T @ lam
+    _, _, _, info = sparse_jacobian(tr, z)
+    blocks, extra = hessian_parts(tr, z, nu, lam, info)
+    without = block_matrix(tr, blocks, 0.0, extra).toarray()
+    H = block_matrix(tr, blocks, 0.0, [*extra, terminal_hessian_block(tr, z, nu, lam, info)]).toarray()
+    Hfd = np.empty_like(H)
+    for j in range(tr.n_var):
+        zp, zm = z.copy(), z.copy()
+        zp[j] += 1e-5
+        zm[j] -= 1e-5
+        Hfd[:, j] = (grad_lagrangian(zp) - grad_lagrangian(zm)) / 2e-5
+    scale = np.max(np.abs(Hfd))
+    assert np.max(np.abs(H - Hfd)) < 1e-3 * scale
+    assert np.max(np.abs(without - Hfd)) > 0.1 * scale
+
+
+def test_unknown_or_bad_ipm_settings_are_refused_by_name_before_solving():
+    with pytest.raises(ValueError, match="bogus"):
+        IPMOptions.of({"bogus": 1})
+    with pytest.raises(ValueError, match="mu_init"):
+        IPMOptions(mu_init=-1.0)
+    with pytest.raises(ValueError, match="maxiter"):
+        IPMOptions(maxiter=0)
+    calls = []
+
+    def never(tr, z):
+        calls.append(1)
+        raise AssertionError("solved")
+    ocp = design_parameter.design_parameter_ocp()
+    with pytest.raises(ValueError, match="nlp"):
+        solve_collocation(ocp, nlp="newton", **design_parameter.GUESS)
+    with pytest.raises(ValueError, match="bogus"):
+        solve_collocation(ocp, ipm_options={"bogus": 1}, **design_parameter.GUESS)
+    assert not calls
+
+
+def test_a_mesh_where_the_interior_point_finds_no_optimum_falls_back_to_the_scp():
+    """Two interior-point iterations are not enough on the CSTR's first mesh: the SCP takes
+    over from the same guess, the history says so, and the optimum is the same."""
+    entry = GALLERY["cstr"]
+    short = solve_collocation(entry.make(), max_refinements=0, feasibility_refinements=0,
+                              ipm_options={"maxiter": 2}, **entry.guess)
+    full = solve_collocation(entry.make(), max_refinements=0, feasibility_refinements=0, **entry.guess)
+    assert [h["solver"] for h in short.history] == ["scp"]
+    assert [h["solver"] for h in full.history] == ["ipm"]
+    assert short.nlp.fallback_from.startswith("Iteration limit")
+    assert short.nlp.success and short.nlp.fun == pytest.approx(full.nlp.fun, rel=1e-6)
