@@ -201,3 +201,20 @@ def test_stopping_the_workers_leaves_the_other_child_processes_alone():
     finally:
         other.terminate()
         other.join()
+
+
+def test_a_dense_series_is_drawn_by_its_extremes_in_order():
+    """A chattering signal of 80 000 points drawn by at most 4 points per bin: every bin's
+    extremes kept (so the band it fills is the same), the first and last point, indices in
+    order; a short series whole."""
+    from sqpglide.runs.figures import envelope_points
+    t = np.linspace(0.0, 800.0, 80_001)
+    y = np.sin(t / 50.0) + 0.3 * np.sign(np.sin(t * 300.0))
+    k = envelope_points(y, bins=500)
+    assert k.size <= 4 * 500 and k[0] == 0 and k[-1] == t.size - 1 and np.all(np.diff(k) > 0)
+    assert y[k].max() == y.max() and y[k].min() == y.min()
+    edges = np.linspace(0, t.size, 501).astype(int)
+    for a, b in zip(edges[:-1], edges[1:]):
+        inside = k[(k >= a) & (k < b)]
+        assert y[inside].max() == y[a:b].max() and y[inside].min() == y[a:b].min()
+    assert np.array_equal(envelope_points(y[:100], bins=500), np.arange(100))

@@ -19,6 +19,26 @@ DEG = math.pi / 180.0
 #: point per DRAW_STEP_S after (a line at the figure's resolution; the arrays stay dense)
 TRANSIENT_S = 30.0
 DRAW_STEP_S = 0.5
+#: a panel of a closed-loop flight (tens of thousands of points) draws each run of points as its
+#: lowest and highest (:func:`envelope_points`), in this many runs
+ENVELOPE_BINS = 1000
+
+
+def envelope_points(y, bins: int = ENVELOPE_BINS) -> np.ndarray:
+    """The indices of a dense series a panel draws: in each of ``bins`` equal runs of points the
+    lowest and the highest, and the first and last point, in order.  At the figure's
+    resolution the line looks the same (a chattering control fills the same band between its
+    extremes), with 4 * bins points instead of tens of thousands."""
+    y = np.asarray(y, dtype=float)
+    n = y.size
+    if n <= 4 * bins:
+        return np.arange(n)
+    edges = np.linspace(0, n, bins + 1).astype(int)
+    idx = [0, n - 1]
+    for a, b in zip(edges[:-1], edges[1:]):
+        seg = y[a:b]
+        idx += [a + int(np.argmin(seg)), a + int(np.argmax(seg))]
+    return np.unique(idx)
 
 
 def drawn_points(t):

@@ -97,6 +97,8 @@ def format_guidance(g: dict) -> str:
 
 def plot_guidance(arrays: dict, out: Path) -> list[Path]:
     from matplotlib.figure import Figure
+
+    from .figures import envelope_points
     paths = []
     for case in CASES:
         fig = Figure(figsize=(15, 7))
@@ -104,18 +106,17 @@ def plot_guidance(arrays: dict, out: Path) -> list[Path]:
         for label in CONTROLLERS:
             g = lambda key: arrays[f"{case}/{label}/{key}"]
             t, x, de, surface = g("t"), g("x"), g("de"), g("surface")
-            ax[0, 0].plot(x[:, 4] / 1e3, x[:, 5] / 1e3, label=label)
-            ax[0, 1].plot(t, x[:, 1] / DEG, label=label)
-            ax[0, 2].plot(t, x[:, 2] / DEG, label=label)
-            ax[1, 0].plot(t, (x[:, 3] - x[:, 1]) / DEG, label=label)
-            ax[1, 1].plot(t, de / DEG, label=label)
-            ax[1, 2].plot(t, surface, label=label)
+            series = [(x[:, 4] / 1e3, x[:, 5] / 1e3), (t, x[:, 1] / DEG), (t, x[:, 2] / DEG),
+                      (t, (x[:, 3] - x[:, 1]) / DEG), (t, de / DEG), (t, surface)]
+            for a, (u, v) in zip(ax.flat, series):
+                k = envelope_points(v)
+                a.plot(u[k], v[k], label=label)
         titles = ["trajectory: h (km) vs R (km)", "alpha (deg)", "Q (deg/s)", "flight-path angle gamma (deg)",
                   "elevator (deg)", "sliding surface"]
         for a, title in zip(ax.flat, titles):
             a.set_title(title, fontsize=10)
             a.grid(alpha=0.3)
-            a.legend(fontsize=8)
+            a.legend(fontsize=8, loc="upper right")
         fig.suptitle(f"range guidance, {case}")
         fig.tight_layout()
         path = out / f"fig_guidance_{case}.png"

@@ -6,6 +6,7 @@ from __future__ import annotations
 from pathlib import Path
 
 from matplotlib.figure import Figure
+from matplotlib.ticker import NullLocator
 
 
 def plot_sqp_history(history: list[dict], path, title: str = "SQP iterations") -> Path:
@@ -48,13 +49,15 @@ def plot_sqp_history(history: list[dict], path, title: str = "SQP iterations") -
         if h.get("kink_event"):
             ax[0, 0].annotate(h["kink_event"], (i, ax[0, 0].get_ylim()[1]), fontsize=6, rotation=90,
                               va="top", color="tab:red")
-    for a in ax.flat:
+    for a in [*ax.flat, ax2]:
+        a.yaxis.set_minor_locator(NullLocator())     # log axes over many decades: minor ticks cost
+    for a in ax.flat:                                # most of the drawing, and say little here
         a.grid(alpha=0.3)
-        a.legend(fontsize=7)
+        a.legend(fontsize=7, loc="upper right")
     for a in ax[1]:
         a.set_xlabel("iteration (over all pieces)")
     hess = sorted({h.get("hessian", "?") for h in history})
     fig.suptitle(f"{title} (Hessian: {', '.join(hess)}; red lines: a new PCHIP piece)", fontsize=11)
-    fig.tight_layout()
+    fig.subplots_adjust(left=0.06, right=0.94, bottom=0.08, top=0.91, hspace=0.22, wspace=0.22)
     fig.savefig(path, dpi=100)
     return path
