@@ -36,6 +36,21 @@ def test_sparse_jacobian_matches_dense_differences(make, t_guess):
     assert np.array_equal(g3, g2) and (Je3 != Je2).nnz == 0 and (Ji3 != Ji2).nnz == 0
 
 
+def lagrangian_hessian_by_differences(tr, z, nu, lam):
+    """The Hessian of f + nu'c_eq - lam'c_in at z by central differences of its gradient (the
+    sparse Jacobian's, with a fine step): the reference the Hessian blocks are tested against."""
+    def grad_lagrangian(zz):
+        g, Je, Ji, _ = sparse_jacobian(tr, zz, h=1e-8)
+        return g + Je.T @ nu - Ji.T @ lam
+    H = np.empty((tr.n_var, tr.n_var))
+    for j in range(tr.n_var):
+        zp, zm = z.copy(), z.copy()
+        zp[j] += 1e-5
+        zm[j] -= 1e-5
+        H[:, j] = (grad_lagrangian(zp) - grad_lagrangian(zm)) / 2e-5
+    return H
+
+
 @pytest.mark.parametrize("make, t_guess", [(cstr_ocp, None), (lq_ocp, None), (range_ocp, 810.0)])
 def test_block_hessian_is_the_lagrangian_hessian_on_the_point_blocks(make, t_guess):
     """Including the rows and columns of the free final time (the range problem)."""
@@ -44,19 +59,10 @@ def test_block_hessian_is_the_lagrangian_hessian_on_the_point_blocks(make, t_gue
     z = _perturbed(tr, size=1e-2)
     e = tr.evaluate(z)
     nu, lam = rng.standard_normal(e["ceq"].size), rng.random(e["cin"].size)
-
-    def grad_lagrangian(zz):
-        g, Je, Ji, _ = sparse_jacobian(tr, zz, h=1e-8)
-        return g + Je.T @ nu - Ji.T @ lam
     _, _, _, info = sparse_jacobian(tr, z)
     mu, eta = point_weights(tr, nu, lam, info["gphi"], info["gstop"])
     H = block_matrix(tr, hessian_blocks(tr, z, mu, eta), 0.0).toarray()
-    Hfd = np.empty_like(H)
-    for j in range(tr.n_var):
-        zp, zm = z.copy(), z.copy()
-        zp[j] += 1e-5
-        zm[j] -= 1e-5
-        Hfd[:, j] = (grad_lagrangian(zp) - grad_lagrangian(zm)) / 2e-5
+    Hfd = lagrangian_hessian_by_differences(tr, z, nu, lam)
     lay = point_layout(tr)
     cols = np.hstack([lay["xcol"], lay["ucol"]]).ravel()
     if tr.free_time:

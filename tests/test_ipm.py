@@ -9,6 +9,8 @@ from sqpglide.collocation.ipm import IPMOptions, ipm
 from sqpglide.collocation.scp_sparse import block_matrix, hessian_parts, scp_sparse
 from sqpglide.problems import GALLERY, design_parameter
 
+from test_collocation_sparse import lagrangian_hessian_by_differences
+
 
 def _first_mesh(name):
     """The transcription of a gallery problem's first mesh (scales as the pipeline chooses
@@ -60,20 +62,11 @@ def test_the_terminal_functions_complete_the_lagrangian_hessian():
     z = z + 1e-2 * rng.standard_normal(z.size)
     e = tr.evaluate(z)
     nu, lam = rng.standard_normal(e["ceq"].size), rng.random(e["cin"].size)
-
-    def grad_lagrangian(zz):
-        g, Je, Ji, _ = sparse_jacobian(tr, zz, h=1e-8)
-        return g + Je.T @ nu - Ji.T @ lam
     _, _, _, info = sparse_jacobian(tr, z)
     blocks, extra = hessian_parts(tr, z, nu, lam, info)
     without = block_matrix(tr, blocks, 0.0, extra).toarray()
     H = block_matrix(tr, blocks, 0.0, [*extra, terminal_hessian_block(tr, z, nu, lam, info)]).toarray()
-    Hfd = np.empty_like(H)
-    for j in range(tr.n_var):
-        zp, zm = z.copy(), z.copy()
-        zp[j] += 1e-5
-        zm[j] -= 1e-5
-        Hfd[:, j] = (grad_lagrangian(zp) - grad_lagrangian(zm)) / 2e-5
+    Hfd = lagrangian_hessian_by_differences(tr, z, nu, lam)
     scale = np.max(np.abs(Hfd))
     assert np.max(np.abs(H - Hfd)) < 1e-3 * scale
     assert np.max(np.abs(without - Hfd)) > 0.1 * scale

@@ -42,7 +42,8 @@ carries them in :func:`sqpglide.minimize`'s convention (:func:`.scp_core.documen
 from __future__ import annotations
 
 import time
-from dataclasses import dataclass, fields, replace
+from dataclasses import dataclass
+from typing import ClassVar
 
 import numpy as np
 import scipy.sparse as sp
@@ -53,6 +54,7 @@ from ..errors import MESSAGES, Status
 from .derivatives import sparse_jacobian, terminal_hessian_block
 from .scp_core import bound_arrays, documented, internal, violation
 from .scp_sparse import block_matrix, hessian_parts
+from .settings import Settings
 
 #: the fraction-to-the-boundary parameter is max(TAU_MIN, 1 - mu)
 TAU_MIN = 0.99
@@ -93,12 +95,13 @@ IPM_MESSAGES = {**MESSAGES, Status.SUCCESS: "Interior point converged",
 
 
 @dataclass(frozen=True)
-class IPMOptions:
+class IPMOptions(Settings):
     """The settings of :func:`ipm`, each with its meaning (one owner; unknown names refused).
 
     mu_init: the first barrier parameter of a cold start; tol: the barrier error at which mu reaches its last
     value (tol / 10); maxiter: Newton steps at most; kkt_tol, feas_tol: the certificate that
     ends the run (the KKT residuals and the violation, as for the SCP)."""
+    LABEL: ClassVar[str] = "ipm options"
     mu_init: float = 0.1
     tol: float = 1e-9
     maxiter: int = 300
@@ -112,20 +115,6 @@ class IPMOptions:
                 raise ValueError(f"ipm options: {name} must be a positive number, got {v!r}")
         if int(self.maxiter) < 1:
             raise ValueError(f"ipm options: maxiter must be at least 1, got {self.maxiter!r}")
-
-    @classmethod
-    def of(cls, options=None, **settings) -> "IPMOptions":
-        """Options from an ``IPMOptions``, a dict of settings or keywords (keywords win)."""
-        base = options if isinstance(options, IPMOptions) else cls(**_checked(options or {}))
-        return replace(base, **_checked(settings)) if settings else base
-
-
-def _checked(settings: dict) -> dict:
-    known = {f.name for f in fields(IPMOptions)}
-    unknown = sorted(set(settings) - known)
-    if unknown:
-        raise ValueError(f"ipm options: unknown setting(s) {unknown} (known: {', '.join(sorted(known))})")
-    return dict(settings)
 
 
 def pushed_inside(w, lo, hi, push: float = BOUND_PUSH):

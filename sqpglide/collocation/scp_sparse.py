@@ -49,7 +49,8 @@ decrease above ``ftol`` (relative).  The message names the test that held.
 from __future__ import annotations
 
 import time
-from dataclasses import dataclass, fields, replace
+from dataclasses import dataclass, replace
+from typing import ClassVar
 
 import numpy as np
 import scipy.sparse as sp
@@ -62,6 +63,7 @@ from .derivatives import check_hessian_blocks, check_weights, hessian_blocks, po
 from .scp_core import (ACCEPT_RATIO, PENALTY_RAISE, PENALTY_REACHED, Filter, TrustRegion, at_radius,
                        bound_arrays, documented, filter_verdict, internal, iteration_row, l1_violation, merit,
                        violation)
+from .settings import Settings
 
 
 def convexify_blocks(H: np.ndarray, floor: float) -> np.ndarray:
@@ -242,7 +244,7 @@ ACCEPTANCE = ("filter", "merit")
 
 
 @dataclass(frozen=True)
-class SCPOptions:
+class SCPOptions(Settings):
     """The settings of :func:`scp_sparse`, each with its meaning (one owner; a dict of them is
     checked against these fields, an unknown name refused).
 
@@ -257,6 +259,7 @@ class SCPOptions:
     a trial point is judged, ``"filter"`` (a trial point must improve on the filter's entries in
     violation or objective, an f-type step also decrease the objective, :func:`.scp_core.filter_verdict`)
     or ``"merit"`` (the L1 merit decreases by ACCEPT_RATIO of its predicted decrease)."""
+    LABEL: ClassVar[str] = "scp options"
     rho: float = 10.0
     rho_max: float = 1e6
     trust: float = 1.0
@@ -280,20 +283,6 @@ class SCPOptions:
             raise ValueError(f"acceptance: one of {', '.join(ACCEPTANCE)}, got {self.acceptance!r}")
         if not (np.isfinite(self.soc_share) and self.soc_share > 0):
             raise ValueError(f"soc_share: a positive number, got {self.soc_share!r}")
-
-    @classmethod
-    def of(cls, options=None, **settings) -> "SCPOptions":
-        """Options from an ``SCPOptions``, a dict of settings or keywords (keywords win)."""
-        base = options if isinstance(options, SCPOptions) else cls(**_checked(options or {}))
-        return replace(base, **_checked(settings)) if settings else base
-
-
-def _checked(settings: dict) -> dict:
-    known = {f.name for f in fields(SCPOptions)}
-    unknown = sorted(set(settings) - known)
-    if unknown:
-        raise ValueError(f"scp options: unknown setting(s) {unknown} (known: {', '.join(sorted(known))})")
-    return dict(settings)
 
 
 def trusted_columns(tr, quadrature_too: bool = False) -> np.ndarray:
