@@ -94,3 +94,15 @@ print(f"the SCP's trust radius: median {np.median(radii):.1e}, last {radii[-1]:.
 
 # %%
 print({k: f"{v:.1e}" for k, v in a.kkt.items()})
+
+# %% [markdown]
+# ## Exercises
+#
+# 1. Start the SCP with a smaller first radius (`scp_sparse(tr, z0, trust=1e-2)`): does the
+#    radius it settles at change, and why not? (docs/ocp.md lists the SCP variants tried on
+#    this problem and what they did over the whole refinement.)
+# 2. Start the interior point with `mu_init=1e-6` (`ipm(tr, z0, mu_init=1e-6)`): more or fewer
+#    iterations, and why does a cold start far from the optimum prefer a large barrier?
+# 3. Run the whole refinement with both solvers, `solve_collocation(goddard.goddard_ocp(),
+#    nlp="scp", **goddard.GUESS)` and the default, and compare the meshes they end on
+#    (`col.history`): which intervals does each refine, and where do the switches go?
