@@ -18,6 +18,8 @@ Row and column order are those of ``LGTranscription.evaluate``; the dense forwar
 """
 from __future__ import annotations
 
+import weakref
+
 import numpy as np
 import scipy.sparse as sp
 
@@ -99,9 +101,20 @@ def _grad_terminal(fun, xf, h=1e-6):
     return g
 
 
+#: the constant defect triplets of each live transcription (:func:`_defect_constant_triplets`)
+_CONSTANT_TRIPLETS: "weakref.WeakKeyDictionary" = weakref.WeakKeyDictionary()
+
+
 def _defect_constant_triplets(tr):
     """The differentiation-matrix entries of the defects (Eq. 11), which do not depend on z:
-    row (p, s) has D_k[i, 0] on interval k's start state s and D_k[i, 1 + j] on LG state (j, s)."""
+    row (p, s) has D_k[i, 0] on interval k's start state s and D_k[i, 1 + j] on LG state (j, s).
+    Built once per transcription (every Jacobian of a solve needs them)."""
+    if tr not in _CONSTANT_TRIPLETS:
+        _CONSTANT_TRIPLETS[tr] = _constant_triplets(tr)
+    return _CONSTANT_TRIPLETS[tr]
+
+
+def _constant_triplets(tr):
     lay = tr.layout
     r, c, v = [], [], []
     for k in range(lay.n_intervals):
