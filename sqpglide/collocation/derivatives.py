@@ -499,17 +499,17 @@ def check_hessian_blocks(tr, z, eta_c, h: float = 1e-4) -> list:
     return out
 
 
-def terminal_hessian_block(tr, z, nu_e, lam_i, info, h: float = 1e-4):
+def terminal_hessian_block(tr, z, nu_e, lam_i, info, h: float = 1e-4, base: dict | None = None):
     """The curvature of the terminal functions, (columns, block): the Hessian of
     Phi(x_f, t_f) = f / f_scale + nu_stop stop / stop_scale + nu_b' B_eq - lam_b' B_in in
     (x_f, t_f) by second differences, mapped to z through d(x_f, t_f)/dz (``info["xf_cols"]``,
     ``info["xf_der"]`` of :func:`sparse_jacobian`): T' H_Phi T.  The curvature of the map itself
     is in the point blocks (:func:`point_weights`); the boundary rows' dependence on a free
-    x_0 is left out."""
+    x_0 is left out.  ``base``: ``tr.evaluate(z)`` when the caller has it."""
     ocp, lay = tr.ocp, tr.layout
     nx = ocp.n_x
     nu_e, lam_i = np.asarray(nu_e, dtype=float), np.asarray(lam_i, dtype=float)
-    e0 = tr.evaluate(z)
+    e0 = tr.evaluate(z) if base is None else base
     x0 = e0["x_0"]
 
     def Phi(v):

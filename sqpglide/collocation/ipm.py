@@ -164,8 +164,7 @@ class InteriorPoint:
         lb, ub = bound_arrays(tr)
         self.warm_started = warm is not None and warm.get("multipliers") is not None
         push = WARM_PUSH if self.warm_started else BOUND_PUSH
-        e0 = tr.evaluate(np.clip(np.asarray(z0, dtype=float), lb, ub))
-        self.n, self.me, self.mi = lb.size, e0["ceq"].size, e0["cin"].size
+        self.n, self.me, self.mi = lb.size, tr.layout.m_eq, tr.layout.m_ineq
         self.L = np.r_[lb, np.zeros(self.mi)]
         self.U = np.r_[ub, np.full(self.mi, np.inf)]
         self.fl, self.fu = np.isfinite(self.L), np.isfinite(self.U)
@@ -243,7 +242,7 @@ class InteriorPoint:
         """The Hessian of the Lagrangian in w (zero in the slacks) at the current multipliers."""
         nu, lam = self.y[:self.me], -self.y[self.me:]
         blocks, extra = hessian_parts(self.tr, self.w[:self.n], nu, lam, self.info)
-        extra = [*extra, terminal_hessian_block(self.tr, self.w[:self.n], nu, lam, self.info)]
+        extra = [*extra, terminal_hessian_block(self.tr, self.w[:self.n], nu, lam, self.info, base=self.e)]
         W = block_matrix(self.tr, blocks, 0.0, extra)
         return sp.block_diag([W, sp.csc_matrix((self.mi, self.mi))], format="csc") if self.mi else W
 
@@ -281,7 +280,7 @@ class InteriorPoint:
         stationarity (bound multipliers included), feasibility, complementarity of the inequality
         rows and of the bounds, dual sign."""
         n = self.n
-        r = self.g + self.Je.T @ self.y[:self.me] + self.Ji.T @ self.y[self.me:] - self.zl[:n] + self.zu[:n]
+        r = self.dual_residual()[:n]
         lam = -self.y[self.me:]
         scale = 1.0 + float(np.max(np.abs(self.y), initial=0.0))
         dl, du = (v[:n] for v in self.gaps(0.0))
