@@ -11,7 +11,7 @@ line-search algorithm for large-scale nonlinear programming", Math. Program. 106
 * each step is the Newton step of its primal-dual equations, a sparse symmetric system with
   the Hessian of the Lagrangian (:func:`.scp_sparse.hessian_parts`: exact blocks from second
   differences, and the terminal functions' curvature, :func:`.derivatives.terminal_hessian_block`),
-  solved by LU;
+  solved by LU (a free final time's dense column through a border, :mod:`.kkt_lu`);
 * where the Hessian is not positive definite on the constraints' null space, delta_w I is
   added until the matrix has the inertia of a minimum (from the pivots of a symmetric LU), or,
   where the LU had to pivot off the diagonal, until the step has positive curvature (the test
@@ -47,11 +47,11 @@ from typing import ClassVar
 
 import numpy as np
 import scipy.sparse as sp
-import scipy.sparse.linalg as spla
 from scipy.optimize import OptimizeResult
 
 from ..errors import MESSAGES, Status
 from .derivatives import sparse_jacobian, terminal_hessian_block
+from .kkt_lu import factorization, negative_eigenvalues
 from .scp_core import bound_arrays, documented, internal, violation
 from .scp_sparse import block_matrix, hessian_parts
 from .settings import Settings
@@ -73,8 +73,8 @@ ALPHA_MIN = 1e-10
 DELTA_FIRST, DELTA_UP_FIRST, DELTA_UP, DELTA_DOWN, DELTA_MAX = 1e-4, 100.0, 8.0, 1.0 / 3.0, 1e20
 #: the shift of the constraint block in the LU that counts the inertia
 INERTIA_EPS = 1e-10
-#: the smallest delta_w tried after a corrected step, and a pivot this small (relative) is zero
-DELTA_MIN, ZERO_PIVOT = 1e-20, 0.0
+#: the smallest delta_w tried after a corrected step
+DELTA_MIN = 1e-20
 #: the curvature a step must have (d'(W + Sigma + delta I) d >= CURVATURE_MIN d'd)
 CURVATURE_MIN = 1e-10
 #: the regularization of the constraint block when the matrix is singular (times mu^(1/4))
@@ -231,7 +231,7 @@ class InteriorPoint:
         nw, m = self.w.size, self.y.size
         K = sp.bmat([[sp.identity(nw), self.A.T], [self.A, None]], format="csc")
         try:
-            sol = spla.splu(K).solve(np.r_[-(self.grad_w() - self.zl + self.zu), np.zeros(m)])
+            sol = factorization(K).solve(np.r_[-(self.grad_w() - self.zl + self.zu), np.zeros(m)])
         except RuntimeError:
             return np.zeros(m)
         y = sol[nw:]
@@ -314,29 +314,20 @@ class InteriorPoint:
     def factor(self, K, delta_w: float, delta_c: float):
         """(solve, negative pivots) for the primal-dual matrix M = K + diag(delta_w I, -delta_c I),
         K = [[H, A'], [A, 0]]; (None, None) when singular.  ``solve(rhs)`` uses SuperLU's
-        partially pivoted LU of M.  The inertia comes from a second, symmetric LU (SuperLU's
-        symmetric mode, no off-diagonal pivots, the diagonal shifted by +-INERTIA_EPS so that the
-        zero diagonal of the constraint block does not force a pivot), whose U diagonal has the
-        signs of M's eigenvalues (Sylvester); when SuperLU still had to pivot off the diagonal
-        (on the gallery, mostly without a correction: structurally zero diagonal entries) the
-        count is None, unknown."""
+        partially pivoted LU of M, its dense columns (a free final time's) bordered
+        (:func:`.kkt_lu.factorization`).  The inertia comes from a symmetric LU
+        (:func:`.kkt_lu.negative_eigenvalues`), the diagonal shifted by +-INERTIA_EPS so that
+        the zero diagonal of the constraint block does not force a pivot; when SuperLU still
+        had to pivot off the diagonal (on the gallery, mostly without a correction: structurally
+        zero diagonal entries) the count is None, unknown."""
         nw, m = self.w.size, self.y.size
-        shift = np.r_[np.full(nw, delta_w), np.full(m, -delta_c)]
-        M = (K + sp.diags(shift)).tocsc()
+        M = (K + sp.diags(np.r_[np.full(nw, delta_w), np.full(m, -delta_c)])).tocsc()
         try:
-            lu = spla.splu(M)
+            fac = factorization(M)
         except RuntimeError:
             return None, None
         eps = np.r_[np.full(nw, INERTIA_EPS), np.full(m, -INERTIA_EPS)]
-        try:
-            sym = spla.splu((M + sp.diags(eps)).tocsc(), permc_spec="MMD_AT_PLUS_A", diag_pivot_thresh=0.0,
-                            options={"SymmetricMode": True})
-        except RuntimeError:
-            return lu.solve, None
-        d = sym.U.diagonal()
-        if not np.array_equal(sym.perm_r, sym.perm_c) or np.any(np.abs(d) <= ZERO_PIVOT):
-            return lu.solve, None
-        return lu.solve, int(np.sum(d < 0))
+        return fac.solve, negative_eigenvalues(M, eps, fac)
 
     def newton_step(self):
         """(dw, dy, delta_w): the primal-dual step for the current mu with the smallest Hessian
