@@ -3,7 +3,7 @@ automatic scaling, horizon-relative defaults, and the errors of malformed proble
 import numpy as np
 import pytest
 
-from sqpglide import BoundaryConstraint, OCP, solve_collocation, solve_cvp
+from sqpglide import BoundaryConstraint, OCP, PathConstraint, solve_collocation, solve_cvp
 from sqpglide.collocation import LGTranscription
 from sqpglide.collocation.derivatives import sparse_jacobian
 from sqpglide.cvp.transcription import CVPTranscription
@@ -253,3 +253,21 @@ def test_both_transfers_refine_to_the_same_optimum_and_an_unknown_one_is_refused
     assert by["polynomials"].objective == pytest.approx(by["simulate"].objective, rel=1e-7)
     with pytest.raises(ValueError, match=r"defaults\['transfer'\]"):
         solve_collocation(_energy_ocp(defaults={"transfer": "simulated"}), u_guess=[0.0])
+
+
+def test_cvp_time_spans_are_in_the_problems_time_with_a_free_final_time():
+    """dt_max and sample_dt given to solve_cvp are seconds of the problem: on the normalized
+    horizon of a free final time they become fractions of t_f's upper bound, as the problem's
+    own defaults do."""
+    ocp = _energy_ocp(final_time=(0.5, 2.0),
+                      path=[PathConstraint("speed", lambda x, u, t: x[..., 1], -10.0, 10.0)])
+    low = lower(ocp, normalize_time=True, t_guess=1.0)
+    assert low.span(0.5) == pytest.approx(0.25) and low.span(None) is None
+    assert lower(_energy_ocp(), normalize_time=True).span(0.5) == 0.5
+    res = solve_cvp(ocp, np.linspace(0.0, 1.0, 3), kind="linear", u_guess=[0.0], t_guess=1.0,
+                    dt_max=0.02, sample_dt=0.5, dense_window=0.0, options={"maxiter": 1})
+    tr = res.transcription
+    assert max(iv.dt for iv in tr.intervals) == pytest.approx(0.01)
+    same = CVPTranscription(tr.ocp, tr.nodes, kind="linear", dt_max=0.01, sample_dt=0.25, dense_window=0.0)
+    coarse = CVPTranscription(tr.ocp, tr.nodes, kind="linear", dt_max=0.01, sample_dt=0.5, dense_window=0.0)
+    assert tr.m_ineq == same.m_ineq > coarse.m_ineq

@@ -121,7 +121,9 @@ def solve_cvp(ocp: OCP, nodes, *, kind: str = "pchip", shooting="multiple", u_gu
     parameters and free initial states are variables of the NLP; boundary constraints are rows.
     Scales the problem leaves unset are chosen along the initial guess
     (:func:`sqpglide.ocp.lowering.autoscaled`); ``dt_max``, ``sample_dt``, ``dense_window`` and
-    ``dense_dt`` default to the problem's own or to fractions of the horizon (:func:`cvp_settings`).
+    ``dense_dt`` default to the problem's own or to fractions of the horizon (:func:`cvp_settings`);
+    they are spans of the problem's time, with a free final time taken on the normalized horizon
+    as fractions of t_f's upper bound (:meth:`sqpglide.ocp.lowering.Lowering.span`).
 
     The initial guess is ``z0`` (scaled variables) or nodal controls ``u_guess``
     (default: the middle of the control box) with shooting states from one
@@ -165,7 +167,9 @@ def solve_cvp(ocp: OCP, nodes, *, kind: str = "pchip", shooting="multiple", u_gu
     if low.ocp.unset_scales and z0 is None:
         low = replace(low, ocp=autoscaled(low.ocp, *guess_trajectory(low.ocp, guess_control(low.ocp, u_guess,
                                                                                             nodes))))
-    settings = cvp_settings(low.ocp, nodes.size, dt_max, sample_dt, dense_window)
+    settings = cvp_settings(low.ocp, nodes.size, low.span(dt_max), low.span(sample_dt),
+                            low.span(dense_window))
+    dense_dt = low.span(dense_dt)
 
     first = {} if extra_samples is None else extra_samples_by_name(low.ocp, extra_samples)
 

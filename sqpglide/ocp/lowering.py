@@ -46,6 +46,14 @@ class Lowering:
         """The user's final time from the lowered final state and final time."""
         return float(x_f[self.tf_col]) if self.tf_col is not None else float(t_f)
 
+    def span(self, dt: float | None) -> float | None:
+        """A time span of the user's problem (a step, a sample spacing, a window) on the
+        lowered horizon: divided by t_f's upper bound when the horizon is normalized, as
+        :func:`time_scaled` does with the problem's ``defaults``; None stays None."""
+        if dt is None or self.tf_col is None:
+            return dt
+        return float(dt) / float(self.user.final_time[1])
+
     def times(self, t, x_f) -> np.ndarray:
         """The user's times of lowered times t."""
         t = np.asarray(t, dtype=float)

@@ -1,0 +1,100 @@
+"""The closure of the range problem by CVP with a free final time.
+
+    python studies/ground_arc_cvp.py [--N 20] [--chi 400] [--sample-dt S] [--maxiter 400] [--threads 1]
+                                     [--json FILE]
+
+Solves ``range_ocp(formulation="ground_arc")`` (h >= 0 on the whole flight, h(t_f) = 0, t_f free
+up to t_m) by CVP: PCHIP controls on N exponentially spaced nodes of the normalized horizon
+s = t / t_f (Eqs. 4.27-4.28, 4.46-4.51), multiple shooting, our SQP, the path constraints
+(alpha, Q, LF and h) sampled every 0.1 s in the problem's 20 s dense window after the release
+and every ``--sample-dt`` seconds after it (default t_m: none), the rest left to sample
+refinement (the dense check's violation peaks become samples), and verifies the optimum
+densely.  It prints the certificate, R_g, t_f, h(t_f), the lowest altitude before the final
+descent, the dense check and the sample rounds; docs/reproduction.md compares them with the
+closure's collocation optimum (the ``ground_arc`` run of ``sqpglide reproduce``) and with the
+first-crossing CVP on fixed nodes (``nonuniform_N20_chi400``).  ``--threads`` sets the batched
+integrator's threads; with one (the default, as in the workers of ``sqpglide reproduce``) the run
+repeats exactly, with two its iterations vary from run to run (docs/reproduction.md).
+"""
+import argparse
+import json
+import time
+
+import numba
+import numpy as np
+
+import sqpglide as sg
+from sqpglide.cvp import make_grid
+from sqpglide.cvp.solve import solve_cvp
+from sqpglide.errors import InputError
+from sqpglide.sugv.model import params as P
+from sqpglide.sugv.range_problem import range_ocp
+
+DEG = np.pi / 180
+
+
+def main():
+    ap = argparse.ArgumentParser()
+    ap.add_argument("--airframe", default="reference")
+    ap.add_argument("--N", type=int, default=20, help="PCHIP nodes")
+    ap.add_argument("--chi", type=float, default=400.0, help="the exponential grid's chi (Eq. 4.49)")
+    ap.add_argument("--sample-dt", type=float, default=None,
+                    help="path samples every this many seconds after the dense window (default t_m)")
+    ap.add_argument("--maxiter", type=int, default=400)
+    ap.add_argument("--threads", type=int, default=1, help="threads of the batched integrator")
+    ap.add_argument("--json", help="write the figures to this file")
+    args = ap.parse_args()
+    if args.N < 2:
+        ap.error(f"--N: at least 2 nodes, got {args.N}")
+    if args.threads < 1:
+        ap.error(f"--threads: at least 1, got {args.threads}")
+    numba.set_num_threads(min(args.threads, numba.config.NUMBA_NUM_THREADS))
+    if args.sample_dt is not None and not args.sample_dt > 0.0:
+        ap.error(f"--sample-dt: must be positive seconds, got {args.sample_dt}")
+    try:
+        af, sc = sg.get_airframe(args.airframe), sg.get_scenario("thesis")
+    except InputError as exc:
+        ap.error(str(exc))
+    guess = sg.simulate(af, 5.0 * DEG, sc)
+    t_guess = float(guess.t_s)
+    ocp = range_ocp(af, sc, formulation="ground_arc")
+    nodes = make_grid("exponential", 0.0, 1.0, args.N, args.chi)
+    sample_dt = sc.t_max if args.sample_dt is None else args.sample_dt
+    t0 = time.perf_counter()
+    res = solve_cvp(ocp, nodes, u_guess=np.full(args.N, 4.0 * DEG), t_guess=t_guess,
+                    sample_dt=sample_dt, options={"maxiter": args.maxiter},
+                    progress=lambda line: print(line, flush=True))
+    wall = time.perf_counter() - t0
+    ver = res.verification
+    h = ver["X"][:, P.H]
+    before = ver["t"] < ver["t"][-1] - 30.0
+    out = {
+        "N": args.N, "chi": args.chi, "sample_dt_s": sample_dt,
+        "converged": bool(res.converged), "certificate": res.nlp.get("certificate"),
+        "message": str(res.nlp.message),
+        "iterations": int(res.nlp.nit), "wall_s": wall,
+        "R_g_km": float(ver["X"][-1, P.R] / 1000.0),
+        "t_f_s": float(res.t_f),
+        "h_min_before_descent_m": float(h[before].min()),
+        "worst_path_violation_relative": max(v["relative"] for n, v in ver["violations"].items()
+                                             if not n.startswith("boundary:")),
+        "h_final_m": float(h[-1]),
+        "sample_rounds": res.extra.get("sample_rounds", []),
+    }
+    print(f"closure by CVP (exponential N = {args.N}, chi = {args.chi:g}, free t_f): "
+          f"certificate {out['certificate']}, {out['iterations']} iterations, {wall:.1f} s "
+          f"({out['message']})")
+    print(f"  R_g {out['R_g_km']:.3f} km, t_f {out['t_f_s']:.2f} s, h(t_f) {out['h_final_m'] * 1000:.1f} mm, "
+          f"lowest altitude before the final descent {out['h_min_before_descent_m']:.1f} m")
+    print(f"  worst dense path violation {out['worst_path_violation_relative']:.1e} (relative); "
+          f"dense-feasible: {out['worst_path_violation_relative'] <= 1e-3}")
+    for row in out["sample_rounds"]:
+        print(f"  round {row['round']}: {row['samples_added']} samples added, {row['constraint_rows']} rows, "
+              f"{row['iterations']} iterations, violation {row['max_violation_relative']:.1e}")
+    if args.json:
+        with open(args.json, "w") as f:
+            json.dump(out, f, indent=1)
+
+
+if __name__ == "__main__":
+    main()
