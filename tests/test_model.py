@@ -112,3 +112,31 @@ def test_rk4_fourth_order(ref_airframe, scenario):
     e = [np.abs(end(dt) - ref).max() for dt in (0.1, 0.05, 0.025)]
     for coarse, fine in zip(e, e[1:]):
         assert 12 < coarse / fine < 20       # 2^4 = 16
+
+
+def test_batched_integrator_holds_a_shorter_trajectory_like_the_generic_rk4(ref_airframe, scenario):
+    """Items with fewer steps than the longest are held at their last state (the contract of
+    sqpglide.ocp.problem.rk4_batch), whatever the number of threads; the stepped rows agree with
+    the generic RK4 on the same dynamics."""
+    import numba
+    from sqpglide.ocp.problem import rk4_batch
+    p = ref_airframe.parameter_vector(scenario.g)
+    rng = np.random.default_rng(3)
+    B, n = 40, rng.integers(3, 60, 40)
+    x0 = np.tile(scenario.x0, (B, 1))
+    u = 0.07 + 0.01 * rng.standard_normal((B, 2 * n.max() + 1))
+    threads = numba.get_num_threads()
+    try:
+        outs = []
+        for k in sorted({1, min(2, numba.config.NUMBA_NUM_THREADS)}):
+            numba.set_num_threads(k)
+            outs.append(integrate(x0, 0.0, 0.1, n, u, p, stop=False)["X"])
+    finally:
+        numba.set_num_threads(threads)
+    generic = rk4_batch(lambda x, uu, t: state_derivative(x, uu[..., 0], p), x0, np.zeros(B),
+                        np.full(B, 0.1), n, u[..., None])
+    for X in outs:
+        np.testing.assert_array_equal(X, outs[0])
+        for b in range(B):
+            np.testing.assert_array_equal(X[b, n[b]:], np.repeat(X[b, n[b]][None], X.shape[1] - n[b], 0))
+        np.testing.assert_allclose(X, generic, rtol=1e-9, atol=1e-9)

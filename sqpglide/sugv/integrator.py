@@ -81,12 +81,23 @@ def _ground_crossing(x, xn, h, u0, um, u1, p, k1, k2, k3, k4, tmp, xt):
     return tau, ue
 
 
+@njit(cache=True)
+def _hold(X, b, first, x):
+    """Rows ``first`` to the last of item b hold the state x (a trajectory shorter than the
+    longest of its batch)."""
+    for j in range(first, X.shape[1]):
+        for i in range(7):
+            X[b, j, i] = x[i]
+
+
 @njit(cache=True, parallel=True)
 def integrate_kernel(x0, t0, dt, nsteps, u, p, stop, store, X, x_end, t_end, u_end, n_out, reason):
     """Integrate B trajectories; see the module docstring.
 
     Outputs: ``X[b, j]`` the state after j steps (rows 0..n_out[b]; the last
-    row is the stopping state when reason[b] == REASON_GROUND) if ``store``;
+    row is the stopping state when reason[b] == REASON_GROUND; the rows after it hold
+    that last state, as :func:`sqpglide.ocp.problem.rk4_batch` holds a shorter trajectory)
+    if ``store``;
     ``x_end``, ``t_end``, ``u_end`` the final state, time and control.
     """
     B = x0.shape[0]
@@ -132,6 +143,8 @@ def integrate_kernel(x0, t0, dt, nsteps, u, p, stop, store, X, x_end, t_end, u_e
                     X[b, k + 1, i] = x[i]
         for i in range(7):
             x_end[b, i] = x[i]
+        if store:
+            _hold(X, b, n_out[b] + 1, x)
 
 
 def integrate(x0, t0, dt, nsteps, u, p, stop=True, store=True):
