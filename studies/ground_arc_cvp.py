@@ -12,9 +12,9 @@ refinement (the dense check's violation peaks become samples), and verifies the 
 densely.  It prints the certificate, R_g, t_f, h(t_f), the lowest altitude before the final
 descent, the dense check and the sample rounds; docs/reproduction.md compares them with the
 closure's collocation optimum (the ``ground_arc`` run of ``sqpglide reproduce``) and with the
-first-crossing CVP on fixed nodes (``nonuniform_N20_chi400``).  The dense samples of the release transient need a
-grid fine at the start (``studies/transient_feasibility.py``): with N = 10 and chi = 100 the SQP
-ended without a feasible point.  ``--threads`` sets the batched
+first-crossing CVP on fixed nodes (``nonuniform_N20_chi400``).  The dense samples of the
+release transient need a grid fine at the start (``studies/transient_feasibility.py``): with
+N = 10 and chi = 100 the SQP ended without a feasible point.  ``--threads`` sets the batched
 integrator's threads; with one (the default, as in the workers of ``sqpglide reproduce``) the run
 repeats exactly, with two its iterations vary from run to run (docs/reproduction.md).
 """
