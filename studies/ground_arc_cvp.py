@@ -27,8 +27,9 @@ import numpy as np
 
 import sqpglide as sg
 from sqpglide.cvp import make_grid
-from sqpglide.cvp.solve import solve_cvp
+from sqpglide.cvp.solve import path_feasible, solve_cvp
 from sqpglide.errors import InputError
+from sqpglide.runs.runners import closest_approach
 from sqpglide.sugv.model import params as P
 from sqpglide.sugv.range_problem import range_ocp
 
@@ -69,7 +70,6 @@ def main():
     wall = time.perf_counter() - t0
     ver = res.verification
     h = ver["X"][:, P.H]
-    before = ver["t"] < ver["t"][-1] - 30.0
     out = {
         "N": args.N, "chi": args.chi, "sample_dt_s": sample_dt,
         "converged": bool(res.converged), "certificate": res.nlp.get("certificate"),
@@ -77,9 +77,10 @@ def main():
         "iterations": int(res.nlp.nit), "wall_s": wall,
         "R_g_km": float(ver["X"][-1, P.R] / 1000.0),
         "t_f_s": float(res.t_f),
-        "h_min_before_descent_m": float(h[before].min()),
+        "h_min_before_descent_m": closest_approach({"t": ver["t"], "x": ver["X"]})["h_min_before_descent_m"],
         "worst_path_violation_relative": max(v["relative"] for n, v in ver["violations"].items()
                                              if not n.startswith("boundary:")),
+        "dense_feasible": path_feasible(ver),
         "h_final_m": float(h[-1]),
         "sample_rounds": res.extra.get("sample_rounds", []),
     }
@@ -89,7 +90,7 @@ def main():
     print(f"  R_g {out['R_g_km']:.3f} km, t_f {out['t_f_s']:.2f} s, h(t_f) {out['h_final_m'] * 1000:.1f} mm, "
           f"lowest altitude before the final descent {out['h_min_before_descent_m']:.1f} m")
     print(f"  worst dense path violation {out['worst_path_violation_relative']:.1e} (relative); "
-          f"dense-feasible: {out['worst_path_violation_relative'] <= 1e-3}")
+          f"dense-feasible: {out['dense_feasible']}")
     for row in out["sample_rounds"]:
         print(f"  round {row['round']}: {row['samples_added']} samples added, {row['constraint_rows']} rows, "
               f"{row['iterations']} iterations, violation {row['max_violation_relative']:.1e}")

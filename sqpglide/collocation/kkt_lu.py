@@ -65,8 +65,9 @@ def bordered(M: sp.csc_matrix, dense: np.ndarray) -> Factorization:
     keep = np.setdiff1d(np.arange(M.shape[0]), dense)
     rows = M[keep]
     lu = spla.splu(rows[:, keep].tocsc())
-    z = lu.solve(rows[:, dense].toarray())
-    border = M[dense][:, keep].toarray()
+    B = rows[:, dense].toarray()
+    z = lu.solve(B)
+    border = B.T                         # M is symmetric: its dense rows are B'
     schur = M[dense][:, dense].toarray() - border @ z
     if not np.all(np.isfinite(schur)) or np.linalg.cond(schur) * SCHUR_RCOND >= 1.0:
         raise RuntimeError("the Schur complement of the border is singular")
@@ -93,7 +94,9 @@ def negative_eigenvalues(M, shift: np.ndarray, fac: Factorization) -> int | None
     symmetric mode, no off-diagonal pivots; the U diagonal has the signs of the eigenvalues,
     Sylvester), plus the negative eigenvalues of fac's Schur complement when it has a border
     (Haynsworth); None when unknown (the LU pivoted off the diagonal or a pivot vanished)."""
-    S = sp.csc_matrix(M + sp.diags(shift))[fac.keep][:, fac.keep].tocsc()
+    S = sp.csc_matrix(M + sp.diags(shift))
+    if fac.schur is not None:
+        S = S[fac.keep][:, fac.keep].tocsc()
     try:
         sym = spla.splu(S, permc_spec="MMD_AT_PLUS_A", diag_pivot_thresh=0.0,
                         options={"SymmetricMode": True})
