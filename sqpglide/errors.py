@@ -15,7 +15,7 @@ class InputError(ValueError):
 class Status(IntEnum):
     """How an NLP solve ended, the same code in every solver of the package: the SQP
     (:func:`sqpglide.minimize`), both SCPs of the collocation
-    (:func:`sqpglide.collocation.scp_sparse.scp_sparse`, :func:`sqpglide.collocation.scp.scp`)
+    (:func:`sqpglide.collocation.scp_sparse.scp_sparse`, :func:`sqpglide.collocation.cvxpy_scp.scp`)
     and the CVP's solve on PCHIP pieces.  A result's ``status`` is one of these (an ``int``
     subclass, so ``res.status == 0`` keeps working); :attr:`meaning` says what it means,
     :attr:`message` is the text a result's ``message`` starts from."""

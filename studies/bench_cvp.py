@@ -50,8 +50,9 @@ def main():
         opts = {"maxiter": args.maxiter}
         if solver == "sqpglide":
             opts.update({"sparse": args.sparse, **({"hessian": args.hessian} if args.hessian else {})})
-        r = solve_cvp(ocp, nodes, u_guess=u0, nlp_solver=solver, qp_solver=args.qp_solver,
-                      samples=args.samples, options=opts)
+        r = solve_cvp(ocp, nodes,
+                      {"nlp_solver": solver, "qp_solver": args.qp_solver, "samples": args.samples,
+                       "sqp": opts}, u_guess=u0)
         wall = time.perf_counter() - t0
         rows.append(
             (

@@ -35,9 +35,10 @@ class Unsolved:
 def first_mesh(formulation: str, intervals: int):
     af, sc = get_airframe("reference"), get_scenario("thesis")
     guess = simulate(af, 5.0 * DEG, sc)
-    col = solve_collocation(range_ocp(af, sc, formulation=formulation), u_guess=[5.0 * DEG],
-                            t_guess=float(guess.t_s), n_intervals=intervals, n_graded=0, degrees=4,
-                            max_refinements=0, feasibility_refinements=0, solve=lambda tr, z: Unsolved(z))
+    col = solve_collocation(range_ocp(af, sc, formulation=formulation),
+                            {"n_intervals": intervals, "n_graded": 0, "degrees": 4, "max_refinements": 0,
+                             "feasibility_refinements": 0},
+                            u_guess=[5.0 * DEG], t_guess=float(guess.t_s), solve=lambda tr, z: Unsolved(z))
     return col.transcription, col.z
 
 

@@ -82,7 +82,7 @@ def run(name: str, cvp_nodes: int) -> list:
         rows.append(_row(name, "IPOPT (final mesh)", ip["objective"], optimum, acc, ip["nit"], ip["wall_s"],
                          ip["success"], "same NLP, cold start"))
     t0 = time.perf_counter()
-    cvp = solve_cvp(make(), cvp_nodes, kind="linear", options={"maxiter": 400}, **guess)
+    cvp = solve_cvp(make(), cvp_nodes, {"kind": "linear", "sqp": {"maxiter": 400}}, **guess)
     wall = time.perf_counter() - t0
     rows.append(_row(name, f"CVP (linear, N={cvp_nodes})", cvp.objective, optimum, acc, cvp.nlp.nit, wall,
                      cvp.nlp.certificate is not None and cvp.verification["agrees"],

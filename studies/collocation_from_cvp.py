@@ -48,8 +48,8 @@ def main():
     sc = get_scenario("thesis")
     ocp = range_ocp(args.airframe, sc)
     t0 = time.perf_counter()
-    cvp = solve_cvp(ocp, make_grid("exponential", 0.0, sc.t_max, 20, 400.0), u_guess=np.full(20, 4 * DEG),
-                    samples="dense", options={"maxiter": args.maxiter})
+    cvp = solve_cvp(ocp, make_grid("exponential", 0.0, sc.t_max, 20, 400.0),
+                    {"samples": "dense", "sqp": {"maxiter": args.maxiter}}, u_guess=np.full(20, 4 * DEG))
     w_cvp = time.perf_counter() - t0
     runs = []
     guess = simulate(args.airframe, 5 * DEG, sc)

@@ -65,8 +65,8 @@ def main():
     nodes = make_grid("exponential", 0.0, 1.0, args.N, args.chi)
     sample_dt = sc.t_max if args.sample_dt is None else args.sample_dt
     t0 = time.perf_counter()
-    res = solve_cvp(ocp, nodes, u_guess=np.full(args.N, 4.0 * DEG), t_guess=t_guess,
-                    sample_dt=sample_dt, options={"maxiter": args.maxiter},
+    res = solve_cvp(ocp, nodes, {"sample_dt": sample_dt, "sqp": {"maxiter": args.maxiter}},
+                    u_guess=np.full(args.N, 4.0 * DEG), t_guess=t_guess,
                     progress=lambda line: print(line, flush=True))
     wall = time.perf_counter() - t0
     ver = res.verification

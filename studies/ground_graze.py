@@ -45,8 +45,8 @@ def main():
     except InputError as exc:
         ap.error(str(exc))
     ocp = range_ocp(af, sc)
-    res = solve_cvp(ocp, make_grid("uniform", 0.0, sc.t_max, 20, None), u_guess=np.full(20, 4.0 * DEG),
-                    samples="nodes", options={"maxiter": 600})
+    res = solve_cvp(ocp, make_grid("uniform", 0.0, sc.t_max, 20, None),
+                    {"samples": "nodes", "sqp": {"maxiter": 600}}, u_guess=np.full(20, 4.0 * DEG))
     print(f"uniform N = 20 ({af.name}): certificate {res.nlp.certificate}, {res.nlp.nit} iterations; "
           f"NLP stop {res.t_s:.2f} s, R_g (NLP) {-res.nlp.fun * ocp.objective_scale / 1e3:.4f} km")
     free = sg.simulate(af, res.control, sc, dt=args.dt, stop_on_ground=False)

@@ -40,8 +40,9 @@ def main():
     rows = []
     for name, opts in CHOICES:
         t0 = time.perf_counter()
-        r = solve_cvp(ocp, nodes, kind=args.interp, u_guess=np.full(args.N, 4.0 * DEG), samples="nodes",
-                      qp_solver="clarabel", options={"maxiter": args.maxiter, **opts})
+        r = solve_cvp(ocp, nodes,
+                      {"kind": args.interp, "samples": "nodes", "qp_solver": "clarabel",
+                       "sqp": {"maxiter": args.maxiter, **opts}}, u_guess=np.full(args.N, 4.0 * DEG))
         rows.append({"hessian": name, "nit": int(r.nlp.nit), "nfev": int(r.nlp.nfev),
                      "wall_s": time.perf_counter() - t0, "R_g_km": -r.objective / 1e3,
                      "certificate": r.nlp.certificate,

@@ -93,8 +93,7 @@ def test_minimize_refuses_functions_that_fail_at_the_start_by_name(n, data):
 @FAST
 @given(key=names)
 def test_minimize_refuses_an_unknown_option_by_name(key):
-    from sqpglide.sqp.options import OPTIONS
-    if key in OPTIONS:
+    if key in sg.SQPOptions.names():
         return
     fun = _quadratic(2)
     msg = refused(lambda: sg.minimize(fun, np.zeros(2), options={key: 1}), "options")
@@ -145,7 +144,7 @@ def test_bad_dynamics_are_named_before_anything_is_solved(which, solver):
 @FAST
 @given(data=st.data())
 def test_bad_fields_of_a_problem_are_named_when_it_is_stated(data):
-    defect = data.draw(st.sampled_from(["x0", "u box", "final time", "defaults", "defaults type"]))
+    defect = data.draw(st.sampled_from(["x0", "u box", "final time", "preferred", "preferred type"]))
     bad = data.draw(bad_numbers)
     kw, field = {}, "OCP.x0"
     if defect == "x0":
@@ -157,13 +156,14 @@ def test_bad_fields_of_a_problem_are_named_when_it_is_stated(data):
         a = data.draw(st.floats(0.5, 10.0))
         interval = data.draw(st.sampled_from([(a, a / 2), (a, a), (bad, a)]))
         kw, field = {"final_time": interval}, "OCP.final_time"
-    elif defect == "defaults":
+    elif defect == "preferred":
         key = data.draw(names)
-        if key in sg.ocp.problem.SETTING_NAMES:
+        if key in sg.CollocationOptions.names():
             return
-        kw, field = {"defaults": {key: 5}}, "OCP.defaults"
+        refused(lambda: _problem(preferred=(sg.CollocationOptions.of({key: 5}),)), "collocation options")
+        return
     else:
-        kw, field = {"defaults": {"ipm_options": 3}}, "OCP.defaults['ipm_options']"
+        kw, field = {"preferred": ({"ipm": 3},)}, "OCP.preferred"
     refused(lambda: _problem(**kw), field)
 
 
@@ -189,8 +189,8 @@ def test_bad_functions_and_guesses_of_a_problem_are_named_before_solving(data):
     elif defect == "cvp option":
         call, field = {"options": {data.draw(names) + "_x": 1}}, "options"
     else:
-        solver, field = sg.solve_collocation, defect.split()[0] + " options"
-        call = {f"{defect.split()[0]}_options": {data.draw(names) + "_x": 1}}
+        solver, field = sg.solve_collocation, "collocation options: " + defect.split()[0]
+        call = {"options": {defect.split()[0]: {data.draw(names) + "_x": 1}}}
     ocp = _problem(**kw)
     args = (ocp, 5) if solver is sg.solve_cvp else (ocp,)
     refused(lambda: solver(*args, **call), field)
@@ -211,7 +211,7 @@ def test_nan_in_the_dynamics_mid_solve_ends_both_transcriptions_with_a_status():
     ocp = _problem(dynamics=_nan_beyond(-0.3))
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", RuntimeWarning)
-        cvp = sg.solve_cvp(ocp, 10, kind="linear", u_guess=[0.0], t_guess=3.0)
+        cvp = sg.solve_cvp(ocp, 10, {"kind": "linear"}, u_guess=[0.0], t_guess=3.0)
         col = sg.solve_collocation(ocp, u_guess=[0.0])
     assert not cvp.converged and isinstance(cvp.nlp.status, sg.Status) and "not finite" in cvp.nlp.message
     assert not col.converged and col.hp_reason == "not finite"

@@ -63,7 +63,7 @@ def test_mesh_validation():
 
 
 def test_scp_reaches_the_sqp_optimum():
-    from sqpglide.collocation import scp
+    from sqpglide.collocation.cvxpy_scp import scp
     tr = LGTranscription(lq_ocp(), [0, 0.5, 1], [4, 4])
     z0 = tr.initial_guess(u_const=[0.0])
     r = scp(tr, z0)
@@ -78,10 +78,11 @@ def test_scp_reaches_the_sqp_optimum():
 
 def test_hp_refinement_drives_the_error_estimate_below_tolerance():
     from sqpglide.collocation import solve_hp
-    out = solve_hp(lq_ocp(), degrees=2, tol=1e-8)
-    errs = [h["max_error"] for h in out["history"]]
-    assert out["converged"] and errs[-1] <= 1e-8 < errs[0]
-    assert out["result"].fun == pytest.approx(EXACT, rel=1e-8)
+    out = solve_hp(lq_ocp(), {"degrees": 2, "tol": 1e-8, "nlp": "scp_sparse", "max_refinements": 8,
+                              "max_points": 400}, mesh=[0.0, 1.0])
+    errs = [h["max_error"] for h in out.history]
+    assert out.converged and errs[-1] <= 1e-8 < errs[0]
+    assert out.result.fun == pytest.approx(EXACT, rel=1e-8)
 
 
 def test_hp_collocation_and_pontryagin_agree_on_the_cstr():
@@ -89,9 +90,10 @@ def test_hp_collocation_and_pontryagin_agree_on_the_cstr():
     from sqpglide.problems.pontryagin import control_vector_iteration
     from sqpglide.problems import cstr_ocp
     ocp = cstr_ocp()
-    out = solve_hp(ocp, degrees=3, tol=1e-6, max_refinements=5)
-    errs = [h["max_error"] for h in out["history"]]
+    out = solve_hp(ocp, {"degrees": 3, "tol": 1e-6, "max_refinements": 5, "nlp": "scp_sparse",
+                         "max_points": 400}, mesh=[0.0, 1.0])
+    errs = [h["max_error"] for h in out.history]
     assert errs[-1] < 1e-2 * errs[0]                      # refinement reduces the estimated error
     cvi = control_vector_iteration(ocp, n_grid=121, tol=1e-6)
-    J = out["result"].fun * ocp.objective_scale
+    J = out.result.fun * ocp.objective_scale
     assert J == pytest.approx(cvi.cost, rel=2e-4)

@@ -263,10 +263,11 @@ def test_solve_collocation_takes_any_nlp_solver_and_both_reach_the_same_optimum(
     def ipopt(tr, z):
         calls.append(tr.n_var)
         return solve_ipopt(tr, z)
-    kw = dict(mesh=np.linspace(0, 1, 6), degrees=4, u_guess=[0.0], max_refinements=1, tol=1e-8,
-              feasibility_refinements=2, feasibility_tol=1e-6, dense_dt=1e-3)
-    a = solve_collocation(_lq_riding_a_bound(), **kw)
-    b = solve_collocation(_lq_riding_a_bound(), solve=ipopt, **kw)
+    opts = dict(degrees=4, max_refinements=1, tol=1e-8, feasibility_refinements=2, feasibility_tol=1e-6,
+                dense_dt=1e-3)
+    kw = dict(mesh=np.linspace(0, 1, 6), u_guess=[0.0])
+    a = solve_collocation(_lq_riding_a_bound(), opts, **kw)
+    b = solve_collocation(_lq_riding_a_bound(), opts, solve=ipopt, **kw)
     assert calls and len(calls) == len(b.history)
     assert a.nlp.success and b.nlp.success
     assert a.nlp.fun == pytest.approx(b.nlp.fun, rel=1e-7)
@@ -601,12 +602,13 @@ def test_refined_meshes_start_warm_unless_the_problem_says_otherwise():
     iterations to the same optimum.  The SUGV range problem turns it off."""
     from sqpglide.problems.hyper_sensitive import hyper_sensitive_ocp
     warm = sg.solve_collocation(hyper_sensitive_ocp())
-    cold = sg.solve_collocation(hyper_sensitive_ocp(), warm_starts=False)
+    cold = sg.solve_collocation(hyper_sensitive_ocp(), {"warm_starts": False})
     assert warm.converged and cold.converged
     assert warm.objective == pytest.approx(cold.objective, rel=1e-8)
     its = [sum(h["iterations"] for h in r.history[1:]) for r in (warm, cold)]
     assert its[0] < its[1]
-    assert range_ocp().setting("warm_starts", True) is False
+    from sqpglide.ocp.options import preferred
+    assert preferred(range_ocp(), sg.CollocationOptions).warm_starts is False
 
 
 def test_the_filter_takes_a_point_that_improves_on_every_entry_in_one_measure():

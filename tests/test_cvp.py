@@ -88,8 +88,9 @@ def test_cstr_sqp_and_slsqp_agree_and_shooting_variants_agree():
     res = {}
     for shooting in ("multiple", "single"):
         for solver in ("sqpglide", "slsqp"):
-            r = solve_cvp(ocp, grid, kind="linear", shooting=shooting, nlp_solver=solver, qp_solver="osqp",
-                          dt_max=0.01, sample_dt=0.01)
+            r = solve_cvp(ocp, grid,
+                          {"kind": "linear", "shooting": shooting, "nlp_solver": solver,
+                           "qp_solver": "osqp", "dt_max": 0.01, "sample_dt": 0.01})
             assert r.nlp.success
             res[shooting, solver] = r.nlp.fun * ocp.objective_scale
     vals = np.array(list(res.values()))
@@ -134,18 +135,20 @@ def test_element_pieces_change_only_next_to_a_secant_that_changes_sign(ocp):
 def test_cstr_sparse_and_partitioned_give_the_same_optimum():
     ocp = cstr_ocp()
     grid = uniform_grid(0, 0.8, 11)
-    ref = solve_cvp(ocp, grid, kind="linear", qp_solver="clarabel", dt_max=0.01, sample_dt=0.01)
+    ref = solve_cvp(ocp, grid, {"kind": "linear", "qp_solver": "clarabel", "dt_max": 0.01, "sample_dt": 0.01})
     for opts in ({"sparse": True}, {"hessian": "partitioned-sr1"}, {"hessian": "partitioned-bfgs"},
                  {"hessian": "fd"}):
-        r = solve_cvp(ocp, grid, kind="linear", qp_solver="clarabel", dt_max=0.01, sample_dt=0.01,
-                      options=opts)
+        r = solve_cvp(ocp, grid,
+                      {"kind": "linear", "qp_solver": "clarabel", "dt_max": 0.01, "sample_dt": 0.01,
+                       "sqp": opts})
         assert r.nlp.success, opts
         assert r.nlp.fun == pytest.approx(ref.nlp.fun, rel=1e-7), opts
 
 
 def test_dense_verification_reports_violations(ocp):
+    from sqpglide.ocp.options import preferred
     from sqpglide.ocp.verify import dense_verify
-    rep = dense_verify(ocp, lambda t: np.full(np.shape(t), 6 * DEG))
+    rep = dense_verify(ocp, lambda t: np.full(np.shape(t), 6 * DEG), preferred(ocp, sg.CVPOptions).dense_dt)
     v = rep["violations"]
     assert rep["stopped"] and rep["t_s"] == pytest.approx(839.351, abs=0.01)
     assert v["alpha"]["max"] == pytest.approx(4.6652, abs=2e-3)          # the max_de column
@@ -161,7 +164,7 @@ def test_transcription_input_errors(ocp):
     with pytest.raises(ValueError, match="kind"):
         CVPTranscription(ocp, uniform_grid(0, 850, 5), kind="spline")
     with pytest.raises(ValueError, match="nlp_solver"):
-        solve_cvp(ocp, uniform_grid(0, 850, 5), nlp_solver="ipopt")
+        solve_cvp(ocp, uniform_grid(0, 850, 5), {"nlp_solver": "ipopt"})
 
 
 def test_dense_verification_of_a_zero_bound_is_relative_to_the_constraint_scale():

@@ -7,13 +7,13 @@ from sqpglide.problems import SKIM_RANGE, skim_ocp
 from sqpglide.ocp.verify import VERIFY_TOL
 
 
-def _solve(**kw):
+def _solve(**options):
     """The skim problem on the coarse first mesh alone: its NLP skims the manifold between
     collocation points.  (One hp refinement already puts a mesh point at the control's switch,
     where the skim is, and its re-simulation agrees: the machinery under test needs the
     unrefined mesh.)"""
-    return solve_collocation(skim_ocp(), mesh=np.linspace(0, 1, 8), degrees=4, u_guess=[-0.2], t_guess=2.5,
-                             max_refinements=0, max_points=200, dense_dt=1e-3, **kw)
+    opts = {"degrees": 4, "max_refinements": 0, "max_points": 200, "dense_dt": 1e-3, **options}
+    return solve_collocation(skim_ocp(), opts, mesh=np.linspace(0, 1, 8), u_guess=[-0.2], t_guess=2.5)
 
 
 def test_a_gap_between_the_nlp_and_its_resimulation_is_not_verified():
@@ -43,9 +43,9 @@ def test_cvp_reports_the_same_comparison():
     intervals fly below the manifold (faster there): its NLP objective beats the true optimum,
     which only the comparison with the re-simulation (stopping at the first crossing) shows."""
     from sqpglide import solve_cvp
-    r = solve_cvp(skim_ocp(), np.linspace(0.0, 3.0, 13), kind="linear", u_guess=np.full((13, 1), -0.2),
-                  sample_dt=0.05, dense_window=3.0, dt_max=0.01, dense_dt=1e-3,
-                  options={"maxiter": 60, "hessian": "block-sr1"})   # the path that finds the false point
+    opts = {"kind": "linear", "sample_dt": 0.05, "dense_window": 3.0, "dt_max": 0.01, "dense_dt": 1e-3,
+            "sqp": {"maxiter": 60, "hessian": "block-sr1"}}       # the path that finds the false point
+    r = solve_cvp(skim_ocp(), np.linspace(0.0, 3.0, 13), opts, u_guess=np.full((13, 1), -0.2))
     v = r.verification
     assert {"objective", "t_f", "objective_nlp", "t_f_nlp", "objective_gap", "t_f_gap", "agrees"} <= set(v)
     assert v["objective_gap"] == pytest.approx(abs(v["objective"] - r.objective) / abs(r.objective))
@@ -77,6 +77,6 @@ def _bad(**kw):
 def test_a_malformed_problem_is_named_before_any_transcription(kw, match):
     from sqpglide import solve_cvp
     with pytest.raises(ValueError, match=match):
-        solve_collocation(_bad(**kw), mesh=np.linspace(0, 1, 3), degrees=3, u_guess=[-0.2], t_guess=2.5)
+        solve_collocation(_bad(**kw), {"degrees": 3}, mesh=np.linspace(0, 1, 3), u_guess=[-0.2], t_guess=2.5)
     with pytest.raises(ValueError, match=match):
-        solve_cvp(_bad(**kw), np.linspace(0.0, 3.0, 4), kind="linear", u_guess=np.full((4, 1), -0.2))
+        solve_cvp(_bad(**kw), np.linspace(0.0, 3.0, 4), {"kind": "linear"}, u_guess=np.full((4, 1), -0.2))

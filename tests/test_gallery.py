@@ -5,6 +5,7 @@ import pytest
 
 from sqpglide import solve_collocation, solve_cvp
 from sqpglide.collocation.mesh import place_switches, switches
+from sqpglide.collocation.options import CollocationOptions
 from sqpglide.collocation.transcription import LGTranscription
 from sqpglide.problems import (GALLERY, brachistochrone, bryson_denham, design_parameter, goddard,
                                hyper_sensitive, known_optimum, min_time, moon_lander, van_der_pol, zermelo)
@@ -23,7 +24,7 @@ def test_brachistochrone_by_both_methods_meets_the_cycloid():
     # the end point is met by the dense re-simulation of the collocated control
     assert col.verification["violations"]["boundary:end"]["max_violation"] < 1e-3
     # CVP: a smooth optimal control, so linear interpolation on 21 nodes is within O(h^2)
-    cvp = solve_cvp(brachistochrone.brachistochrone_ocp(), 21, kind="linear", **brachistochrone.GUESS)
+    cvp = solve_cvp(brachistochrone.brachistochrone_ocp(), 21, {"kind": "linear"}, **brachistochrone.GUESS)
     assert cvp.nlp.certificate == "kkt" and cvp.verification["agrees"]
     assert _rel(cvp.t_f, T) < 1e-4
 
@@ -41,7 +42,7 @@ def test_minimum_time_double_integrator_is_bang_bang():
     # cuts the gap by about four
     gaps = []
     for N in (11, 21):
-        r = solve_cvp(min_time.min_time_ocp(), N, kind="linear", **min_time.GUESS)
+        r = solve_cvp(min_time.min_time_ocp(), N, {"kind": "linear"}, **min_time.GUESS)
         assert r.nlp.certificate == "kkt" and r.verification["agrees"]
         assert r.t_f > T
         gaps.append(_rel(r.t_f, T))
@@ -54,7 +55,7 @@ def test_a_static_parameter_is_found_by_both_methods():
     assert col.converged and _rel(col.objective, opt["objective"]) < 1e-4
     assert col.parameters == pytest.approx([opt["p"]], abs=1e-4)
     # the optimal control is constant: CVP represents it exactly on any grid
-    cvp = solve_cvp(design_parameter.design_parameter_ocp(), 6, kind="linear", **design_parameter.GUESS)
+    cvp = solve_cvp(design_parameter.design_parameter_ocp(), 6, {"kind": "linear"}, **design_parameter.GUESS)
     assert cvp.nlp.certificate == "kkt" and _rel(cvp.objective, opt["objective"]) < 1e-7
     assert cvp.parameters == pytest.approx([opt["p"]], abs=1e-5)
     np.testing.assert_allclose(cvp.U[:, 0], opt["u"], atol=1e-5)
@@ -75,7 +76,7 @@ def test_goddard_rocket_reaches_the_published_altitude():
     # CVP: 21 linear nodes, default options, within 1e-4 of the published altitude.  The
     # partitioned SR1 crawls on the singular arc through its re-seeds and gives way to a dense
     # BFGS (without that switch: no certificate in 400 iterations, docs/ocp.md)
-    cvp = solve_cvp(goddard.goddard_ocp(), 21, kind="linear", **goddard.GUESS)
+    cvp = solve_cvp(goddard.goddard_ocp(), 21, {"kind": "linear"}, **goddard.GUESS)
     assert cvp.nlp.certificate == "kkt" and cvp.verification["agrees"]
     assert _rel(-cvp.objective, goddard.H_F_PUBLISHED) < 1e-4
     used = [r["hessian"] for r in cvp.nlp.history]
@@ -87,7 +88,7 @@ def test_cstr_collocation_and_cvp_agree_with_pontryagin():
     cvi = control_vector_iteration(cstr_ocp(), n_grid=161, W=0.5, tol=1e-7, maxiter=600)
     col = solve_collocation(cstr_ocp(), u_guess=[0.5])
     assert col.converged and _rel(col.objective, cvi.cost) < 2e-3
-    cvp = solve_cvp(cstr_ocp(), 41, kind="linear", u_guess=[0.5])
+    cvp = solve_cvp(cstr_ocp(), 41, {"kind": "linear"}, u_guess=[0.5])
     assert cvp.nlp.certificate == "kkt" and _rel(cvp.objective, col.objective) < 1e-3
 
 
@@ -98,8 +99,8 @@ def test_a_switch_gets_a_mesh_point_moved_onto_it():
     near); a mesh point within a quarter of the interval moves instead."""
     ocp = moon_lander.moon_lander_ocp()
     opt = moon_lander.moon_lander_optimum()
-    col = solve_collocation(ocp, max_refinements=0, feasibility_refinements=0, **moon_lander.GUESS)
-    found = switches(col.transcription, col.z)
+    col = solve_collocation(ocp, {"max_refinements": 0, "feasibility_refinements": 0}, **moon_lander.GUESS)
+    found = switches(col.transcription, col.z, CollocationOptions.default("switch_jump"))
     assert len(found) == 1
     assert abs(found[0] - opt["t_switch"] / opt["t_f"]) < 0.1
     mesh, degs, moved = place_switches(col.mesh, col.degrees, found)

@@ -55,7 +55,7 @@ def test_block_options_are_validated():
         check_blocks([[0, 1], [1, 2, 3]], 4)
     with pytest.raises(ValueError, match="needs 'blocks'"):
         make_hessian("block-sr1", 3)
-    with pytest.raises(ValueError, match="unknown hessian"):
+    with pytest.raises(ValueError, match="hessian must be one of"):
         sg.minimize(_chain, np.zeros(2), options={"hessian": "newton"})
     with pytest.raises(ValueError, match="hessian_init"):
         make_hessian("bfgs", 3, init=np.eye(2))
@@ -231,7 +231,7 @@ def test_reseed_options_are_validated():
     base = {"hessian": "partitioned-sr1", "elements": _chained_elements}
     with pytest.raises(ValueError, match="hessian_reseed needs hessian_seed 'fd'"):
         sg.minimize(_chained, np.zeros(N_CHAIN), jac=_grad, options={**base, "hessian_reseed": 8})
-    with pytest.raises(ValueError, match="hessian_reseed must be a window"):
+    with pytest.raises(ValueError, match="hessian_reseed must be an integer of at least 1"):
         sg.minimize(_chained, np.zeros(N_CHAIN), jac=_grad,
                     options={**base, "hessian_seed": "fd", "hessian_reseed": 0})
 

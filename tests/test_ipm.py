@@ -16,7 +16,7 @@ def _first_mesh(name):
     """The transcription of a gallery problem's first mesh (scales as the pipeline chooses
     them) and the pipeline's initial guess on it."""
     entry = GALLERY[name]
-    col = solve_collocation(entry.make(), max_refinements=0, feasibility_refinements=0,
+    col = solve_collocation(entry.make(), {"max_refinements": 0, "feasibility_refinements": 0},
                             solve=lambda tr, z: _Stub(z), **entry.guess)
     return col.transcription, col.z
 
@@ -86,9 +86,9 @@ def test_unknown_or_bad_ipm_settings_are_refused_by_name_before_solving():
         raise AssertionError("solved")
     ocp = design_parameter.design_parameter_ocp()
     with pytest.raises(ValueError, match="nlp"):
-        solve_collocation(ocp, nlp="newton", **design_parameter.GUESS)
+        solve_collocation(ocp, {"nlp": "newton"}, **design_parameter.GUESS)
     with pytest.raises(ValueError, match="bogus"):
-        solve_collocation(ocp, ipm_options={"bogus": 1}, **design_parameter.GUESS)
+        solve_collocation(ocp, {"ipm": {"bogus": 1}}, **design_parameter.GUESS)
     assert not calls
 
 
@@ -96,10 +96,12 @@ def test_a_mesh_where_the_interior_point_finds_no_optimum_falls_back_to_the_scp(
     """Two interior-point iterations are not enough on the CSTR's first mesh: the SCP takes
     over from the same guess, the history says so, and the optimum is the same."""
     entry = GALLERY["cstr"]
-    short = solve_collocation(entry.make(), max_refinements=0, feasibility_refinements=0,
-                              ipm_options={"maxiter": 2}, **entry.guess)
-    full = solve_collocation(entry.make(), max_refinements=0, feasibility_refinements=0, **entry.guess)
-    assert [h["solver"] for h in short.history] == ["scp"]
+    short = solve_collocation(entry.make(),
+                              {"max_refinements": 0, "feasibility_refinements": 0, "ipm": {"maxiter": 2}},
+                              **entry.guess)
+    full = solve_collocation(entry.make(), {"max_refinements": 0, "feasibility_refinements": 0},
+                             **entry.guess)
+    assert [h["solver"] for h in short.history] == ["scp_sparse"]
     assert [h["solver"] for h in full.history] == ["ipm"]
     assert short.nlp.fallback_from.startswith("Iteration limit")
     assert short.nlp.success and short.nlp.fun == pytest.approx(full.nlp.fun, rel=1e-6)

@@ -7,7 +7,8 @@ import sqpglide
 
 PACKAGE = Path(sqpglide.__file__).parent
 #: bottom to top
-LAYERS = [("errors",), ("qp",), ("sqp",), ("ocp",), ("cvp", "collocation"), ("problems",), ("sugv",),
+LAYERS = [("errors", "settings", "plots"), ("qp",), ("sqp",), ("ocp",), ("cvp", "collocation"),
+          ("problems",), ("sugv",),
           ("guidance",), ("runs",), ("cli", "__init__")]
 RANK = {name: i for i, names in enumerate(LAYERS) for name in names}
 
@@ -46,9 +47,9 @@ def test_every_import_points_down():
 
 def test_only_the_public_surface_at_the_top():
     modules = sorted(p.name for p in PACKAGE.glob("*.py"))
-    assert modules == ["__init__.py", "cli.py", "errors.py"]
+    assert modules == ["__init__.py", "cli.py", "errors.py", "settings.py"]
     assert {p.name for p in PACKAGE.iterdir() if p.is_dir() and p.name != "__pycache__"} == {
-        "collocation", "cvp", "data", "guidance", "ocp", "problems", "qp", "runs", "sqp", "sugv"}
+        "collocation", "cvp", "data", "guidance", "ocp", "plots", "problems", "qp", "runs", "sqp", "sugv"}
 
 
 def test_the_public_surface():

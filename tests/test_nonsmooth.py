@@ -45,8 +45,9 @@ def test_pchip_pieces_certify_an_optimum_that_lies_on_kinks():
     ocp = _tracking_ocp()
     grid = uniform_grid(0, 1, 6)
     u0 = np.array([0.3, 1.7, 0.6, 1.4, 0.2, 1.9])
-    r = solve_cvp(ocp, grid, kind="pchip", u_guess=u0, qp_solver="clarabel", dt_max=0.01, sample_dt=0.01,
-                  options={"maxiter": 200})
+    r = solve_cvp(ocp, grid,
+                  {"kind": "pchip", "qp_solver": "clarabel", "dt_max": 0.01, "sample_dt": 0.01,
+                   "sqp": {"maxiter": 200}}, u_guess=u0)
     assert r.nlp.certificate in ("kkt", "nonsmooth") and r.nlp.success
     assert r.nlp.fun == pytest.approx(0.0, abs=1e-8)
     np.testing.assert_allclose(r.U[:, 0], 1.0, atol=1e-4)
@@ -80,9 +81,9 @@ def test_cstr_single_shooting_with_pchip_reaches_the_multiple_shooting_optimum_w
     """The case the docs describe: plain SQP with single shooting stalled on the kink u0 = u1 = 1.2."""
     ocp = cstr_ocp()
     grid = uniform_grid(0, 0.8, 11)
-    kw = dict(kind="pchip", qp_solver="osqp", dt_max=0.01, sample_dt=0.01)
-    single = solve_cvp(ocp, grid, shooting="single", options={"maxiter": 300}, **kw)
-    multiple = solve_cvp(ocp, grid, shooting="multiple", options={"maxiter": 300}, **kw)
+    kw = dict(kind="pchip", qp_solver="osqp", dt_max=0.01, sample_dt=0.01)   # the options both share
+    single = solve_cvp(ocp, grid, {"shooting": "single", "sqp": {"maxiter": 300}, **kw})
+    multiple = solve_cvp(ocp, grid, {"shooting": "multiple", "sqp": {"maxiter": 300}, **kw})
     assert single.nlp.certificate is not None and multiple.nlp.certificate is not None
     assert single.nlp.fun == pytest.approx(multiple.nlp.fun, rel=1e-6)
     assert single.nlp.fun * ocp.objective_scale == pytest.approx(0.0272084, abs=2e-7)
@@ -93,8 +94,8 @@ def test_the_exploration_hands_over_to_the_pieces_once_a_kink_holds_the_line_sea
     of 1e-4 and below); the exploration ends after EXPLORE_STALL_ITERATIONS such steps instead of
     running to EXPLORE, and the piece-by-piece solve certifies the optimum."""
     ocp = range_ocp("reference")
-    r = solve_cvp(ocp, make_grid("uniform", 0.0, ocp.t_max, 10, None), u_guess=np.full(10, 4.0 * np.pi / 180),
-                  samples="nodes", options={"maxiter": 600})
+    r = solve_cvp(ocp, make_grid("uniform", 0.0, ocp.t_max, 10, None),
+                  {"samples": "nodes", "sqp": {"maxiter": 600}}, u_guess=np.full(10, 4.0 * np.pi / 180))
     explore = [h for h in r.nlp.history if h["piece"] == -1]
     assert len(explore) < EXPLORE
     assert all(h["step"] < EXPLORE_STALL_STEP for h in explore[-EXPLORE_STALL_ITERATIONS:])
@@ -107,8 +108,8 @@ def test_a_callback_raising_stopiteration_on_a_piece_stops_the_search_without_a_
     of the piece (which would hold secants at zero and go on)."""
     ocp = _tracking_ocp()
     u0 = np.array([0.3, 1.7, 0.6, 1.4, 0.2, 1.9])
-    r0 = solve_cvp(ocp, uniform_grid(0, 1, 6), kind="pchip", u_guess=u0, dt_max=0.01, sample_dt=0.01,
-                   options={"maxiter": 5})
+    r0 = solve_cvp(ocp, uniform_grid(0, 1, 6),
+                   {"kind": "pchip", "dt_max": 0.01, "sample_dt": 0.01, "sqp": {"maxiter": 5}}, u_guess=u0)
     tr, calls = r0.transcription, []
 
     def stop_at_four(x):

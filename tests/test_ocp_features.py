@@ -3,6 +3,7 @@ automatic scaling, horizon-relative defaults, and the errors of malformed proble
 import numpy as np
 import pytest
 
+import sqpglide as sg
 from sqpglide import BoundaryConstraint, OCP, PathConstraint, solve_collocation, solve_cvp
 from sqpglide.collocation import LGTranscription
 from sqpglide.collocation.derivatives import sparse_jacobian
@@ -23,7 +24,7 @@ def _energy_ocp(**kw):
 def test_terminal_conditions_by_both_methods():
     col = solve_collocation(_energy_ocp(), u_guess=[0.0])
     assert col.converged and col.objective == pytest.approx(6.0, rel=1e-6)
-    cvp = solve_cvp(_energy_ocp(), 11, kind="linear", u_guess=[0.0])
+    cvp = solve_cvp(_energy_ocp(), 11, {"kind": "linear"}, u_guess=[0.0])
     # the optimal control is linear in t: linear interpolation represents it exactly
     assert cvp.nlp.certificate == "kkt" and cvp.objective == pytest.approx(6.0, rel=1e-6)
     np.testing.assert_allclose(cvp.U[:, 0], 12 * cvp.nodes - 6, atol=1e-4)
@@ -43,7 +44,7 @@ def test_a_free_initial_state_inside_its_bounds_and_on_one(method):
     def solve(ocp):
         if method == "collocation":
             return solve_collocation(ocp, u_guess=[1.0])
-        return solve_cvp(ocp, 6, kind="linear", u_guess=[1.0])
+        return solve_cvp(ocp, 6, {"kind": "linear"}, u_guess=[1.0])
     r = solve(_free_start_ocp(-5.0, 5.0))
     assert r.objective == pytest.approx(0.0, abs=1e-9) and r.x0[0] == pytest.approx(2.0, abs=1e-5)
     r = solve(_free_start_ocp(-5.0, 1.5))
@@ -125,13 +126,15 @@ def test_unset_scales_are_chosen_and_given_ones_kept():
 
 def test_cvp_defaults_follow_the_horizon_and_the_problem():
     from sqpglide.cvp.solve import cvp_settings
+    from sqpglide.ocp.options import preferred
     short = cvp_settings(_energy_ocp(), 11)
     assert short["dt_max"] == pytest.approx(1.0 / 500) and short["sample_dt"] == pytest.approx(1 / 200)
-    own = cvp_settings(_energy_ocp(defaults={"dt_max": 0.01}), 11)
-    assert own["dt_max"] == 0.01
-    from sqpglide.sugv.range_problem import SUGV_SETTINGS, range_ocp
-    sugv = cvp_settings(range_ocp("reference", "thesis"), 20)
-    assert sugv == {k: SUGV_SETTINGS[k] for k in ("dt_max", "sample_dt", "dense_window")}
+    own = _energy_ocp(preferred=(sg.CVPOptions(dt_max=0.01),))
+    assert cvp_settings(own, 11, preferred(own, sg.CVPOptions))["dt_max"] == 0.01
+    from sqpglide.sugv.range_problem import range_ocp
+    sugv = range_ocp("reference", "thesis")
+    assert cvp_settings(sugv, 20, preferred(sugv, sg.CVPOptions)) == {"dt_max": 0.1, "sample_dt": 1.0,
+                                                                     "dense_window": 20.0}
 
 
 @pytest.mark.parametrize("kw, match", [
@@ -202,7 +205,7 @@ def test_one_multiplier_sign_convention_for_sqp_scp_and_ipopt():
 
 def test_status_codes_mean_the_same_in_every_solver():
     import sqpglide as sg
-    from sqpglide.collocation.scp import scp
+    from sqpglide.collocation.cvxpy_scp import scp
     from sqpglide.collocation.scp_sparse import scp_sparse
     from sqpglide.errors import MEANINGS, MESSAGES, SCP_MESSAGES
     from test_collocation_sparse import _lq_riding_a_bound
@@ -242,17 +245,18 @@ def test_piecewise_resimulation_restarts_at_mesh_points():
 
 def test_both_transfers_refine_to_the_same_optimum_and_an_unknown_one_is_refused_first():
     """A refined mesh starts from the previous polynomials (the default) or from a re-simulation
-    (``defaults["transfer"] = "simulate"``): the same optimum either way (the CSTR, refined
-    twice); a misspelt transfer is refused before anything is solved."""
+    (``transfer="simulate"``, here as the problem's preferred setting): the same optimum either
+    way (the CSTR, refined twice); a misspelt transfer is refused before anything is solved."""
     from dataclasses import replace
 
     from sqpglide.problems import cstr_ocp
-    by = {how: solve_collocation(replace(cstr_ocp(), defaults={"transfer": how}), max_refinements=2)
+    by = {how: solve_collocation(replace(cstr_ocp(), preferred=(sg.CollocationOptions(transfer=how),)),
+                                 {"max_refinements": 2})
           for how in ("polynomials", "simulate")}
     assert all(len(r.history) == 3 for r in by.values())
     assert by["polynomials"].objective == pytest.approx(by["simulate"].objective, rel=1e-7)
-    with pytest.raises(ValueError, match=r"defaults\['transfer'\]"):
-        solve_collocation(_energy_ocp(defaults={"transfer": "simulated"}), u_guess=[0.0])
+    with pytest.raises(ValueError, match=r"collocation options: transfer must be one of"):
+        solve_collocation(_energy_ocp(), {"transfer": "simulated"}, u_guess=[0.0])
 
 
 def test_cvp_time_spans_are_in_the_problems_time_with_a_free_final_time():
@@ -264,8 +268,9 @@ def test_cvp_time_spans_are_in_the_problems_time_with_a_free_final_time():
     low = lower(ocp, normalize_time=True, t_guess=1.0)
     assert low.span(0.5) == pytest.approx(0.25) and low.span(None) is None
     assert lower(_energy_ocp(), normalize_time=True).span(0.5) == 0.5
-    res = solve_cvp(ocp, np.linspace(0.0, 1.0, 3), kind="linear", u_guess=[0.0], t_guess=1.0,
-                    dt_max=0.02, sample_dt=0.5, dense_window=0.0, options={"maxiter": 1})
+    res = solve_cvp(ocp, np.linspace(0.0, 1.0, 3),
+                    {"kind": "linear", "dt_max": 0.02, "sample_dt": 0.5, "dense_window": 0.0,
+                     "sqp": {"maxiter": 1}}, u_guess=[0.0], t_guess=1.0)
     tr = res.transcription
     assert max(iv.dt for iv in tr.intervals) == pytest.approx(0.01)
     same = CVPTranscription(tr.ocp, tr.nodes, kind="linear", dt_max=0.01, sample_dt=0.25, dense_window=0.0)

@@ -29,9 +29,8 @@ def test_cvi_converges_and_the_hamiltonian_is_constant(cvi):
 
 def test_indirect_and_direct_costs_agree(cvi):
     ocp = cstr_ocp()
-    direct = solve_cvp(
-        ocp, uniform_grid(0, 0.8, 41), kind="linear", qp_solver="osqp", dt_max=0.01, sample_dt=0.01
-    )
+    direct = solve_cvp(ocp, uniform_grid(0, 0.8, 41),
+                       {"kind": "linear", "qp_solver": "osqp", "dt_max": 0.01, "sample_dt": 0.01})
     J = direct.nlp.fun * ocp.objective_scale
     assert direct.nlp.success
     assert abs(J - cvi.cost) / cvi.cost < 2e-3

@@ -28,8 +28,9 @@ def bulge_ocp() -> OCP:
 
 
 def solve_bulge(rounds):
-    return solve_cvp(bulge_ocp(), 4, kind="linear", samples="nodes", sample_rounds=rounds, u_guess=[0.0],
-                     dt_max=0.01, dense_dt=0.001)
+    return solve_cvp(bulge_ocp(), 4,
+                     {"kind": "linear", "samples": "nodes", "sample_rounds": rounds, "dt_max": 0.01,
+                      "dense_dt": 0.001}, u_guess=[0.0])
 
 
 def test_sample_refinement_makes_an_optimum_that_bulges_between_samples_dense_feasible():
@@ -104,8 +105,8 @@ def test_interior_minimum_ignores_the_ends():
 @pytest.fixture(scope="module")
 def uniform_n20():
     ocp = range_ocp("reference", "thesis")
-    return solve_cvp(ocp, make_grid("uniform", 0.0, ocp.t_max, 20), u_guess=np.full(20, 4 * DEG),
-                     samples="nodes", options={"maxiter": 600})
+    return solve_cvp(ocp, make_grid("uniform", 0.0, ocp.t_max, 20),
+                     {"samples": "nodes", "sqp": {"maxiter": 600}}, u_guess=np.full(20, 4 * DEG))
 
 
 def test_uniform_n20_is_stopped_at_the_touch_of_the_ground_with_its_diagnosis(uniform_n20):
@@ -164,7 +165,7 @@ def test_the_ground_arc_closure_by_collocation_has_the_first_crossing_optimum():
     out = {}
     for formulation in ("first_crossing", "ground_arc"):
         ocp = range_ocp("reference", "thesis", formulation=formulation)
-        res = solve_collocation(ocp, u_guess=[5 * DEG], t_guess=766.0, **settings)
+        res = solve_collocation(ocp, settings, u_guess=[5 * DEG], t_guess=766.0)
         assert res.nlp.success and res.nlp.kkt["stationarity"] <= 1e-5
         out[formulation] = res
     xf = {k: r.transcription.evaluate(r.z)["x_f"] for k, r in out.items()}

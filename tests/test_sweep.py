@@ -193,13 +193,13 @@ def test_a_bad_time_limit_is_one_line(tmp_path, capsys):
 def test_a_grid_spans_any_run_setting(tmp_path):
     """'all' is every choice of a setting, an integer n for seed the seeds 0 .. n-1; every task
     carries its own settings and an id of them; the common settings apply to all."""
-    import qpsolvers
+    from sqpglide.qp.backends import available
     from sqpglide.sqp.hessian import HESSIANS
     text = SPEC.format(extra='[settings]\nmaxiter = 50\n[grid]\nqp_solver = "all"\nhessian = "all"\n')
     spec = load_spec(_spec(tmp_path, text))
-    assert len(spec.tasks) == len(qpsolvers.available_solvers) * len(HESSIANS)
+    assert len(spec.tasks) == len(available()) * len(HESSIANS)      # the QP layer's backends, cvxpy too
     assert {(t.settings["qp_solver"], t.settings["hessian"]) for t in spec.tasks} == {
-        (q, h) for q in qpsolvers.available_solvers for h in HESSIANS}
+        (q, h) for q in available() for h in HESSIANS}
     assert all(t.settings["maxiter"] == 50 and not t.member for t in spec.tasks)
     assert len({t.id for t in spec.tasks}) == len(spec.tasks)
     seeds = load_spec(_spec(tmp_path, SPEC.format(extra="[grid]\nseed = 3\nk = [0.1]\nCD0 = [0.0]\n")))

@@ -28,9 +28,7 @@ cvi = control_vector_iteration(ocp, n_grid=81 if FAST else 201, W=0.5, tol=1e-5 
 print(f"CVI: J = {cvi.cost:.6f} after {cvi.iterations} iterations (converged: {cvi.converged})")
 
 # %%
-direct = solve_cvp(
-    ocp, uniform_grid(0, 0.8, 21), kind="linear", qp_solver="osqp", dt_max=0.01, sample_dt=0.01
-)
+direct = solve_cvp(ocp, uniform_grid(0, 0.8, 21), {"kind": "linear", "qp_solver": "osqp", "dt_max": 0.01, "sample_dt": 0.01})
 J_direct = direct.nlp.fun * ocp.objective_scale
 print(f"CVP + SQP (21 nodes, linear): J = {J_direct:.6f}, {direct.nlp.message}")
 print(f"relative difference {abs(J_direct - cvi.cost) / cvi.cost:.2e}")

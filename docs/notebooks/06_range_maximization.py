@@ -24,8 +24,7 @@ FAST = os.environ.get("SQPGLIDE_FAST") == "1"
 ocp = range_ocp("reference", "thesis")
 N = 10
 nodes = make_grid("exponential", 0.0, 850.0, N)          # chi = 108 (Table 4.1)
-res = solve_cvp(ocp, nodes, u_guess=np.full(N, np.deg2rad(4.0)), samples="nodes",
-                options={"maxiter": 60 if FAST else 600})
+res = solve_cvp(ocp, nodes, {"samples": "nodes", "sqp": {"maxiter": 60 if FAST else 600}}, u_guess=np.full(N, np.deg2rad(4.0)))
 print(res.nlp.message, "| iterations", res.nlp.nit)
 print(f"t_s = {res.t_s:.2f} s, glide range {-res.nlp.fun * ocp.objective_scale / 1e3:.3f} km")
 

@@ -29,7 +29,8 @@ import numpy as np
 import matplotlib.pyplot as plt
 import sqpglide as sg
 from sqpglide.problems import cstr_ocp
-from sqpglide.collocation import LGTranscription, scp
+from sqpglide.collocation import LGTranscription
+from sqpglide.collocation.cvxpy_scp import scp
 from sqpglide.cvp import uniform_grid
 from sqpglide.cvp.solve import solve_cvp
 from sqpglide.problems.pontryagin import control_vector_iteration
@@ -39,7 +40,7 @@ ocp = cstr_ocp()
 rows = []
 
 t0 = time.perf_counter()
-cvp = solve_cvp(ocp, uniform_grid(0, 0.8, 21), kind="linear", qp_solver="osqp", dt_max=0.01, sample_dt=0.01)
+cvp = solve_cvp(ocp, uniform_grid(0, 0.8, 21), {"kind": "linear", "qp_solver": "osqp", "dt_max": 0.01, "sample_dt": 0.01})
 rows.append(("CVP 21 nodes + SQP", cvp.nlp.fun * ocp.objective_scale, time.perf_counter() - t0))
 
 mesh = np.linspace(0, 1, 5)

@@ -44,7 +44,7 @@ ocp = sg.OCP(
 
 # %%
 col = sg.solve_collocation(ocp, u_guess=[1.0], t_guess=2.0)
-cvp = sg.solve_cvp(ocp, 21, kind="linear", u_guess=[1.0], t_guess=2.0)
+cvp = sg.solve_cvp(ocp, 21, {"kind": "linear"}, u_guess=[1.0], t_guess=2.0)
 from sqpglide.problems.brachistochrone import brachistochrone_time
 T = brachistochrone_time()
 for name, r in (("collocation", col), ("CVP", cvp)):

@@ -27,8 +27,7 @@ from sqpglide.sugv.range_problem import range_ocp
 FAST = os.environ.get("SQPGLIDE_FAST") == "1"
 ocp = range_ocp("reference", "thesis")
 N = 10
-res = sg.solve_cvp(ocp, make_grid("exponential", 0.0, 850.0, N), u_guess=np.full(N, np.deg2rad(4.0)),
-                   samples="nodes")
+res = sg.solve_cvp(ocp, make_grid("exponential", 0.0, 850.0, N), {"samples": "nodes"}, u_guess=np.full(N, np.deg2rad(4.0)))
 h = res.nlp.history
 print(res.nlp.message, "|", len(h), "iterations, certificate", res.nlp.certificate)
 print("fields of a row:", sorted(h[0]))

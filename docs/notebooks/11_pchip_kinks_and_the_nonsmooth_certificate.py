@@ -47,8 +47,7 @@ print(f"derivative just below the kink {du[values < 0.999][-1]:.3f}, just above 
 
 # %%
 ocp = range_ocp("reference", "thesis")
-res = sg.solve_cvp(ocp, make_grid("uniform", 0.0, 850.0, 10, None), u_guess=np.full(10, np.deg2rad(4.0)),
-                   samples="nodes")
+res = sg.solve_cvp(ocp, make_grid("uniform", 0.0, 850.0, 10, None), {"samples": "nodes"}, u_guess=np.full(10, np.deg2rad(4.0)))
 print("certificate:", res.nlp.certificate, "| pieces visited:", res.nlp.pieces)
 ns = res.nlp.nonsmooth
 if ns is not None:

@@ -36,8 +36,7 @@ rows = []
 for hessian in hessians:
     for backend in backends:
         t0 = time.perf_counter()
-        r = sg.solve_cvp(ocp, nodes, u_guess=np.full(N, np.deg2rad(4.0)), samples="nodes",
-                         qp_solver=backend, options={"hessian": hessian, "maxiter": 400})
+        r = sg.solve_cvp(ocp, nodes, {"samples": "nodes", "qp_solver": backend, "sqp": {"hessian": hessian, "maxiter": 400}}, u_guess=np.full(N, np.deg2rad(4.0)))
         rows.append({"hessian": hessian, "qp": backend, "iterations": r.nlp.nit, "nfev": r.nlp.nfev,
                      "wall_s": time.perf_counter() - t0, "R_g_km": -r.objective / 1e3,
                      "certificate": r.nlp.certificate})

@@ -24,8 +24,7 @@ from sqpglide.sugv.range_problem import range_ocp
 
 af, sc = sg.get_airframe("reference"), sg.get_scenario("thesis")
 ocp = range_ocp(af, sc)
-res = sg.solve_cvp(ocp, make_grid("uniform", 0.0, sc.t_max, 20, None), u_guess=np.full(20, np.deg2rad(4.0)),
-                   samples="nodes", options={"maxiter": 600})
+res = sg.solve_cvp(ocp, make_grid("uniform", 0.0, sc.t_max, 20, None), {"samples": "nodes", "sqp": {"maxiter": 600}}, u_guess=np.full(20, np.deg2rad(4.0)))
 print(f"certificate {res.nlp.certificate}, {res.nlp.nit} iterations: {res.nlp.message}")
 print(f"the NLP's stop {res.t_s:.2f} s; the dense re-simulation stops at {res.verification['t_f']:.2f} s")
 

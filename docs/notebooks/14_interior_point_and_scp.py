@@ -2,7 +2,7 @@
 # # Two NLP solvers on one collocation mesh: the interior point and the SCP
 #
 # `sqpglide.solve_collocation` solves every mesh's NLP by an interior-point method by default
-# (`nlp="ipm"`) and keeps the sparse SCP (`nlp="scp"`) as its fallback and as the SUGV range
+# (`nlp="ipm"`) and keeps the sparse SCP (`nlp="scp_sparse"`) as its fallback and as the SUGV range
 # problem's solver. This notebook puts both on the first mesh of Goddard's rocket
 # (`sqpglide.problems.goddard`), where they differ most, and reads their iteration records.
 
@@ -34,8 +34,7 @@ class Unsolved:
         self.x, self.fun, self.success, self.nit = z, 0.0, False, 0
 
 
-first = solve_collocation(goddard.goddard_ocp(), max_refinements=0, feasibility_refinements=0,
-                          solve=lambda tr, z: Unsolved(z), **goddard.GUESS)
+first = solve_collocation(goddard.goddard_ocp(), {"max_refinements": 0, "feasibility_refinements": 0}, solve=lambda tr, z: Unsolved(z), **goddard.GUESS)
 tr, z0 = first.transcription, first.z
 print(f"first mesh: {len(tr.degrees)} intervals, {sum(tr.degrees)} LG points, {tr.n_var} variables")
 
@@ -104,5 +103,5 @@ print({k: f"{v:.1e}" for k, v in a.kkt.items()})
 # 2. Start the interior point with `mu_init=1e-6` (`ipm(tr, z0, mu_init=1e-6)`): more or fewer
 #    iterations, and why does a cold start far from the optimum prefer a large barrier?
 # 3. Run the whole refinement with both solvers, `solve_collocation(goddard.goddard_ocp(),
-#    nlp="scp", **goddard.GUESS)` and the default, and compare the meshes they end on
+#    {"nlp": "scp_sparse"}, **goddard.GUESS)` and the default, and compare the meshes they end on
 #    (`col.history`): which intervals does each refine, and where do the switches go?

@@ -54,7 +54,7 @@ from .derivatives import sparse_jacobian, terminal_hessian_block
 from .kkt_lu import factorization, negative_eigenvalues
 from .scp_core import bound_arrays, documented, internal, violation
 from .scp_sparse import block_matrix, hessian_parts
-from .settings import Settings
+from ..settings import Settings, count, option, positive
 
 #: the fraction-to-the-boundary parameter is max(TAU_MIN, 1 - mu)
 TAU_MIN = 0.99
@@ -96,25 +96,14 @@ IPM_MESSAGES = {**MESSAGES, Status.SUCCESS: "Interior point converged",
 
 @dataclass(frozen=True)
 class IPMOptions(Settings):
-    """The settings of :func:`ipm`, each with its meaning (one owner; unknown names refused).
-
-    mu_init: the first barrier parameter of a cold start; tol: the barrier error at which mu reaches its last
-    value (tol / 10); maxiter: Newton steps at most; kkt_tol, feas_tol: the certificate that
-    ends the run (the KKT residuals and the violation, as for the SCP)."""
+    """The settings of :func:`ipm`, each declared once with its meaning (unknown names refused)."""
     LABEL: ClassVar[str] = "ipm options"
-    mu_init: float = 0.1
-    tol: float = 1e-9
-    maxiter: int = 300
-    kkt_tol: float = 1e-6
-    feas_tol: float = 1e-7
-
-    def __post_init__(self):
-        for name in ("mu_init", "tol", "kkt_tol", "feas_tol"):
-            v = getattr(self, name)
-            if not (np.isfinite(v) and v > 0):
-                raise ValueError(f"ipm options: {name} must be a positive number, got {v!r}")
-        if int(self.maxiter) < 1:
-            raise ValueError(f"ipm options: maxiter must be at least 1, got {self.maxiter!r}")
+    mu_init: float = option(0.1, "the first barrier parameter of a cold start", check=positive())
+    tol: float = option(1e-9, "the barrier error at which mu reaches its last value (tol / 10)",
+                        check=positive())
+    maxiter: int = option(300, "Newton steps at most", check=count(1))
+    kkt_tol: float = option(1e-6, "KKT residual of the certificate that ends the run", check=positive())
+    feas_tol: float = option(1e-7, "violation of the certificate that ends the run", check=positive())
 
 
 def pushed_inside(w, lo, hi, push: float = BOUND_PUSH):

@@ -16,22 +16,23 @@ an interval more than N^2 below tol loses degrees by the same error model (the m
 reduction of Liu, Hager & Rao, :func:`degree_reduction`).
 
 Switches (the nonsmoothness detection of Liu, Hager & Rao 2015, from the control): a control
-that changes by more than ``SWITCH_JUMP`` of its box between two consecutive LG points switches
-between them.  A polynomial cannot follow the jump, and refining the interval where it happens
-only shrinks the error linearly with its length; instead a mesh point is put at the switch
-(:func:`switches`, :func:`place_switches`): its time is estimated from the collocated control
-over the interval(s) around the jump (the levels on either side and the control's integral by
-the LG weights, which is what the collocation's quadrature sees), and the nearest mesh point is
-moved there, or the interval split there when no mesh point is near.  The estimate sharpens as
-the mesh point approaches the switch; a switch counts as resolved once the move is below
-``SWITCH_TOL`` of t_f.  While a switch moves, the other intervals are refined by their errors
-in the same step (:func:`refined_around_switches`).  :func:`solve_hp` stops when every
-interval's error is within ``tol`` and every switch is resolved, and says why it stopped
-(:data:`HP_REASONS`).
+that changes by more than ``switch_jump`` (:class:`.options.CollocationOptions`) of its box
+between two consecutive LG points switches between them. A polynomial cannot follow the jump,
+and refining the interval where it happens only shrinks the error linearly with its length;
+instead a mesh point is put at the switch (:func:`switches`, :func:`place_switches`): its time
+is estimated from the collocated control over the interval(s) around the jump (the levels on
+either side and the control's integral by the LG weights, which is what the collocation's
+quadrature sees), and the nearest mesh point is moved there, or the interval split there when no
+mesh point is near. The estimate sharpens as the mesh point approaches the switch; a switch
+counts as resolved once the move is below ``SWITCH_TOL`` of t_f. While a switch moves, the other
+intervals are refined by their errors in the same step (:func:`refined_around_switches`).
+:func:`solve_hp` stops when every interval's error is within ``tol`` and every switch is
+resolved, and says why it stopped (:data:`HP_REASONS`).
 """
 from __future__ import annotations
 
 import math
+from dataclasses import dataclass
 
 import numpy as np
 
@@ -100,11 +101,6 @@ def degree_reduction(N: int, e: float, tol: float) -> int:
     return max(0, math.floor(math.log(tol / e) / math.log(max(N, 2))) - 1)
 
 
-#: a change of the control between two consecutive LG points, as a share of its box, that is
-#: a switch when the problem does not say (``OCP.defaults["switch_jump"]``): Goddard's thrust
-#: leaves its bound for the singular arc by 0.4 of its box, and with 0.5 that junction went
-#: undetected and its interval's error kept the refinement from settling
-SWITCH_JUMP = 0.25
 #: a switch is resolved when the mesh point at it moves by less than this share of t_f
 SWITCH_TOL = 1e-7
 #: why :func:`solve_hp` stopped
@@ -113,7 +109,7 @@ HP_REASONS = {"tolerance": "every interval's error estimate within tol and every
               "not finite": "the NLP's answer or its error estimate is not finite (NaN or inf)"}
 
 
-def switches(tr: LGTranscription, z, jump: float = SWITCH_JUMP) -> list:
+def switches(tr: LGTranscription, z, jump: float) -> list:
     """The switches of the collocated control: for each control component and each pair of
     consecutive LG points whose values differ by more than ``jump`` of the component's box, the
     estimated switch time as a fraction of t_f.
@@ -242,16 +238,12 @@ def history_row(refinement: int, tr: LGTranscription, res, errs, **extra) -> dic
             "solver": str(getattr(res, "solver", "user")), **extra}
 
 
-#: the NLP solvers of the collocation (``nlp`` of :func:`mesh_solver`)
-NLPS = ("ipm", "scp")
-
-
-def mesh_solver(solve, scp_options, callback, nlp: str = "scp", ipm_options: dict | None = None):
+def mesh_solver(solve, options, callback):
     """``solve(tr, z, warm)``: the NLP solver of every mesh.  A user's ``solve(tr, z)`` (which
-    gets the warm start only if it takes a ``warm`` keyword); else ``nlp="scp"``, the sparse SCP
-    (with ``warm``, see :func:`warm_start`), or ``nlp="ipm"``, the interior-point method
-    (:func:`.ipm.ipm`) with the SCP as its fallback (:func:`ipm_then_scp`).  The result's
-    ``solver`` says which one gave it."""
+    gets the warm start only if it takes a ``warm`` keyword); else ``options.nlp``:
+    ``"scp_sparse"``, the sparse SCP with ``options.scp`` (with ``warm``, see :func:`warm_start`),
+    or ``"ipm"``, the interior-point method (:func:`.ipm.ipm`) with ``options.ipm`` and the SCP as
+    its fallback (:func:`ipm_then_scp`).  The result's ``solver`` says which one gave it."""
     if solve is not None:
         import inspect
         try:
@@ -261,24 +253,22 @@ def mesh_solver(solve, scp_options, callback, nlp: str = "scp", ipm_options: dic
         if takes_warm:
             return solve
         return lambda tr, z, warm=None: solve(tr, z)
-    if nlp not in NLPS:
-        raise ValueError(f"nlp: one of {', '.join(NLPS)}, got {nlp!r}")
     from .scp_sparse import scp_sparse
 
     def scp(tr, z, warm=None):
-        res = scp_sparse(tr, z, **{"maxiter": 300, **(scp_options or {})}, callback=callback, warm=warm)
-        res.solver = "scp"
+        res = scp_sparse(tr, z, options.scp, callback=callback, warm=warm)
+        res.solver = "scp_sparse"
         return res
-    if nlp == "scp":
+    if options.nlp == "scp_sparse":
         return scp
-    return lambda tr, z, warm=None: ipm_then_scp(tr, z, warm, scp, ipm_options, callback)
+    return lambda tr, z, warm=None: ipm_then_scp(tr, z, warm, scp, options.ipm, callback)
 
 
 def ipm_then_scp(tr, z, warm, scp, ipm_options=None, callback=None):
     """The interior-point method from z (warm from the previous mesh's multipliers when
     ``warm`` has them, cold if that fails), and the SCP ``scp(tr, z, warm)`` when neither
     converges (the method has no restoration phase).  The result says ``solver`` ("ipm" or
-    "scp") and, after a fallback, ``fallback_from`` (the interior point's message); its
+    "scp_sparse") and, after a fallback, ``fallback_from`` (the interior point's message); its
     ``nit`` counts the iterations of every attempt."""
     from .ipm import ipm
     tries = [warm, None] if warm and warm.get("multipliers") is not None else [None]
@@ -295,30 +285,49 @@ def ipm_then_scp(tr, z, warm, scp, ipm_options=None, callback=None):
     return out
 
 
-def solve_hp(ocp, mesh=(0.0, 1.0), degrees=3, tol: float = 1e-6, max_refinements: int = 8,
-             max_points: int = 400, solve=None, z0=None, t_guess: float | None = None, progress=None,
-             callback=None, scp_options: dict | None = None, transfer_how: str = "polynomials",
-             warm_starts: bool = False, nlp: str = "scp", ipm_options: dict | None = None,
-             switch_jump: float = SWITCH_JUMP):
-    """Solve, estimate, refine until every interval error <= tol or the size limit.
+@dataclass
+class HPRefinement:
+    """Where :func:`solve_hp` ended: the final transcription and its NLP result, the mesh, its
+    degrees and per-interval errors, one history row per solved mesh, and why it stopped
+    (``reason``, a key of :data:`HP_REASONS`; ``converged`` when "tolerance")."""
+    transcription: object
+    result: object
+    mesh: np.ndarray
+    degrees: list
+    errors: np.ndarray
+    history: list
+    reason: str
 
-    ``solve(transcription, z0) -> OptimizeResult`` defaults to ``nlp`` (:func:`mesh_solver`;
-    here ``"scp"``, the sparse SCP :func:`.scp_sparse.scp_sparse`; :func:`.solve.solve_collocation`
-    defaults to the interior point); pass e.g. ``lambda tr, z: minimize(**tr.nlp(), x0=z)`` for
-    our dense SQP.  Returns a dict with the final transcription, result, mesh, degrees, the
-    per-interval errors and the refinement history (one row per solved mesh); ``progress`` is
-    called with each history row, ``callback`` with each SCP iteration record.
+    @property
+    def converged(self) -> bool:
+        return self.reason == "tolerance"
+
+
+def solve_hp(ocp, options=None, *, mesh=None, z0=None, t_guess: float | None = None, solve=None,
+             progress=None, callback=None) -> HPRefinement:
+    """The hp refinement of :func:`.solve.solve_collocation` alone (no dense check): solve,
+    estimate, refine until every interval error <= ``options.tol`` or a size limit.
+
+    ``options``: :class:`.options.CollocationOptions` (or a dict of them; the mesh, its degrees,
+    the tolerance and limits, the NLP solver, the transfer and the warm starts), ``mesh``
+    fractions of t_f (default: ``options.n_intervals`` equal intervals); ``solve(transcription,
+    z0) -> OptimizeResult`` replaces ``options.nlp`` (:func:`mesh_solver`), e.g.
+    ``lambda tr, z: minimize(**tr.nlp(), x0=z)`` for our dense SQP.  ``progress`` is called with
+    each history row, ``callback`` with each NLP iteration record.
     """
-    solve = mesh_solver(solve, scp_options, callback, nlp, ipm_options)
-    mesh = np.asarray(mesh, dtype=float)
-    degrees = list(np.broadcast_to(np.asarray(degrees, dtype=int), (mesh.size - 1,)))
+    from .options import CollocationOptions
+    opts = CollocationOptions.of(options)
+    solve = mesh_solver(solve, opts, callback)
+    mesh = np.linspace(0.0, 1.0, opts.n_intervals + 1) if mesh is None else np.asarray(mesh, dtype=float)
+    degrees = list(np.broadcast_to(np.asarray(opts.degrees, dtype=int), (mesh.size - 1,)))
+    tol, max_points = opts.tol, opts.max_points
     tr = LGTranscription(ocp, mesh, degrees, t_guess=t_guess)
     z = tr.initial_guess() if z0 is None else z0
     history, warm = [], None
-    for it in range(max_refinements + 1):
+    for it in range(opts.max_refinements + 1):
         res = solve(tr, z, warm)
         errs = interval_errors(tr, res.x)
-        new_mesh, new_deg, moved = place_switches(mesh, degrees, switches(tr, res.x, switch_jump))
+        new_mesh, new_deg, moved = place_switches(mesh, degrees, switches(tr, res.x, opts.switch_jump))
         resolved = moved <= SWITCH_TOL
         history.append(history_row(it, tr, res, errs, switch_move=float(moved)))
         if progress is not None:
@@ -327,17 +336,16 @@ def solve_hp(ocp, mesh=(0.0, 1.0), degrees=3, tol: float = 1e-6, max_refinements
         reason = ("not finite" if not finite          # NaN or inf in the NLP's answer: nothing to refine
                   else "tolerance" if errs.max() <= tol and resolved
                   else "points" if sum(degrees) >= max_points
-                  else "refinements" if it == max_refinements else None)
+                  else "refinements" if it == opts.max_refinements else None)
         if reason is not None:
             break
         new_mesh, new_deg = (refine(mesh, degrees, errs, tol) if resolved
                              else refined_around_switches(degrees, new_mesh, new_deg, errs, tol))
         new_tr = LGTranscription(ocp, new_mesh, new_deg, t_guess=t_guess)
-        z = transfer(tr, res.x, new_tr, transfer_how)
-        warm = warm_start(tr, res, new_tr, z) if warm_starts else None
+        z = transfer(tr, res.x, new_tr, opts.transfer)
+        warm = warm_start(tr, res, new_tr, z) if opts.warm_starts else None
         tr, mesh, degrees = new_tr, new_mesh, new_deg
-    return {"transcription": tr, "result": res, "mesh": mesh, "degrees": degrees, "errors": errs,
-            "history": history, "converged": reason == "tolerance", "reason": reason}
+    return HPRefinement(tr, res, mesh, degrees, errs, history, reason)
 
 
 def refined_around_switches(degrees, moved_mesh, moved_degrees, errs, tol: float):

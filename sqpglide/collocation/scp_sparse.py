@@ -1,6 +1,6 @@
 """Sequential convex programming for large collocation NLPs: sparse subproblems, block Hessian.
 
-The same convex subproblem as :func:`sqpglide.collocation.scp.scp` (linearized constraints with
+The same convex subproblem as :func:`sqpglide.collocation.cvxpy_scp.scp` (linearized constraints with
 "virtual control" slacks, L1 penalty rho, box trust region), but
 
 * the Jacobians are the sparse structured ones of :mod:`.derivatives` (n_x + n_u vectorized
@@ -58,12 +58,12 @@ from scipy.optimize import OptimizeResult
 
 from ..errors import SCP_MESSAGES, Status
 from ..qp import QPProblem, rows_redundant_in_box, solve_qp
-from ..qp.backends import spec
+from ..qp.backends import check_qp, spec
 from .derivatives import check_hessian_blocks, check_weights, hessian_blocks, point_weights, sparse_jacobian
 from .scp_core import (ACCEPT_RATIO, PENALTY_RAISE, PENALTY_REACHED, Filter, TrustRegion, at_radius,
                        bound_arrays, documented, filter_verdict, internal, iteration_row, l1_violation, merit,
                        violation)
-from .settings import Settings
+from ..settings import Settings, count, flag, one_of, option, positive
 
 
 def convexify_blocks(H: np.ndarray, floor: float) -> np.ndarray:
@@ -245,44 +245,33 @@ ACCEPTANCE = ("filter", "merit")
 
 @dataclass(frozen=True)
 class SCPOptions(Settings):
-    """The settings of :func:`scp_sparse`, each with its meaning (one owner; a dict of them is
-    checked against these fields, an unknown name refused).
-
-    rho, rho_max: the L1 penalty and its cap; trust, trust_max: the first trust radius (inf-norm,
-    scaled variables) and its cap; prox: the proximal term added to the block Hessian;
-    eig_floor: the eigenvalue floor of each convexified block; maxiter: subproblems at most;
-    xtol, feas_tol, kkt_tol, ftol: the stop tests (:func:`stop_reason`); qp_solver, qp_settings:
-    the QP backend and its extra settings; elastic_below: the violation under which the plain
-    subproblem is tried first; soc_share: the trial violation, as a share of the current one,
-    above which a poor step gets a second-order correction; trust_quadrature: whether the trust
-    region also bounds the quadrature states' columns (:func:`trusted_columns`); acceptance: how
-    a trial point is judged, ``"filter"`` (a trial point must improve on the filter's entries in
-    violation or objective, an f-type step also decrease the objective, :func:`.scp_core.filter_verdict`)
-    or ``"merit"`` (the L1 merit decreases by ACCEPT_RATIO of its predicted decrease)."""
+    """The settings of :func:`scp_sparse`, each declared once with its meaning (a dict of them is
+    checked against these fields, an unknown name refused)."""
     LABEL: ClassVar[str] = "scp options"
-    rho: float = 10.0
-    rho_max: float = 1e6
-    trust: float = 1.0
-    trust_max: float = 100.0
-    prox: float = 1e-6
-    eig_floor: float = 1e-6
-    maxiter: int = 200
-    xtol: float = 1e-7
-    feas_tol: float = 1e-7
-    kkt_tol: float = 1e-6
-    ftol: float = 1e-10
-    qp_solver: str = DEFAULT_QP
-    qp_settings: dict | None = None
-    elastic_below: float = 1e-2
-    soc_share: float = 0.5
-    trust_quadrature: bool = False
-    acceptance: str = "filter"
-
-    def __post_init__(self):
-        if self.acceptance not in ACCEPTANCE:
-            raise ValueError(f"acceptance: one of {', '.join(ACCEPTANCE)}, got {self.acceptance!r}")
-        if not (np.isfinite(self.soc_share) and self.soc_share > 0):
-            raise ValueError(f"soc_share: a positive number, got {self.soc_share!r}")
+    rho: float = option(10.0, "the first L1 penalty", check=positive())
+    rho_max: float = option(1e6, "the cap of the L1 penalty", check=positive())
+    trust: float = option(1.0, "the first trust radius (inf-norm, scaled variables)", check=positive())
+    trust_max: float = option(100.0, "the cap of the trust radius", check=positive())
+    prox: float = option(1e-6, "the proximal term added to the block Hessian",
+                         check=positive(allow_zero=True))
+    eig_floor: float = option(1e-6, "the eigenvalue floor of each convexified block", check=positive())
+    maxiter: int = option(300, "subproblems at most", check=count(0))
+    xtol: float = option(1e-7, "step below which the run stops (stop_reason)", check=positive())
+    feas_tol: float = option(1e-7, "constraint violation of a certified point", check=positive())
+    kkt_tol: float = option(1e-6, "KKT residual of a certified point", check=positive())
+    ftol: float = option(1e-10, "relative objective change below which the run stops", check=positive())
+    qp_solver: str = option(DEFAULT_QP, "QP backend of the subproblems", check=check_qp)
+    qp_settings: dict | None = option(None, "extra backend settings for the subproblems")
+    elastic_below: float = option(1e-2, "the violation under which the plain subproblem is tried first",
+                                  check=positive(allow_zero=True))
+    soc_share: float = option(0.5, "the trial violation, as a share of the current one, above which a "
+                              "poor step gets a second-order correction", check=positive())
+    trust_quadrature: bool = option(False, "whether the trust region also bounds the quadrature states' "
+                                    "columns (trusted_columns)", check=flag())
+    acceptance: str = option("filter", "how a trial point is judged: 'filter' (it must improve on the "
+                             "filter's entries in violation or objective, scp_core.filter_verdict) or "
+                             "'merit' (the L1 merit decreases by ACCEPT_RATIO of its prediction)",
+                             check=one_of(ACCEPTANCE))
 
 
 def trusted_columns(tr, quadrature_too: bool = False) -> np.ndarray:

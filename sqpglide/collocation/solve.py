@@ -8,11 +8,12 @@ import numpy as np
 from scipy.optimize import OptimizeResult
 
 from ..ocp.problem import OCP, control_at_start
-from ..ocp.lowering import Lowering, LoweredResult, autoscaled, guess_control, guess_trajectory, lower
-from ..ocp.verify import VERIFY_TOL, compare_with_nlp, dense_verify, piecewise_verify, worst_violation
-from .ipm import IPMOptions
-from .scp_sparse import SCPOptions
-from .mesh import (NLPS, SWITCH_JUMP, evaluate_polynomials, hessian_start, history_row, interval_errors,
+from ..ocp.lowering import Lowering, autoscaled, guess_control, guess_trajectory, lower
+from ..ocp.verify import compare_with_nlp, dense_verify, piecewise_verify, worst_violation
+from ..ocp.options import preferred
+from ..ocp.result import Result, as_points
+from .options import CollocationOptions
+from .mesh import (HP_REASONS, evaluate_polynomials, hessian_start, history_row, interval_errors,
                    mesh_solver, solve_hp, transfer, warm_start)
 from .transcription import LGTranscription
 
@@ -50,17 +51,24 @@ def violated_intervals(tr: LGTranscription, z, report: dict, rel_tol: float = 5e
     return k[(k >= 0) & (k < len(tr.degrees))]
 
 
+#: scaled stationarity at or below which a converged collocation NLP counts as KKT-certified (the SCP
+#: may also stop on a vanishing step or predicted decrease; its KKT residuals then say whether the
+#: point is certified)
+KKT_CERTIFIED = 1e-5
+
+
 @dataclass
-class CollocationResult(LoweredResult):
-    """An hp collocation solve: the final mesh's NLP result, the mesh history, the dense check."""
+class CollocationResult(Result):
+    """An hp collocation solve: the final mesh's NLP result, the mesh history, the dense check
+    (the contract of :class:`sqpglide.ocp.result.Result`)."""
     transcription: LGTranscription
     nlp: OptimizeResult
     z: np.ndarray
     mesh: np.ndarray                 # interval boundaries as fractions of t_f
     degrees: list                    # LG points per interval
     errors: np.ndarray               # estimated relative defect per interval (final mesh)
-    history: list                    # one row per solved mesh
-    t_f: float
+    mesh_history: list               # one row per solved mesh
+    t_final: float
     verification: dict               # dense_verify report of the re-simulated control
     wall_time: float
     hp_converged: bool = False       # every interval's error estimate within tol, every switch placed
@@ -69,9 +77,22 @@ class CollocationResult(LoweredResult):
     lowering: Lowering | None = None
 
     @property
+    def t_f(self) -> float:
+        """The final time of the NLP, in the problem's time."""
+        return float(self.t_final)
+
+    @property
     def objective(self) -> float:
         """The NLP's objective in the OCP's units."""
         return nlp_objective(self.transcription, self.z)
+
+    @property
+    def certificate(self) -> str | None:
+        """``"kkt"`` when the last NLP converged with its scaled stationarity within
+        :data:`KKT_CERTIFIED`, else None."""
+        kkt = self.nlp.get("kkt")
+        ok = self.nlp.success and kkt is not None and kkt["stationarity"] <= KKT_CERTIFIED
+        return "kkt" if ok else None
 
     @property
     def verified(self) -> bool:
@@ -81,21 +102,23 @@ class CollocationResult(LoweredResult):
         return bool(self.verification.get("verified", False))
 
     @property
-    def converged(self) -> bool:
-        """The last NLP converged, the hp error estimate is within its tolerance and the
-        optimum is verified by the dense re-simulation."""
-        return bool(self.nlp.success and self.hp_converged and self.verified)
+    def mesh_converged(self) -> bool:
+        """Every interval's error estimate within ``tol`` and every switch placed."""
+        return bool(self.hp_converged)
+
+    def mesh_diagnosis(self) -> str:
+        why = HP_REASONS.get(self.hp_reason, self.hp_reason)
+        return f"the hp refinement stopped before its tolerance ({why})"
 
     @property
-    def kkt(self) -> dict | None:
-        return getattr(self.nlp, "kkt", None)
+    def history(self) -> list:
+        """One row per solved mesh (:func:`.mesh.history_row`)."""
+        return list(self.mesh_history)
 
     @property
-    def multipliers(self) -> dict | None:
-        """The final NLP's multipliers in :func:`sqpglide.minimize`'s convention (grad f =
-        J_eq' l_eq + J_ineq' l_ineq + l_lower - l_upper, l_ineq >= 0), rows as in
-        ``transcription.layout``."""
-        return getattr(self.nlp, "multipliers", None)
+    def nit(self) -> int:
+        """NLP iterations over every mesh and feasibility round."""
+        return int(sum(h["iterations"] for h in self.mesh_history))
 
     @property
     def n_points(self) -> int:
@@ -107,125 +130,117 @@ class CollocationResult(LoweredResult):
         return int(sum(self.transcription.path_checks))
 
     def control(self, t):
-        """The collocated control (each interval's Lagrange polynomial), clipped to its box."""
-        return evaluate_polynomials(self.transcription, self.z, t)[1]
+        """The collocated control (each interval's Lagrange polynomial, clipped to its box),
+        (len(t), n_u) (a scalar t: (n_u,))."""
+        return as_points(t, evaluate_polynomials(self.transcription, self.z, np.atleast_1d(t))[1])
 
     def state(self, t):
-        return evaluate_polynomials(self.transcription, self.z, t)[0]
+        """The collocated state, (len(t), n_x) (a scalar t: (n_x,)); the problem's states only."""
+        X = evaluate_polynomials(self.transcription, self.z, np.atleast_1d(t))[0]
+        n = self.lowering.n_x if self.lowering is not None else X.shape[1]
+        return as_points(t, X[:, :n])
 
 
-#: the NLP solver of the collocation when neither the call nor the problem names one
-#: (``defaults["nlp"]``): the interior point took the gallery's meshes in a tenth of the SCP's
-#: iterations (docs/ocp.md)
-NLP = "ipm"
-#: how a refined mesh gets its initial guess when the problem does not say (``defaults["transfer"]``):
-#: the previous solution's polynomials, as GPOPS-II does; ``"simulate"`` re-integrates the states
-#: under the previous control (the SUGV range problem's choice: from its polynomials its second
-#: mesh took 234 SCP iterations instead of 11), which costs a 4000-step RK4 flight per refinement
-#: and drifts on unstable dynamics
-TRANSFER = "polynomials"
-TRANSFERS = ("polynomials", "simulate")
-#: the mesh of a problem that names none (``OCP.defaults``): 10 equal intervals of 4 LG points,
-#: up to 10 hp refinements (each splits or raises the degree of the intervals over the tolerance)
-MESH_DEFAULTS = {"n_intervals": 10, "n_graded": 0, "chi": 1000.0, "graded_until": 0.02, "degrees": 4,
-                 "max_refinements": 10}
+def solve_collocation(ocp: OCP, options: CollocationOptions | dict | None = None, *, mesh=None,
+                      u_guess=None, t_guess: float | None = None, solve=None, callback=None,
+                      progress=None) -> CollocationResult:
+    """hp collocation of ``ocp`` (Appendix A.2), verified by a dense re-simulation.
 
+    Parameters
+    ----------
+    ocp : OCP
+        The problem.
+    options : CollocationOptions or dict, optional
+        The settings (table below), over the problem's preferred ones (``OCP.preferred``); a
+        dict is checked, an unknown name refused, nested dicts (``scp``, ``ipm``) merged.  A
+        :class:`CollocationOptions` instance is taken whole.
+    mesh : array_like, optional
+        The initial mesh, interval boundaries as fractions of t_f (default: :func:`graded_mesh`
+        of ``n_intervals``, ``n_graded``, ``chi``, ``graded_until``).
+    u_guess : array_like or callable, optional
+        The control held at this value (default: mid-box), or a control history ``u_guess(t)``
+        (e.g. a CVP solution's), with states from one forward simulation.
+    t_guess : float, optional
+        The guess of a free final time.
+    solve : callable, optional
+        ``solve(transcription, z0) -> OptimizeResult`` on every mesh instead of ``nlp``
+        (e.g. :func:`.ipopt.solve_ipopt`).
+    callback : callable, optional
+        Called with every SCP or interior-point iteration record.
+    progress : callable, optional
+        Called with each mesh's history row.
 
-def solve_collocation(ocp: OCP, *, mesh=None, degrees=None, n_intervals: int | None = None,
-                      n_graded: int | None = None, chi: float | None = None,
-                      graded_until: float | None = None, u_guess=None,
-                      t_guess: float | None = None, tol: float = 1e-6,
-                      max_refinements: int | None = None,
-                      max_points: int = 4000, scp_options: dict | None = None, solve=None, progress=None,
-                      callback=None, nlp: str | None = None, ipm_options: dict | None = None,
-                      dense_dt: float | None = None, feasibility_refinements: int = 4,
-                      feasibility_tol: float = 2.5e-4, warm_starts: bool | None = None,
-                      verify_tol: float = VERIFY_TOL) -> CollocationResult:
-    """hp collocation of ``ocp`` (Appendix A.2), every mesh's NLP solved by ``nlp``: ``"ipm"``,
-    the interior-point method (:func:`.ipm.ipm`, with the SCP as its fallback on a mesh where it
-    finds no step), or ``"scp"``, the sparse SCP (:func:`.scp_sparse.scp_sparse`); None takes
-    the problem's ``defaults["nlp"]``, else NLP (``"ipm"``).  Or by ``solve(transcription, z0)
-    -> OptimizeResult`` on every mesh, e.g. IPOPT.  ``ipm_options`` (over the problem's
-    ``defaults["ipm_options"]``): :class:`.ipm.IPMOptions` fields.
+    Returns
+    -------
+    CollocationResult
+        The final mesh's NLP result, the mesh history and the dense check
+        (:class:`sqpglide.ocp.result.Result`).
 
-    Initial mesh: ``mesh`` (fractions of t_f) or :func:`graded_mesh` (``n_intervals`` equal
-    intervals, the first graded for the release transient), each interval with ``degrees`` LG
-    points.  Initial guess: the control held at ``u_guess`` (default: mid-box; a callable
-    ``u_guess(t)`` is used as a control history, e.g. a CVP solution's),
-    states from one forward simulation, t_f = ``t_guess``.  Refinement: :func:`.mesh.refine`
-    until every interval's estimated error is below ``tol``, ``max_points`` or
-    ``max_refinements``; each new mesh starts from the previous control re-simulated.
-    The optimal control is re-simulated with step ``dense_dt`` and every path constraint checked;
-    while that re-simulation violates a bound by more than ``feasibility_tol`` (relative) and
-    ``feasibility_refinements`` allow, the intervals where it does (and their neighbours) get
-    check points (the path constraints imposed between the LG points as well, see
-    :class:`.transcription.LGTranscription`); checked intervals that still violate are split into
-    pieces of 3 LG points; the NLP is re-solved from the previous solution.  The collocation
-    constraints hold only at the LG points, and this is the refinement that sees what happens
-    between them.  Each of these rounds starts the SCP with the Hessian of the Lagrangian at the
-    previous solution (its multipliers copied through the layouts, :func:`.mesh.hessian_start`):
-    from the proximal term alone, its first subproblem is nearly a linear program over the
-    trust box; on the SUGV pipeline the four rounds took 40 SCP iterations from it, 16 with the
-    Hessian (docs/measurements.md).  ``warm_starts``: every solve after the first also starts from the
-    previous solve's penalty (:func:`.mesh.warm_start`), and the hp refinements from its
-    multipliers; None takes the problem's ``defaults["warm_starts"]``, else True.  On the
-    gallery it cut the SCP iterations of the refined meshes and let Goddard's refinement settle
-    (docs/ocp.md); the SUGV range problem turns it off (on its pipeline it saved no time and
-    ended one round short of dense feasibility, docs/measurements.md).
+    Raises
+    ------
+    ValueError
+        A setting, a guess or the problem refused, naming it, before any work.
 
-    Mesh settings left as None come from the problem (``OCP.defaults``), else
-    ``MESH_DEFAULTS``; SCP settings from ``scp_options``, else the problem's
-    ``defaults["scp_options"]``, else :class:`.scp_sparse.SCPOptions`; the dense step from
-    ``defaults["dense_dt"]``, else 1/5000 of the horizon.
-    Static parameters become constant states with free initial values
-    (:func:`sqpglide.ocp.lowering.parameters_as_states`); scales the problem leaves unset are chosen
-    along the initial guess (:func:`sqpglide.ocp.lowering.autoscaled`).
+    Notes
+    -----
+    Every mesh's NLP is solved by ``nlp``: the interior point (:func:`.ipm.ipm`, with the sparse
+    SCP as its fallback on a mesh where it finds no step) or the sparse SCP
+    (:func:`.scp_sparse.scp_sparse`).  Refinement (:func:`.mesh.solve_hp`): until every
+    interval's estimated error is below ``tol``, ``max_points`` or ``max_refinements``.  The
+    optimal control is then re-simulated with step ``dense_dt`` and every path constraint
+    checked; while that re-simulation violates a bound by more than ``feasibility_tol``
+    (relative) and ``feasibility_refinements`` allow, the intervals where it does (and their
+    neighbours) get check points (the path constraints imposed between the LG points as well,
+    see :class:`.transcription.LGTranscription`); checked intervals that still violate are split
+    into pieces of 3 LG points and the NLP is re-solved from the previous solution, with the
+    Hessian of the Lagrangian at it (:func:`.mesh.hessian_start`).  ``warm_starts``: every solve
+    after the first also starts from the previous solve's penalty and multipliers
+    (:func:`.mesh.warm_start`).  Static parameters become constant states with free initial
+    values (:func:`sqpglide.ocp.lowering.parameters_as_states`); scales the problem leaves unset
+    are chosen along the initial guess (:func:`sqpglide.ocp.lowering.autoscaled`).
+
+    Options
+    -------
+    {options}
+
+    Examples
+    --------
+    >>> import sqpglide as sg
+    >>> from sqpglide.problems.brachistochrone import brachistochrone_ocp, GUESS
+    >>> col = sg.solve_collocation(brachistochrone_ocp(), **GUESS)
+    >>> col.converged and col.verified
+    True
     """
+    opts = preferred(ocp, CollocationOptions, options)
     ocp.check_functions(control_at_start(ocp, u_guess))
-    how = ocp.setting("transfer", TRANSFER)
-    if how not in TRANSFERS:
-        raise ValueError(f"OCP.defaults['transfer']: one of {', '.join(TRANSFERS)}, got {how!r}")
-    nlp = ocp.setting("nlp", NLP) if nlp is None else nlp
-    if nlp not in NLPS:
-        raise ValueError(f"nlp: one of {', '.join(NLPS)}, got {nlp!r}")
-    ipm_options = {**ocp.setting("ipm_options", {}), **(ipm_options or {})}
-    IPMOptions.of(ipm_options)                          # an unknown or bad setting is refused here
-    SCPOptions.of({**ocp.setting("scp_options", {}), **(scp_options or {})})   # so is an SCP one
-    warm_starts = bool(ocp.setting("warm_starts", True)) if warm_starts is None else bool(warm_starts)
     low = lower(ocp, normalize_time=False)
-    given = {"n_intervals": n_intervals, "n_graded": n_graded, "chi": chi, "graded_until": graded_until,
-             "degrees": degrees, "max_refinements": max_refinements}
-    opt = {k: (v if v is not None else low.ocp.setting(k, MESH_DEFAULTS[k])) for k, v in given.items()}
-    mesh = (graded_mesh(opt["n_intervals"], opt["n_graded"], opt["chi"], opt["graded_until"])
+    mesh = (graded_mesh(opts.n_intervals, opts.n_graded, opts.chi, opts.graded_until)
             if mesh is None else np.asarray(mesh, dtype=float))
-    degs = list(np.broadcast_to(np.asarray(opt["degrees"], dtype=int), (mesh.size - 1,)))
+    degs = list(np.broadcast_to(np.asarray(opts.degrees, dtype=int), (mesh.size - 1,)))
     if low.ocp.unset_scales:
         low = replace(low, ocp=autoscaled(low.ocp, *_guess(low.ocp, u_guess, t_guess)))
     ocp = low.ocp
     tr0 = LGTranscription(ocp, mesh, degs, t_guess=t_guess)
     z0 = tr0.initial_guess(control=u_guess) if callable(u_guess) else tr0.initial_guess(u_const=u_guess)
-    solve = mesh_solver(solve, {**ocp.setting("scp_options", {}), **(scp_options or {})}, callback, nlp,
-                        ipm_options)
+    solve = mesh_solver(solve, opts, callback)
     t0 = time.perf_counter()
-    out = solve_hp(ocp, mesh, degs, tol=tol, max_refinements=int(opt["max_refinements"]),
-                   max_points=max_points, z0=z0, t_guess=t_guess, progress=progress, solve=solve,
-                   transfer_how=how, warm_starts=warm_starts,
-                   switch_jump=float(ocp.setting("switch_jump", SWITCH_JUMP)))
-    run = FeasibilityRounds(ocp, out["transcription"], out["result"], out["mesh"], list(out["degrees"]),
-                            out["errors"], out["history"], solve, t_guess=t_guess, tol=tol,
-                            feasibility_tol=feasibility_tol, dense_dt=dense_dt, verify_tol=verify_tol,
-                            warm_starts=warm_starts, progress=progress)
-    for _ in range(int(feasibility_refinements)):
+    out = solve_hp(ocp, opts, mesh=mesh, z0=z0, t_guess=t_guess, solve=solve, progress=progress)
+    run = FeasibilityRounds(ocp, out, solve, opts, t_guess=t_guess, progress=progress)
+    for _ in range(int(opts.feasibility_refinements)):
         if not run.round():
             break
     wall = time.perf_counter() - t0
     tr, res, ver = run.tr, run.res, run.ver
-    ver.update(_settled(tr, res, ver, run.dense_dt, verify_tol))
+    ver.update(_settled(tr, res, ver, run.dense_dt, opts.verify_tol))
     return CollocationResult(tr, res, np.asarray(res.x), run.mesh, run.degs, run.errs, run.history,
                              tr.t_f(res.x), ver, wall,
-                             hp_converged=bool(out["converged"] and np.max(run.errs) <= tol),
-                             hp_reason=str(out["reason"]),
+                             hp_converged=bool(out.converged and np.max(run.errs) <= opts.tol),
+                             hp_reason=str(out.reason),
                              extra={"z_start_final": run.z_start}, lowering=low)
+
+
+solve_collocation.__doc__ = solve_collocation.__doc__.replace(
+    "{options}", CollocationOptions.table().replace("\n", "\n    "))
 
 
 class FeasibilityRounds:
@@ -234,16 +249,16 @@ class FeasibilityRounds:
     the mesh history; each :meth:`round` checks, splits or backs off the violating intervals and
     re-solves."""
 
-    def __init__(self, ocp, tr, res, mesh, degs, errs, history, solve, *, t_guess, tol, feasibility_tol,
-                 dense_dt, verify_tol, warm_starts, progress):
-        self.ocp, self.tr, self.res, self.mesh, self.degs = ocp, tr, res, mesh, degs
-        self.errs, self.history, self.solve, self.t_guess = errs, history, solve, t_guess
-        self.tol, self.feasibility_tol = tol, feasibility_tol
-        self.dense_dt, self.verify_tol = dense_dt, verify_tol
-        self.warm_starts, self.progress = warm_starts, progress
-        self.ver = _verified(tr, res, dense_dt, verify_tol)
+    def __init__(self, ocp, hp, solve, opts: CollocationOptions, *, t_guess, progress):
+        self.ocp, self.tr, self.res, self.mesh = ocp, hp.transcription, hp.result, hp.mesh
+        self.degs, self.errs, self.history = list(hp.degrees), hp.errors, hp.history
+        self.solve, self.t_guess = solve, t_guess
+        self.tol, self.feasibility_tol = opts.tol, opts.feasibility_tol
+        self.dense_dt, self.verify_tol = opts.dense_dt, opts.verify_tol
+        self.warm_starts, self.progress = opts.warm_starts, progress
+        self.ver = _verified(self.tr, self.res, self.dense_dt, self.verify_tol)
         self.z_start = None                      # the initial guess of the final mesh's solve
-        self.checks = [False] * len(degs)
+        self.checks = [False] * len(self.degs)
 
     def round(self) -> bool:
         """One round; False when the dense check passes (nothing to refine)."""

@@ -9,17 +9,19 @@ import numpy as np
 from scipy.optimize import OptimizeResult
 from scipy.optimize import minimize as scipy_minimize
 
-from ..ocp.lowering import Lowering, LoweredResult, autoscaled, guess_control, guess_trajectory, lower
+from ..ocp.lowering import Lowering, autoscaled, guess_control, guess_trajectory, lower
+from ..errors import Status
+from ..ocp.options import preferred
 from ..ocp.problem import OCP, checked_guess, control_at_start
+from ..ocp.result import Result, as_points
 from ..sqp import minimize
 from ..sqp.hessian import HESSIAN_NEEDS, continuation
-from ..sqp.options import resolve as resolve_options
 from ..ocp.verify import DENSE_TOL, compare_with_nlp, dense_verify, violation_peaks
 from .graze import GrazeWatch
+from .options import CVPOptions
 from .pieces import EXPLORE, solve_on_pieces
 from .transcription import CVPTranscription
 
-NLP_SOLVERS = ("sqpglide", "slsqp")
 #: the quasi-Newton Hessian of our SQP on CVP NLPs: partitioned SR1 over the shooting
 #: intervals (each element: its shooting state and the nodal controls its interpolant reaches),
 #: each element convexified (docs/reproduction.md, "5. Convergence", for the measurements)
@@ -38,8 +40,9 @@ DEFAULT_SWITCH = 3
 
 
 @dataclass
-class CVPResult(LoweredResult):
-    """A CVP solve: the NLP result, the control, and the dense verification.
+class CVPResult(Result):
+    """A CVP solve: the NLP result, the control, and the dense verification (the contract of
+    :class:`sqpglide.ocp.result.Result`).
 
     With a free final time the transcription works on the normalized horizon s = t / t_f
     (:func:`sqpglide.ocp.lowering.time_scaled`): ``nodes`` and ``t_s`` are then fractions of t_f,
@@ -56,14 +59,23 @@ class CVPResult(LoweredResult):
     extra: dict = field(default_factory=dict)
     lowering: Lowering | None = None
 
-    @property
-    def control(self):
-        """The control as a function of the problem's time."""
+    def control(self, t):
+        """The control at times ``t`` of the problem's time, (len(t), n_u) (a scalar t: (n_u,))."""
         u = self.transcription.control(self.z)
-        if self.lowering is None or self.lowering.tf_col is None:
-            return u
-        tf = self.t_f
-        return lambda t: u(np.asarray(t, dtype=float) / tf)
+        s = np.asarray(t, dtype=float)
+        if self.lowering is not None and self.lowering.tf_col is not None:
+            s = s / self.t_f
+        return as_points(t, u(s))
+
+    def state(self, t):
+        """The state of the dense re-simulation at times ``t`` (linear between its steps),
+        (len(t), n_x) (a scalar t: (n_x,)); the problem's states only."""
+        ver = self.verification
+        tt = np.atleast_1d(np.asarray(t, dtype=float))
+        X = np.asarray(ver["X"])
+        n = self.lowering.n_x if self.lowering is not None else X.shape[1]
+        out = np.column_stack([np.interp(tt, ver["t"], X[:, i]) for i in range(n)])
+        return as_points(t, out)
 
     @property
     def t_f(self) -> float:
@@ -78,90 +90,113 @@ class CVPResult(LoweredResult):
         return float(self.verification["objective_nlp"])
 
     @property
-    def kkt(self) -> dict | None:
-        return getattr(self.nlp, "kkt", None)
+    def certificate(self) -> str | None:
+        """``"kkt"`` or ``"nonsmooth"`` (PCHIP kinks) from our SQP; None for SLSQP."""
+        return self.nlp.get("certificate")
 
     @property
-    def converged(self) -> bool:
-        """The NLP converged with a certificate ("kkt" or "nonsmooth") and the dense
-        re-simulation agrees with it (final time, objective, the stop)."""
-        return bool(self.nlp.success and getattr(self.nlp, "certificate", None) is not None
-                    and self.verification.get("agrees", False))
+    def verified(self) -> bool:
+        """The dense re-simulation agrees with the NLP (final time, objective, the stop) and
+        meets every path constraint within :data:`sqpglide.ocp.verify.DENSE_TOL` (relative)."""
+        return bool(self.verification.get("agrees", False) and path_feasible(self.verification))
 
     @property
-    def multipliers(self) -> dict | None:
-        """The NLP's multipliers in :func:`sqpglide.minimize`'s convention (grad f = J_eq' l_eq
-        + J_ineq' l_ineq + l_lower - l_upper, l_ineq >= 0); None for SLSQP."""
-        return getattr(self.nlp, "multipliers", None)
+    def nit(self) -> int:
+        """SQP iterations over every piece and sample-refinement round."""
+        return int(self.nlp.get("nit", 0))
 
 
-def cvp_settings(ocp: OCP, N: int, dt_max=None, sample_dt=None, dense_window=None) -> dict:
-    """The integration and sampling settings of a CVP transcription with N nodes: the given
-    ones, else the problem's own (``OCP.defaults``), else relative to the horizon T: RK4 steps
-    of at most T/500 and at least 20 per node interval, path samples every T/200, no dense
-    window."""
+def cvp_settings(ocp: OCP, N: int, options: CVPOptions | None = None) -> dict:
+    """The integration and sampling settings of a CVP transcription of ``ocp`` with N nodes: those
+    of ``options`` (on the transcription's horizon), else relative to the horizon T: RK4 steps of
+    at most T/500 and at least 20 per node interval, path samples every T/200."""
+    opts = CVPOptions() if options is None else options
     T = float(ocp.t_max)
-    return {"dt_max": float(dt_max if dt_max is not None
-                            else ocp.setting("dt_max", min(T / 500.0, T / (20.0 * max(N - 1, 1))))),
-            "sample_dt": float(sample_dt if sample_dt is not None else ocp.setting("sample_dt", T / 200.0)),
-            "dense_window": float(dense_window if dense_window is not None
-                                  else ocp.setting("dense_window", 0.0))}
+    dt_max = min(T / 500.0, T / (20.0 * max(N - 1, 1))) if opts.dt_max is None else opts.dt_max
+    return {"dt_max": float(dt_max),
+            "sample_dt": float(opts.sample_dt if opts.sample_dt is not None else T / 200.0),
+            "dense_window": float(opts.dense_window)}
 
 
-def solve_cvp(ocp: OCP, nodes, *, kind: str = "pchip", shooting="multiple", u_guess=None, z0=None,
-              nlp_solver: str = "sqpglide", qp_solver: str = "clarabel", options: dict | None = None,
-              callback=None, sample_dt: float | None = None, dense_window: float | None = None,
-              samples: str = "dense", dt_max: float | None = None, dense_dt: float | None = None,
-              t_guess: float | None = None, progress=None, sample_rounds: int | None = None,
-              graze_stop: bool = True, refine=None, extra_samples=None) -> CVPResult:
+def on_horizon(options: CVPOptions, low: Lowering) -> CVPOptions:
+    """``options`` with their time spans on the transcription's horizon (:meth:`Lowering.span`)."""
+    return replace(options, **{name: low.span(getattr(options, name)) for name in SPANS})
+
+
+#: the settings of :class:`CVPOptions` that are spans of the problem's time
+SPANS = ("dt_max", "sample_dt", "dense_window", "dense_dt")
+
+
+def solve_cvp(ocp: OCP, nodes, options: CVPOptions | dict | None = None, *, u_guess=None, z0=None,
+              t_guess: float | None = None, callback=None, progress=None) -> CVPResult:
     """Transcribe ``ocp`` on ``nodes`` by CVP, solve, and re-simulate densely.
 
-    ``nodes``: node times spanning [0, t_max], or an integer N for N uniform nodes; with a free
-    final time (``final_time=(lo, hi)``) fractions of t_f spanning [0, 1] (the transcription
-    works on s = t / t_f, its guess ``t_guess``, default the interval's middle).  Static
-    parameters and free initial states are variables of the NLP; boundary constraints are rows.
-    Scales the problem leaves unset are chosen along the initial guess
-    (:func:`sqpglide.ocp.lowering.autoscaled`); ``dt_max``, ``sample_dt``, ``dense_window`` and
-    ``dense_dt`` default to the problem's own or to fractions of the horizon (:func:`cvp_settings`);
-    they are spans of the problem's time, with a free final time taken on the normalized horizon
-    as fractions of t_f's upper bound (:meth:`sqpglide.ocp.lowering.Lowering.span`).
+    Parameters
+    ----------
+    ocp : OCP
+        The problem.
+    nodes : array_like or int
+        Node times spanning [0, t_max], or an integer N for N uniform nodes; with a free final
+        time (``final_time=(lo, hi)``) fractions of t_f spanning [0, 1] (the transcription works
+        on s = t / t_f).
+    options : CVPOptions or dict, optional
+        The settings (table below), over the problem's preferred ones (``OCP.preferred``); a
+        dict is checked, an unknown name refused.  A :class:`CVPOptions` instance is taken whole.
+    u_guess : array_like, optional
+        Nodal controls of the initial guess, a constant or (N, n_u) values (default: the middle
+        of the control box), with shooting states from one forward simulation.
+    z0 : array_like, optional
+        The initial guess as the NLP's scaled variables instead.
+    t_guess : float, optional
+        The guess of a free final time (default: the middle of its interval).
+    callback : callable, optional
+        Called after every accepted SQP step (``minimize``'s convention; True or StopIteration stops).
+    progress : callable, optional
+        Called with one line of text per stage (pieces, sample refinement rounds).
 
-    The initial guess is ``z0`` (scaled variables) or nodal controls ``u_guess``
-    (default: the middle of the control box) with shooting states from one
-    forward simulation.  ``nlp_solver``: ``"sqpglide"`` (our SQP with
-    ``qp_solver``) or ``"slsqp"`` (scipy, same NLP).  Our SQP uses the partitioned SR1 Hessian
-    over :meth:`CVPTranscription.elements`, seeded with finite-difference element Hessians
-    at the start and again where it crawls, and replaced by a dense BFGS when it still crawls
-    after two re-seeds (``DEFAULT_HESSIAN``, ``DEFAULT_SEED``,
-    ``DEFAULT_RESEED``, ``DEFAULT_SWITCH``), unless ``options`` names another (block kinds get
-    :meth:`CVPTranscription.blocks`); ``options={"sparse": True}`` passes the Jacobians as
-    :meth:`CVPTranscription.sparse_jacobian`.  With PCHIP controls
-    it solves piece by piece (:func:`sqpglide.cvp.pieces.solve_on_pieces`); its result carries
-    ``certificate`` ("kkt", "nonsmooth" or None; None for SLSQP) and ``hessian`` (the one it
-    started with: partitioned SR1 for multiple shooting, dense BFGS for single shooting unless
-    ``options`` says otherwise; each iteration's record names the one it used).
+    Returns
+    -------
+    CVPResult
+        The NLP result, the control and the dense verification (:class:`sqpglide.results.Result`).
+
+    Raises
+    ------
+    ValueError
+        A setting, a guess or the problem refused, naming it, before any work.
+
+    Notes
+    -----
+    Static parameters and free initial states are variables of the NLP; boundary constraints are
+    rows.  Scales the problem leaves unset are chosen along the initial guess
+    (:func:`sqpglide.ocp.lowering.autoscaled`).  Our SQP uses the partitioned SR1 Hessian over
+    :meth:`CVPTranscription.elements`, seeded with finite-difference element Hessians at the start
+    and again where it crawls, and replaced by a dense BFGS when it still crawls after two re-seeds
+    (:func:`sqp_options`), unless ``options.sqp`` names another.  With PCHIP controls it solves
+    piece by piece (:func:`sqpglide.cvp.pieces.solve_on_pieces`).
 
     Sample refinement (an exchange method for the semi-infinite path constraints): when the
     converged optimum violates a path bound on the dense re-simulation by more than
     :data:`sqpglide.ocp.verify.DENSE_TOL` (relative), the local maxima of the violation become
     additional samples (:func:`sqpglide.ocp.verify.violation_peaks`) and the NLP is solved again
-    from the optimum, for at most ``sample_rounds`` rounds (default :data:`SAMPLE_ROUNDS` with
-    ``samples="dense"``, none with ``samples="nodes"``, the thesis' reading); ``refine`` names
-    the path constraints refined and checked (default all); ``extra_samples`` (times on the
-    transcription's horizon, or a mapping from constraint names to times) are sampled from the
-    start.  The result's
-    ``extra["sample_rounds"]`` lists the rounds (samples added, iterations, worst violation);
-    its ``nlp`` counts iterations and evaluations over all of them.
+    from the optimum, for at most ``sample_rounds`` rounds; the result's ``extra["sample_rounds"]``
+    lists them, its iteration counts cover all of them.  With a stop, ``graze_stop`` ends the SQP
+    where its iterates approach a touch of the stopping manifold, the sign that the first-crossing
+    problem has no maximizer (:class:`sqpglide.cvp.graze.GrazeWatch`): the result is then not
+    converged and ``extra["graze"]`` holds the iteration, the touch time and the dip's depth.
 
-    With a stop, ``graze_stop`` (default) ends the SQP where its iterates approach a touch of the
-    stopping manifold, the sign that the first-crossing problem has no maximizer
-    (:class:`sqpglide.cvp.graze.GrazeWatch`): the result is then not converged, its message says
-    so, and ``extra["graze"]`` holds the iteration, the touch time and the dip's depth.
+    Options
+    -------
+    {options}
+
+    Examples
+    --------
+    >>> import sqpglide as sg
+    >>> from sqpglide.problems.brachistochrone import brachistochrone_ocp, GUESS
+    >>> res = sg.solve_cvp(brachistochrone_ocp(), 11, {"kind": "linear"}, **GUESS)
+    >>> res.converged and res.verified
+    True
     """
-    if nlp_solver not in NLP_SOLVERS:
-        raise ValueError(f"nlp_solver: choose from {', '.join(NLP_SOLVERS)}, got {nlp_solver!r}")
-    if nlp_solver == "sqpglide":
-        resolve_options(options)          # an unknown or bad option is refused before any work
+    opts = preferred(ocp, CVPOptions, options)
     if z0 is None:
         ocp.check_functions(control_at_start(ocp, u_guess))
     low = lower(ocp, normalize_time=True, t_guess=t_guess)
@@ -170,28 +205,26 @@ def solve_cvp(ocp: OCP, nodes, *, kind: str = "pchip", shooting="multiple", u_gu
     if low.ocp.unset_scales and z0 is None:
         low = replace(low, ocp=autoscaled(low.ocp, *guess_trajectory(low.ocp, guess_control(low.ocp, u_guess,
                                                                                             nodes))))
-    settings = cvp_settings(low.ocp, nodes.size, low.span(dt_max), low.span(sample_dt),
-                            low.span(dense_window))
-    dense_dt = low.span(dense_dt)
-
-    first = {} if extra_samples is None else extra_samples_by_name(low.ocp, extra_samples)
+    lowered = on_horizon(opts, low)
+    settings = cvp_settings(low.ocp, nodes.size, lowered)
+    first = {} if opts.extra_samples is None else extra_samples_by_name(low.ocp, opts.extra_samples)
 
     def transcription(extra=None) -> CVPTranscription:
         merged = {k: np.union1d(first.get(k, np.zeros(0)), (extra or {}).get(k, np.zeros(0)))
                   for k in set(first) | set(extra or {})}
-        return CVPTranscription(low.ocp, nodes, kind=kind, shooting=shooting, samples=samples,
+        return CVPTranscription(low.ocp, nodes, kind=opts.kind, shooting=opts.shooting, samples=opts.samples,
                                 extra_samples=merged, **settings)
 
     def run(tr: CVPTranscription, z, warm: dict | None = None) -> CVPResult:
         t0 = time.perf_counter()
-        watch = GrazeWatch(tr, callback) if graze_stop and tr.ocp.stop is not None else None
+        watch = GrazeWatch(tr, callback) if opts.graze_stop and tr.ocp.stop is not None else None
         cb = callback if watch is None else watch
-        if nlp_solver == "sqpglide":
-            opts = sqp_options(tr, {**(options or {}), **(warm or {})})
-            res = solve_sqpglide(tr, z, qp_solver, opts, cb, progress, explore=0 if warm else EXPLORE)
+        if opts.nlp_solver == "sqpglide":
+            sqp = sqp_options(tr, {**opts.sqp_given(), **(warm or {})})
+            res = solve_sqpglide(tr, z, opts.qp_solver, sqp, cb, progress, explore=0 if warm else EXPLORE)
         else:
-            res = solve_slsqp(tr, z, dict(options or {}), cb)
-        result = verified_result(tr, res, low, dense_dt, time.perf_counter() - t0, nlp_solver)
+            res = solve_slsqp(tr, z, opts.sqp_given(), cb)
+        result = verified_result(tr, res, low, lowered.dense_dt, time.perf_counter() - t0, opts.nlp_solver)
         if watch is not None and watch.found is not None:
             res.message = watch.message()
             result.extra["graze"] = watch.found
@@ -199,15 +232,17 @@ def solve_cvp(ocp: OCP, nodes, *, kind: str = "pchip", shooting="multiple", u_gu
     tr = transcription()
     if z0 is None:
         z0 = tr.initial_guess(np.asarray(u_guess, dtype=float).reshape(tr.nodes.size, low.ocp.n_u))
-    rounds = (SAMPLE_ROUNDS if samples == "dense" else 0) if sample_rounds is None else int(sample_rounds)
-    if rounds < 0:
-        raise ValueError(f"sample_rounds: must be at least 0, got {sample_rounds!r}")
+    rounds = (SAMPLE_ROUNDS if opts.samples == "dense" else 0) if opts.sample_rounds is None \
+        else int(opts.sample_rounds)
     known = [pc.name for pc in low.ocp.path]
-    names = known if refine is None else list(refine)
+    names = known if opts.refine is None else list(opts.refine)
     unknown = [n for n in names if n not in known]
     if unknown:
-        raise ValueError(f"refine: no path constraint named {', '.join(map(repr, unknown))}")
+        raise ValueError(f"cvp options: refine: no path constraint named {', '.join(map(repr, unknown))}")
     return refine_samples(run(tr, z0), transcription, run, rounds, names, progress)
+
+
+solve_cvp.__doc__ = solve_cvp.__doc__.replace("{options}", CVPOptions.table().replace("\n", "\n    "))
 
 
 def extra_samples_by_name(ocp: OCP, extra) -> dict:
@@ -364,6 +399,8 @@ def solve_slsqp(tr: CVPTranscription, z0, opts: dict, callback) -> OptimizeResul
     e = tr.evaluate(res.x)
     res.maxcv = float(max(np.max(np.abs(e["ceq"]), initial=0.0), np.max(-e["cin"], initial=0.0)))
     res.kkt, res.history, res.certificate = None, [], None
+    res.slsqp_status = int(res.status)           # scipy's code; ``status`` is a Status like every result's
+    res.status = Status.SUCCESS if res.success else Status.MAXITER if res.status == 9 else Status.NO_STEP
     return res
 
 

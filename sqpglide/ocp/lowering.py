@@ -49,7 +49,7 @@ class Lowering:
     def span(self, dt: float | None) -> float | None:
         """A time span of the user's problem (a step, a sample spacing, a window) on the
         lowered horizon: divided by t_f's upper bound when the horizon is normalized, as
-        :func:`time_scaled` does with the problem's ``defaults``; None stays None."""
+        the CVP takes its time-span options (:class:`sqpglide.cvp.options.CVPOptions`); None stays None."""
         if dt is None or self.tf_col is None:
             return dt
         return float(dt) / float(self.user.final_time[1])
@@ -169,15 +169,13 @@ def time_scaled(ocp: OCP, t_guess: float | None = None) -> OCP:
     if "x_scale" in ocp.unset_scales:
         unset |= {f"x_scale[{i}]" for i in range(n)}
     names = tuple(ocp.state_names) + ("t_f",) if ocp.state_names else ()
-    defaults = {k: v / hi for k, v in ocp.defaults.items() if k in ("dt_max", "sample_dt", "dense_window",
-                                                                     "dense_dt")}
     return dataclasses.replace(
         ocp, dynamics=dynamics, x0=np.r_[ocp.x0, guess], x0_lower=np.r_[ocp.x0_lower, lo],
         x0_upper=np.r_[ocp.x0_upper, hi], x_scale=np.r_[ocp.x_scale, hi],
         objective=lambda xf, s: ocp.objective(xf[:n], xf[n]), path=path, boundary=boundary,
         final_time=1.0, t_max=None, state_names=names, symbolic=None,
         integrator=None if ocp.integrator is None else _integrator_scaled(ocp.integrator, n),
-        defaults=defaults, unset_scales=frozenset(unset))
+        unset_scales=frozenset(unset))
 
 
 def _integrator_scaled(integrator, n: int):

@@ -69,14 +69,6 @@ def _vector(value, n: int, name: str) -> np.ndarray:
     return v
 
 
-#: the transcription settings a problem may recommend in ``OCP.defaults`` (read through
-#: :meth:`OCP.setting` by the CVP, the collocation and the dense check; their meanings and the
-#: defaults when a problem names none: docs/ocp.md).  Another key is refused, by name.
-SETTING_NAMES = ("dt_max", "sample_dt", "dense_window", "dense_dt", "n_intervals", "n_graded", "chi",
-                 "graded_until", "degrees", "max_refinements", "warm_starts", "transfer", "switch_jump",
-                 "nlp", "scp_options", "ipm_options")
-
-
 @dataclass
 class OCP:
     """An optimal control problem; see the module docstring.
@@ -90,16 +82,10 @@ class OCP:
     becomes ``upper``); without it, ``t_max`` is the fixed horizon, or with ``stop`` the latest
     stop.  ``x0`` is the initial state, or with ``x0_lower``/``x0_upper`` the guess of a free
     one (bounds per component, equal bounds fix it).  ``p0`` (with ``p_lower``, ``p_upper``,
-    ``p_scale``, ``parameter_names``) adds static parameters.  ``defaults``: transcription
-    settings this problem recommends (``dt_max``, ``sample_dt``, ``dense_window``, ``dense_dt``,
-    ``n_intervals``, ``n_graded``, ``chi``, ``graded_until``, ``degrees``, ``warm_starts``,
-    ``transfer`` (how a refined mesh's guess is made, :func:`sqpglide.collocation.mesh.transfer`),
-    ``nlp`` (the collocation's NLP solver, ``"ipm"`` or ``"scp"``), ``switch_jump`` (the control
-    change between consecutive LG points, as a share of its box, that counts as a switch,
-    :func:`sqpglide.collocation.mesh.switches`), ``scp_options`` and
-    ``ipm_options``, dicts of :class:`sqpglide.collocation.scp_sparse.SCPOptions` and
-    :class:`sqpglide.collocation.ipm.IPMOptions` fields that the collocation's own options
-    override); what it does not name is set relative to the horizon (:meth:`setting`).
+    ``p_scale``, ``parameter_names``) adds static parameters.  ``preferred``: the settings this
+    problem recommends, a tuple of settings objects (:class:`sqpglide.cvp.options.CVPOptions`,
+    :class:`sqpglide.collocation.options.CollocationOptions`, at most one of each class); a solve
+    applies its own options over them (:func:`sqpglide.ocp.options.preferred`).
     """
     dynamics: Callable
     x0: np.ndarray
@@ -130,12 +116,12 @@ class OCP:
     p_upper: np.ndarray | None = None
     p_scale: np.ndarray | None = None
     parameter_names: tuple = ()
-    defaults: dict = field(default_factory=dict)
+    preferred: tuple = ()
     #: the scales that were left unset (filled with 1 here, chosen by :func:`autoscaled`)
     unset_scales: frozenset = field(default=frozenset(), repr=False)
 
     def __post_init__(self):
-        self._check_defaults()
+        self._check_preferred()
         self.x0 = np.atleast_1d(np.asarray(self.x0, dtype=float))
         if self.u_lower is None or self.u_upper is None:
             raise ValueError("OCP.u_lower/u_upper: the control bounds are required (use -inf/inf)")
@@ -156,17 +142,17 @@ class OCP:
                 raise ValueError(f"OCP.boundary: expected BoundaryConstraint entries, got {type(b).__name__}")
 
     # -- validation, one field group at a time ------------------------------------------
-    def _check_defaults(self):
-        if not isinstance(self.defaults, dict):
-            raise ValueError(f"OCP.defaults: expected a dict of settings, got {type(self.defaults).__name__}")
-        unknown = sorted(set(self.defaults) - set(SETTING_NAMES))
-        if unknown:
-            raise ValueError(f"OCP.defaults: unknown setting {unknown[0]!r} "
-                             f"(known: {', '.join(SETTING_NAMES)})")
-        for key in ("scp_options", "ipm_options"):
-            value = self.defaults.get(key, {})
-            if not isinstance(value, dict):
-                raise ValueError(f"OCP.defaults['{key}']: expected a dict, got {type(value).__name__}")
+    def _check_preferred(self):
+        from ..settings import Settings
+        if isinstance(self.preferred, list):
+            self.preferred = tuple(self.preferred)
+        if not isinstance(self.preferred, tuple) or not all(isinstance(s, Settings) for s in self.preferred):
+            raise ValueError("OCP.preferred: expected a tuple of settings objects (CVPOptions, "
+                             f"CollocationOptions), got {self.preferred!r}")
+        kinds = [type(s).__name__ for s in self.preferred]
+        twice = sorted({k for k in kinds if kinds.count(k) > 1})
+        if twice:
+            raise ValueError(f"OCP.preferred: {twice[0]} given more than once")
 
     def _check_controls(self):
         if self.u_lower.shape != self.u_upper.shape:
@@ -306,10 +292,6 @@ class OCP:
         """The final time a guess starts from when none is given: the middle of a free
         ``final_time`` interval, else ``t_max``."""
         return 0.5 * sum(self.final_time) if self.free_final_time else float(self.t_max)
-
-    def setting(self, key: str, default):
-        """A transcription setting: the problem's own (``defaults``), else ``default``."""
-        return self.defaults.get(key, default)
 
     def default_control(self) -> np.ndarray:
         """The middle of the control box, the initial guess when none is given."""

@@ -19,9 +19,8 @@ DENSE_DT = 0.02
 
 
 def dense_step(ocp: OCP, dt: float | None = None) -> float:
-    """The re-simulation step: ``dt``, else the problem's own (``defaults["dense_dt"]``), else
-    1/5000 of the horizon."""
-    return float(dt) if dt is not None else float(ocp.setting("dense_dt", ocp.t_max / 5000.0))
+    """The re-simulation step: ``dt``, else 1/5000 of the horizon (``DenseCheckOptions.dense_dt``)."""
+    return float(dt) if dt is not None else float(ocp.t_max / 5000.0)
 
 
 def dense_verify(ocp: OCP, control, dt: float | None = None, *, x0=None, t_f: float | None = None) -> dict:

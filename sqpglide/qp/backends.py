@@ -85,6 +85,29 @@ def available() -> list[str]:
     return list(qpsolvers.available_solvers) + ["cvxpy"]
 
 
+def check_backend(name) -> None:
+    """A ValueError unless ``name`` is a backend this layer can run: one of
+    ``qpsolvers.available_solvers``, ``"cvxpy"``, or ``"cvxpy:SOLVER"`` with SOLVER one of
+    ``cvxpy.installed_solvers()``."""
+    if not isinstance(name, str):
+        raise ValueError(f"qp_solver: expected a backend name, got {name!r}")
+    if name.startswith("cvxpy:"):
+        import cvxpy
+        if name[len("cvxpy:"):] not in cvxpy.installed_solvers():
+            raise ValueError(f"qp_solver: cvxpy has no solver '{name[6:]}' "
+                             f"(installed: {', '.join(cvxpy.installed_solvers())})")
+        return
+    spec(name)
+
+
+def check_qp(label, name, value):
+    """A settings check: ``value`` is a QP backend the QP layer runs (:func:`check_backend`)."""
+    try:
+        check_backend(value)
+    except ValueError as exc:
+        raise ValueError(f"{label}: {name}: {str(exc).removeprefix('qp_solver: ')}") from None
+
+
 def spec(name: str) -> dict:
     """Settings entry for a backend (defaults for unknown-but-available ones); ``"cvxpy"`` or
     ``"cvxpy:SOLVER"`` states the QP in cvxpy (:mod:`.cvxpy_backend`)."""

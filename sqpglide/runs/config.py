@@ -11,27 +11,27 @@ from __future__ import annotations
 
 from dataclasses import asdict, dataclass, field, fields
 
-from ..cvp.solve import NLP_SOLVERS
+from ..collocation.scp_sparse import SCPOptions
+from ..cvp.options import CVPOptions
 from ..errors import InputError
-from ..ocp.interpolation import KINDS as INTERPOLATIONS
-from ..sqp.hessian import HESSIANS
+from ..qp.backends import available as qp_backends
+from ..qp.backends import check_backend
+from ..sqp.options import SQPOptions
 
 #: every run name in order; ``guidance`` last
 RUN_NAMES = ("max_de", "uniform_N10", "uniform_N15", "uniform_N20", "nonuniform_N10", "nonuniform_N15",
              "nonuniform_N20", "nonuniform_N20_chi400", "collocation", "ground_arc", "guidance")
 
-#: the collocation run's QP choice besides the qpsolvers backends: its subproblems stated in cvxpy
-#: (rebuilt from scipy.sparse constants, Clarabel behind it)
-COLLOC_QP_CVXPY = "cvxpy"
 
-
-def _qp_backends() -> tuple:
-    import qpsolvers
-    return tuple(qpsolvers.available_solvers)
-
-
-def _colloc_backends() -> tuple:
-    return _qp_backends() + (COLLOC_QP_CVXPY,)
+def _qp_check(option: str):
+    """The QP layer's own check of a backend name (:func:`sqpglide.qp.backends.check_backend`:
+    a qpsolvers backend, ``cvxpy`` or ``cvxpy:SOLVER``) as an InputError naming ``option``."""
+    def check(value) -> None:
+        try:
+            check_backend(value)
+        except ValueError as exc:
+            raise InputError(f"{option}: {str(exc).removeprefix('qp_solver: ')}") from None
+    return check
 
 
 #: the named initial controls of the CVP runs (``start``); anything else is a file
@@ -59,15 +59,17 @@ class RunConfig:
     names: tuple = RUN_NAMES
     airframe: str = setting("reference", "shipped airframe name or TOML file", sweep=False)
     scenario: str = setting("thesis", "shipped scenario name or TOML file", sweep=False)
-    nlp_solver: str = setting("sqpglide", "NLP solver for the optimization runs", choices=NLP_SOLVERS)
-    qp_solver: str = setting("clarabel", "QP backend of the SQP (clarabel: see docs/reproduction.md for "
-                             "why not osqp here)", choices=_qp_backends)
+    nlp_solver: str = setting(CVPOptions.default("nlp_solver"), "NLP solver of the CVP runs: "
+                              + CVPOptions.doc("nlp_solver"), choices=CVPOptions.choices("nlp_solver"))
+    qp_solver: str = setting(CVPOptions.default("qp_solver"), "QP backend of the SQP (clarabel: see "
+                             "docs/reproduction.md for why not osqp here)", choices=qp_backends,
+                             check=_qp_check("--qp-solver"))
     maxiter: int = setting(600, "SQP iteration limit per run", minimum=1, type=int)
-    interp: str = setting("pchip", "control interpolation of the CVP runs (pchip: Eqs. 4.52-4.57)",
-                          choices=INTERPOLATIONS)
+    interp: str = setting(CVPOptions.default("kind"), "control interpolation of the CVP runs: "
+                          + CVPOptions.doc("kind"), choices=CVPOptions.choices("kind"))
     hessian: str | None = setting(None, "Hessian of the SQP on the CVP runs (default: partitioned-sr1, "
                                   "seeded by finite differences; fd: finite differences at every point)",
-                                  choices=HESSIANS)
+                                  choices=SQPOptions.choices("hessian"))
     colloc_intervals: int = setting(40, "equal mesh intervals (4 LG points each) the collocation run starts "
                                     "from", minimum=1, type=int)
     colloc_refinements: int = setting(1, "error-driven hp refinements of the collocation run", minimum=0,
@@ -76,8 +78,9 @@ class RunConfig:
                                  "violates a bound", minimum=0, type=int)
     colloc_qp: str = setting("piqp", "QP backend of the collocation run's SCP: a qpsolvers backend "
                              "(piqp takes the trust box natively; clarabel is about three times slower, "
-                             "see docs/measurements.md) or cvxpy (the subproblems stated in cvxpy)",
-                             choices=_colloc_backends)
+                             "see docs/measurements.md), cvxpy or cvxpy:SOLVER (the subproblems stated "
+                             f"in cvxpy; the SCP's own default is {SCPOptions.default('qp_solver')})",
+                             choices=qp_backends, check=_qp_check("--colloc-qp"))
     start: str = setting("default", "initial control of the CVP runs: default (δe = 4° at every node), "
                          "max_de (the upper bound at every node), or a JSON file with the nodal values "
                          "'de_nodes_deg' (a run record of OUT/runs, or its results)", check=_check_start)

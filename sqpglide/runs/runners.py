@@ -166,17 +166,9 @@ def _cvp_runner(grid: str, N: int, chi: float | None = None, samples: str = "nod
         t0 = time.perf_counter()
         u0 = initial_control(cfg, sc, N)
         solver = cfg.nlp_solver
-        res = solve_cvp(
-            ocp,
-            nodes,
-            u_guess=u0,
-            nlp_solver=solver,
-            qp_solver=cfg.qp_solver,
-            kind=cfg.interp,
-            samples=samples,
-            options=opts,
-            callback=cb,
-        )
+        res = solve_cvp(ocp, nodes,
+                        {"nlp_solver": solver, "qp_solver": cfg.qp_solver, "kind": cfg.interp,
+                         "samples": samples, "sqp": opts}, u_guess=u0, callback=cb)
         wall = time.perf_counter() - t0
         # the dense re-simulation (dt = 0.02 s) of the optimal control
         tr, s, viol, rel, feasible = _verified_summary(res.verification, af, sc)
@@ -277,8 +269,8 @@ def collocation_outcome(af, sc, cfg: RunConfig, formulation: str, progress=None)
         max_refinements=cfg.colloc_refinements,
         feasibility_refinements=cfg.colloc_splits,
     )
-    res = solve_collocation(ocp, u_guess=[de0], t_guess=t_guess, **settings,
-                            scp_options={"qp_solver": cfg.colloc_qp},
+    res = solve_collocation(ocp, {**settings, "scp": {"qp_solver": cfg.colloc_qp}}, u_guess=[de0],
+                            t_guess=t_guess,
                             progress=mesh_row, callback=it_row)
     wall = time.perf_counter() - t0
     tr, s, viol, rel, feasible = _verified_summary(res.verification, af, sc)

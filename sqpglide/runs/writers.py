@@ -95,7 +95,7 @@ def figure_tasks(records: list[dict]) -> list[tuple]:
 def draw(task: tuple, root, af, sc) -> list[Path]:
     """Draw one figure task of :func:`figure_tasks` from the run store under ``root`` into
     ``root``; returns the paths written."""
-    from ..sqp.plotting import plot_sqp_history
+    from ..plots import plot_sqp_history
     from .figures import plot_ground_approach, plot_runs
     from .runners import trajectory_from
     from .store import RunStore
@@ -103,7 +103,9 @@ def draw(task: tuple, root, af, sc) -> list[Path]:
     kind, what = task
     if kind == "sqp_history":
         hist = store.get(what)["results"]["sqp_history"]
-        return [plot_sqp_history(hist, out / f"fig_sqp_{what}.png", f"SQP on {what}")]
+        path = out / f"fig_sqp_{what}.png"
+        plot_sqp_history(hist, path, f"SQP on {what}")
+        return [path]
     if kind == "guidance":
         from .guidance_tables import plot_guidance
         return plot_guidance(store.arrays("guidance"), out)

@@ -1,14 +1,13 @@
-"""The options of :func:`sqpglide.minimize`, each declared once with its default, its meaning and
-its check (as dymos declares its options): :data:`OPTIONS`.  :func:`resolve` fills in the
-defaults, rejects unknown names and checks every given value; ``DEFAULTS`` and the options
-table of ``minimize``'s docstring are derived from it."""
+"""The options of :func:`sqpglide.minimize`: :class:`SQPOptions`, each declared once with its
+default, its meaning and its check (:func:`sqpglide.settings.option`).  :func:`resolve` turns an
+instance, a dict or None into the options the SQP reads (the defaults filled in, an unknown name
+refused); ``DEFAULTS`` and the options table of ``minimize``'s docstring are derived from it."""
 from __future__ import annotations
 
-from dataclasses import dataclass
-from typing import Callable
+from dataclasses import dataclass, fields
+from typing import ClassVar
 
-import numpy as np
-
+from ..settings import Settings, callable_or_none, count, flag, one_of, option, positive
 from .hessian import HESSIANS
 
 FD_RULES = ("forward", "central")
@@ -18,145 +17,73 @@ QP_ROWS = ("all", "working_set")
 
 
 @dataclass(frozen=True)
-class Option:
-    """One option: its default, a one-line meaning, and a check that raises ValueError."""
-    default: object
-    doc: str
-    check: Callable | None = None
+class SQPOptions(Settings):
+    """The options of :func:`sqpglide.minimize` (a dict of them is accepted and checked)."""
+    LABEL: ClassVar[str] = "options"
+    NOUN: ClassVar[str] = "option"
+    maxiter: int = option(200, "SQP iterations", check=count(0))
+    maxfev: int | None = option(None, "objective evaluations (default: 200 (n + 1) + 1000)",
+                                check=count(1, allow_none=True))
+    tol: float = option(1e-6, "scaled stationarity", check=positive())
+    feas_tol: float = option(1e-6, "absolute constraint violation", check=positive())
+    comp_tol: float = option(1e-6, "complementarity", check=positive())
+    disp: bool = option(False, "print the iteration table", check=flag())
+    fd: str = option("forward", "finite differences: 'forward' or 'central'", check=one_of(FD_RULES))
+    batch: object = option(None, "batched evaluator X (k, n) -> (f, c_eq, c_ineq) for finite differences",
+                           check=callable_or_none)
+    armijo: float = option(1e-4, "sufficient-decrease constant of the line search", check=positive())
+    soc: bool = option(True, "second-order corrections of a rejected full step", check=flag())
+    damping: float = option(0.2, "Powell damping threshold of the BFGS updates", check=positive())
+    qp_settings: dict | None = option(None, "extra backend settings for the QP solves")
+    qp_fallback: bool = option(True, "on a failed QP check, retry and try other backends", check=flag())
+    qp_tol: float = option(1e-7, "scaled residual a QP answer must meet", check=positive())
+    qp_rows: str = option("all", "inequality rows of each QP: 'all', or 'working_set' (those near their "
+                          "bound, and those the answer violates; the answer checked on all rows)",
+                          check=one_of(QP_ROWS))
+    elastic_penalty: float | None = option(None, "initial weight of the elastic slacks (default: 100 times "
+                                           "the larger of 1 and the largest gradient component at x0)",
+                                           check=positive(allow_none=True))
+    hessian: str = option("bfgs", "the approximation of the Hessian of the Lagrangian: 'bfgs' (dense), "
+                          "'block-bfgs'/'block-sr1' (need 'blocks'), 'partitioned-bfgs'/'partitioned-sr1' "
+                          "(need 'elements'), 'fd' (finite differences)", check=one_of(HESSIANS))
+    blocks: object = option(None, "disjoint variable index blocks of a block-diagonal Hessian")
+    elements: object = option(None, "x -> list of hessian.Element (partially separable NLPs)",
+                              check=callable_or_none)
+    hessian_init: object = option(None, "(n, n) matrix, or an earlier result's quasi_newton, to start from")
+    hessian_seed: str | None = option(None, "'fd': a partitioned approximation takes finite-difference "
+                                      "element Hessians at its first accepted point instead of the first "
+                                      "update", check=one_of(HESSIAN_SEEDS, allow_none=True))
+    hessian_reseed: int | None = option(None, "with hessian_seed 'fd': a window W of accepted iterations; "
+                                        "the seed is taken again where the SQP crawls (StallMonitor)",
+                                        check=count(1, allow_none=True))
+    hessian_switch: int | None = option(None, "with hessian_reseed: at the stall of this number (the ones "
+                                        "before it re-seed), the approximation gives way to a dense BFGS "
+                                        "started from its matrix, for the rest of the run",
+                                        check=count(1, allow_none=True))
+    sparse: bool = option(False, "Jacobians and QP matrices as scipy.sparse CSC (dense-only QP backends "
+                          "get them dense); on by itself when a jac is sparse", check=flag())
+    convexify: str = option("eigen", "an indefinite (SR1, fd) Hessian in the QP: 'eigen' (its eigenvalues "
+                            "clipped) or 'augmented' (B + rho A'A along the constraints active in the last "
+                            "QP)", check=one_of(CONVEXIFY))
+
+    def check(self) -> None:
+        if self.hessian_reseed is not None and self.hessian_seed != "fd":
+            raise ValueError("options: hessian_reseed needs hessian_seed 'fd'")
+        if self.hessian_switch is not None and self.hessian_reseed is None:
+            raise ValueError("options: hessian_switch needs hessian_reseed")
 
 
-def _choice(name: str, choices, allow_none: bool = False):
-    def check(value):
-        if (value is None and allow_none) or value in choices:
-            return
-        raise ValueError(f"options: {name} must be one of {', '.join(map(repr, choices))}, got {value!r}")
-    return check
+DEFAULTS = {name: SQPOptions.default(name) for name in SQPOptions.names()}
 
 
-def _count(name: str, minimum: int, allow_none: bool = False):
-    def check(value):
-        if value is None and allow_none:
-            return
-        if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value < minimum:
-            raise ValueError(f"options: {name} must be an integer of at least {minimum}, got {value!r}")
-    return check
-
-
-def _positive(name: str, allow_none: bool = False):
-    def check(value):
-        if value is None and allow_none:
-            return
-        if isinstance(value, bool) or not isinstance(value, (int, float, np.floating, np.integer)) \
-                or not np.isfinite(value) or value <= 0:
-            raise ValueError(f"options: {name} must be a positive number, got {value!r}")
-    return check
-
-
-def _flag(name: str):
-    def check(value):
-        if not isinstance(value, (bool, np.bool_)):
-            raise ValueError(f"options: {name} must be True or False, got {value!r}")
-    return check
-
-
-def _callable(name: str):
-    def check(value):
-        if value is not None and not callable(value):
-            raise ValueError(f"options: {name} must be callable, got {type(value).__name__}")
-    return check
-
-
-def _reseed(value):
-    if value is not None and (isinstance(value, bool) or not isinstance(value, (int, np.integer))
-                              or value < 1):
-        raise ValueError(f"options: hessian_reseed must be a window of at least 1 iteration, got {value!r}")
-
-
-def _check_convexify(value):
-    if value not in CONVEXIFY:
-        raise ValueError(f"options: convexify must be 'augmented' or 'eigen', got {value!r}")
-
-
-def _check_hessian(value):
-    if value not in HESSIANS:
-        raise ValueError(f"options: unknown hessian {value!r} (choose from {', '.join(HESSIANS)})")
-
-
-def _check_fd(value):
-    if value not in FD_RULES:
-        raise ValueError(f"options['fd']: must be 'forward' or 'central', got {value!r}")
-
-
-OPTIONS: dict[str, Option] = {
-    "maxiter": Option(200, "SQP iterations", _count("maxiter", 0)),
-    "maxfev": Option(None, "objective evaluations (default: 200 (n + 1) + 1000)",
-                     _count("maxfev", 1, allow_none=True)),
-    "tol": Option(1e-6, "scaled stationarity", _positive("tol")),
-    "feas_tol": Option(1e-6, "absolute constraint violation", _positive("feas_tol")),
-    "comp_tol": Option(1e-6, "complementarity", _positive("comp_tol")),
-    "disp": Option(False, "print the iteration table"),
-    "fd": Option("forward", "finite differences: 'forward' or 'central'", _check_fd),
-    "batch": Option(None, "batched evaluator X (k, n) -> (f, c_eq, c_ineq) for finite differences"),
-    "armijo": Option(1e-4, "sufficient-decrease constant of the line search", _positive("armijo")),
-    "soc": Option(True, "second-order corrections of a rejected full step", _flag("soc")),
-    "damping": Option(0.2, "Powell damping threshold of the BFGS updates"),
-    "qp_settings": Option(None, "extra backend settings for the QP solves"),
-    "qp_fallback": Option(True, "on a failed QP check, retry and try other backends", _flag("qp_fallback")),
-    "qp_tol": Option(1e-7, "scaled residual a QP answer must meet", _positive("qp_tol")),
-    "qp_rows": Option("all", "inequality rows of each QP: 'all', or 'working_set' (those near their bound, "
-                      "and those the answer violates; the answer checked on all rows)",
-                      _choice("qp_rows", QP_ROWS)),
-    "elastic_penalty": Option(None, "initial weight of the elastic slacks (default: 100 times the larger "
-                              "of 1 and the largest gradient component at x0)",
-                              _positive("elastic_penalty", allow_none=True)),
-    "hessian": Option("bfgs", "the approximation of the Hessian of the Lagrangian: "
-                      "'bfgs' (dense), 'block-bfgs'/'block-sr1' (need 'blocks'), "
-                      "'partitioned-bfgs'/'partitioned-sr1' (need 'elements'), 'fd' (finite differences)",
-                      _check_hessian),
-    "blocks": Option(None, "disjoint variable index blocks of a block-diagonal Hessian"),
-    "elements": Option(None, "x -> list of hessian.Element (partially separable NLPs)",
-                       _callable("elements")),
-    "hessian_init": Option(None, "(n, n) matrix, or an earlier result's quasi_newton, to start from"),
-    "hessian_seed": Option(None, "'fd': a partitioned approximation takes finite-difference element "
-                           "Hessians at its first accepted point instead of the first update",
-                           _choice("hessian_seed", HESSIAN_SEEDS, allow_none=True)),
-    "hessian_reseed": Option(None, "with hessian_seed 'fd': a window W of accepted iterations; the seed is "
-                             "taken again where the SQP crawls (StallMonitor)", _reseed),
-    "hessian_switch": Option(None, "with hessian_reseed: at the stall of this number (the ones before it "
-                             "re-seed), the approximation gives way to a dense BFGS started from its "
-                             "matrix, for the rest of the run",
-                             _count("hessian_switch", 1, allow_none=True)),
-    "sparse": Option(False, "Jacobians and QP matrices as scipy.sparse CSC (dense-only QP backends get "
-                     "them dense); on by itself when a jac is sparse"),
-    "convexify": Option("eigen", "an indefinite (SR1, fd) Hessian in the QP: 'eigen' (its eigenvalues "
-                        "clipped) or 'augmented' (B + rho A'A along the constraints active in the last QP)",
-                        _check_convexify),
-}
-DEFAULTS = {name: option.default for name, option in OPTIONS.items()}
-
-
-def resolve(options: dict | None) -> dict:
-    """Every option: the given ones checked, the others at their defaults; an unknown name, or a
-    value its check refuses, raises a ValueError naming it."""
-    given = dict(options or {})
-    unknown = set(given) - set(OPTIONS)
-    if unknown:
-        raise ValueError(f"options: unknown option(s) {sorted(unknown)} (known: {', '.join(OPTIONS)})")
-    for name, value in given.items():
-        check = OPTIONS[name].check
-        if check is not None:
-            check(value)
-    if given.get("hessian_reseed") is not None and given.get("hessian_seed") != "fd":
-        raise ValueError("options: hessian_reseed needs hessian_seed 'fd'")
-    if given.get("hessian_switch") is not None and given.get("hessian_reseed") is None:
-        raise ValueError("options: hessian_switch needs hessian_reseed")
-    return {**DEFAULTS, **given}
+def resolve(options) -> dict:
+    """Every option as the SQP reads it (a dict): an :class:`SQPOptions`, or a dict of options
+    checked and over the defaults; an unknown name, or a value its check refuses, raises a
+    ValueError naming it."""
+    opts = SQPOptions.of(options)
+    return {f.name: getattr(opts, f.name) for f in fields(opts)}
 
 
 def table() -> str:
     """The options as a reST table (for ``minimize``'s docstring and the API reference)."""
-    rows = [(f"``{name}``", f"``{option.default!r}``", option.doc) for name, option in OPTIONS.items()]
-    widths = [max(len(r[i]) for r in rows + [("option", "default", "meaning")]) for i in range(3)]
-    rule = "  ".join("=" * w for w in widths)
-    line = lambda r: "  ".join(c.ljust(w) for c, w in zip(r, widths)).rstrip()
-    return "\n".join([rule, line(("option", "default", "meaning")), rule, *map(line, rows), rule])
+    return SQPOptions.table()

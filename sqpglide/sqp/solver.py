@@ -384,7 +384,7 @@ class SQPRun:
 
 
 def minimize(fun, x0, jac=None, bounds=None, constraints=(), qp_solver: str = "osqp",
-             options: dict | None = None, callback=None, *, args=()) -> OptimizeResult:
+             options=None, callback=None, *, args=()) -> OptimizeResult:
     """Minimize ``fun`` subject to constraints and bounds by SQP (Appendix A.1).
 
     A drop-in for ``scipy.optimize.minimize(fun, x0, method="SLSQP", jac=...,
@@ -401,7 +401,7 @@ def minimize(fun, x0, jac=None, bounds=None, constraints=(), qp_solver: str = "o
     ``hessian_init``) where the multipliers satisfy
     grad f = J_E' l_eq + J_I' l_ineq + l_lower - l_upper, l_ineq, l_lower, l_upper >= 0.
 
-    Options (``options={...}``; :data:`sqpglide.sqp.options.OPTIONS`):
+    Options (``options``: an :class:`sqpglide.SQPOptions`, or a dict of its fields):
 
     {options}
     """

@@ -9,6 +9,9 @@ from .integrator import integrate
 from .model import params as P
 from .model.aero import load_factor_squared
 from .model.longitudinal import state_derivative
+from ..collocation.options import CollocationOptions
+from ..collocation.scp_sparse import SCPOptions
+from ..cvp.options import CVPOptions
 from ..ocp.problem import OCP, BoundaryConstraint, PathConstraint
 from .vehicle import Airframe, Scenario, get_airframe, get_scenario
 
@@ -57,7 +60,7 @@ def range_ocp(airframe: Airframe | str = "reference", scenario: Scenario | str =
                quadrature=(P.R, P.ALEPH), x_scale=X_SCALE, u_scale=U_SCALE, integrator=_fast(p),
                state_names=P.STATE_NAMES, name=f"{name}[{af.name}]",
                symbolic=lambda: _symbolic(p, altitude_row=formulation == "ground_arc_stop"),
-               defaults=SUGV_SETTINGS)
+               preferred=SUGV_PREFERRED)
 
 
 #: the altitude row of the ground-arc formulation: h >= 0 with the scale of a metre, so that the
@@ -75,7 +78,7 @@ def _ground_arc(af, sc, p, t_max: float) -> OCP:
                objective=lambda xf, tf: -xf[P.ALEPH], objective_scale=1e5, path=path, boundary=[ground],
                quadrature=(P.R, P.ALEPH), x_scale=X_SCALE, u_scale=U_SCALE, integrator=_fast(p),
                state_names=P.STATE_NAMES, name=f"sugv_range_ground_arc[{af.name}]",
-               symbolic=lambda: _symbolic(p, ground_arc=True), defaults=SUGV_SETTINGS)
+               symbolic=lambda: _symbolic(p, ground_arc=True), preferred=SUGV_PREFERRED)
 
 
 def _altitude_row() -> PathConstraint:
@@ -119,11 +122,12 @@ def _path(sc, p) -> list:
 #: solver and a switch only where the elevator jumps by half its box (with a quarter, a switch
 #: was placed in the release transient of the first mesh and the dense-violation rounds then
 #: ended at the SCP's iteration limit, R_g 115.75 km)
-SUGV_SETTINGS = {"dt_max": 0.1, "sample_dt": 1.0, "dense_window": 20.0, "dense_dt": 0.02,
-                 "n_intervals": 300, "n_graded": 60, "chi": 1000.0, "graded_until": 0.02, "degrees": 4,
-                 "max_refinements": 2, "scp_options": {"trust_quadrature": True, "acceptance": "merit"},
-                 "warm_starts": False, "transfer": "simulate", "nlp": "scp",
-                 "switch_jump": 0.5}
+SUGV_PREFERRED = (
+    CVPOptions(dt_max=0.1, sample_dt=1.0, dense_window=20.0, dense_dt=0.02),
+    CollocationOptions(dense_dt=0.02, n_intervals=300, n_graded=60, chi=1000.0, graded_until=0.02, degrees=4,
+                       max_refinements=2, scp=SCPOptions(trust_quadrature=True, acceptance="merit"),
+                       warm_starts=False, transfer="simulate", nlp="scp_sparse", switch_jump=0.5),
+)
 
 
 def _symbolic(p, ground_arc: bool = False, altitude_row: bool = False) -> dict:

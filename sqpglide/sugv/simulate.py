@@ -155,6 +155,8 @@ def simulate_batch(airframe: Airframe | str, controls: Sequence[Control],
     u = np.empty((len(controls), 2 * n + 1))
     for i, c in enumerate(controls):
         vals = np.asarray(_as_callable(c)(ts), dtype=float)
+        if vals.shape == ts.shape + (1,):          # a result's control(t): (len(t), n_u) with n_u = 1
+            vals = vals[..., 0]
         if vals.shape != ts.shape or not np.all(np.isfinite(vals)):
             raise InputError(f"controls[{i}]: must return finite values of the shape of t")
         u[i] = vals

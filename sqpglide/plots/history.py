@@ -1,21 +1,33 @@
 """A picture of an SQP run: :func:`plot_sqp_history` draws ``OptimizeResult.history``.
 
-Drawn on a :class:`matplotlib.figure.Figure` (no pyplot state, no backend chosen)."""
+Drawn on a :class:`matplotlib.figure.Figure` (no pyplot state, no backend chosen); matplotlib is
+imported when a figure is drawn."""
 from __future__ import annotations
 
 from pathlib import Path
 
-from matplotlib.figure import Figure
-from matplotlib.ticker import NullLocator
 
+def plot_sqp_history(history: list[dict], path=None, title: str = "SQP iterations"):
+    """The iterations of one SQP run (``OptimizeResult.history``, possibly over several pieces).
 
-def plot_sqp_history(history: list[dict], path, title: str = "SQP iterations") -> Path:
-    """The iterations of one SQP run (``OptimizeResult.history``, possibly over several pieces):
-    KKT residuals, step length and QP step norm, merit and penalty, QP time per iteration coloured
-    by backend.  Vertical lines mark where the run moved between PCHIP pieces (``piece``) and the
-    events written in ``kink_event``.  Returns the path."""
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
+    Parameters
+    ----------
+    history : list of dict
+        The run's iteration records.
+    path : str or Path, optional
+        Where to save the figure (PNG); its folder is made.  Not saved without it.
+    title : str
+        The figure's title.
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+        Four panels: KKT residuals, step length and QP step norm, merit and penalty, QP time per
+        iteration coloured by backend.  Vertical lines mark where the run moved between PCHIP
+        pieces (``piece``) and the events written in ``kink_event``.
+    """
+    from matplotlib.figure import Figure
+    from matplotlib.ticker import NullLocator
     k = list(range(len(history)))
     col = lambda key, default=float("nan"): [h.get(key, default) for h in history]
     fig = Figure(figsize=(12, 7))
@@ -59,5 +71,8 @@ def plot_sqp_history(history: list[dict], path, title: str = "SQP iterations") -
     hess = sorted({h.get("hessian", "?") for h in history})
     fig.suptitle(f"{title} (Hessian: {', '.join(hess)}; red lines: a new PCHIP piece)", fontsize=11)
     fig.subplots_adjust(left=0.06, right=0.94, bottom=0.08, top=0.91, hspace=0.22, wspace=0.22)
-    fig.savefig(path, dpi=100)
-    return path
+    if path is not None:
+        path = Path(path)
+        path.parent.mkdir(parents=True, exist_ok=True)
+        fig.savefig(path, dpi=100)
+    return fig
