@@ -223,7 +223,12 @@ def _flags(s: dict) -> str:
     if s.get("name") in ("max_de", "guidance") or "R_h_km" not in s:
         return ""
     cert = s.get("certificate")
-    state = "NOT converged" if not s["converged"] else f"converged ({cert})" if cert else "converged"
+    if s["converged"]:
+        state = f"converged ({cert})" if cert else "converged"
+    elif cert and s.get("hp_converged") is False:
+        state = f"certified ({cert}) on a mesh above the hp tolerance"
+    else:
+        state = "NOT converged"
     dense = "feasible" if s.get("feasible_dense") else "INFEASIBLE"
     return f": R_h = {s['R_h_km']:.3f} km, {state}, {dense} on the dense grid"
 

@@ -180,8 +180,9 @@ def _cvp_runner(grid: str, N: int, chi: float | None = None, samples: str = "nod
             chi=chi,
             nodes=nodes.tolist(),
             de_nodes_deg=(res.U[:, 0] / DEG).tolist(),
-            converged=bool(res.nlp.success and res.nlp.certificate is not None),
-            certificate=res.nlp.certificate,
+            converged=res.converged,
+            verified=res.verified,
+            certificate=res.certificate,
             pieces=getattr(res.nlp, "pieces", None),
             hessian=getattr(res.nlp, "hessian", None),
             message=str(res.nlp.message),
@@ -190,7 +191,7 @@ def _cvp_runner(grid: str, N: int, chi: float | None = None, samples: str = "nod
             max_violation=viol,
             max_violation_relative=rel,
             feasible_dense=bool(feasible),
-            iterations=int(getattr(res.nlp, "nit", 0)),
+            iterations=res.nit,
             nfev=int(res.nlp.nfev),
             wall_time_s=wall,
             t_s_nlp=res.t_s,
@@ -209,8 +210,6 @@ def _cvp_runner(grid: str, N: int, chi: float | None = None, samples: str = "nod
     return run
 
 
-#: scaled stationarity below which a converged SCP optimum counts as KKT-certified
-COLLOCATION_KKT = 1e-5
 #: the collocation run's mesh settings (``--colloc-*`` override them); studies start from these
 COLLOCATION = {"n_intervals": 40, "degrees": 4, "max_refinements": 1, "max_points": 8000,
                "feasibility_refinements": 4}
@@ -279,15 +278,15 @@ def collocation_outcome(af, sc, cfg: RunConfig, formulation: str, progress=None)
     s.update(
         name="collocation" if formulation == "first_crossing" else formulation,
         formulation=formulation,
-        converged=bool(res.nlp.success),
-        certificate="kkt" if res.nlp.success and res.nlp.kkt["stationarity"] <= COLLOCATION_KKT else None,
+        converged=res.converged,
+        certificate=res.certificate,
         message=str(res.nlp.message),
         kkt=res.nlp.kkt,
         nlp_max_constraint_violation=float(res.nlp.maxcv),
         max_violation=viol,
         max_violation_relative=rel,
         feasible_dense=bool(feasible),
-        iterations=int(sum(h["iterations"] for h in res.history)),
+        iterations=res.nit,
         scp_iterations=int(res.nlp.nit),
         nfev=int(res.nlp.nfev),
         wall_time_s=wall,
@@ -300,7 +299,7 @@ def collocation_outcome(af, sc, cfg: RunConfig, formulation: str, progress=None)
         mesh_max_error=float(np.max(res.errors)),
         mesh_history=res.history,
         mesh_degrees_histogram={int(k): int(v) for k, v in zip(*np.unique(res.degrees, return_counts=True))},
-        nlp_solver="scp_sparse",
+        nlp_solver=str(res.history[-1]["solver"]),
         hp_converged=bool(res.hp_converged),
         verified=bool(res.verified),
         checked_intervals=res.n_checked_intervals,
