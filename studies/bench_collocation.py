@@ -23,13 +23,15 @@ import numpy as np
 from sqpglide.collocation import LGTranscription
 from sqpglide.collocation.ipopt import solve_ipopt
 from sqpglide.collocation.mesh import transfer
+from sqpglide.collocation.options import CollocationOptions
 from sqpglide.collocation.scp_sparse import scp_sparse
 from sqpglide.collocation.solve import graded_mesh, solve_collocation
 from sqpglide.sugv.model import params as P
 from sqpglide.sugv.range_problem import range_ocp
 from sqpglide.runs.config import RunConfig
-from sqpglide.runs.runners import COLLOCATION
+from sqpglide.runs.runners import collocation_options
 from sqpglide.sugv.simulate import simulate
+from sqpglide.ocp.options import preferred
 from sqpglide.ocp.verify import worst_violation
 
 DEG = np.pi / 180
@@ -37,9 +39,10 @@ DEG = np.pi / 180
 
 def main():
     ap = argparse.ArgumentParser()
-    ap.add_argument("--intervals", type=int, default=COLLOCATION["n_intervals"])
-    ap.add_argument("--degree", type=int, default=COLLOCATION["degrees"])
-    ap.add_argument("--refinements", type=int, default=COLLOCATION["max_refinements"])
+    run = collocation_options(RunConfig())
+    ap.add_argument("--intervals", type=int, default=run["n_intervals"])
+    ap.add_argument("--degree", type=int, default=preferred(range_ocp(), CollocationOptions).degrees)
+    ap.add_argument("--refinements", type=int, default=run["max_refinements"])
     ap.add_argument("--airframe", default="reference")
     ap.add_argument("--qp-solver", default=RunConfig().colloc_qp,
                     help="QP backend of the SCP (default: that of `sqpglide reproduce`, --colloc-qp)")
@@ -71,8 +74,9 @@ def main():
     ocp = range_ocp(args.airframe)
     guess = simulate(args.airframe, 5 * DEG)
     # the collocation run of `sqpglide reproduce`, with the mesh options of this script
-    settings = dict(COLLOCATION, u_guess=[5 * DEG], t_guess=guess.t_s, n_intervals=args.intervals,
-                    degrees=args.degree, max_refinements=args.refinements)
+    settings = {**collocation_options(RunConfig()), "n_intervals": args.intervals, "degrees": args.degree,
+                "max_refinements": args.refinements}
+    guesses = {"u_guess": [5 * DEG], "t_guess": guess.t_s}
     solved = []                              # (transcription, start, warm start, result) per mesh
 
     def solve_mesh(tr_, z_, warm=None):
@@ -85,7 +89,8 @@ def main():
     t0 = time.perf_counter()
     res = solve_collocation(
         ocp,
-        **settings,
+        settings,
+        **guesses,
         solve=scp,
         progress=lambda h: print(
             f"  mesh {h['refinement']}: {h['intervals']} intervals, "
@@ -105,7 +110,9 @@ def main():
     if not args.no_final:
         z_init = res.extra.get("z_start_final")
         if args.cold or z_init is None:
-            tr0 = LGTranscription(ocp, graded_mesh(args.intervals), args.degree, t_guess=guess.t_s)
+            mesh_opts = preferred(ocp, CollocationOptions)
+            tr0 = LGTranscription(ocp, graded_mesh(args.intervals, mesh_opts.n_graded, mesh_opts.chi,
+                                                   mesh_opts.graded_until), args.degree, t_guess=guess.t_s)
             z_init = transfer(tr0, tr0.initial_guess(u_const=[5 * DEG]), tr, how="simulate")
         ip = solve_ipopt(tr, z_init)
         # and from the SCP's optimum (barrier started small): does IPOPT accept it as a local optimum?
@@ -123,7 +130,8 @@ def main():
             return r
         pipe = solve_collocation(
             ocp,
-            **settings,
+            settings,
+            **guesses,
             solve=ipopt,
             progress=lambda h: print(
                 f"  IPOPT pipeline, mesh {h['refinement']}: "

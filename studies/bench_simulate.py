@@ -14,7 +14,7 @@ import numpy as np
 
 import sqpglide as sg
 from sqpglide.sugv.integrator import integrate
-from sqpglide.ocp.interpolation import NodalControl
+from sqpglide.cvp.interpolation import NodalControl
 
 
 def median_time(fn, repeat):

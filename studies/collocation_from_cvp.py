@@ -23,7 +23,8 @@ from sqpglide.cvp import make_grid
 from sqpglide.cvp.solve import solve_cvp
 from sqpglide.sugv.model import params as P
 from sqpglide.sugv.range_problem import range_ocp
-from sqpglide.runs.runners import COLLOCATION
+from sqpglide.runs.config import RunConfig
+from sqpglide.runs.runners import collocation_options
 from sqpglide.sugv.simulate import simulate
 from sqpglide.sugv.vehicle import get_scenario
 from sqpglide.ocp.verify import worst_violation
@@ -59,9 +60,9 @@ def main():
         t0 = time.perf_counter()
         res = solve_collocation(
             ocp,
+            collocation_options(RunConfig()),
             u_guess=u_guess,
             t_guess=t_guess,
-            **COLLOCATION,
             progress=lambda h: print(
                 f"  {name}: mesh {h['refinement']}, {h['points']} points, "
                 f"{h['iterations']} iterations, "

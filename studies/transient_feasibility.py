@@ -20,7 +20,7 @@ from scipy.optimize import minimize
 
 import sqpglide as sg
 from sqpglide.cvp import make_grid
-from sqpglide.ocp.interpolation import NodalControl
+from sqpglide.cvp.interpolation import NodalControl
 
 GRIDS = [(10, "exponential", None), (15, "exponential", None), (20, "exponential", None),
          (10, "uniform", None), (20, "uniform", None), (20, "exponential", 400.0)]

@@ -122,7 +122,11 @@ def test_reproduce_collocation_writes_tables_4_6_and_4_7(capsys, tmp_path):
     ):
         assert key in row
     # 40 equal intervals, the first graded for the release transient; 4 LG points each
-    assert row["converged"] and row["mesh_intervals"] > 40 and row["mesh_points"] == 4 * row["mesh_intervals"]
+    assert row["certificate"] == "kkt" and row["mesh_intervals"] > 40
+    assert row["mesh_points"] == 4 * row["mesh_intervals"]
+    # no refinement allowed: the NLP is certified, the mesh is not within the hp tolerance, so
+    # the run is not converged (the result contract's word, which the record copies)
+    assert not row["hp_converged"] and not row["converged"]
     assert set(row["max_violation"]) == {"alpha", "Q", "LF"}
     # the re-simulated flight ends where the NLP's does (within the coarse mesh's error)
     assert row["t_s"] == pytest.approx(row["t_s_nlp"], rel=0.02)

@@ -148,13 +148,13 @@ def test_sugv_collocation_scp_and_ipopt_agree():
 
 def test_graded_mesh_is_fine_at_release_and_uniform_after():
     from sqpglide.collocation.solve import graded_mesh
-    m = graded_mesh(40, n_graded=60, chi=1000.0, until=0.02)
+    m = graded_mesh(40, 60, 1000.0, 0.02)
     d = np.diff(m)
     assert m[0] == 0.0 and m[-1] == 1.0 and np.all(d > 0)
     assert d[0] < 1e-2 * d[-1]                                   # fine first interval
     tail = d[m[1:] > 0.05]
     assert np.allclose(tail, 1 / 40)                             # the equal intervals after
-    assert np.array_equal(graded_mesh(40, n_graded=0), np.linspace(0, 1, 41))
+    assert np.array_equal(graded_mesh(40, 0, 1000.0, 0.02), np.linspace(0, 1, 41))
 
 
 def test_transfer_by_resimulation_satisfies_the_dynamics_on_the_new_mesh():

@@ -19,7 +19,7 @@ def ocp():
 @pytest.mark.parametrize("shooting", ["multiple", "single", 3])
 def test_transcription_reproduces_the_simulator(ocp, shooting):
     nodes = make_grid("exponential", 0, 850, 10)
-    tr = CVPTranscription(ocp, nodes, shooting=shooting)
+    tr = CVPTranscription(ocp, nodes, {"shooting": shooting})
     U = np.deg2rad(np.linspace(5.5, 3.5, 10))
     z = tr.initial_guess(U)
     e = tr.evaluate(z)
@@ -32,7 +32,7 @@ def test_transcription_reproduces_the_simulator(ocp, shooting):
 
 def test_structured_jacobian_matches_central_differences(ocp):
     nodes = make_grid("exponential", 0, 850, 8, 60.0)
-    tr = CVPTranscription(ocp, nodes, sample_dt=5.0, dense_window=5.0)
+    tr = CVPTranscription(ocp, nodes, {"sample_dt": 5.0, "dense_window": 5.0})
     z = tr.initial_guess(np.deg2rad(np.linspace(4.5, 5.0, 8)))
     rng = np.random.default_rng(0)
     z = z + 0.01 * rng.standard_normal(z.size)          # off the consistent point: defects nonzero
@@ -52,7 +52,7 @@ def test_structured_jacobian_when_intervals_follow_the_stop(ocp):
     """Rows sampled after the stop take the stopping state: their derivatives with respect to
     the controls shared by the stop's interval and the next one come from both integrations."""
     nodes = uniform_grid(0, 850, 20)
-    tr = CVPTranscription(ocp, nodes, samples="nodes")
+    tr = CVPTranscription(ocp, nodes, {"samples": "nodes"})
     z = tr.initial_guess(np.deg2rad(np.full(20, 4.0)))
     e = tr.evaluate(z)
     assert e["stopped"] and e["j_s"] < tr.M - 2          # intervals after the stop exist
@@ -71,7 +71,7 @@ def test_structured_jacobian_when_intervals_follow_the_stop(ocp):
 def test_objective_is_continuous_when_the_stop_crosses_a_node(ocp):
     # move the stop through the node at t = 755.6 s of the uniform N=10 grid
     nodes = uniform_grid(0, 850, 10)
-    tr = CVPTranscription(ocp, nodes, sample_dt=5.0)
+    tr = CVPTranscription(ocp, nodes, {"sample_dt": 5.0})
     ts, fs = [], []
     for d in np.linspace(4.6, 4.9, 13):
         e = tr.evaluate(tr.initial_guess(np.full(10, d * DEG)))
@@ -100,7 +100,7 @@ def test_cstr_sqp_and_slsqp_agree_and_shooting_variants_agree():
 
 def test_elements_add_up_to_the_jacobian_and_the_sparse_one_equals_it(ocp):
     nodes = uniform_grid(0, 850, 20)
-    tr = CVPTranscription(ocp, nodes, samples="nodes")
+    tr = CVPTranscription(ocp, nodes, {"samples": "nodes"})
     z = tr.initial_guess(np.deg2rad(np.full(20, 4.0)))
     z = z + 1e-3 * np.random.default_rng(0).standard_normal(z.size)
     g, Je, Ji = tr.jacobian(z)
@@ -120,7 +120,7 @@ def test_elements_add_up_to_the_jacobian_and_the_sparse_one_equals_it(ocp):
 
 def test_element_pieces_change_only_next_to_a_secant_that_changes_sign(ocp):
     nodes = uniform_grid(0, 850, 12)
-    tr = CVPTranscription(ocp, nodes, samples="nodes")
+    tr = CVPTranscription(ocp, nodes, {"samples": "nodes"})
     u = np.deg2rad(np.linspace(5.0, 4.0, 12))
     p0 = tr.element_pieces(tr.join(u, np.zeros((tr.M - 1, tr.dyn.size))))
     u2 = u.copy()
@@ -128,7 +128,7 @@ def test_element_pieces_change_only_next_to_a_secant_that_changes_sign(ocp):
     p1 = tr.element_pieces(tr.join(u2, np.zeros((tr.M - 1, tr.dyn.size))))
     changed = [j for j in range(tr.M) if p0[j] != p1[j]]
     assert changed == [4, 5, 6]  # the intervals whose slopes use secant 5
-    linear = CVPTranscription(ocp, nodes, kind="linear", samples="nodes")
+    linear = CVPTranscription(ocp, nodes, {"kind": "linear", "samples": "nodes"})
     assert linear.element_pieces(tr.join(u, np.zeros((tr.M - 1, tr.dyn.size)))) == [None] * tr.M
 
 
@@ -160,9 +160,9 @@ def test_transcription_input_errors(ocp):
     with pytest.raises(ValueError, match="span"):
         CVPTranscription(ocp, np.linspace(0, 800, 5))
     with pytest.raises(ValueError, match="shooting"):
-        CVPTranscription(ocp, uniform_grid(0, 850, 5), shooting="double")
+        CVPTranscription(ocp, uniform_grid(0, 850, 5), {"shooting": "double"})
     with pytest.raises(ValueError, match="kind"):
-        CVPTranscription(ocp, uniform_grid(0, 850, 5), kind="spline")
+        CVPTranscription(ocp, uniform_grid(0, 850, 5), {"kind": "spline"})
     with pytest.raises(ValueError, match="nlp_solver"):
         solve_cvp(ocp, uniform_grid(0, 850, 5), {"nlp_solver": "ipopt"})
 
@@ -217,7 +217,7 @@ def test_a_dip_below_the_manifold_between_two_steps_is_a_stop():
     ocp = OCP(dynamics=lambda x, u, t: (2.0 * (t - 0.55))[..., None] + 0.0 * u[..., :1],
               x0=[0.55 ** 2 - 1e-4], t_max=1.0, u_lower=[-1.0], u_upper=[1.0], objective=lambda xf, tf: -tf,
               stop=lambda x: x[..., 0])
-    tr = CVPTranscription(ocp, np.linspace(0.0, 1.0, 3), kind="linear", dt_max=0.1, sample_dt=0.1)
+    tr = CVPTranscription(ocp, np.linspace(0.0, 1.0, 3), {"kind": "linear", "dt_max": 0.1, "sample_dt": 0.1})
     h_steps = (0.1 * np.arange(11) - 0.55) ** 2 - 1e-4
     assert np.all(h_steps > 0)                      # no sign change at the step points
     e = tr.evaluate(tr.initial_guess(np.zeros(3)))
@@ -231,7 +231,7 @@ def test_structured_jacobian_is_accurate_next_to_a_pchip_kink(ocp):
     exact derivative, so the Jacobian agrees with a central difference of the smooth NLP of
     that piece."""
     nodes = make_grid("exponential", 0, 850, 8, 60.0)
-    tr = CVPTranscription(ocp, nodes, sample_dt=5.0, dense_window=5.0)
+    tr = CVPTranscription(ocp, nodes, {"sample_dt": 5.0, "dense_window": 5.0})
     U = np.deg2rad(np.linspace(4.5, 5.0, 8))
     U[4], U[5] = U[3] + 1e-6, U[3] + 2e-6
     z = tr.initial_guess(U)

@@ -4,7 +4,7 @@ import pytest
 from hypothesis import given, settings, strategies as st
 from scipy.interpolate import PchipInterpolator
 
-from sqpglide.ocp.interpolation import NodalControl, interpolate, pchip_slopes
+from sqpglide.cvp.interpolation import NodalControl, interpolate, pchip_slopes
 
 
 @pytest.mark.parametrize("seed", range(5))
@@ -50,7 +50,7 @@ def test_nodal_control_validation():
 
 
 def test_smooth_pchip_is_pchip_away_from_flat_data_and_smooth_everywhere():
-    from sqpglide.ocp.interpolation import smooth_pchip_slopes
+    from sqpglide.cvp.interpolation import smooth_pchip_slopes
     t = np.array([0.0, 1.0, 2.5, 4.0, 6.0])
     u = np.array([0.0, 1.0, 3.0, 3.5, 6.0])            # strictly monotone data
     D = pchip_slopes(t, u)[0]
@@ -82,7 +82,7 @@ def test_smooth_pchip_nearly_preserves_the_box():
 def test_pchip_has_a_kink_where_neighbouring_nodes_are_equal():
     """At U_1 = U_2 the interpolant's one-sided derivatives in U_1 differ (the slope branch
     switches), and min_node_step reports the distance to that kink."""
-    from sqpglide.ocp.interpolation import min_node_step
+    from sqpglide.cvp.interpolation import min_node_step
     t = np.array([0.0, 1.0, 2.0, 3.0, 4.0])
     U = np.array([0.0, 1.0, 1.0, 2.0, 1.5])
     x = np.linspace(0.0, 4.0, 81)
@@ -109,7 +109,7 @@ def test_pchip_has_a_kink_where_neighbouring_nodes_are_equal():
 def test_on_its_piece_the_branch_formula_is_pchip_and_smooth_beyond(levels, seed):
     """Nodal values with ties (zero secants, the kinks of PCHIP): the branch PCHIP takes holds
     its piece rows, equals PCHIP there and at nearby points inside the piece."""
-    from sqpglide.ocp.interpolation import branch_rows, pchip_branch, pchip_slopes_branch
+    from sqpglide.cvp.interpolation import branch_rows, pchip_branch, pchip_slopes_branch
     rng = np.random.default_rng(seed)
     u = np.array(levels, dtype=float) * 0.5
     t = np.cumsum(rng.uniform(0.5, 2.0, u.size)) - 0.5
@@ -124,7 +124,7 @@ def test_on_its_piece_the_branch_formula_is_pchip_and_smooth_beyond(levels, seed
 
 
 def test_flipping_a_secant_row_gives_the_neighbouring_piece():
-    from sqpglide.ocp.interpolation import branch_rows, pchip_branch
+    from sqpglide.cvp.interpolation import branch_rows, pchip_branch
     t = np.arange(5.0)
     u = np.array([0.0, 1.0, 1.0, 2.0, 1.5])         # secant 1 is zero: on two pieces at once
     b = pchip_branch(t, u)
@@ -140,7 +140,7 @@ def test_flipping_a_secant_row_gives_the_neighbouring_piece():
 
 
 def test_interpolation_matrices_reproduce_interpolate_for_every_kind():
-    from sqpglide.ocp.interpolation import KINDS, interpolation_matrices, nodal_slopes
+    from sqpglide.cvp.interpolation import KINDS, interpolation_matrices, nodal_slopes
     t_nodes = np.array([0.0, 1.0, 2.5, 4.0, 7.0])
     U = np.array([[0.1, 0.3, 0.2, 0.2, 0.5], [0.0, -0.4, 0.1, 0.3, 0.2]])
     t = np.linspace(-0.5, 7.5, 57)
@@ -155,7 +155,7 @@ def test_interpolation_matrices_reproduce_interpolate_for_every_kind():
 def test_slope_jacobian_is_exact_next_to_a_kink(gap):
     """Two nodal values ``gap`` apart: the harmonic mean's curvature there is of order 1/gap,
     so a forward difference with step h errs by about h/gap; the complex step does not."""
-    from sqpglide.ocp.interpolation import pchip_branch, pchip_slopes_branch, slope_jacobian
+    from sqpglide.cvp.interpolation import pchip_branch, pchip_slopes_branch, slope_jacobian
     t_nodes = np.array([0.0, 1.0, 2.5, 4.0, 7.0, 9.0])
     u = np.array([0.1, 0.3, 0.3 + gap, 0.2, 0.25, 0.1])
     br = pchip_branch(t_nodes, u)

@@ -91,7 +91,7 @@ def _rhs(p, control):
 
 
 def test_rk4_agrees_with_solve_ivp_under_varying_control(ref_airframe, scenario):
-    from sqpglide.ocp.interpolation import NodalControl
+    from sqpglide.cvp.interpolation import NodalControl
     ctrl = NodalControl(np.linspace(0, 300, 7), np.deg2rad([6, 2, 4, 1, 5, 3, 2]))
     tr = sg.simulate(ref_airframe, ctrl, scenario, t_max=300.0, dt=0.02, stop_on_ground=False)
     p = ref_airframe.parameter_vector(scenario.g)

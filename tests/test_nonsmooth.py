@@ -60,7 +60,7 @@ def test_a_held_secant_enters_the_piece_as_one_equality_with_its_true_multiplier
     opposite pair a'z >= 0, -a'z >= 0 the rows are active with any equal multipliers, and an
     interior-point QP returned 3.3 for each (3.9e5 on the SUGV's chi = 400)."""
     ocp = lower(_tracking_ocp(), normalize_time=True).ocp
-    tr = CVPTranscription(ocp, uniform_grid(0, 1, 6), kind="pchip", dt_max=0.01, sample_dt=0.01)
+    tr = CVPTranscription(ocp, uniform_grid(0, 1, 6), {"kind": "pchip", "dt_max": 0.01, "sample_dt": 0.01})
     branch = tr.natural_branch(tr.initial_guess(np.linspace(0.5, 1.5, 6)))[0]
     branch = branch.with_secant(1, 0).with_secant(2, 0)
     tr.set_branch([branch])

@@ -76,8 +76,8 @@ def test_collocation_sparse_jacobian_with_boundary_rows_equals_forward_differenc
 @pytest.mark.parametrize("shooting", ["multiple", "single"])
 def test_cvp_jacobian_with_boundary_rows_and_a_free_start_equals_central_differences(shooting):
     ocp = _jacobian_case(final_time=1.0, x0_lower=[0, -1, 0], x0_upper=[2, 1, 0])
-    tr = CVPTranscription(ocp, np.linspace(0, 1, 5), kind="linear", shooting=shooting, dt_max=0.01,
-                          sample_dt=0.1)
+    tr = CVPTranscription(ocp, np.linspace(0, 1, 5),
+                          {"kind": "linear", "shooting": shooting, "dt_max": 0.01, "sample_dt": 0.1})
     z = tr.initial_guess(np.full(5, 0.3), x0=[1.2, 0.1, 0.0])
     z = z + 0.01 * np.random.default_rng(1).standard_normal(z.size)
     g, Je, Ji = tr.jacobian(z)
@@ -125,7 +125,7 @@ def test_unset_scales_are_chosen_and_given_ones_kept():
 
 
 def test_cvp_defaults_follow_the_horizon_and_the_problem():
-    from sqpglide.cvp.solve import cvp_settings
+    from sqpglide.cvp.options import cvp_settings
     from sqpglide.ocp.options import preferred
     short = cvp_settings(_energy_ocp(), 11)
     assert short["dt_max"] == pytest.approx(1.0 / 500) and short["sample_dt"] == pytest.approx(1 / 200)
@@ -273,6 +273,8 @@ def test_cvp_time_spans_are_in_the_problems_time_with_a_free_final_time():
                      "sqp": {"maxiter": 1}}, u_guess=[0.0], t_guess=1.0)
     tr = res.transcription
     assert max(iv.dt for iv in tr.intervals) == pytest.approx(0.01)
-    same = CVPTranscription(tr.ocp, tr.nodes, kind="linear", dt_max=0.01, sample_dt=0.25, dense_window=0.0)
-    coarse = CVPTranscription(tr.ocp, tr.nodes, kind="linear", dt_max=0.01, sample_dt=0.5, dense_window=0.0)
+    same = CVPTranscription(tr.ocp, tr.nodes,
+                            {"kind": "linear", "dt_max": 0.01, "sample_dt": 0.25, "dense_window": 0.0})
+    coarse = CVPTranscription(tr.ocp, tr.nodes,
+                              {"kind": "linear", "dt_max": 0.01, "sample_dt": 0.5, "dense_window": 0.0})
     assert tr.m_ineq == same.m_ineq > coarse.m_ineq

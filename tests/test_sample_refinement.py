@@ -61,9 +61,9 @@ def test_violation_peaks_are_the_local_maxima_above_the_threshold():
 
 def test_extra_samples_between_steps_follow_the_hermite_interpolant_and_refuse_unknown_names():
     ocp = bulge_ocp()
-    tr = CVPTranscription(ocp, np.linspace(0, 3, 4), kind="linear", samples="nodes", dt_max=0.1,
+    tr = CVPTranscription(ocp, np.linspace(0, 3, 4), {"kind": "linear", "samples": "nodes", "dt_max": 0.1},
                           extra_samples={"v": [0.55, 2.0]})
-    base = CVPTranscription(ocp, np.linspace(0, 3, 4), kind="linear", samples="nodes", dt_max=0.1)
+    base = CVPTranscription(ocp, np.linspace(0, 3, 4), {"kind": "linear", "samples": "nodes", "dt_max": 0.1})
     assert tr.m_ineq == base.m_ineq + 1              # 2.0 s is a step point: a sample there already
     U = np.array([[1.0], [-0.5], [0.3], [0.0]])
     z = tr.initial_guess(U)
@@ -128,7 +128,7 @@ def test_uniform_n20_is_stopped_at_the_touch_of_the_ground_with_its_diagnosis(un
 
 def test_the_watch_leaves_a_run_without_a_touch_alone():
     ocp = range_ocp("reference", "thesis")
-    tr = CVPTranscription(ocp, make_grid("exponential", 0.0, ocp.t_max, 10), samples="nodes")
+    tr = CVPTranscription(ocp, make_grid("exponential", 0.0, ocp.t_max, 10), {"samples": "nodes"})
     watch = GrazeWatch(tr)
     z = tr.initial_guess(np.full((10, 1), 4 * DEG))
     for _ in range(5):

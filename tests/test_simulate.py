@@ -4,7 +4,7 @@ import pytest
 from scipy.integrate import solve_ivp
 
 import sqpglide as sg
-from sqpglide.ocp.interpolation import NodalControl
+from sqpglide.cvp.interpolation import NodalControl
 from sqpglide.sugv.model import state_derivative
 from sqpglide.sugv.model import params as P
 

@@ -17,7 +17,7 @@ import numpy as np
 import matplotlib.pyplot as plt
 from scipy.interpolate import CubicSpline
 from sqpglide.cvp import exponential_grid, uniform_grid
-from sqpglide.ocp.interpolation import interpolate
+from sqpglide.cvp.interpolation import interpolate
 
 fig, ax = plt.subplots(1, 3, figsize=(13, 3.5))
 for chi in (10, 53.1, 108, 400):

@@ -37,9 +37,9 @@ print("fields of a row:", sorted(h[0]))
 # search, merit and penalty, QP time by backend; red lines where the run moved to a new PCHIP piece.
 
 # %%
-from IPython.display import Image, display
+from IPython.display import display
 
-display(Image(filename=str(sg.plot_sqp_history(h, "sqp_history.png", "non-uniform N = 10"))))
+display(sg.plot_sqp_history(h, title="non-uniform N = 10"))
 
 # %% [markdown]
 # The same quantities by hand, with the three phases marked: far from the solution the

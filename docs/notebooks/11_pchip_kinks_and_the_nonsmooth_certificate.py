@@ -19,7 +19,7 @@ import numpy as np
 
 import sqpglide as sg
 from sqpglide.cvp import make_grid
-from sqpglide.ocp.interpolation import interpolate
+from sqpglide.cvp.interpolation import interpolate
 from sqpglide.sugv.range_problem import range_ocp
 
 # %% [markdown]

@@ -18,7 +18,7 @@ from .mesh import (HP_REASONS, evaluate_polynomials, hessian_start, history_row,
 from .transcription import LGTranscription
 
 
-def graded_mesh(n_intervals: int, n_graded: int = 60, chi: float = 1000.0, until: float = 0.02) -> np.ndarray:
+def graded_mesh(n_intervals: int, n_graded: int, chi: float, until: float) -> np.ndarray:
     """``n_intervals`` equal intervals, with the part before ``until`` (fraction of t_f) replaced
     by the nodes of the exponential grid of Eqs. (4.48-4.51) with ``n_graded`` nodes and spacing
     factor ``chi``: fine where the release transient needs it, uniform after.  Fractions of t_f."""

@@ -5,7 +5,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 from typing import ClassVar
 
-from ..ocp.interpolation import KINDS
+from .interpolation import KINDS
 from ..ocp.options import DenseCheckOptions
 from ..qp.backends import check_qp
 from ..settings import count, flag, one_of, option, positive
@@ -13,8 +13,10 @@ from ..sqp.options import SQPOptions
 
 NLP_SOLVERS = ("sqpglide", "slsqp")
 SAMPLES = ("dense", "nodes")
-#: the options of scipy's SLSQP that ``CVPOptions.sqp`` may hold with ``nlp_solver="slsqp"``
-SLSQP_OPTIONS = ("maxiter", "ftol", "disp")
+#: the options of scipy's SLSQP that ``CVPOptions.sqp`` may hold with ``nlp_solver="slsqp"``, and
+#: their defaults here: our SQP's iteration limit, and an ftol tighter than scipy's 1e-6
+SLSQP_DEFAULTS = {"maxiter": SQPOptions.default("maxiter"), "ftol": 1e-10, "disp": False}
+SLSQP_OPTIONS = tuple(SLSQP_DEFAULTS)
 
 
 def _check_shooting(label, name, value):
@@ -36,7 +38,7 @@ class CVPOptions(DenseCheckOptions):
     ``sample_dt``, ``dense_window``, ``dense_dt``) are seconds of the problem's time; with a free
     final time they are taken on the normalized horizon as fractions of t_f's upper bound."""
     LABEL: ClassVar[str] = "cvp options"
-    kind: str = option("pchip", "control interpolation between the nodes (pchip: Eqs. 4.52-4.57)",
+    kind: str = option(KINDS[0], "control interpolation between the nodes (pchip: Eqs. 4.52-4.57)",
                        check=one_of(KINDS))
     shooting: object = option("multiple", "'multiple' (a shooting interval per node interval), 'single', "
                               "or an integer k (every k-th node starts one)", check=_check_shooting)
@@ -83,3 +85,15 @@ class CVPOptions(DenseCheckOptions):
         if isinstance(self.sqp, SQPOptions):
             return {name: getattr(self.sqp, name) for name in SQPOptions.names()}
         return dict(self.sqp or {})
+
+
+def cvp_settings(ocp, N: int, options: CVPOptions | None = None) -> dict:
+    """The integration and sampling settings of a CVP transcription of ``ocp`` with N nodes: those
+    of ``options`` (on the transcription's horizon), else relative to the horizon T: RK4 steps of
+    at most T/500 and at least 20 per node interval, path samples every T/200."""
+    opts = CVPOptions() if options is None else options
+    T = float(ocp.t_max)
+    dt_max = min(T / 500.0, T / (20.0 * max(N - 1, 1))) if opts.dt_max is None else opts.dt_max
+    return {"dt_max": float(dt_max),
+            "sample_dt": float(opts.sample_dt if opts.sample_dt is not None else T / 200.0),
+            "dense_window": float(opts.dense_window)}

@@ -2,7 +2,7 @@
 
 PCHIP (Eq. 4.52) picks its slope formulas (4.53)-(4.57) by the signs of the secants of the
 nodal values, so the NLP is smooth on each *piece* of the nodal-value space where those choices
-are fixed (:class:`sqpglide.ocp.interpolation.PchipBranch`) and only piecewise smooth across them.
+are fixed (:class:`sqpglide.cvp.interpolation.PchipBranch`) and only piecewise smooth across them.
 A smooth SQP stalls on such a boundary (two neighbouring nodal values nearly equal).
 
 :func:`solve_on_pieces` is an active-set method over pieces.  After an exploration (the SQP on
@@ -25,8 +25,9 @@ import numpy as np
 from scipy.optimize import OptimizeResult
 
 from ..errors import Status
-from ..ocp.interpolation import ROWS_PER_END
+from .interpolation import ROWS_PER_END
 from ..sqp import minimize
+from ..sqp.options import SQPOptions
 from ..sqp.hessian import continuation
 from ..sqp.nonsmooth import NS_TOL, certify_off_pieces, lagrangian
 
@@ -97,7 +98,7 @@ def _runs(sorted_ids):
     return runs
 
 
-def solve_on_pieces(tr, z0, *, qp_solver: str = "clarabel", options: dict | None = None, callback=None,
+def solve_on_pieces(tr, z0, *, qp_solver: str, options: dict | None = None, callback=None,
                     ns_tol: float = NS_TOL, explore: int = EXPLORE, progress=None) -> OptimizeResult:
     """Solve the CVP NLP of ``tr`` (kind 'pchip') from z0 piece by piece (module docstring).
 
@@ -125,8 +126,9 @@ class PieceSearch:
     def __init__(self, tr, opts: dict, qp_solver: str, callback, ns_tol: float, progress):
         self.tr, self.opts, self.qp_solver, self.callback = tr, opts, qp_solver, callback
         self.ns_tol, self.progress = ns_tol, progress
-        self.maxiter = int(opts.get("maxiter", 200))
-        self.nlp = tr.nlp(sparse=bool(opts.get("sparse", False)))
+        given = SQPOptions.of(opts)
+        self.maxiter = int(given.maxiter)
+        self.nlp = tr.nlp(sparse=bool(given.sparse))
         self.history, self.events = [], []
         self.cert, self.nonsmooth, self.res = None, None, None
         self.nit = self.nfev = self.njev = 0

@@ -16,9 +16,10 @@ from ..ocp.problem import OCP, checked_guess, control_at_start
 from ..ocp.result import Result, as_points
 from ..sqp import minimize
 from ..sqp.hessian import HESSIAN_NEEDS, continuation
+from ..sqp.options import SQPOptions
 from ..ocp.verify import DENSE_TOL, compare_with_nlp, dense_verify, violation_peaks
 from .graze import GrazeWatch
-from .options import CVPOptions
+from .options import SLSQP_DEFAULTS, CVPOptions
 from .pieces import EXPLORE, solve_on_pieces
 from .transcription import CVPTranscription
 
@@ -104,18 +105,6 @@ class CVPResult(Result):
     def nit(self) -> int:
         """SQP iterations over every piece and sample-refinement round."""
         return int(self.nlp.get("nit", 0))
-
-
-def cvp_settings(ocp: OCP, N: int, options: CVPOptions | None = None) -> dict:
-    """The integration and sampling settings of a CVP transcription of ``ocp`` with N nodes: those
-    of ``options`` (on the transcription's horizon), else relative to the horizon T: RK4 steps of
-    at most T/500 and at least 20 per node interval, path samples every T/200."""
-    opts = CVPOptions() if options is None else options
-    T = float(ocp.t_max)
-    dt_max = min(T / 500.0, T / (20.0 * max(N - 1, 1))) if opts.dt_max is None else opts.dt_max
-    return {"dt_max": float(dt_max),
-            "sample_dt": float(opts.sample_dt if opts.sample_dt is not None else T / 200.0),
-            "dense_window": float(opts.dense_window)}
 
 
 def on_horizon(options: CVPOptions, low: Lowering) -> CVPOptions:
@@ -206,14 +195,12 @@ def solve_cvp(ocp: OCP, nodes, options: CVPOptions | dict | None = None, *, u_gu
         low = replace(low, ocp=autoscaled(low.ocp, *guess_trajectory(low.ocp, guess_control(low.ocp, u_guess,
                                                                                             nodes))))
     lowered = on_horizon(opts, low)
-    settings = cvp_settings(low.ocp, nodes.size, lowered)
     first = {} if opts.extra_samples is None else extra_samples_by_name(low.ocp, opts.extra_samples)
 
     def transcription(extra=None) -> CVPTranscription:
         merged = {k: np.union1d(first.get(k, np.zeros(0)), (extra or {}).get(k, np.zeros(0)))
                   for k in set(first) | set(extra or {})}
-        return CVPTranscription(low.ocp, nodes, kind=opts.kind, shooting=opts.shooting, samples=opts.samples,
-                                extra_samples=merged, **settings)
+        return CVPTranscription(low.ocp, nodes, lowered, extra_samples=merged)
 
     def run(tr: CVPTranscription, z, warm: dict | None = None) -> CVPResult:
         t0 = time.perf_counter()
@@ -379,7 +366,7 @@ def solve_sqpglide(tr: CVPTranscription, z0, qp_solver: str, opts: dict, callbac
         res = solve_on_pieces(tr, z0, qp_solver=qp_solver, options=opts, callback=callback, progress=progress,
                               explore=explore)
     else:
-        nlp = tr.nlp(sparse=bool(opts.get("sparse", False)))
+        nlp = tr.nlp(sparse=bool(SQPOptions.of(opts).sparse))
         res = minimize(nlp["fun"], z0, jac=nlp["jac"], bounds=nlp["bounds"], constraints=nlp["constraints"],
                        qp_solver=qp_solver, options=opts, callback=callback)
         res.certificate = "kkt" if res.success else None
@@ -390,8 +377,7 @@ def solve_sqpglide(tr: CVPTranscription, z0, qp_solver: str, opts: dict, callbac
 def solve_slsqp(tr: CVPTranscription, z0, opts: dict, callback) -> OptimizeResult:
     """scipy's SLSQP on the same NLP (no certificate, no history)."""
     nlp = tr.nlp()
-    sl = {"maxiter": opts.get("maxiter", 200), "ftol": opts.get("ftol", 1e-10),
-          "disp": opts.get("disp", False)}
+    sl = {**SLSQP_DEFAULTS, **opts}
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
         res = scipy_minimize(nlp["fun"], z0, jac=nlp["jac"], bounds=nlp["bounds"],

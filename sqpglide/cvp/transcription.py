@@ -33,12 +33,15 @@ from dataclasses import dataclass, field
 import numpy as np
 import scipy.sparse as sp
 
-from ..ocp.interpolation import (KINDS, branch_rows, hermite_state as _hermite, interpolate,
-                             interpolation_matrices, nodal_slopes, pchip_branch, slope_jacobian)
+from ..ocp.hermite import hermite_state as _hermite
+from .interpolation import (branch_rows, interpolate, interpolation_matrices, nodal_slopes, pchip_branch,
+                            slope_jacobian)
 from ..ocp.lowering import boundary_rows
+from ..ocp.options import preferred
 from ..ocp.problem import OCP
 from ..sqp.hessian import Element
 from .layout import CVPLayout, build_layout
+from .options import CVPOptions, cvp_settings
 
 #: smoothing of "pchip_smooth" relative to a typical secant (control scale over a mean interval):
 #: secants well below it get the centred-secant Hermite slope (smooth), larger ones PCHIP's
@@ -133,13 +136,14 @@ def shooting_nodes(shooting, N: int) -> np.ndarray:
 class CVPTranscription:
     """The NLP of a CVP transcription of ``ocp`` on the node grid ``nodes``.
 
-    ``shooting``: ``"multiple"`` (a shooting node at every CVP node), ``"single"``,
-    or an integer k (a shooting node every k CVP nodes).  ``dt_max``: RK4 step
-    bound; path constraints are sampled at every RK4 step during the first
-    ``dense_window`` seconds (where the short period of the release transient
-    lives: sparser samples alias it) and every ``sample_dt`` seconds after;
-    ``samples="nodes"`` checks them at the CVP nodes only (a coarse reading of
-    the thesis setup: what happens between nodes shows in the dense check).
+    ``options``: :class:`.options.CVPOptions` (or a dict of them over the problem's preferred
+    ones; time spans on this transcription's horizon): ``kind``, ``shooting`` (``"multiple"``,
+    a shooting node at every CVP node, ``"single"``, or an integer k: one every k CVP nodes),
+    ``dt_max`` (the RK4 step bound), ``samples`` (``"dense"``: path constraints sampled at every
+    RK4 step during the first ``dense_window`` seconds, where the short period of the release
+    transient lives and sparser samples alias it, and every ``sample_dt`` seconds after;
+    ``"nodes"``: at the CVP nodes only, a coarse reading of the thesis setup: what happens
+    between nodes shows in the dense check).
     ``extra_samples``: times at which the path constraints are checked as well (a sequence of
     times for all of them, or a mapping from constraint names to times; between two RK4
     step points, on the cubic Hermite interpolant of the states there, the control on the
@@ -147,15 +151,11 @@ class CVPTranscription:
     (:func:`sqpglide.cvp.solve.solve_cvp`).
     """
 
-    def __init__(self, ocp: OCP, nodes, kind: str = "pchip", shooting="multiple",
-                 dt_max: float = 0.1, sample_dt: float = 1.0, dense_window: float = 20.0,
-                 samples: str = "dense", fd_step: float = 1e-7, smooth_eps: float = EPS_FACTOR,
-                 extra_samples=()):
-        if samples not in ("dense", "nodes"):
-            raise ValueError(f"samples: 'dense' or 'nodes', got {samples!r}")
+    def __init__(self, ocp: OCP, nodes, options: CVPOptions | dict | None = None, *, extra_samples=(),
+                 fd_step: float = 1e-7, smooth_eps: float = EPS_FACTOR):
+        opts = preferred(ocp, CVPOptions, options)
+        kind, shooting, samples = opts.kind, opts.shooting, opts.samples
         self.samples = samples
-        if kind not in KINDS:
-            raise ValueError(f"kind: unknown interpolation '{kind}' (choose from {', '.join(KINDS)})")
         self.ocp = ocp
         self.nodes = np.asarray(nodes, dtype=float)
         N = self.nodes.size
@@ -178,8 +178,10 @@ class CVPTranscription:
             if np.isfinite(pc.lower if lohi == "lo" else pc.upper)
         ]
         self.extra_samples = extra_sample_rows(ocp, extra_samples)
+        spans = cvp_settings(ocp, N, opts)
         self.intervals: list[_Interval] = [
-            self._interval(j, dt_max, sample_dt, dense_window, samples) for j in range(bidx.size - 1)]
+            self._interval(j, spans["dt_max"], spans["sample_dt"], spans["dense_window"], samples)
+            for j in range(bidx.size - 1)]
         self.M = len(self.intervals)
         # per interval, the control at its half steps as a linear map of nodal values and slopes
         self._weights = [interpolation_matrices(self.nodes, iv.t_half, kind) for iv in self.intervals]
@@ -353,7 +355,7 @@ class CVPTranscription:
     def _control_sensitivities(self, U) -> list:
         """Per interval, (n_u, 2n + 1, N): the derivative of its half-step controls (4.52) with
         respect to each nodal value of the same control, in physical units.  The slopes' part
-        is exact (:func:`sqpglide.ocp.interpolation.slope_jacobian`), so the Jacobian's forward
+        is exact (:func:`sqpglide.cvp.interpolation.slope_jacobian`), so the Jacobian's forward
         differences see only the smooth flight, not the curvature of PCHIP near a kink."""
         dD = [slope_jacobian(self.nodes, U[:, c], self.kind, self.eps,
                              None if self.branch is None else self.branch[c]) for c in range(self.ocp.n_u)]

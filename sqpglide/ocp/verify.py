@@ -12,7 +12,7 @@ import math
 
 import numpy as np
 
-from .interpolation import hermite_state
+from .hermite import hermite_state
 from .problem import OCP
 
 DENSE_DT = 0.02

@@ -16,7 +16,7 @@ from pathlib import Path
 import numpy as np
 
 from ..errors import InputError
-from ..ocp.interpolation import min_node_step
+from ..cvp.interpolation import min_node_step
 from ..sugv.model import params as P
 from ..sugv.simulate import Trajectory, simulate
 from ..ocp.verify import DENSE_DT
@@ -210,9 +210,17 @@ def _cvp_runner(grid: str, N: int, chi: float | None = None, samples: str = "nod
     return run
 
 
-#: the collocation run's mesh settings (``--colloc-*`` override them); studies start from these
-COLLOCATION = {"n_intervals": 40, "degrees": 4, "max_refinements": 1, "max_points": 8000,
-               "feasibility_refinements": 4}
+#: the collocation run's LG-point limit (its other mesh settings are the ``--colloc-*`` options of
+#: RunConfig, over the range problem's preferred ones)
+COLLOCATION_MAX_POINTS = 8000
+
+
+def collocation_options(cfg: RunConfig) -> dict:
+    """The collocation run's options (:class:`sqpglide.CollocationOptions`, over the range
+    problem's preferred ones) from the run configuration; studies start from these."""
+    return {"n_intervals": cfg.colloc_intervals, "max_refinements": cfg.colloc_refinements,
+            "feasibility_refinements": cfg.colloc_splits, "max_points": COLLOCATION_MAX_POINTS,
+            "scp": {"qp_solver": cfg.colloc_qp}}
 
 
 def run_collocation(af, sc, cfg: RunConfig, progress=None) -> Outcome:
@@ -262,14 +270,7 @@ def collocation_outcome(af, sc, cfg: RunConfig, formulation: str, progress=None)
         if progress is not None and h["iter"] % 10 == 0:
             progress(f"        SCP iteration {h['iter']}: violation {h['cv']:.1e}, step {h['step']:.1e}")
     t0 = time.perf_counter()
-    settings = dict(
-        COLLOCATION,
-        n_intervals=cfg.colloc_intervals,
-        max_refinements=cfg.colloc_refinements,
-        feasibility_refinements=cfg.colloc_splits,
-    )
-    res = solve_collocation(ocp, {**settings, "scp": {"qp_solver": cfg.colloc_qp}}, u_guess=[de0],
-                            t_guess=t_guess,
+    res = solve_collocation(ocp, collocation_options(cfg), u_guess=[de0], t_guess=t_guess,
                             progress=mesh_row, callback=it_row)
     wall = time.perf_counter() - t0
     tr, s, viol, rel, feasible = _verified_summary(res.verification, af, sc)

@@ -54,6 +54,8 @@ from .bfgs import damped_bfgs, initial_scaling
 HESSIAN_NEEDS = {"bfgs": (), "block-bfgs": ("blocks",), "block-sr1": ("blocks",),
                  "partitioned-bfgs": ("elements",), "partitioned-sr1": ("elements",), "fd": ("elements",)}
 HESSIANS = tuple(HESSIAN_NEEDS)
+#: the Powell damping threshold of the BFGS updates (``SQPOptions.damping``)
+DAMPING = 0.2
 #: eigenvalue floor of a convexified SR1 block, relative to the block's largest eigenvalue
 SR1_FLOOR = 1e-4
 #: SR1 skip rule: update only when |s'(y - Bs)| >= SR1_SKIP ||s|| ||y - Bs||
@@ -124,7 +126,7 @@ class DenseBFGS(_Learning):
     name = "bfgs"
     indefinite = False
 
-    def __init__(self, n: int, damping: float = 0.2):
+    def __init__(self, n: int, damping: float = DAMPING):
         self.n, self.damping = n, damping
         self.B = np.eye(n)
         self.scaled = False
@@ -196,7 +198,7 @@ def check_blocks(blocks, n: int) -> list[np.ndarray]:
 class BlockBFGS(_Learning):
     """Block-diagonal quasi-Newton matrix over disjoint ``blocks`` (damped BFGS or SR1 per block)."""
 
-    def __init__(self, n: int, blocks, damping: float = 0.2, update: str = "bfgs"):
+    def __init__(self, n: int, blocks, damping: float = DAMPING, update: str = "bfgs"):
         if update not in ("bfgs", "sr1"):
             raise ValueError(f"update: 'bfgs' or 'sr1', got {update!r}")
         self.n, self.damping, self.kind = n, damping, update
@@ -293,7 +295,7 @@ class PartitionedQN(_Learning):
     :meth:`reseed`."""
     uses_elements = True
 
-    def __init__(self, n: int, damping: float = 0.2, update: str = "sr1", seeder=None,
+    def __init__(self, n: int, damping: float = DAMPING, update: str = "sr1", seeder=None,
                  seed_first: bool = True, elements: Callable | None = None):
         if update not in ("bfgs", "sr1"):
             raise ValueError(f"update: 'bfgs' or 'sr1', got {update!r}")
@@ -540,7 +542,7 @@ def continuation(qn) -> dict:
             "hessian_switch": None}
 
 
-def make_hessian(kind: str, n: int, *, blocks=None, damping: float = 0.2, init=None,
+def make_hessian(kind: str, n: int, *, blocks=None, damping: float = DAMPING, init=None,
                  elements: Callable | None = None, lb=None, ub=None, seed: str | None = None,
                  whole: Callable | None = None):
     """The approximation named ``kind`` (see ``HESSIANS``), built whole.

@@ -23,6 +23,8 @@ import numpy as np
 import scipy.sparse as sp
 from scipy.optimize import Bounds
 
+from .options import resolve
+
 EPS = np.finfo(float).eps
 
 
@@ -287,10 +289,8 @@ def build_nlp(fun, x0, jac=None, bounds=None, constraints=(), args=(), options=N
         raise ValueError("x0: contains non-finite values")
     n = x0.size
     lb, ub = _bounds_arrays(bounds, n)
-    options = dict(options or {})
-    fd = options.get("fd", "forward")
-    if fd not in ("forward", "central"):
-        raise ValueError(f"options['fd']: must be 'forward' or 'central', got {fd!r}")
+    options = resolve(options)          # every option present, checked
+    fd = options["fd"]
     grad_fun, returns_grad = None, False
     if jac is True:
         returns_grad = True
@@ -300,13 +300,11 @@ def build_nlp(fun, x0, jac=None, bounds=None, constraints=(), args=(), options=N
         raise ValueError(f"jac: expected a callable, True, or None, got {jac!r}")
     if jac == "3-point":
         fd = "central"
-    batch = options.get("batch")
-    if batch is not None and not callable(batch):
-        raise ValueError("options['batch']: must be callable X (k, n) -> (f, c_eq, c_ineq)")
+    batch = options["batch"]
     nlp = NLP(fun=fun, grad_fun=grad_fun, fun_returns_grad=returns_grad,
               args=tuple(args) if isinstance(args, (list, tuple)) else (args,),
               cons=_constraints(constraints), lb=lb, ub=ub, n=n, fd=fd, batch=batch,
-              sparse=bool(options.get("sparse", False)))
+              sparse=bool(options["sparse"]))
     x0 = np.clip(x0, lb, ub)
     for i, c in enumerate(nlp.cons):
         v = np.atleast_1d(np.asarray(at_x0(f"constraints[{i}]['fun']", c.fun, x0, *c.args), dtype=float))

@@ -8,7 +8,7 @@ from dataclasses import dataclass, fields
 from typing import ClassVar
 
 from ..settings import Settings, callable_or_none, count, flag, one_of, option, positive
-from .hessian import HESSIANS
+from .hessian import DAMPING, HESSIANS
 
 FD_RULES = ("forward", "central")
 CONVEXIFY = ("eigen", "augmented")
@@ -33,7 +33,7 @@ class SQPOptions(Settings):
                            check=callable_or_none)
     armijo: float = option(1e-4, "sufficient-decrease constant of the line search", check=positive())
     soc: bool = option(True, "second-order corrections of a rejected full step", check=flag())
-    damping: float = option(0.2, "Powell damping threshold of the BFGS updates", check=positive())
+    damping: float = option(DAMPING, "Powell damping threshold of the BFGS updates", check=positive())
     qp_settings: dict | None = option(None, "extra backend settings for the QP solves")
     qp_fallback: bool = option(True, "on a failed QP check, retry and try other backends", check=flag())
     qp_tol: float = option(1e-7, "scaled residual a QP answer must meet", check=positive())

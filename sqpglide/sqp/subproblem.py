@@ -99,7 +99,7 @@ ACTIVE_MULTIPLIER = 1e-10
 
 
 def qp_hessian(hess: HessianApproximation, it: Iterate, active, lo, hi,
-               convexify: str = "eigen") -> QPHessian:
+               convexify: str) -> QPHessian:
     """Convexify the approximation along the constraints expected active, as far as possible.
 
     An SR1 or finite-difference approximation of the Hessian of the Lagrangian is indefinite

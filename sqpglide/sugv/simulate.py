@@ -14,7 +14,7 @@ import numpy as np
 
 from ..errors import InputError
 from .integrator import REASON_GROUND, integrate
-from ..ocp.interpolation import hermite_state
+from ..ocp.hermite import hermite_state
 from .model import params as P
 from .model.aero import load_factor_squared
 from .model.longitudinal import state_derivative
@@ -140,7 +140,7 @@ def simulate_batch(airframe: Airframe | str, controls: Sequence[Control],
     """Integrate one flight per control history in one batched kernel call.
 
     ``controls``: elevator histories (rad) -- numbers (held constant) or
-    vectorized callables of time (e.g. :class:`sqpglide.ocp.interpolation.NodalControl`).
+    vectorized callables of time (e.g. :class:`sqpglide.cvp.interpolation.NodalControl`).
     Integration stops at the first crossing of h = 0 (Eq. 4.33) or at
     ``t_max`` (default: the scenario's t_m).  ``x0`` overrides the release state.
     """

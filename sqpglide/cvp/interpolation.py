@@ -1,4 +1,5 @@
-"""Control interpolation on nodal values: PCHIP (4.52)-(4.57), linear, constant.
+"""Control interpolation on nodal values: PCHIP (4.52)-(4.57), linear, constant; the CVP's
+controls (``KINDS``, the first the default: PCHIP).
 
 Pure, batched functions: nodal values ``U`` have shape (B, N) (or (N,)) over
 shared node times ``t_nodes`` (N,).  Evaluation clamps ``t`` to the node range.
@@ -8,6 +9,8 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
+
+from ..ocp.hermite import hermite_basis
 
 KINDS = ("pchip", "pchip_smooth", "linear", "constant")
 
@@ -245,16 +248,7 @@ def smooth_pchip_slopes(t_nodes: np.ndarray, U: np.ndarray, eps: float) -> np.nd
     return D
 
 
-def hermite_basis(lam: np.ndarray):
-    """Cubic Hermite basis (4.54)-(4.57) at local coordinate lam in [0, 1]."""
-    b0 = (1.0 + 2.0 * lam) * (1.0 - lam) ** 2     # (4.54)
-    b1 = (3.0 - 2.0 * lam) * lam ** 2             # (4.55)
-    bt0 = lam * (1.0 - lam) ** 2                  # (4.56)
-    bt1 = lam ** 2 * (lam - 1.0)                  # (4.57)
-    return b0, b1, bt0, bt1
-
-
-def interpolate(t_nodes, U, t, kind: str = "pchip", eps: float | None = None,
+def interpolate(t_nodes, U, t, kind: str = KINDS[0], eps: float | None = None,
                 branch: PchipBranch | None = None) -> np.ndarray:
     """Evaluate the control through nodal values ``U`` at times ``t``.
 
@@ -295,7 +289,7 @@ def _smooth_eps(t_nodes, U) -> float:
     return 0.3 * max(float(np.max(np.abs(np.real(U)))), 1e-12) / mean_interval
 
 
-def nodal_slopes(t_nodes, U, kind: str = "pchip", eps: float | None = None,
+def nodal_slopes(t_nodes, U, kind: str = KINDS[0], eps: float | None = None,
                  branch: PchipBranch | None = None):
     """The slopes D (B, N) that :func:`interpolate` uses for nodal values ``U`` (B, N): PCHIP's
     (4.53) (with ``branch``: its formulas fixed), the smoothed ones, or None for "linear" and
@@ -311,7 +305,7 @@ def nodal_slopes(t_nodes, U, kind: str = "pchip", eps: float | None = None,
 COMPLEX_STEP = 1e-30
 
 
-def slope_jacobian(t_nodes, u, kind: str = "pchip", eps: float | None = None,
+def slope_jacobian(t_nodes, u, kind: str = KINDS[0], eps: float | None = None,
                    branch: PchipBranch | None = None) -> np.ndarray:
     """dD/du (N, N) of the slopes of :func:`nodal_slopes` at nodal values ``u`` (N,), by the
     complex step: exact to rounding, however close ``u`` is to a kink of PCHIP (4.53), where
@@ -331,7 +325,7 @@ def slope_jacobian(t_nodes, u, kind: str = "pchip", eps: float | None = None,
     return D.imag.T / COMPLEX_STEP
 
 
-def interpolation_matrices(t_nodes, t, kind: str = "pchip"):
+def interpolation_matrices(t_nodes, t, kind: str = KINDS[0]):
     """Matrices (Wu, Wd), each (len(t), N), with u(t) = Wu @ u_nodes + Wd @ D for the nodal
     slopes D of :func:`nodal_slopes`: the Hermite form (4.52) of :func:`interpolate` with the
     basis (4.54)-(4.57) evaluated once (Wd is zero for "linear" and "constant").  The slopes
@@ -358,22 +352,10 @@ def interpolation_matrices(t_nodes, t, kind: str = "pchip"):
     return Wu, Wd
 
 
-def hermite_state(x0, x1, f0, f1, h, tau):
-    """Cubic Hermite interpolation of a state between two steps from values and derivatives.
-
-    x0, x1 (..., n) states, f0, f1 their time derivatives, h the step (broadcastable to
-    x0[..., 0]) and tau in [0, 1] the local coordinate (broadcastable likewise).
-    """
-    tau = np.asarray(tau, dtype=float)[..., None]
-    h = np.asarray(h, dtype=float)[..., None]
-    b0, b1, bt0, bt1 = hermite_basis(tau)
-    return b0 * x0 + b1 * x1 + h * (bt0 * f0 + bt1 * f1)
-
-
 class NodalControl:
     """A control history given by nodal values on a time grid (callable in t)."""
 
-    def __init__(self, t_nodes, values, kind: str = "pchip", eps: float | None = None):
+    def __init__(self, t_nodes, values, kind: str = KINDS[0], eps: float | None = None):
         self.t_nodes = np.asarray(t_nodes, dtype=float)
         self.values = np.asarray(values, dtype=float)
         if self.t_nodes.ndim != 1 or self.t_nodes.size < 2:
