@@ -40,6 +40,8 @@ autodoc_typehints = "none"
 autodoc_default_options = {"members": True, "undoc-members": False}
 napoleon_numpy_docstring = True
 napoleon_google_docstring = False
+# the settings tables of minimize, solve_cvp and solve_collocation (generated from their classes)
+napoleon_custom_sections = ["Options", "Settings"]
 
 html_theme = "pydata_sphinx_theme"
 html_context = {"default_mode": "light"}

@@ -207,6 +207,14 @@ class Settings:
         return "\n".join([rule, line(head), rule, *map(line, rows), rule])
 
 
+def with_table(cls):
+    """A class decorator (above ``@dataclass``): the settings' table appended to the class's
+    docstring under a "Settings" heading, so that the API reference lists them."""
+    cls.__doc__ = (cls.__doc__ or "").rstrip() + "\n\n    Settings\n    --------\n    " + \
+        cls.table().replace("\n", "\n    ") + "\n"
+    return cls
+
+
 def _same(a, b) -> bool:
     try:
         return bool(a == b) if not isinstance(a, np.ndarray) else False

@@ -54,7 +54,8 @@ def test_every_setting_is_declared_with_a_meaning_and_refused_by_name_when_unkno
 
 @pytest.mark.parametrize("cls, name, bad", [
     (sg.SQPOptions, "maxiter", -1), (sg.SQPOptions, "hessian", "newton"), (sg.SQPOptions, "tol", 0.0),
-    (sg.CVPOptions, "kind", "spline"), (sg.CVPOptions, "qp_solver", "nosuch"), (sg.CVPOptions, "dt_max", -1.0),
+    (sg.CVPOptions, "kind", "spline"), (sg.CVPOptions, "qp_solver", "nosuch"),
+    (sg.CVPOptions, "dt_max", -1.0),
     (sg.CollocationOptions, "nlp", "scp"), (sg.CollocationOptions, "degrees", 0),
     (SCPOptions, "acceptance", "both"), (IPMOptions, "maxiter", 0),
 ])
@@ -68,7 +69,8 @@ def test_dicts_merge_over_the_problems_preferred_settings_and_an_instance_is_tak
                  objective=lambda xf, tf: xf[0],
                  preferred=(sg.CollocationOptions(n_intervals=7, scp=SCPOptions(acceptance="merit")),))
     merged = preferred(ocp, sg.CollocationOptions, {"tol": 1e-5, "scp": {"maxiter": 9}})
-    assert (merged.n_intervals, merged.tol, merged.scp.acceptance, merged.scp.maxiter) == (7, 1e-5, "merit", 9)
+    assert (merged.n_intervals, merged.tol) == (7, 1e-5)
+    assert (merged.scp.acceptance, merged.scp.maxiter) == ("merit", 9)
     whole = preferred(ocp, sg.CollocationOptions, sg.CollocationOptions(tol=1e-5))
     assert whole.n_intervals == sg.CollocationOptions.default("n_intervals")
     assert preferred(ocp, sg.CVPOptions) == sg.CVPOptions()          # no CVP preference stated
@@ -160,3 +162,15 @@ def test_importing_the_package_loads_neither_cvxpy_nor_matplotlib():
             "print(','.join(m for m in ('cvxpy', 'matplotlib') if m in sys.modules))")
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
     assert out.stdout.strip() == ""
+
+
+def test_the_examples_of_the_entry_points_hold():
+    import doctest
+    for fn in (sg.minimize, sg.solve_cvp, sg.solve_collocation):
+        finder = doctest.DocTestFinder()
+        runner = doctest.DocTestRunner(optionflags=doctest.NORMALIZE_WHITESPACE)
+        tests = finder.find(fn, fn.__name__, globs={})
+        assert tests and tests[0].examples, fn.__name__
+        for t in tests:
+            runner.run(t)
+        assert runner.failures == 0, fn.__name__

@@ -54,7 +54,7 @@ from .derivatives import sparse_jacobian, terminal_hessian_block
 from .kkt_lu import factorization, negative_eigenvalues
 from .scp_core import bound_arrays, documented, internal, violation
 from .scp_sparse import block_matrix, hessian_parts
-from ..settings import Settings, count, option, positive
+from ..settings import Settings, with_table, count, option, positive
 
 #: the fraction-to-the-boundary parameter is max(TAU_MIN, 1 - mu)
 TAU_MIN = 0.99
@@ -94,6 +94,7 @@ IPM_MESSAGES = {**MESSAGES, Status.SUCCESS: "Interior point converged",
                 Status.NO_STEP: "Line search found no acceptable step"}
 
 
+@with_table
 @dataclass(frozen=True)
 class IPMOptions(Settings):
     """The settings of :func:`ipm`, each declared once with its meaning (unknown names refused)."""

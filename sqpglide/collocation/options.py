@@ -9,7 +9,7 @@ from typing import ClassVar
 import numpy as np
 
 from ..ocp.options import DenseCheckOptions
-from ..settings import count, flag, one_of, option, positive
+from ..settings import with_table, count, flag, one_of, option, positive
 from .ipm import IPMOptions
 from .scp_sparse import SCPOptions
 
@@ -31,6 +31,7 @@ def _check_fraction(label, name, value):
         raise ValueError(f"{label}: {name} must be a number in (0, 1], got {value!r}")
 
 
+@with_table
 @dataclass(frozen=True)
 class CollocationOptions(DenseCheckOptions):
     """The settings of :func:`sqpglide.solve_collocation` (a dict of them is accepted and checked,

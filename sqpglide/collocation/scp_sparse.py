@@ -63,7 +63,7 @@ from .derivatives import check_hessian_blocks, check_weights, hessian_blocks, po
 from .scp_core import (ACCEPT_RATIO, PENALTY_RAISE, PENALTY_REACHED, Filter, TrustRegion, at_radius,
                        bound_arrays, documented, filter_verdict, internal, iteration_row, l1_violation, merit,
                        violation)
-from ..settings import Settings, count, flag, one_of, option, positive
+from ..settings import Settings, with_table, count, flag, one_of, option, positive
 
 
 def convexify_blocks(H: np.ndarray, floor: float) -> np.ndarray:
@@ -243,6 +243,7 @@ PENALTY_STEER = 0.1
 ACCEPTANCE = ("filter", "merit")
 
 
+@with_table
 @dataclass(frozen=True)
 class SCPOptions(Settings):
     """The settings of :func:`scp_sparse`, each declared once with its meaning (a dict of them is

@@ -8,7 +8,7 @@ from typing import ClassVar
 from .interpolation import KINDS
 from ..ocp.options import DenseCheckOptions
 from ..qp.backends import check_qp
-from ..settings import count, flag, one_of, option, positive
+from ..settings import with_table, count, flag, one_of, option, positive
 from ..sqp.options import SQPOptions
 
 NLP_SOLVERS = ("sqpglide", "slsqp")
@@ -31,6 +31,7 @@ def _check_names(label, name, value):
         raise ValueError(f"{label}: {name} must be a sequence of path-constraint names, got {value!r}")
 
 
+@with_table
 @dataclass(frozen=True)
 class CVPOptions(DenseCheckOptions):
     """The settings of :func:`sqpglide.solve_cvp` (a dict of them is accepted and checked; a

@@ -5,9 +5,10 @@ from __future__ import annotations
 from dataclasses import dataclass
 from typing import ClassVar
 
-from ..settings import Settings, option, positive
+from ..settings import Settings, with_table, option, positive
 
 
+@with_table
 @dataclass(frozen=True)
 class DenseCheckOptions(Settings):
     """The setting of the dense re-simulation that verifies an optimum

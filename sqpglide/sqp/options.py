@@ -7,7 +7,7 @@ from __future__ import annotations
 from dataclasses import dataclass, fields
 from typing import ClassVar
 
-from ..settings import Settings, callable_or_none, count, flag, one_of, option, positive
+from ..settings import Settings, with_table, callable_or_none, count, flag, one_of, option, positive
 from .hessian import DAMPING, HESSIANS
 
 FD_RULES = ("forward", "central")
@@ -16,6 +16,7 @@ HESSIAN_SEEDS = ("fd",)
 QP_ROWS = ("all", "working_set")
 
 
+@with_table
 @dataclass(frozen=True)
 class SQPOptions(Settings):
     """The options of :func:`sqpglide.minimize` (a dict of them is accepted and checked)."""

@@ -387,23 +387,56 @@ def minimize(fun, x0, jac=None, bounds=None, constraints=(), qp_solver: str = "o
              options=None, callback=None, *, args=()) -> OptimizeResult:
     """Minimize ``fun`` subject to constraints and bounds by SQP (Appendix A.1).
 
-    A drop-in for ``scipy.optimize.minimize(fun, x0, method="SLSQP", jac=...,
-    bounds=..., constraints=...)``: same conventions for constraints (dicts,
-    ``ineq`` meaning ``fun(x) >= 0``) and bounds.  ``qp_solver`` names any
-    backend of ``qpsolvers.available_solvers`` (or ``"cvxpy"``).
-    ``callback(xk)`` or ``callback(intermediate_result=OptimizeResult)`` is called after every
-    accepted step; returning True stops (status 6), raising ``StopIteration`` stops (status 7).
-    Unknown options, and option values their check refuses, raise a ``ValueError`` naming them.
+    A drop-in for ``scipy.optimize.minimize(fun, x0, method="SLSQP", jac=..., bounds=...,
+    constraints=...)``: the same conventions for constraints and bounds.
 
-    Returns an ``OptimizeResult`` with ``x, fun, jac, success, status`` (a
-    :class:`sqpglide.Status`), ``message, nit, nfev, njev, maxcv, kkt, multipliers, history,
-    hess, quasi_newton`` (the approximation itself, to start another solve from with
-    ``hessian_init``) where the multipliers satisfy
-    grad f = J_E' l_eq + J_I' l_ineq + l_lower - l_upper, l_ineq, l_lower, l_upper >= 0.
+    Parameters
+    ----------
+    fun : callable
+        ``fun(x, *args) -> float`` (or ``(float, gradient)`` with ``jac=True``).
+    x0 : array_like
+        The start, projected into the bounds.
+    jac : callable, True or None
+        The gradient; None (or ``"2-point"``/``"3-point"``) for finite differences.
+    bounds : scipy.optimize.Bounds or sequence of (lo, hi), optional
+    constraints : dict or sequence of dict
+        scipy's form: ``{"type": "eq" | "ineq", "fun": ..., "jac": ...}``, ``ineq`` meaning
+        ``fun(x) >= 0``.
+    qp_solver : str
+        The QP backend: any of ``qpsolvers.available_solvers``, ``"cvxpy"`` or ``"cvxpy:SOLVER"``.
+    options : SQPOptions or dict, optional
+        The settings (table below); an unknown name, or a value its check refuses, raises a
+        ValueError naming it.
+    callback : callable, optional
+        ``callback(xk)`` or ``callback(intermediate_result=OptimizeResult)`` after every accepted
+        step; returning True stops (status 6), raising ``StopIteration`` stops (status 7).
+    args : tuple
+        Extra arguments of ``fun``, ``jac`` and the constraints.
 
-    Options (``options``: an :class:`sqpglide.SQPOptions`, or a dict of its fields):
+    Returns
+    -------
+    scipy.optimize.OptimizeResult
+        ``x, fun, jac, success, status`` (a :class:`sqpglide.Status`), ``message, nit, nfev, njev,
+        maxcv, kkt, multipliers, history, hess, quasi_newton`` (the approximation itself, to start
+        another solve from with ``hessian_init``).  The multipliers satisfy grad f = J_E' l_eq +
+        J_I' l_ineq + l_lower - l_upper, with l_ineq, l_lower, l_upper >= 0.
 
+    Raises
+    ------
+    ValueError
+        A bad input or option, naming it, before any iteration.
+
+    Options
+    -------
     {options}
+
+    Examples
+    --------
+    >>> import sqpglide as sg
+    >>> res = sg.minimize(lambda x: (x[0] - 1) ** 2 + (x[1] - 2) ** 2, [0.0, 0.0],
+    ...                   constraints={"type": "ineq", "fun": lambda x: 1 - x[0] - x[1]})
+    >>> res.success, [round(float(v), 6) for v in res.x]
+    (True, [0.0, 1.0])
     """
     opts = resolve(options)
     spec(qp_solver)   # raises ValueError for an unavailable backend
