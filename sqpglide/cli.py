@@ -11,8 +11,8 @@ import sys
 
 from .errors import InputError
 from .runs.config import add_arguments
+from .sugv.units import DEG
 
-DEG = math.pi / 180.0
 
 
 class _Parser(argparse.ArgumentParser):

@@ -6,7 +6,8 @@ from sqpglide.collocation import LGTranscription
 from sqpglide.collocation.derivatives import check_hessian_blocks, check_weights, sparse_jacobian
 import sqpglide.collocation.scp_sparse as scp_module
 from sqpglide.collocation.mesh import hessian_start, transfer, transfer_multipliers, warm_start
-from sqpglide.collocation.scp_sparse import block_matrix, scp_sparse
+from sqpglide.collocation.derivatives import block_matrix
+from sqpglide.collocation.scp_sparse import scp_sparse
 from sqpglide.qp.backends import spec
 from sqpglide.problems import cstr_ocp
 from sqpglide.sugv.range_problem import range_ocp

@@ -5,7 +5,8 @@ import pytest
 import sqpglide as sg
 from sqpglide.collocation import LGTranscription
 from sqpglide.collocation.derivatives import hessian_blocks, point_layout, point_weights, sparse_jacobian
-from sqpglide.collocation.scp_sparse import (STOP_TESTS, SCPOptions, block_matrix, convexified, scp_sparse,
+from sqpglide.collocation.derivatives import block_matrix
+from sqpglide.collocation.scp_sparse import (STOP_TESTS, SCPOptions, convexified, scp_sparse,
                                              stop_reason)
 from sqpglide.problems import cstr_ocp
 from sqpglide.sugv.range_problem import range_ocp

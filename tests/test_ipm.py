@@ -6,7 +6,8 @@ import pytest
 from sqpglide import solve_collocation
 from sqpglide.collocation.derivatives import sparse_jacobian, terminal_hessian_block
 from sqpglide.collocation.ipm import IPMOptions, ipm
-from sqpglide.collocation.scp_sparse import block_matrix, hessian_parts, scp_sparse
+from sqpglide.collocation.derivatives import block_matrix, hessian_parts
+from sqpglide.collocation.scp_sparse import scp_sparse
 from sqpglide.problems import GALLERY, design_parameter
 
 from test_collocation_sparse import lagrangian_hessian_by_differences

@@ -532,3 +532,28 @@ def terminal_hessian_block(tr, z, nu_e, lam_i, info, h: float = 1e-4, base: dict
         T[np.searchsorted(cols, tr.i_tf), nx] += 1.0
     B = T @ H @ T.T
     return cols, 0.5 * (B + B.T)
+
+
+def block_matrix(tr, blocks: np.ndarray, prox: float, extra=()) -> sp.csc_matrix:
+    """The block Hessian: one (nx+nu(+1)) block per point at its columns (and t_f), plus the
+    ``extra`` (columns, block) pairs (the check rows' interval blocks), plus ``prox`` I."""
+    lay = tr.layout
+    cols = np.hstack([lay.xcol, lay.ucol])                  # (M, nx+nu)
+    if blocks.shape[1] > cols.shape[1]:                     # the t_f column shared by all blocks
+        cols = np.hstack([cols, np.full((cols.shape[0], 1), tr.i_tf)])
+    n = cols.shape[1]
+    rows = [np.repeat(cols, n, axis=1).ravel()]
+    cc = [np.tile(cols, (1, n)).ravel()]
+    vals = [blocks.reshape(blocks.shape[0], -1).ravel()]
+    for c, B in extra:
+        rows.append(np.repeat(c, c.size)); cc.append(np.tile(c, c.size)); vals.append(B.ravel())
+    H = sp.coo_matrix((np.concatenate(vals), (np.concatenate(rows), np.concatenate(cc))),
+                      shape=(tr.n_var, tr.n_var))
+    return (H + prox * sp.identity(tr.n_var)).tocsc()
+
+
+def hessian_parts(tr, z, nu, lam, info):
+    """The point blocks and check-row interval blocks of the Lagrangian's Hessian at z for
+    multipliers (nu, lam), exact (second differences)."""
+    mu, eta = point_weights(tr, nu, lam, info["gphi"], info["gstop"], info.get("gboundary"))
+    return hessian_blocks(tr, z, mu, eta), check_hessian_blocks(tr, z, check_weights(tr, lam))

@@ -9,7 +9,7 @@ line-search algorithm for large-scale nonlinear programming", Math. Program. 106
 * the barrier problem min f(z) - mu sum ln(w - L) - mu sum ln(U - w) s.t. c(w) = 0 is solved
   approximately for a decreasing sequence of mu (the monotone Fiacco-McCormick rule);
 * each step is the Newton step of its primal-dual equations, a sparse symmetric system with
-  the Hessian of the Lagrangian (:func:`.scp_sparse.hessian_parts`: exact blocks from second
+  the Hessian of the Lagrangian (:func:`.derivatives.hessian_parts`: exact blocks from second
   differences, and the terminal functions' curvature, :func:`.derivatives.terminal_hessian_block`),
   solved by LU (a free final time's dense column through a border, :mod:`.kkt_lu`);
 * where the Hessian is not positive definite on the constraints' null space, delta_w I is
@@ -50,10 +50,10 @@ import scipy.sparse as sp
 from scipy.optimize import OptimizeResult
 
 from ..errors import MESSAGES, Status
-from .derivatives import sparse_jacobian, terminal_hessian_block
+from .derivatives import block_matrix, hessian_parts, sparse_jacobian, terminal_hessian_block
 from .kkt_lu import factorization, negative_eigenvalues
-from .scp_core import bound_arrays, documented, internal, violation
-from .scp_sparse import block_matrix, hessian_parts
+from .scp_core import (F_ARMIJO, SWITCH_F, SWITCH_THETA, THETA_MAX_FACTOR, Filter, bound_arrays, documented,
+                       improves, internal, violation)
 from ..settings import Settings, with_table, count, option, positive
 
 #: the fraction-to-the-boundary parameter is max(TAU_MIN, 1 - mu)
@@ -61,11 +61,9 @@ TAU_MIN = 0.99
 #: the barrier problem counts as solved when its error is below KAPPA_EPS mu; mu then becomes
 #: max(tol / 10, min(KAPPA_MU mu, mu^THETA_MU))
 KAPPA_EPS, KAPPA_MU, THETA_MU = 10.0, 0.2, 1.5
-#: the filter's envelope and switching condition, and the Armijo share (Waechter & Biegler, Sec. 2)
-GAMMA_THETA, GAMMA_PHI, S_THETA, S_PHI, ETA_PHI = 1e-5, 1e-8, 1.1, 2.3, 1e-4
-#: the violation limits of the filter (times max(1, theta_0)): above the first, no trial point;
-#: below the second, the Armijo condition decides an f-type step
-THETA_MAX_FACTOR, THETA_MIN_FACTOR = 1e4, 1e-4
+#: below this violation (times max(1, theta_0)) the Armijo condition decides an f-type step (the
+#: filter, its envelope, switching condition and Armijo share are the SCP's: scp_core.Filter)
+THETA_MIN_FACTOR = 1e-4
 #: the smallest step length tried
 ALPHA_MIN = 1e-10
 #: the Hessian correction delta_w: the first try, the factors up (first time / after) and
@@ -127,24 +125,6 @@ def fraction_to_boundary(v, dv, tau) -> float:
     return float(min(1.0, np.min(-tau * v[neg] / dv[neg])))
 
 
-class Filter:
-    """The (theta, phi) pairs no trial point may be worse than in both (with the margins
-    GAMMA_THETA, GAMMA_PHI), and the violation limit theta_max."""
-
-    def __init__(self, theta_max: float):
-        self.theta_max = theta_max
-        self.entries: list[tuple[float, float]] = []
-
-    def acceptable(self, theta: float, phi: float) -> bool:
-        if not (np.isfinite(theta) and np.isfinite(phi)) or theta >= self.theta_max:
-            return False
-        return all(theta < t or phi < p for t, p in self.entries)
-
-    def add(self, theta: float, phi: float) -> None:
-        t, p = (1.0 - GAMMA_THETA) * theta, phi - GAMMA_PHI * theta
-        self.entries = [(a, b) for a, b in self.entries if a < t or b < p] + [(t, p)]
-
-
 class InteriorPoint:
     """The state of one :func:`ipm` run: the primal w = (z, s), the multipliers (y, zl, zu), the
     barrier parameter, the filter, the Hessian correction, the history."""
@@ -177,7 +157,7 @@ class InteriorPoint:
             self.zl, self.zu = self.central_bound_multipliers()
         else:
             self.y = self.least_squares_multipliers()
-        self.filter = Filter(THETA_MAX_FACTOR * max(1.0, self.theta))
+        self.filter = Filter(self.theta)
 
     # --- evaluations -------------------------------------------------------------------------
     def gaps(self, fill: float = 1.0):
@@ -262,7 +242,7 @@ class InteriorPoint:
         floor = self.o.tol / 10.0
         while self.mu > floor and self.error(self.mu) <= KAPPA_EPS * self.mu:
             self.mu = max(floor, min(KAPPA_MU * self.mu, self.mu ** THETA_MU))
-            self.filter = Filter(self.filter.theta_max)
+            self.filter.reset()
 
     # --- the certificate ----------------------------------------------------------------------
     def certificate(self) -> dict:
@@ -393,10 +373,10 @@ class InteriorPoint:
             return False, False
         theta = self.theta
         theta_min = THETA_MIN_FACTOR * max(1.0, self.filter.theta_max / THETA_MAX_FACTOR)
-        f_type = gd < 0 and alpha * (-gd) ** S_PHI > theta ** S_THETA and theta <= theta_min
+        f_type = gd < 0 and alpha * (-gd) ** SWITCH_F > theta ** SWITCH_THETA and theta <= theta_min
         if f_type:
-            return phi_t <= phi0 + ETA_PHI * alpha * gd, True
-        return theta_t <= (1.0 - GAMMA_THETA) * theta or phi_t <= phi0 - GAMMA_PHI * theta, False
+            return phi_t <= phi0 + F_ARMIJO * alpha * gd, True
+        return improves((theta_t, phi_t), (theta, phi0)), False
 
     def line_search(self, dw, a_max):
         """The accepted (w, e, alpha, corrected) or None: backtracking from the fraction-to-

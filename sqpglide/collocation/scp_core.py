@@ -139,24 +139,36 @@ def l1_violation(e: dict) -> float:
     return float(np.sum(np.abs(e["ceq"])) + np.sum(np.maximum(-e["cin"], 0.0)))
 
 
+def improves(trial: tuple[float, float], on: tuple[float, float]) -> bool:
+    """The trial point (theta, f) improves on the pair ``on`` = (theta_j, f_j) by the filter's
+    envelope: theta <= (1 - FILTER_GAMMA_THETA) theta_j or f <= f_j - FILTER_GAMMA_F theta_j."""
+    (theta, f), (tj, fj) = trial, on
+    return theta <= (1.0 - FILTER_GAMMA_THETA) * tj or f <= fj - FILTER_GAMMA_F * tj
+
+
 class Filter:
-    """The filter of a filter SQP (Fletcher & Leyffer 2002): a list of (theta, f) pairs, none
-    dominating another; a trial point must improve on every one of them, and on the current
-    point, in violation or in objective (by the envelope above), and stay below theta_max."""
+    """The filter of the SCP and of the interior point (Fletcher & Leyffer 2002; Waechter & Biegler
+    2006, Sec. 2.3): a list of (theta, f) pairs, none dominating another; a trial point must be
+    finite, stay below theta_max = THETA_MAX_FACTOR max(1, theta_0), and improve on every entry
+    (and on ``current`` when given) in violation or in objective (:func:`improves`)."""
 
     def __init__(self, theta0: float):
         self.entries: list[tuple[float, float]] = []
         self.theta_max = THETA_MAX_FACTOR * max(1.0, float(theta0))
 
-    def acceptable(self, theta: float, f: float, current: tuple[float, float]) -> bool:
-        if not theta <= self.theta_max:
+    def acceptable(self, theta: float, f: float, current: tuple[float, float] | None = None) -> bool:
+        if not (np.isfinite(theta) and np.isfinite(f)) or not theta <= self.theta_max:
             return False
-        return all(theta <= (1.0 - FILTER_GAMMA_THETA) * tj or f <= fj - FILTER_GAMMA_F * tj
-                   for tj, fj in (*self.entries, current))
+        pairs = self.entries if current is None else (*self.entries, current)
+        return all(improves((theta, f), pair) for pair in pairs)
 
     def add(self, theta: float, f: float) -> None:
         """Add (theta, f), removing the entries it dominates."""
         self.entries = [(t, g) for t, g in self.entries if t < theta or g < f] + [(theta, f)]
+
+    def reset(self) -> None:
+        """No entries (theta_max kept): the interior point's filter for a new barrier parameter."""
+        self.entries = []
 
 
 @dataclass(frozen=True)

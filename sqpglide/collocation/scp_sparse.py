@@ -59,7 +59,7 @@ from scipy.optimize import OptimizeResult
 from ..errors import SCP_MESSAGES, Status
 from ..qp import QPProblem, rows_redundant_in_box, solve_qp
 from ..qp.backends import check_qp, spec
-from .derivatives import check_hessian_blocks, check_weights, hessian_blocks, point_weights, sparse_jacobian
+from .derivatives import block_matrix, hessian_parts, sparse_jacobian
 from .scp_core import (ACCEPT_RATIO, PENALTY_RAISE, PENALTY_REACHED, Filter, TrustRegion, at_radius,
                        bound_arrays, documented, filter_verdict, internal, iteration_row, l1_violation, merit,
                        violation)
@@ -70,31 +70,6 @@ def convexify_blocks(H: np.ndarray, floor: float) -> np.ndarray:
     w, V = np.linalg.eigh(H)
     w = np.maximum(w, floor)
     return np.einsum("mij,mj,mkj->mik", V, w, V)
-
-
-def block_matrix(tr, blocks: np.ndarray, prox: float, extra=()) -> sp.csc_matrix:
-    """The block Hessian: one (nx+nu(+1)) block per point at its columns (and t_f), plus the
-    ``extra`` (columns, block) pairs (the check rows' interval blocks), plus ``prox`` I."""
-    lay = tr.layout
-    cols = np.hstack([lay.xcol, lay.ucol])                  # (M, nx+nu)
-    if blocks.shape[1] > cols.shape[1]:                     # the t_f column shared by all blocks
-        cols = np.hstack([cols, np.full((cols.shape[0], 1), tr.i_tf)])
-    n = cols.shape[1]
-    rows = [np.repeat(cols, n, axis=1).ravel()]
-    cc = [np.tile(cols, (1, n)).ravel()]
-    vals = [blocks.reshape(blocks.shape[0], -1).ravel()]
-    for c, B in extra:
-        rows.append(np.repeat(c, c.size)); cc.append(np.tile(c, c.size)); vals.append(B.ravel())
-    H = sp.coo_matrix((np.concatenate(vals), (np.concatenate(rows), np.concatenate(cc))),
-                      shape=(tr.n_var, tr.n_var))
-    return (H + prox * sp.identity(tr.n_var)).tocsc()
-
-
-def hessian_parts(tr, z, nu, lam, info):
-    """The point blocks and check-row interval blocks of the Lagrangian's Hessian at z for
-    multipliers (nu, lam), exact (second differences)."""
-    mu, eta = point_weights(tr, nu, lam, info["gphi"], info["gstop"], info.get("gboundary"))
-    return hessian_blocks(tr, z, mu, eta), check_hessian_blocks(tr, z, check_weights(tr, lam))
 
 
 def convexified(parts, eig_floor):

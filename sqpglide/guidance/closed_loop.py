@@ -33,8 +33,8 @@ from numba import njit
 from ..sugv.model.atmosphere import density
 from ..sugv.model.longitudinal import derivatives
 from ..sugv.vehicle import Airframe, Scenario, get_airframe, get_scenario
+from ..sugv.units import DEG
 
-DEG = math.pi / 180.0
 IA_SMC, PID_SMC = 0, 1
 CONTROLLERS = {"ia-smc": IA_SMC, "pid-smc": PID_SMC}
 

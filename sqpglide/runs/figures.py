@@ -4,15 +4,14 @@ Drawn on :class:`matplotlib.figure.Figure` objects (no pyplot state, no backend 
 module works the same in a headless run and inside Jupyter."""
 from __future__ import annotations
 
-import math
 from pathlib import Path
 
 import numpy as np
 from matplotlib.figure import Figure
 
 from ..sugv.model import params as P
+from ..sugv.units import DEG
 
-DEG = math.pi / 180.0
 
 
 #: a whole-flight panel draws every point of the first seconds (the release transient) and one

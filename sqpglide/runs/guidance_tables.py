@@ -2,14 +2,13 @@
 from __future__ import annotations
 
 import json
-import math
 from pathlib import Path
 
 from .tables import thesis_tables, write_csv
 from ..guidance.closed_loop import simulate_guidance
 from ..guidance.reachable import reachable_band
+from ..sugv.units import DEG
 
-DEG = math.pi / 180.0
 CASES = {"case_A_120km": 120e3, "case_B_125km": 125e3}
 CONTROLLERS = {"IA_SMC": "ia-smc", "PID_SMC": "pid-smc"}
 

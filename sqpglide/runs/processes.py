@@ -46,6 +46,19 @@ def terminate_as_exception():
         signal.signal(signal.SIGTERM, old)
 
 
+@contextmanager
+def signals_deferred():
+    """SIGINT and SIGTERM held while the block runs and delivered when it ends: for the steps a
+    signal must not cut in half (Dask builds a future in several steps, and one interrupted
+    half-way fails again when it is collected)."""
+    held = {signal.SIGINT, signal.SIGTERM}
+    signal.pthread_sigmask(signal.SIG_BLOCK, held)
+    try:
+        yield
+    finally:
+        signal.pthread_sigmask(signal.SIG_UNBLOCK, held)
+
+
 def end_with_parent() -> None:
     """Ask the kernel to send this process SIGTERM when its parent ends (Linux; elsewhere a
     no-op): a worker whose parent was killed outright does not run on."""

@@ -21,8 +21,8 @@ from ..sugv.model import params as P
 from ..sugv.simulate import Trajectory, simulate
 from ..ocp.verify import DENSE_DT
 from .config import RunConfig
+from ..sugv.units import DEG
 
-DEG = math.pi / 180.0
 
 
 @dataclass

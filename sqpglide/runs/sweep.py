@@ -37,6 +37,7 @@ from pathlib import Path
 
 from ..errors import InputError
 from .config import RUN_NAMES, SWEEP_SETTINGS, RunConfig, setting_choices
+from .processes import signals_deferred
 from .runners import diagnosis
 from .store import RunStore, check_writable, matches, now_utc
 
@@ -347,8 +348,9 @@ def run_sweep(spec_path, out, resume: bool = False, workers: int = 2, scheduler:
             progress.write(f"sweep {spec.name}: {len(spec.tasks)} tasks, {len(spec.tasks) - len(todo)} kept, "
                            f"{len(todo)} to run on {len(client.scheduler_info()['workers'])} worker(s)\n")
         from distributed import as_completed
-        futures = {client.submit(execute_task, t, limit, key=f"sqpglide-task-{t.id}-{time.time_ns()}",
-                                 pure=False): t for t in todo}
+        with signals_deferred():
+            futures = {client.submit(execute_task, t, limit, key=f"sqpglide-task-{t.id}-{time.time_ns()}",
+                                     pure=False): t for t in todo}
         for i, fut in enumerate(as_completed(futures), 1):
             task = futures[fut]
             try:

@@ -23,8 +23,8 @@ from scipy.optimize import least_squares
 
 from .simulate import simulate
 from .vehicle import Airframe, Scenario, get_scenario
+from .units import DEG
 
-DEG = math.pi / 180.0
 
 #: the seven published numbers and their keys in :meth:`Trajectory.summary`
 TARGET_KEYS = ("alpha_max_deg", "Q_min_deg_s", "Q_max_deg_s", "LF_max", "t_s", "R_g_km", "R_h_km")

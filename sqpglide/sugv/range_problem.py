@@ -1,7 +1,6 @@
 """The SUGV range-maximization problem (Eqs. 4.38-4.45, Table 4.3 bounds) as an :class:`OCP`."""
 from __future__ import annotations
 
-import math
 
 import numpy as np
 
@@ -14,8 +13,8 @@ from ..collocation.scp_sparse import SCPOptions
 from ..cvp.options import CVPOptions
 from ..ocp.problem import OCP, BoundaryConstraint, PathConstraint
 from .vehicle import Airframe, Scenario, get_airframe, get_scenario
+from .units import DEG
 
-DEG = math.pi / 180.0
 #: variable scaling: V/100, alpha/0.05, Q/0.02, theta/0.1, R/1e5, h/1e4, aleph/1e5; de/0.1
 X_SCALE = np.array([100.0, 0.05, 0.02, 0.1, 1e5, 1e4, 1e5])
 U_SCALE = np.array([0.1])

@@ -19,8 +19,8 @@ from .model import params as P
 from .model.aero import load_factor_squared
 from .model.longitudinal import state_derivative
 from .vehicle import Airframe, Scenario, get_airframe, get_scenario
+from .units import DEG
 
-DEG = math.pi / 180.0
 #: default integration step (s): resolves the ~1.7 s short period with RK4
 DEFAULT_DT = 0.1
 

@@ -15,8 +15,8 @@ import numpy as np
 
 from ..errors import InputError
 from .model import params as P
+from .units import DEG
 
-DEG = math.pi / 180.0
 
 _AIRFRAME_REQUIRED = ("mass", "Iy", "S", "cbar", "CL_alpha", "CL_Q", "CL_de", "CD_de",
                       "CM_alpha", "CM_Q", "CM_de")
