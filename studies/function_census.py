@@ -1,5 +1,5 @@
-"""The function-size census of the package: code lines per function (docstrings, comments and
-blank lines not counted), the longest ones, and those above the limit.
+"""The function-size census of the package: code lines per function, its closures included
+(docstrings, comments and blank lines not counted), the longest ones, and those above the limit.
 
     python studies/function_census.py [--limit 60] [--top 15] [PATH ...]
 
@@ -61,12 +61,8 @@ def census(paths) -> list[tuple[int, str, bool]]:
             code = code_lines(source) - docstring_lines(tree)
             for node in ast.walk(tree):
                 if isinstance(node, (ast.FunctionDef, ast.AsyncFunctionDef)):
-                    span = set(range(node.lineno, node.end_lineno + 1))
-                    nested = set()
-                    for inner in ast.walk(node):
-                        if inner is not node and isinstance(inner, (ast.FunctionDef, ast.AsyncFunctionDef)):
-                            nested.update(range(inner.lineno, inner.end_lineno + 1))
-                    n = len((span - nested) & code)
+                    # a function's closures count as its own lines (a closure is part of its step)
+                    n = len(set(range(node.lineno, node.end_lineno + 1)) & code)
                     rel = file.relative_to(ROOT) if file.is_relative_to(ROOT) else file
                     rows.append((n, f"{rel}:{node.lineno} {node.name}", is_kernel(node)))
     return rows

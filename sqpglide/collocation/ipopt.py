@@ -46,6 +46,54 @@ def _boundary_rows(tr, sym, x0, xf, tf) -> tuple[list, list]:
     return eq, ineq
 
 
+def _support(tr, z, k):
+    """Interval k's start state and LG states and controls, unscaled CasADi expressions of z."""
+    import casadi as ca
+    ocp, lay = tr.ocp, tr.layout
+    xs, us = ocp.x_scale, ocp.u_scale
+    pts = lay.interval_points(k)
+    if k == 0:
+        x0 = ca.vertcat(*[z[int(c)] * xs[i] if c >= 0 else ca.DM(ocp.x0[i])
+                          for i, c in enumerate(lay.start_cols[0])])
+    else:
+        x0 = z[lay.start_cols[k].tolist()] * ca.DM(xs)
+    X = [z[lay.xcol[p].tolist()] * ca.DM(xs) for p in pts]
+    U = [z[lay.ucol[p].tolist()] * ca.DM(us) for p in pts]
+    return x0, X, U
+
+
+def _interval_rows(tr, sym, z, tf, k):
+    """Interval k's defect (11) and continuity rows, its path rows (14) and stop rows, and its end
+    state (12): (eq, ineq, x_end)."""
+    import casadi as ca
+    ocp, c, N = tr.ocp, tr.colloc[k], tr.degrees[k]
+    xs = ca.DM(ocp.x_scale)
+    dt = (tr.s[k + 1] - tr.s[k]) * tf
+    x0, X, U = _support(tr, z, k)
+    t = [tf * tr.s[k] + (c["tau"][i] + 1) * dt / 2 for i in range(N)]
+    F = [sym["dynamics"](X[i], U[i], t[i]) for i in range(N)]
+    S = [x0] + X
+    eq = [(sum(c["D"][i, j] * S[j] for j in range(N + 1)) - dt / 2 * F[i]) / xs for i in range(N)]   # (11)
+    x_end = x0 + dt / 2 * sum(c["w"][i] * F[i] for i in range(N))       # (12)
+    if k + 1 < tr.layout.n_intervals:
+        eq.append((z[tr.layout.start_cols[k + 1].tolist()] * xs - x_end) / xs)
+    ineq = _bound_rows(ocp, sym, [(X[i], U[i], t[i]) for i in range(N)], tr.path_margins[k])   # (14)
+    if ocp.stop is not None:
+        ineq.extend([sym["stop"](X[i]) / ocp.stop_scale for i in range(N)])
+    return eq, ineq, x_end
+
+
+def _check_rows(tr, sym, z, tf, k):
+    """The path rows at interval k's check points (between its LG points)."""
+    ch, N = tr.checks[k], tr.degrees[k]
+    dt = (tr.s[k + 1] - tr.s[k]) * tf
+    x0, X, U = _support(tr, z, k)
+    S = [x0] + X
+    pts = [(sum(ch["Lx"][a, j] * S[j] for j in range(N + 1)), sum(ch["Lu"][a, i] * U[i] for i in range(N)),
+            tf * tr.s[k] + (ch["tau"][a] + 1) * dt / 2) for a in range(ch["tau"].size)]
+    return _bound_rows(tr.ocp, sym, pts, tr.path_margins[k])
+
+
 def build_nlp(tr):
     """(z, f, g, lbg, ubg) CasADi expressions of the collocation NLP, rows as in ``evaluate``."""
     import casadi as ca
@@ -56,59 +104,17 @@ def build_nlp(tr):
     sym = ocp.symbolic()
     z = ca.SX.sym("z", tr.n_var)
     tf = z[tr.i_tf] * ocp.t_max if tr.free_time else ocp.t_max
-    xs, us = ocp.x_scale, ocp.u_scale
     eq, ineq = [], []
-    xf = None
-    lay = tr.layout
-
-    def support(k):
-        """Interval k's start state and LG states and controls, unscaled expressions."""
-        pts = lay.interval_points(k)
-        if k == 0:
-            x0 = ca.vertcat(*[z[int(c)] * xs[i] if c >= 0 else ca.DM(ocp.x0[i])
-                              for i, c in enumerate(lay.start_cols[0])])
-        else:
-            x0 = z[lay.start_cols[k].tolist()] * ca.DM(xs)
-        X = [z[lay.xcol[p].tolist()] * ca.DM(xs) for p in pts]
-        U = [z[lay.ucol[p].tolist()] * ca.DM(us) for p in pts]
-        return x0, X, U
-    for k, c in enumerate(tr.colloc):
-        N = tr.degrees[k]
-        dt = (tr.s[k + 1] - tr.s[k]) * tf
-        x0, X, U = support(k)
-        t = [tf * tr.s[k] + (c["tau"][i] + 1) * dt / 2 for i in range(N)]
-        F = [sym["dynamics"](X[i], U[i], t[i]) for i in range(N)]
-        S = [x0] + X
-        for i in range(N):
-            DS = sum(c["D"][i, j] * S[j] for j in range(N + 1))
-            eq.append((DS - dt / 2 * F[i]) / ca.DM(xs))                     # (11)
-        x_end = x0 + dt / 2 * sum(c["w"][i] * F[i] for i in range(N))       # (12)
-        if k + 1 < lay.n_intervals:
-            eq.append((z[lay.start_cols[k + 1].tolist()] * ca.DM(xs) - x_end) / ca.DM(xs))
-        else:
-            xf = x_end
-        ineq += _bound_rows(ocp, sym, [(X[i], U[i], t[i]) for i in range(N)], tr.path_margins[k])   # (14)
-        if ocp.stop is not None:
-            ineq.extend([sym["stop"](X[i]) / ocp.stop_scale for i in range(N)])
+    for k in range(len(tr.colloc)):
+        e, i, xf = _interval_rows(tr, sym, z, tf, k)
+        eq += e
+        ineq += i
     for k, ch in enumerate(tr.checks):                                       # check points
-        if ch is None:
-            continue
-        N = tr.degrees[k]
-        dt = (tr.s[k + 1] - tr.s[k]) * tf
-        x0, X, U = support(k)
-        S = [x0] + X
-        pts = [
-            (
-                sum(ch["Lx"][a, j] * S[j] for j in range(N + 1)),
-                sum(ch["Lu"][a, i] * U[i] for i in range(N)),
-                tf * tr.s[k] + (ch["tau"][a] + 1) * dt / 2,
-            )
-            for a in range(ch["tau"].size)
-        ]
-        ineq += _bound_rows(ocp, sym, pts, tr.path_margins[k])
+        if ch is not None:
+            ineq += _check_rows(tr, sym, z, tf, k)
     if ocp.stop is not None:
         eq.append(sym["stop"](xf) / ocp.stop_scale)
-    beq, bin_ = _boundary_rows(tr, sym, support(0)[0], xf, tf)
+    beq, bin_ = _boundary_rows(tr, sym, _support(tr, z, 0)[0], xf, tf)
     eq += beq
     ineq += bin_
     f = sym["objective"](xf, tf) / ocp.objective_scale
