@@ -174,3 +174,20 @@ def test_the_examples_of_the_entry_points_hold():
         for t in tests:
             runner.run(t)
         assert runner.failures == 0, fn.__name__
+
+
+def test_the_public_surface_is_documented_and_annotated():
+    """numpydoc sections on every public function and class; every parameter annotated."""
+    import inspect
+    for name in sg.__all__:
+        obj = getattr(sg, name)
+        doc = inspect.getdoc(obj) or ""
+        if inspect.isfunction(obj):
+            assert "Parameters\n----------" in doc or not inspect.signature(obj).parameters, name
+            assert "Returns\n-------" in doc, name
+            sig = inspect.signature(obj)
+            bare = [p.name for p in sig.parameters.values() if p.annotation is inspect.Parameter.empty
+                    and p.kind not in (p.VAR_KEYWORD, p.VAR_POSITIONAL)]
+            assert not bare and sig.return_annotation is not inspect.Signature.empty, (name, bare)
+        elif inspect.isclass(obj) and not issubclass(obj, (Exception, int)):
+            assert any(f"{s}\n{'-' * len(s)}" in doc for s in ("Parameters", "Attributes", "Settings")), name

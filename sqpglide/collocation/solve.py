@@ -4,7 +4,10 @@ from __future__ import annotations
 import time
 from dataclasses import dataclass, field, replace
 
+from typing import Callable
+
 import numpy as np
+from numpy.typing import ArrayLike
 from scipy.optimize import OptimizeResult
 
 from ..ocp.problem import OCP, control_at_start
@@ -60,7 +63,35 @@ KKT_CERTIFIED = 1e-5
 @dataclass
 class CollocationResult(Result):
     """An hp collocation solve: the final mesh's NLP result, the mesh history, the dense check
-    (the contract of :class:`sqpglide.ocp.result.Result`)."""
+    (the contract of :class:`sqpglide.ocp.result.Result`).
+
+    Attributes
+    ----------
+    transcription : LGTranscription
+        The final mesh's transcription.
+    nlp : scipy.optimize.OptimizeResult
+        The final NLP's result (its ``nit`` counts that NLP only; :attr:`nit` counts them all).
+    z : ndarray
+        The optimal NLP variables (scaled).
+    mesh : ndarray
+        Interval boundaries as fractions of t_f.
+    degrees : list of int
+        LG points per interval.
+    errors : ndarray
+        The estimated relative defect per interval of the final mesh.
+    mesh_history : list of dict
+        One row per solved mesh (:func:`.mesh.history_row`; ``history`` too).
+    t_final : float
+        The final time (``t_f``).
+    verification : dict
+        The dense re-simulation's report, with ``verified`` and ``resimulation``.
+    wall_time : float
+        Seconds the solve took.
+    hp_converged : bool
+        Every interval's error estimate within ``tol``, every switch on a mesh point.
+    hp_reason : str
+        Why the hp refinement stopped (a key of :data:`.mesh.HP_REASONS`).
+    """
     transcription: LGTranscription
     nlp: OptimizeResult
     z: np.ndarray
@@ -141,9 +172,11 @@ class CollocationResult(Result):
         return as_points(t, X[:, :n])
 
 
-def solve_collocation(ocp: OCP, options: CollocationOptions | dict | None = None, *, mesh=None,
-                      u_guess=None, t_guess: float | None = None, solve=None, callback=None,
-                      progress=None) -> CollocationResult:
+def solve_collocation(ocp: OCP, options: CollocationOptions | dict | None = None, *,
+                      mesh: ArrayLike | None = None, u_guess: ArrayLike | Callable | None = None,
+                      t_guess: float | None = None, solve: Callable | None = None,
+                      callback: Callable | None = None,
+                      progress: Callable[[dict], None] | None = None) -> CollocationResult:
     """hp collocation of ``ocp`` (Appendix A.2), verified by a dense re-simulation.
 
     Parameters

@@ -5,7 +5,10 @@ import time
 import warnings
 from dataclasses import dataclass, field, replace
 
+from typing import Callable
+
 import numpy as np
+from numpy.typing import ArrayLike
 from scipy.optimize import OptimizeResult
 from scipy.optimize import minimize as scipy_minimize
 
@@ -45,6 +48,32 @@ class CVPResult(Result):
     """A CVP solve: the NLP result, the control, and the dense verification (the contract of
     :class:`sqpglide.ocp.result.Result`).
 
+    Attributes
+    ----------
+    transcription : CVPTranscription
+        The NLP's transcription (of the lowered problem).
+    nlp : scipy.optimize.OptimizeResult
+        Our SQP's (or SLSQP's) result, counts over every piece and sample round.
+    z : ndarray
+        The optimal NLP variables (scaled).
+    nodes : ndarray
+        The node times (with a free final time: fractions of t_f).
+    U : ndarray, shape (N, n_u)
+        The nodal controls, physical units.
+    t_s : float
+        The NLP's stop (final) time on the transcription's horizon.
+    verification : dict
+        The dense re-simulation's report.
+    wall_time : float
+        Seconds the solve took.
+    nlp_solver : str
+        ``"sqpglide"`` or ``"slsqp"``.
+    extra : dict
+        ``sample_rounds`` (the refinement rounds), ``graze`` (where the iterates touched the
+        stopping manifold).
+
+    Notes
+    -----
     With a free final time the transcription works on the normalized horizon s = t / t_f
     (:func:`sqpglide.ocp.lowering.time_scaled`): ``nodes`` and ``t_s`` are then fractions of t_f,
     while ``t_f``, ``control`` and the verification's ``t``/``t_f`` are in the problem's time."""
@@ -116,8 +145,9 @@ def on_horizon(options: CVPOptions, low: Lowering) -> CVPOptions:
 SPANS = ("dt_max", "sample_dt", "dense_window", "dense_dt")
 
 
-def solve_cvp(ocp: OCP, nodes, options: CVPOptions | dict | None = None, *, u_guess=None, z0=None,
-              t_guess: float | None = None, callback=None, progress=None) -> CVPResult:
+def solve_cvp(ocp: OCP, nodes: ArrayLike | int, options: CVPOptions | dict | None = None, *,
+              u_guess: ArrayLike | None = None, z0: ArrayLike | None = None, t_guess: float | None = None,
+              callback: Callable | None = None, progress: Callable[[str], None] | None = None) -> CVPResult:
     """Transcribe ``ocp`` on ``nodes`` by CVP, solve, and re-simulate densely.
 
     Parameters

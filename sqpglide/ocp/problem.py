@@ -34,8 +34,23 @@ import numpy as np
 
 @dataclass
 class PathConstraint:
-    """lower <= fun(x, u, t) <= upper along the trajectory; ``scale`` is a typical size (None:
-    chosen by :func:`autoscaled`)."""
+    """lower <= fun(x, u, t) <= upper along the trajectory.
+
+    Parameters
+    ----------
+    name : str
+        Names the constraint in reports, errors and ``CVPOptions.refine``.
+    fun : callable
+        ``fun(x, u, t[, p]) -> (...)``, vectorized over stacked points like ``OCP.dynamics``.
+    lower, upper : float
+        The bounds (``-inf``/``inf`` for none).
+    scale : float, optional
+        A typical size (None: chosen along the initial guess, :func:`sqpglide.ocp.lowering.autoscaled`).
+    report : callable
+        Converts a value to the units it is reported in (e.g. radians to degrees).
+    unit : str
+        The name of that unit.
+    """
     name: str
     fun: Callable[[np.ndarray, np.ndarray, np.ndarray], np.ndarray]
     lower: float = -np.inf
@@ -48,11 +63,20 @@ class PathConstraint:
 
 @dataclass
 class BoundaryConstraint:
-    """lower <= fun(x0, x_f, t_f) <= upper, an array of m conditions on the initial and the final
-    state and the final time (``fun(x0, xf, tf, p)`` with static parameters).  x0 and x_f are
-    (n_x,) vectors, t_f a float; ``lower``/``upper``/``scale`` are scalars or (m,) arrays.  The
-    default bounds 0, 0 make it the equality fun = 0.  ``scale``: a typical size (None: chosen
-    by :func:`autoscaled`)."""
+    """lower <= fun(x0, x_f, t_f) <= upper: m conditions on the initial and the final state and
+    the final time.
+
+    Parameters
+    ----------
+    name : str
+        Names the constraint in reports and errors.
+    fun : callable
+        ``fun(x0, xf, tf[, p]) -> (m,)`` on one point: x0 and x_f (n_x,) vectors, t_f a float.
+    lower, upper : float or ndarray, shape (m,)
+        The bounds; the default 0, 0 makes it the equality fun = 0.
+    scale : float or ndarray, shape (m,), optional
+        A typical size (None: chosen along the initial guess, :func:`sqpglide.ocp.lowering.autoscaled`).
+    """
     name: str
     fun: Callable
     lower: float | np.ndarray = 0.0
@@ -71,21 +95,47 @@ def _vector(value, n: int, name: str) -> np.ndarray:
 
 @dataclass
 class OCP:
-    """An optimal control problem; see the module docstring.
+    """An optimal control problem (the module docstring states it; docs/ocp.md has every field).
 
-    ``dynamics(x, u, t)`` is vectorized: x (..., n_x), u (..., n_u), t (...).
-    ``integrator``, if given, replaces the generic RK4 (same signature as
-    :func:`rk4_batch` without the dynamics argument) -- the SUGV problem passes
-    its compiled kernel.
+    Every field is checked when the problem is made; a malformed one raises a one-line
+    ValueError naming it.
 
-    Time: ``final_time`` a number (fixed t_f) or a ``(lower, upper)`` pair (free t_f, ``t_max``
-    becomes ``upper``); without it, ``t_max`` is the fixed horizon, or with ``stop`` the latest
-    stop.  ``x0`` is the initial state, or with ``x0_lower``/``x0_upper`` the guess of a free
-    one (bounds per component, equal bounds fix it).  ``p0`` (with ``p_lower``, ``p_upper``,
-    ``p_scale``, ``parameter_names``) adds static parameters.  ``preferred``: the settings this
-    problem recommends, a tuple of settings objects (:class:`sqpglide.cvp.options.CVPOptions`,
-    :class:`sqpglide.collocation.options.CollocationOptions`, at most one of each class); a solve
-    applies its own options over them (:func:`sqpglide.ocp.options.preferred`).
+    Parameters
+    ----------
+    dynamics : callable
+        ``f(x, u, t[, p]) -> (..., n_x)``, vectorized: x (..., n_x), u (..., n_u), t (...).
+    x0 : array_like, shape (n_x,)
+        The initial state, or with ``x0_lower``/``x0_upper`` the guess of a free one (bounds per
+        component; equal bounds fix it).
+    t_max : float, optional
+        The horizon without ``final_time``; with ``stop``, the latest stop (Eqs. 4.32-4.34).
+    u_lower, u_upper : array_like, shape (n_u,)
+        The control box (``-inf``/``inf`` allowed; then give an initial guess).
+    objective : callable
+        ``phi(x_f, t_f[, p]) -> float``, minimized (a Lagrange term is a quadrature state).
+    path : sequence of PathConstraint
+    boundary : sequence of BoundaryConstraint
+    stop : callable, optional
+        ``Delta(x[, p]) -> (...)``: t_f is the first crossing of Delta = 0 from above (Eqs.
+        4.31-4.33); excludes ``final_time``.
+    final_time : float or (float, float), optional
+        A fixed t_f, or the interval of a free one.
+    quadrature : tuple of int
+        States that integrate a cost and do not feed back into the dynamics.
+    p0, p_lower, p_upper : array_like, optional
+        Static parameters: their guess and bounds (with ``p_scale``, ``parameter_names``).
+    x_scale, u_scale, p_scale, objective_scale, stop_scale : optional
+        Typical sizes (None: chosen along the initial guess).
+    state_names, name : optional
+        For reports.
+    integrator : callable, optional
+        A compiled replacement for the generic RK4 (the SUGV problem passes its kernel).
+    symbolic : callable, optional
+        The CasADi twin, for IPOPT on the identical collocation NLP.
+    preferred : tuple of settings objects
+        The settings this problem recommends (:class:`sqpglide.CVPOptions`,
+        :class:`sqpglide.CollocationOptions`, at most one of each class); a solve applies its own
+        options over them (:func:`sqpglide.ocp.options.preferred`).
     """
     dynamics: Callable
     x0: np.ndarray

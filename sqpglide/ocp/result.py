@@ -36,11 +36,29 @@ from .lowering import LoweredResult
 
 
 class Result(LoweredResult):
-    """The contract every OCP result keeps (see the module docstring).  A subclass holds
-    ``transcription``, ``nlp`` (an ``OptimizeResult``), ``z``, ``verification``, ``wall_time``,
-    ``extra`` and ``lowering``, and defines the hooks :attr:`objective`, :attr:`t_f`,
-    :attr:`certificate`, :attr:`verified`, :attr:`nit`, :meth:`state` and :meth:`control`;
-    :attr:`mesh_converged` is True unless the transcription refines a mesh."""
+    """The contract every OCP result keeps (see the module docstring).
+
+    Attributes
+    ----------
+    transcription
+        The transcription of the (lowered) problem the NLP was stated on.
+    nlp : scipy.optimize.OptimizeResult
+        The (last) NLP solver's result.
+    z : ndarray
+        The NLP's optimal variables (scaled).
+    verification : dict
+        The dense re-simulation's report (:func:`sqpglide.ocp.verify.dense_verify`).
+    wall_time : float
+        Seconds the solve took.
+    extra : dict
+        What a transcription adds (sample rounds, a graze, the final mesh's start).
+
+    Notes
+    -----
+    A subclass defines the hooks :attr:`objective`, :attr:`t_f`, :attr:`certificate`,
+    :attr:`verified`, :attr:`nit`, :meth:`state` and :meth:`control`; :attr:`mesh_converged` is
+    True unless the transcription refines a mesh.
+    """
 
     # --- hooks ------------------------------------------------------------------------------
     @property

@@ -5,9 +5,14 @@ imported when a figure is drawn."""
 from __future__ import annotations
 
 from pathlib import Path
+from typing import TYPE_CHECKING
+
+if TYPE_CHECKING:
+    from matplotlib.figure import Figure
 
 
-def plot_sqp_history(history: list[dict], path=None, title: str = "SQP iterations"):
+def plot_sqp_history(history: list[dict], path: "str | Path | None" = None,
+                     title: str = "SQP iterations") -> "Figure":
     """The iterations of one SQP run (``OptimizeResult.history``, possibly over several pieces).
 
     Parameters

@@ -2,10 +2,28 @@
 constraints (any result of the contract :class:`sqpglide.ocp.result.Result`)."""
 from __future__ import annotations
 
+from typing import TYPE_CHECKING, Protocol
+
 import numpy as np
 
+if TYPE_CHECKING:
+    from matplotlib.figure import Figure
 
-def plot_result(result, t=None, fig=None):
+
+class Plottable(Protocol):
+    """What :func:`plot_result` reads of a result (every :class:`sqpglide.Result` has it)."""
+    transcription: object
+    lowering: object
+    t_f: float
+    objective: float
+    parameters: np.ndarray
+
+    def state(self, t): ...
+
+    def control(self, t): ...
+
+
+def plot_result(result: Plottable, t: "np.ndarray | None" = None, fig: "Figure | None" = None) -> "Figure":
     """The states, the controls and the path constraints of ``result`` over ``t``.
 
     Parameters

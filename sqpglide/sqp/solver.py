@@ -27,7 +27,10 @@ import time
 from dataclasses import dataclass, field
 
 import numpy as np
-from scipy.optimize import OptimizeResult
+from typing import Callable, Sequence
+
+from numpy.typing import ArrayLike
+from scipy.optimize import Bounds, OptimizeResult
 
 from ..errors import Status
 from ..qp.backends import spec
@@ -37,7 +40,7 @@ from .iterate import Iterate, start
 from .linesearch import TINY_STEP, LineSearch, SearchContext, line_search, merit_slope
 from .merit import max_violation, merit, update_penalty
 from .nlp import build_nlp
-from .options import DEFAULTS, resolve, table
+from .options import DEFAULTS, SQPOptions, resolve, table
 from .subproblem import QPCall, Subproblem, active_sets, qp_hessian, solve_subproblem, split_solution
 
 #: the messages of :class:`sqpglide.Status` as the SQP says them
@@ -383,8 +386,10 @@ class SQPRun:
         return res
 
 
-def minimize(fun, x0, jac=None, bounds=None, constraints=(), qp_solver: str = "osqp",
-             options=None, callback=None, *, args=()) -> OptimizeResult:
+def minimize(fun: Callable, x0: ArrayLike, jac: Callable | bool | str | None = None,
+             bounds: Bounds | Sequence | None = None, constraints: dict | Sequence[dict] = (),
+             qp_solver: str = "osqp", options: SQPOptions | dict | None = None,
+             callback: Callable | None = None, *, args: tuple = ()) -> OptimizeResult:
     """Minimize ``fun`` subject to constraints and bounds by SQP (Appendix A.1).
 
     A drop-in for ``scipy.optimize.minimize(fun, x0, method="SLSQP", jac=..., bounds=...,

@@ -31,9 +31,18 @@ Control = Union[float, Callable[[np.ndarray], np.ndarray]]
 class Trajectory:
     """A simulated flight: time series, stop time and reason, path maxima.
 
-    ``x`` has columns (V, alpha, Q, theta, R, h, aleph) in SI units and
-    radians; ``de`` is the elevator deflection (rad) at the same times.  The
-    last sample is the stopping point.
+    Parameters
+    ----------
+    t : ndarray, shape (n,)
+        Sample times (s); the last one is the stop.
+    x : ndarray, shape (n, 7)
+        States (V, alpha, Q, theta, R, h, aleph) in m/s, rad, rad/s, rad, m, m, m.
+    de : ndarray, shape (n,)
+        The elevator deflection (rad) at the same times.
+    stop_reason : str
+        ``"ground"`` (the first crossing of h = 0, Eq. 4.33) or ``"t_max"``.
+    p : ndarray
+        The parameter vector the flight was integrated with.
     """
     t: np.ndarray
     x: np.ndarray
@@ -53,7 +62,7 @@ class Trajectory:
 
     @property
     def R_h(self) -> float:
-        """Horizontal range R(t_s) (m)."""
+        """Horizontal range R(t_s), in metres."""
         return float(self.x[-1, P.R])
 
     def derivative(self) -> np.ndarray:
@@ -135,14 +144,38 @@ def _grid(t0: float, t_max: float, dt: float) -> tuple[int, float]:
 
 def simulate_batch(airframe: Airframe | str, controls: Sequence[Control],
                    scenario: Scenario | str | None = None, *, dt: float = DEFAULT_DT,
-                   t_max: float | None = None, x0=None,
+                   t_max: float | None = None, x0: "np.ndarray | None" = None,
                    stop_on_ground: bool = True) -> list[Trajectory]:
-    """Integrate one flight per control history in one batched kernel call.
+    """Integrate one flight per control history in one batched kernel call (Eqs. 3.26-3.34).
 
-    ``controls``: elevator histories (rad) -- numbers (held constant) or
-    vectorized callables of time (e.g. :class:`sqpglide.cvp.interpolation.NodalControl`).
-    Integration stops at the first crossing of h = 0 (Eq. 4.33) or at
-    ``t_max`` (default: the scenario's t_m).  ``x0`` overrides the release state.
+    Parameters
+    ----------
+    airframe : Airframe or str
+        The airframe or its name (:func:`sqpglide.get_airframe`).
+    controls : sequence
+        Elevator histories (rad): numbers (held constant) or vectorized callables of time
+        returning the shape of t, or (len(t), 1) as a result's ``control(t)`` does (e.g.
+        :class:`sqpglide.cvp.interpolation.NodalControl`).
+    scenario : Scenario or str, optional
+        The release state and bounds (default ``thesis``).
+    dt : float
+        The RK4 step (s).
+    t_max : float, optional
+        The latest stop (default: the scenario's t_m).
+    x0 : array_like, optional
+        The release state instead of the scenario's.
+    stop_on_ground : bool
+        Stop at the first crossing of h = 0 (Eq. 4.33).
+
+    Returns
+    -------
+    list of Trajectory
+        One per control, in order.
+
+    Raises
+    ------
+    InputError
+        A control that does not return finite values of the shape of t, a bad step or state.
     """
     af = get_airframe(airframe)
     sc = get_scenario(scenario if scenario is not None else "thesis")
@@ -178,5 +211,28 @@ def simulate_batch(airframe: Airframe | str, controls: Sequence[Control],
 
 def simulate(airframe: Airframe | str = "reference", control: Control = 6.0 * DEG,
              scenario: Scenario | str | None = None, **kwargs) -> Trajectory:
-    """Integrate one flight from the release state; see :func:`simulate_batch`."""
+    """Integrate one flight from the release state.
+
+    Parameters
+    ----------
+    airframe : Airframe or str
+        The airframe or its name.
+    control : float or callable
+        The elevator (rad): held constant, or a vectorized function of time.
+    scenario : Scenario or str, optional
+        The release state and bounds (default ``thesis``).
+    **kwargs
+        ``dt``, ``t_max``, ``x0``, ``stop_on_ground`` of :func:`simulate_batch`.
+
+    Returns
+    -------
+    Trajectory
+
+    Examples
+    --------
+    >>> import numpy as np, sqpglide as sg
+    >>> tr = sg.simulate("reference", np.deg2rad(6.0))
+    >>> tr.stop_reason, round(tr.t_s, 1)
+    ('ground', 839.4)
+    """
     return simulate_batch(airframe, [control], scenario, **kwargs)[0]

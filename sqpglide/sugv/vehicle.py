@@ -28,7 +28,20 @@ _POSITIVE = ("mass", "Iy", "S", "cbar")
 class Airframe:
     """Mass properties and aerodynamic derivatives (SI, per radian), Eqs. (3.32), (3.34).
 
-    ``k`` is the induced-drag factor of the polar CD = CD0 + k CL^2 + CD_de de.
+    Parameters
+    ----------
+    mass, Iy : float
+        Mass (kg) and pitch moment of inertia (kg m^2).
+    S, cbar : float
+        Reference area (m^2) and mean aerodynamic chord (m).
+    CL_alpha, CL_Q, CL_de : float
+        Lift derivatives: CL = CL_alpha alpha + CL_Q Q cbar / (2V) + CL_de de.
+    CD_de, k, CD0 : float
+        The polar CD = CD0 + k CL^2 + CD_de de (``k`` the induced-drag factor).
+    CM_alpha, CM_Q, CM_de : float
+        Pitch-moment derivatives: CM = CM_alpha alpha + CM_Q Q cbar / (2V) + CM_de de.
+    name, description : str
+        For reports (``sqpglide airframe --json``).
     """
     mass: float
     Iy: float
@@ -69,7 +82,20 @@ class Airframe:
 class Scenario:
     """Release state (Table 4.2), constraint bounds (Table 4.3) and t_m.
 
-    All angles in radians, rates in rad/s, lengths in m.
+    Parameters
+    ----------
+    x0 : ndarray, shape (7,)
+        The release state (V, alpha, Q, theta, R, h, aleph) in m/s, rad, rad/s, rad, m, m, m.
+    alpha_bounds, Q_bounds, de_bounds : tuple of float
+        Bounds of the angle of attack (rad), the pitch rate (rad/s) and the elevator (rad).
+    LF_max : float
+        The load-factor bound (Eq. 4.43).
+    t_max : float
+        t_m, the latest stop (s).
+    g : float
+        Gravity (m/s^2).
+    name : str
+        For reports.
     """
     x0: np.ndarray                       # (V, alpha, Q, theta, R, h, aleph)
     alpha_bounds: tuple[float, float]
@@ -155,8 +181,25 @@ def airframe_from_dict(data: dict, where: str = "airframe") -> Airframe:
     return Airframe(name=name, description=desc, **values)
 
 
-def load_airframe(path) -> Airframe:
-    """Load an airframe TOML file (one ``[airframe]`` table)."""
+def load_airframe(path: "str | Path") -> Airframe:
+    """An airframe from a TOML file.
+
+    Parameters
+    ----------
+    path : str or Path
+        A file with one ``[airframe]`` table (and optionally ``[provenance]``), in SI units per
+        radian (``sqpglide airframe --json`` lists the keys).
+
+    Returns
+    -------
+    Airframe
+
+    Raises
+    ------
+    InputError
+        A missing or unreadable file, a missing or unknown key, a value out of its range: one
+        line naming the file and the field.
+    """
     data = _read_toml(path)
     _check_keys(data, ("airframe", "provenance"), str(path))
     if "airframe" not in data:
@@ -225,8 +268,24 @@ def scenario_from_dict(data: dict, where: str = "scenario") -> Scenario:
                     de_bounds=_bounds(b, "de_deg", bw, DEG), t_max=t_max, g=g, name=name)
 
 
-def load_scenario(path) -> Scenario:
-    """Load a scenario TOML file."""
+def load_scenario(path: "str | Path") -> Scenario:
+    """A scenario from a TOML file.
+
+    Parameters
+    ----------
+    path : str or Path
+        The release state, the bounds and t_m (the shipped ``thesis.toml`` shows the keys; angles
+        in degrees there, named ``_deg``).
+
+    Returns
+    -------
+    Scenario
+
+    Raises
+    ------
+    InputError
+        A missing or unreadable file, a missing or unknown key, a value out of its range.
+    """
     return scenario_from_dict(_read_toml(path), str(path))
 
 
@@ -235,7 +294,13 @@ def data_dir(sub: str) -> Path:
 
 
 def shipped_airframes() -> list[str]:
-    """Names of the airframes shipped with the package."""
+    """The names of the airframes shipped with the package.
+
+    Returns
+    -------
+    list of str
+        Sorted; ``reference`` is the one reconstructed from the thesis' uncontrolled flight.
+    """
     return sorted(p.stem for p in data_dir("airframes").glob("*.toml"))
 
 
@@ -253,15 +318,48 @@ def _shipped_or_file(name_or_path, kind: str, sub: str, shipped: list[str], load
     raise InputError(f"--{kind}: '{s}' is neither a file nor a shipped {kind} ({', '.join(shipped)})")
 
 
-def get_airframe(name_or_path="reference") -> Airframe:
-    """A shipped airframe by name (``reference``, ``thesis_polar_k0089``, ...) or a TOML path."""
+def get_airframe(name_or_path: "str | Path | Airframe" = "reference") -> Airframe:
+    """An airframe by name or file.
+
+    Parameters
+    ----------
+    name_or_path : str, Path or Airframe
+        A shipped airframe's name (``reference``, ``thesis_polar_k0089``, ...:
+        :func:`shipped_airframes`), a TOML file (:func:`load_airframe`), or an Airframe (returned
+        as it is).
+
+    Returns
+    -------
+    Airframe
+
+    Raises
+    ------
+    InputError
+        Neither a shipped name nor a readable airframe file.
+    """
     if isinstance(name_or_path, Airframe):
         return name_or_path
     return _shipped_or_file(name_or_path, "airframe", "airframes", shipped_airframes(), load_airframe)
 
 
-def get_scenario(name_or_path="thesis") -> Scenario:
-    """A shipped scenario by name (``thesis``) or a TOML path."""
+def get_scenario(name_or_path: "str | Path | Scenario" = "thesis") -> Scenario:
+    """A scenario by name or file.
+
+    Parameters
+    ----------
+    name_or_path : str, Path or Scenario
+        A shipped scenario's name (``thesis``), a TOML file (:func:`load_scenario`), or a Scenario
+        (returned as it is).
+
+    Returns
+    -------
+    Scenario
+
+    Raises
+    ------
+    InputError
+        Neither a shipped name nor a readable scenario file.
+    """
     if isinstance(name_or_path, Scenario):
         return name_or_path
     return _shipped_or_file(name_or_path, "scenario", "scenarios", shipped_scenarios(), load_scenario)
