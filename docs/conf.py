@@ -42,6 +42,9 @@ napoleon_numpy_docstring = True
 napoleon_google_docstring = False
 # the settings tables of minimize, solve_cvp and solve_collocation (generated from their classes)
 napoleon_custom_sections = ["Options", "Settings"]
+# Attributes as a field list: autodoc documents a dataclass's fields too, and two descriptions of
+# one attribute would collide
+napoleon_use_ivar = True
 
 html_theme = "pydata_sphinx_theme"
 html_context = {"default_mode": "light"}

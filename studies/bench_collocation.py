@@ -95,7 +95,7 @@ def main():
         progress=lambda h: print(
             f"  mesh {h['refinement']}: {h['intervals']} intervals, "
             f"{h['points']} points, {h['iterations']} SCP iterations, "
-            f"{h['wall_time_s']:.1f} s, aleph {-h['objective'] * 100:.5f} km, "
+            f"{h['wall_time_s']:.1f} s, aleph {-h['objective'] / 1e3:.5f} km, "
             f"max error {h['max_error']:.1e}",
             flush=True,
         ),
@@ -116,7 +116,7 @@ def main():
             z_init = transfer(tr0, tr0.initial_guess(u_const=[5 * DEG]), tr, how="simulate")
         ip = solve_ipopt(tr, z_init)
         # and from the SCP's optimum (barrier started small): does IPOPT accept it as a local optimum?
-        ip_w = solve_ipopt(tr, res.z, warm=True)
+        ip_w = solve_ipopt(tr, res.z, from_optimum=True)
         rows += [("IPOPT, same start", ip.nit, ip.success, ip.wall_time, ip.fun, tr.t_f(ip.x)),
                  ("IPOPT, from SCP optimum", ip_w.nit, ip_w.success, ip_w.wall_time, ip_w.fun,
                   tr.t_f(ip_w.x))]
@@ -125,7 +125,7 @@ def main():
         first = [True]
 
         def ipopt(tr_, z_):
-            r = solve_ipopt(tr_, z_, warm=not first[0])
+            r = solve_ipopt(tr_, z_, from_optimum=not first[0])
             first[0] = False
             return r
         pipe = solve_collocation(
@@ -137,7 +137,7 @@ def main():
                 f"  IPOPT pipeline, mesh {h['refinement']}: "
                 f"{h['intervals']} intervals, {h['points']} points, "
                 f"{h['iterations']} iterations, {h['wall_time_s']:.1f} s, "
-                f"aleph {-h['objective'] * 100:.5f} km",
+                f"aleph {-h['objective'] / 1e3:.5f} km",
                 flush=True,
             ),
         )

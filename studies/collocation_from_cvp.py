@@ -66,7 +66,7 @@ def main():
             progress=lambda h: print(
                 f"  {name}: mesh {h['refinement']}, {h['points']} points, "
                 f"{h['iterations']} iterations, "
-                f"R_aleph {-h['objective'] * 100:.4f} km",
+                f"R_aleph {-h['objective'] / 1e3:.4f} km",
                 flush=True,
             ),
         )

@@ -191,3 +191,17 @@ def test_the_public_surface_is_documented_and_annotated():
             assert not bare and sig.return_annotation is not inspect.Signature.empty, (name, bare)
         elif inspect.isclass(obj) and not issubclass(obj, (Exception, int)):
             assert any(f"{s}\n{'-' * len(s)}" in doc for s in ("Parameters", "Attributes", "Settings")), name
+
+
+def test_the_ipopt_twin_result_is_a_certified_result_like_the_others():
+    """IPOPT on every mesh (its CasADi twin): a Status, our KKT residuals at its answer, and the
+    same certificate and convergence as the interior point on the same problem."""
+    pytest.importorskip("casadi")
+    from sqpglide.collocation.ipopt import solve_ipopt
+    ocp = brachistochrone.brachistochrone_ocp()
+    ours = sg.solve_collocation(ocp, **brachistochrone.GUESS)
+    twin = sg.solve_collocation(ocp, solve=solve_ipopt, **brachistochrone.GUESS)
+    assert twin.status is sg.Status.SUCCESS and twin.nlp.ipopt_status == "Solve_Succeeded"
+    assert twin.certificate == "kkt" and twin.converged and twin.verified
+    assert twin.objective == pytest.approx(ours.objective, rel=1e-8)
+    assert {h["solver"] for h in twin.history} == {"ipopt"}

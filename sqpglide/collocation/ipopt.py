@@ -14,6 +14,11 @@ import time
 import numpy as np
 from scipy.optimize import OptimizeResult
 
+from ..errors import Status
+from .derivatives import sparse_jacobian
+from .scp_core import internal
+from .scp_sparse import kkt_residuals
+
 
 def _bound_rows(ocp, sym, pts, margins) -> list:
     """Path-constraint rows at the points ``pts`` [(x, u, t), ...] in ``evaluate``'s order:
@@ -44,6 +49,12 @@ def _boundary_rows(tr, sym, x0, xf, tf) -> tuple[list, list]:
     ineq = [(v[int(i)] - b.lower[i]) / b.scale[i] for i in b.lo] + \
         [(b.upper[i] - v[int(i)]) / b.scale[i] for i in b.hi]
     return eq, ineq
+
+
+#: IPOPT's return statuses as the package's :class:`sqpglide.Status` (any other: NO_STEP)
+IPOPT_STATUS = {"Solve_Succeeded": Status.SUCCESS, "Solved_To_Acceptable_Level": Status.SUCCESS,
+                "Maximum_Iterations_Exceeded": Status.MAXITER,
+                "Infeasible_Problem_Detected": Status.INFEASIBLE, "User_Requested_Stop": Status.CALLBACK}
 
 
 def _support(tr, z, k):
@@ -126,10 +137,10 @@ def build_nlp(tr):
 
 
 def solve_ipopt(tr, z0, *, tol: float = 1e-10, max_iter: int = 3000, print_level: int = 0,
-                warm: bool = False) -> OptimizeResult:
+                from_optimum: bool = False) -> OptimizeResult:
     """Solve the collocation NLP of ``tr`` with IPOPT from z0 (exact Hessian).
 
-    ``warm=True`` starts the barrier close to the boundary (mu_init 1e-9, small bound push), as
+    ``from_optimum=True`` starts the barrier close to the boundary (mu_init 1e-9, small bound push), as
     for checking whether a given point is a local optimum IPOPT accepts.
     """
     import casadi as ca
@@ -143,7 +154,7 @@ def solve_ipopt(tr, z0, *, tol: float = 1e-10, max_iter: int = 3000, print_level
                         "print_time": False, "ipopt.sb": "yes",
                         **({"ipopt.mu_init": 1e-9, "ipopt.warm_start_init_point": "yes",
                             "ipopt.warm_start_bound_push": 1e-12, "ipopt.warm_start_mult_bound_push": 1e-12,
-                            "ipopt.bound_push": 1e-12, "ipopt.bound_frac": 1e-12} if warm else {})})
+                            "ipopt.bound_push": 1e-12, "ipopt.bound_frac": 1e-12} if from_optimum else {})})
     t0 = time.perf_counter()
     out = solver(x0=np.clip(z0, lbx, ubx), lbx=lbx, ubx=ubx, lbg=lbg, ubg=ubg)
     wall = time.perf_counter() - t0
@@ -151,18 +162,15 @@ def solve_ipopt(tr, z0, *, tol: float = 1e-10, max_iter: int = 3000, print_level
     x = np.asarray(out["x"]).ravel()
     e = tr.evaluate(x)
     cv = max(float(np.max(np.abs(e["ceq"]), initial=0.0)), float(np.max(-e["cin"], initial=0.0)))
+    # CasADi's lam_g belongs to f + lam_g' g: minimize's convention is its negative
+    lam_g = -np.asarray(out["lam_g"]).ravel()
+    multipliers = {"eq": lam_g[:me], "ineq": lam_g[me:]}
+    g, Je, Ji, _ = sparse_jacobian(tr, x, base=e)
+    nu, lam = internal(multipliers)
+    kkt = kkt_residuals(tr, x, g, Je, Ji, nu, lam, lbx, ubx, e)      # our certificate's residuals
     return OptimizeResult(
-        x=x,
-        fun=float(out["f"]),
-        success=bool(stats["success"]),
-        status=stats["return_status"],
-        message=str(stats["return_status"]),
-        nit=int(stats["iter_count"]),
-        maxcv=cv,
-        # CasADi's lam_g belongs to f + lam_g' g: minimize's convention is its negative
-        multipliers={
-            "eq": -np.asarray(out["lam_g"]).ravel()[:me],
-            "ineq": -np.asarray(out["lam_g"]).ravel()[me:],
-        },
-        wall_time=wall,
-    )
+        x=x, fun=float(out["f"]), success=bool(stats["success"]),
+        status=IPOPT_STATUS.get(stats["return_status"], Status.NO_STEP),
+        ipopt_status=str(stats["return_status"]), message=str(stats["return_status"]),
+        nit=int(stats["iter_count"]), maxcv=cv, multipliers=multipliers, kkt=kkt, wall_time=wall,
+        solver="ipopt")

@@ -230,9 +230,14 @@ def transfer(old: LGTranscription, z_old, new: LGTranscription, how: str = "poly
 
 
 def history_row(refinement: int, tr: LGTranscription, res, errs, **extra) -> dict:
-    """One row of a mesh history: mesh size, error estimate and the solve's outcome."""
+    """One row of a mesh history: mesh size, error estimate and the solve's outcome; ``objective``
+    in the problem's units, ``objective_scaled`` the NLP's own (divided by ``objective_scale``)."""
+    with np.errstate(all="ignore"):
+        e = tr.evaluate(res.x)
+        objective = float(tr.ocp.objective(e["x_f"], e["t_f"]))
     return {"refinement": refinement, "intervals": len(tr.degrees), "points": int(sum(tr.degrees)),
-            "variables": int(tr.n_var), "max_error": float(np.max(errs)), "objective": float(res.fun),
+            "variables": int(tr.n_var), "max_error": float(np.max(errs)), "objective": objective,
+            "objective_scaled": float(res.fun),
             "success": bool(res.success), "iterations": int(getattr(res, "nit", 0)),
             "wall_time_s": float(getattr(res, "wall_time", np.nan)),
             "solver": str(getattr(res, "solver", "user")), **extra}

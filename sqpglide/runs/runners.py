@@ -263,7 +263,7 @@ def collocation_outcome(af, sc, cfg: RunConfig, formulation: str, progress=None)
     def mesh_row(h):
         if progress is not None:
             progress(f"      mesh {h['refinement']}: {h['intervals']} intervals, {h['points']} LG points, "
-                     f"{h['iterations']} SCP iterations, R_aleph = {-h['objective'] * 100:.4f} km, "
+                     f"{h['iterations']} SCP iterations, R_aleph = {-h['objective'] / 1e3:.4f} km, "
                      f"max interval error {h['max_error']:.1e}")
 
     def it_row(h):
