@@ -205,3 +205,18 @@ def test_the_ipopt_twin_result_is_a_certified_result_like_the_others():
     assert twin.certificate == "kkt" and twin.converged and twin.verified
     assert twin.objective == pytest.approx(ours.objective, rel=1e-8)
     assert {h["solver"] for h in twin.history} == {"ipopt"}
+
+
+def test_the_run_options_take_their_choices_from_the_layers_that_own_them():
+    """``--colloc-qp cvxpy:PIQP`` is a backend the QP layer runs, so the run accepts it; an
+    unknown cvxpy solver is refused by the QP layer's own check, named by the option."""
+    from sqpglide.errors import InputError
+    from sqpglide.qp.backends import available
+    from sqpglide.runs.config import RunConfig, setting_choices
+    RunConfig(colloc_qp="cvxpy:CLARABEL", qp_solver="cvxpy").validate()
+    with pytest.raises(InputError, match=r"^--colloc-qp: cvxpy has no solver 'NOSUCH'"):
+        RunConfig(colloc_qp="cvxpy:NOSUCH").validate()
+    assert setting_choices("interp") == sg.CVPOptions.choices("kind")
+    assert setting_choices("hessian") == sg.SQPOptions.choices("hessian")
+    assert setting_choices("nlp_solver") == sg.CVPOptions.choices("nlp_solver")
+    assert list(setting_choices("qp_solver")) == available()
