@@ -215,6 +215,15 @@ def with_table(cls):
     return cls
 
 
+def options_table(cls):
+    """A function decorator: the ``{options}`` mark of its numpydoc docstring replaced by the
+    table of the settings class ``cls`` (the entry points' "Options" sections)."""
+    def decorate(fn):
+        fn.__doc__ = fn.__doc__.replace("{options}", cls.table().replace("\n", "\n    "))
+        return fn
+    return decorate
+
+
 def _same(a, b) -> bool:
     try:
         return bool(a == b) if not isinstance(a, np.ndarray) else False

@@ -12,6 +12,7 @@ from scipy.optimize import OptimizeResult
 
 from ..ocp.problem import OCP, control_at_start
 from ..ocp.lowering import Lowering, autoscaled, guess_control, guess_trajectory, lower
+from ..settings import options_table
 from ..ocp.verify import compare_with_nlp, dense_verify, piecewise_verify, worst_violation
 from ..ocp.options import preferred
 from ..ocp.result import Result, as_points
@@ -172,6 +173,7 @@ class CollocationResult(Result):
         return as_points(t, X[:, :n])
 
 
+@options_table(CollocationOptions)
 def solve_collocation(ocp: OCP, options: CollocationOptions | dict | None = None, *,
                       mesh: ArrayLike | None = None, u_guess: ArrayLike | Callable | None = None,
                       t_guess: float | None = None, solve: Callable | None = None,
@@ -272,8 +274,6 @@ def solve_collocation(ocp: OCP, options: CollocationOptions | dict | None = None
                              extra={"z_start_final": run.z_start}, lowering=low)
 
 
-solve_collocation.__doc__ = solve_collocation.__doc__.replace(
-    "{options}", CollocationOptions.table().replace("\n", "\n    "))
 
 
 class FeasibilityRounds:

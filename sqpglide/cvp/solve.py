@@ -20,6 +20,7 @@ from ..ocp.result import Result, as_points
 from ..sqp import minimize
 from ..sqp.hessian import HESSIAN_NEEDS, continuation
 from ..sqp.options import SQPOptions
+from ..settings import options_table
 from ..ocp.verify import DENSE_TOL, compare_with_nlp, dense_verify, violation_peaks
 from .graze import GrazeWatch
 from .options import SLSQP_DEFAULTS, CVPOptions
@@ -145,6 +146,7 @@ def on_horizon(options: CVPOptions, low: Lowering) -> CVPOptions:
 SPANS = ("dt_max", "sample_dt", "dense_window", "dense_dt")
 
 
+@options_table(CVPOptions)
 def solve_cvp(ocp: OCP, nodes: ArrayLike | int, options: CVPOptions | dict | None = None, *,
               u_guess: ArrayLike | None = None, z0: ArrayLike | None = None, t_guess: float | None = None,
               callback: Callable | None = None, progress: Callable[[str], None] | None = None) -> CVPResult:
@@ -259,7 +261,6 @@ def solve_cvp(ocp: OCP, nodes: ArrayLike | int, options: CVPOptions | dict | Non
     return refine_samples(run(tr, z0), transcription, run, rounds, names, progress)
 
 
-solve_cvp.__doc__ = solve_cvp.__doc__.replace("{options}", CVPOptions.table().replace("\n", "\n    "))
 
 
 def extra_samples_by_name(ocp: OCP, extra) -> dict:

@@ -84,7 +84,3 @@ def resolve(options) -> dict:
     opts = SQPOptions.of(options)
     return {f.name: getattr(opts, f.name) for f in fields(opts)}
 
-
-def table() -> str:
-    """The options as a reST table (for ``minimize``'s docstring and the API reference)."""
-    return SQPOptions.table()

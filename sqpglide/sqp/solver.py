@@ -40,7 +40,8 @@ from .iterate import Iterate, start
 from .linesearch import TINY_STEP, LineSearch, SearchContext, line_search, merit_slope
 from .merit import max_violation, merit, update_penalty
 from .nlp import build_nlp
-from .options import DEFAULTS, SQPOptions, resolve, table
+from ..settings import options_table
+from .options import DEFAULTS, SQPOptions, resolve
 from .subproblem import QPCall, Subproblem, active_sets, qp_hessian, solve_subproblem, split_solution
 
 #: the messages of :class:`sqpglide.Status` as the SQP says them
@@ -386,6 +387,7 @@ class SQPRun:
         return res
 
 
+@options_table(SQPOptions)
 def minimize(fun: Callable, x0: ArrayLike, jac: Callable | bool | str | None = None,
              bounds: Bounds | Sequence | None = None, constraints: dict | Sequence[dict] = (),
              qp_solver: str = "osqp", options: SQPOptions | dict | None = None,
@@ -453,6 +455,5 @@ def minimize(fun: Callable, x0: ArrayLike, jac: Callable | bool | str | None = N
     return run.result()
 
 
-minimize.__doc__ = minimize.__doc__.replace("{options}", table().replace("\n", "\n    "))
 
 __all__ = ["minimize", "DEFAULTS", "STATUS", "SQPRun", "StallMonitor"]
