@@ -158,10 +158,12 @@ def test_a_mesh_above_its_tolerance_is_certified_but_not_converged():
 
 
 def test_importing_the_package_loads_neither_cvxpy_nor_matplotlib():
+    """Nor numba, until the glider is used (its names load on first access)."""
     code = ("import sys, sqpglide; "
-            "print(','.join(m for m in ('cvxpy', 'matplotlib') if m in sys.modules))")
+            "print(','.join(m for m in ('cvxpy', 'matplotlib', 'numba') if m in sys.modules)); "
+            "sqpglide.simulate; print('numba' in sys.modules)")
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
-    assert out.stdout.strip() == ""
+    assert out.stdout.split("\n")[:2] == ["", "True"]
 
 
 def test_the_examples_of_the_entry_points_hold():
