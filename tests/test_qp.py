@@ -274,3 +274,21 @@ def test_a_maros_meszaros_file_is_read_into_our_form_and_solved_to_its_optimum(t
     with pytest.raises(ValueError, match="not a QP in the Maros-Meszaros"):
         (tmp_path / "bad.mat").write_text("x")
         load_mat(tmp_path / "bad.mat")
+
+
+def test_backends_print_nothing_through_python_or_the_c_streams(capfd):
+    """OSQP's polishing note ("Polishing not needed ...") goes through Python's sys.stdout, as in
+    a notebook or under redirect_stdout: a solve with disp off prints nothing on either stream."""
+    import contextlib
+    import io
+
+    import sqpglide as sg
+    buf = io.StringIO()
+    with contextlib.redirect_stdout(buf):
+        res = sg.minimize(lambda x: (x[0] - 1) ** 2 + (x[1] + 0.5) ** 2, [3.0, 3.0], qp_solver="osqp",
+                          constraints=[{"type": "ineq", "fun": lambda x: 5 - x[0] - x[1]}])
+    assert res.success and buf.getvalue() == ""
+    res = sg.minimize(lambda x: (x[0] - 1) ** 2 + (x[1] + 0.5) ** 2, [3.0, 3.0], qp_solver="osqp",
+                      constraints=[{"type": "ineq", "fun": lambda x: 5 - x[0] - x[1]}])
+    out, err = capfd.readouterr()             # Python's streams and the file descriptors
+    assert res.success and (out, err) == ("", "")

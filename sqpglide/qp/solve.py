@@ -2,6 +2,7 @@
 from __future__ import annotations
 
 import contextlib
+import io
 import os
 from dataclasses import replace
 import sys
@@ -41,9 +42,19 @@ def _solve_problem(qp: qpsolvers.Problem, backend: str, initvals, settings: dict
 
 @contextlib.contextmanager
 def _silenced_stdout():
-    """Silence C-level prints of backends (OSQP's polishing notes, HiGHS' banner)."""
+    """Silence what backends print: through Python's ``sys.stdout`` and ``sys.stderr`` (OSQP's
+    polishing notes, in a notebook or under ``redirect_stdout`` as in a terminal) and at the C
+    level on file descriptor 1 (HiGHS' banner)."""
+    with contextlib.redirect_stdout(io.StringIO()), contextlib.redirect_stderr(io.StringIO()):
+        with _silenced_fd1():
+            yield
+
+
+@contextlib.contextmanager
+def _silenced_fd1():
+    """File descriptor 1 pointed at /dev/null for the block (C-level prints)."""
     try:
-        sys.stdout.flush()
+        sys.__stdout__.flush()
         saved = os.dup(1)
     except (OSError, ValueError, AttributeError):
         yield
