@@ -219,6 +219,7 @@ def test_the_run_options_take_their_choices_from_the_layers_that_own_them():
     with pytest.raises(InputError, match=r"^--colloc-qp: cvxpy has no solver 'NOSUCH'"):
         RunConfig(colloc_qp="cvxpy:NOSUCH").validate()
     assert setting_choices("interp") == sg.CVPOptions.choices("kind")
-    assert setting_choices("hessian") == sg.SQPOptions.choices("hessian")
+    from sqpglide.cvp.options import CVP_HESSIANS
+    assert setting_choices("hessian") == CVP_HESSIANS and "exact" in sg.SQPOptions.choices("hessian")
     assert setting_choices("nlp_solver") == sg.CVPOptions.choices("nlp_solver")
     assert list(setting_choices("qp_solver")) == available()

@@ -193,8 +193,8 @@ def test_a_bad_time_limit_is_one_line(tmp_path, capsys):
 def test_a_grid_spans_any_run_setting(tmp_path):
     """'all' is every choice of a setting, an integer n for seed the seeds 0 .. n-1; every task
     carries its own settings and an id of them; the common settings apply to all."""
+    from sqpglide.cvp.options import CVP_HESSIANS as HESSIANS       # those the CVP runs can use
     from sqpglide.qp.backends import available
-    from sqpglide.sqp.hessian import HESSIANS
     text = SPEC.format(extra='[settings]\nmaxiter = 50\n[grid]\nqp_solver = "all"\nhessian = "all"\n')
     spec = load_spec(_spec(tmp_path, text))
     assert len(spec.tasks) == len(available()) * len(HESSIANS)      # the QP layer's backends, cvxpy too

@@ -9,9 +9,13 @@ from .interpolation import KINDS
 from ..ocp.options import DenseCheckOptions
 from ..qp.backends import check_qp
 from ..settings import with_table, count, flag, one_of, option, positive
+from ..sqp.hessian import HESSIAN_NEEDS
 from ..sqp.options import SQPOptions
 
 NLP_SOLVERS = ("sqpglide", "slsqp")
+#: the Hessian kinds of our SQP that a CVP transcription can supply the structure of (its blocks
+#: and elements; the exact Hessian it does not have)
+CVP_HESSIANS = tuple(kind for kind, needs in HESSIAN_NEEDS.items() if set(needs) <= {"blocks", "elements"})
 SAMPLES = ("dense", "nodes")
 #: the options of scipy's SLSQP that ``CVPOptions.sqp`` may hold with ``nlp_solver="slsqp"``, and
 #: their defaults here: our SQP's iteration limit, and an ftol tighter than scipy's 1e-6
@@ -74,7 +78,11 @@ class CVPOptions(DenseCheckOptions):
             raise ValueError(f"cvp options: sqp must be SQPOptions or a dict of its fields, got "
                              f"{type(self.sqp).__name__}")
         if self.nlp_solver == "sqpglide":
-            SQPOptions.of(self.sqp, label="cvp options: sqp")
+            sqp = SQPOptions.of(self.sqp, label="cvp options: sqp")
+            if sqp.hessian not in CVP_HESSIANS:
+                kinds = ", ".join(map(repr, CVP_HESSIANS))
+                raise ValueError(f"cvp options: sqp: hessian must be one of {kinds} (a CVP NLP has no exact "
+                                 f"Hessian), got {sqp.hessian!r}")
         else:
             unknown = sorted(set(given) - set(SLSQP_OPTIONS))
             if unknown:

@@ -12,11 +12,10 @@ from __future__ import annotations
 from dataclasses import asdict, dataclass, field, fields
 
 from ..collocation.scp_sparse import SCPOptions
-from ..cvp.options import CVPOptions
+from ..cvp.options import CVP_HESSIANS, CVPOptions
 from ..errors import InputError
 from ..qp.backends import available as qp_backends
 from ..qp.backends import check_backend
-from ..sqp.options import SQPOptions
 
 #: every run name in order; ``guidance`` last
 RUN_NAMES = ("max_de", "uniform_N10", "uniform_N15", "uniform_N20", "nonuniform_N10", "nonuniform_N15",
@@ -69,7 +68,7 @@ class RunConfig:
                           + CVPOptions.doc("kind"), choices=CVPOptions.choices("kind"))
     hessian: str | None = setting(None, "Hessian of the SQP on the CVP runs (default: partitioned-sr1, "
                                   "seeded by finite differences; fd: finite differences at every point)",
-                                  choices=SQPOptions.choices("hessian"))
+                                  choices=CVP_HESSIANS)
     colloc_intervals: int = setting(40, "equal mesh intervals (4 LG points each) the collocation run starts "
                                     "from", minimum=1, type=int)
     colloc_refinements: int = setting(1, "error-driven hp refinements of the collocation run", minimum=0,

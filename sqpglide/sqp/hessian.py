@@ -22,6 +22,10 @@
   x -> list of :class:`Element`.  A step across pieces of a piecewise-smooth element
   (``Element.piece`` differs) does not update it.
 
+* :class:`ExactHessian` (``"exact"``): the user's Hessian of the Lagrangian (``minimize``'s
+  ``hess``) at every accepted point, shifted by the smallest delta I that makes it positive
+  definite (Waechter and Biegler's inertia correction, by Cholesky attempts).
+
 * :class:`FiniteDifferenceHessian` (``"fd"``, for studies): the Hessian of the Lagrangian at
   every accepted point, by forward differences of the elements' Lagrangian gradients (of the
   whole gradient when the NLP names no elements).  Variables that share no element are
@@ -29,16 +33,16 @@
   1974), so a CVP Hessian costs about a dozen Jacobians rather than one per variable; its
   eigenvalues are clipped at a floor before it enters the QP.
 
-Every approximation implements one protocol, :class:`HessianApproximation`: ``matrix()``
-(positive semidefinite: the clipped eigenvalues where an update is indefinite), ``raw()`` (the
-approximation itself, which the SQP convexifies along the active constraints when it can),
-``begin(point)`` at the start point, ``update(step) -> theta`` after every accepted step (the
-smallest damping factor of the update, 1 = undamped), ``reseed()`` where the SQP crawls,
-``reset()`` after a failed line search, and the attributes ``name``, ``indefinite`` (``raw()``
-may be indefinite), ``learns`` (it accumulates curvature that another solve can continue from
-with ``hessian_init``) and ``uses_elements`` (it needs the NLP's elements at every point).
-:func:`make_hessian` builds each one whole from the SQP's options; a kind that cannot honour an
-option raises a ``ValueError`` naming it.
+Every approximation implements one protocol, :class:`HessianApproximation`: ``matrix()`` (positive
+semidefinite: the clipped eigenvalues where an update is indefinite), ``raw()`` (the approximation
+itself, which the SQP convexifies along the active constraints when it can), ``begin(point)`` at
+the start point, ``update(step) -> theta`` after every accepted step (the smallest damping factor
+of the update, 1 = undamped), ``reseed()`` where the SQP crawls, ``reset()`` after a failed line
+search, and the attributes ``name``, ``indefinite`` (``raw()`` may be indefinite),
+``convexified_as`` and ``shift`` (how ``matrix()`` makes it convex), ``learns`` (it accumulates
+curvature that another solve can continue from with ``hessian_init``) and ``uses_elements`` (it
+needs the NLP's elements at every point). :func:`make_hessian` builds each one whole from the
+SQP's options; a kind that cannot honour an option raises a ``ValueError`` naming it.
 """
 from __future__ import annotations
 
@@ -46,16 +50,23 @@ from dataclasses import dataclass
 from typing import Callable, Protocol
 
 import numpy as np
+import scipy.sparse as sp
 
 from .bfgs import damped_bfgs, initial_scaling
 
 #: every kind of approximation, with the structure of the NLP it needs (the ``blocks`` or
 #: ``elements`` option of :func:`sqpglide.minimize`)
 HESSIAN_NEEDS = {"bfgs": (), "block-bfgs": ("blocks",), "block-sr1": ("blocks",),
-                 "partitioned-bfgs": ("elements",), "partitioned-sr1": ("elements",), "fd": ("elements",)}
+                 "partitioned-bfgs": ("elements",), "partitioned-sr1": ("elements",), "fd": ("elements",),
+                 "exact": ("hess",)}
 HESSIANS = tuple(HESSIAN_NEEDS)
 #: the Powell damping threshold of the BFGS updates (``SQPOptions.damping``)
 DAMPING = 0.2
+#: the inertia correction of the exact Hessian (Waechter & Biegler 2006, Algorithm IC): the
+#: first shift tried, the factors up (the first time / after) and down, the smallest and the
+#: largest shift
+DELTA_FIRST, DELTA_UP_FIRST, DELTA_UP, DELTA_DOWN = 1e-4, 100.0, 8.0, 1.0 / 3.0
+DELTA_MIN, DELTA_MAX = 1e-20, 1e20
 #: eigenvalue floor of a convexified SR1 block, relative to the block's largest eigenvalue
 SR1_FLOOR = 1e-4
 #: SR1 skip rule: update only when |s'(y - Bs)| >= SR1_SKIP ||s|| ||y - Bs||
@@ -93,6 +104,8 @@ class HessianApproximation(Protocol):
     learns: bool
     uses_elements: bool
     elements: Callable | None       # x -> list of Element, for those that use elements
+    convexified_as: str             # how matrix() made an indefinite raw() convex: "eigen" or "shift"
+    shift: float                    # the shift delta of matrix() = raw() + delta I (0 for the others)
 
     def matrix(self) -> np.ndarray: ...
 
@@ -113,6 +126,8 @@ class _Learning:
     learns = True
     uses_elements = False
     elements = None
+    convexified_as = "eigen"
+    shift = 0.0
 
     def begin(self, point: CurvaturePoint) -> None:
         return None
@@ -431,6 +446,8 @@ class FiniteDifferenceHessian:
     indefinite = True
     learns = False
     uses_elements = True
+    convexified_as = "eigen"
+    shift = 0.0
 
     def __init__(self, n: int, elements, lb=None, ub=None, step: float = FD_HESSIAN_STEP):
         self.n, self.elements, self.step = n, elements, step
@@ -507,6 +524,85 @@ class FiniteDifferenceHessian:
         self.B = self.B_raw = np.eye(self.n) * (tr / self.n if np.isfinite(tr) and tr > 0 else 1.0)
 
 
+def positive_definite(H: np.ndarray) -> bool:
+    """H admits a Cholesky factorization (is numerically positive definite)."""
+    try:
+        np.linalg.cholesky(H)
+    except np.linalg.LinAlgError:
+        return False
+    return True
+
+
+def inertia_shift(H: np.ndarray, last: float) -> float:
+    """The shift delta >= 0 with H + delta I positive definite, by factorization attempts
+    (Waechter & Biegler 2006, Algorithm IC): 0 when H is; else from DELTA_FIRST (or a third of
+    the ``last`` shift), times DELTA_UP_FIRST (the first time) or DELTA_UP until one factors."""
+    if positive_definite(H):
+        return 0.0
+    eye = np.eye(H.shape[0])
+    delta = DELTA_FIRST if last == 0.0 else max(DELTA_MIN, DELTA_DOWN * last)
+    up = DELTA_UP_FIRST if last == 0.0 else DELTA_UP
+    while delta < DELTA_MAX and not positive_definite(H + delta * eye):
+        delta *= up
+    return float(min(delta, DELTA_MAX))
+
+
+class ExactHessian:
+    """The Hessian of the Lagrangian from the user's ``hess(x, l_eq, l_ineq, *args)`` at every
+    accepted point: the Hessian of f - l_eq' c_eq - l_ineq' c_ineq, in :func:`sqpglide.minimize`'s
+    multiplier convention (l_ineq >= 0), dense or scipy.sparse.  ``raw()`` is that Hessian;
+    ``matrix()`` adds the smallest shift delta I that makes it positive definite
+    (:func:`inertia_shift`, ``shift``), the QP's matrix where the Hessian reduced to the active
+    constraints is indefinite too (:func:`sqpglide.sqp.subproblem.qp_hessian`)."""
+    name = "exact"
+    indefinite = True
+    learns = False
+    uses_elements = False
+    elements = None
+    convexified_as = "shift"
+
+    def __init__(self, n: int, hess: Callable):
+        self.n, self.hess = n, hess
+        self.B = self.B_raw = np.eye(n)
+        self.shift = 0.0
+        self.evaluations = 0
+
+    def begin(self, point: CurvaturePoint) -> None:
+        """The Hessian at the start point, with zero multipliers."""
+        self.compute(point.x, point.y_eq, point.z_in)
+
+    def update(self, step: CurvatureStep) -> float:
+        """The Hessian at the new point with its multipliers (nothing is learned from the step)."""
+        self.compute(step.new.x, step.new.y_eq, step.new.z_in)
+        return 1.0
+
+    def compute(self, x, y_eq, z_in) -> np.ndarray:
+        """B at x for the SQP's multipliers (y_eq, z_in in its internal signs: l_eq = -y_eq,
+        l_ineq = z_in)."""
+        l_eq = -np.asarray(y_eq, dtype=float) if y_eq is not None else np.zeros(0)
+        l_ineq = np.asarray(z_in, dtype=float) if z_in is not None else np.zeros(0)
+        H = self.hess(x, l_eq, l_ineq)
+        H = np.asarray(sp.csr_matrix(H).toarray() if sp.issparse(H) else H, dtype=float)
+        self.evaluations += 1
+        self.B_raw = 0.5 * (H + H.T)
+        self.shift = inertia_shift(self.B_raw, self.shift)
+        self.B = self.B_raw + self.shift * np.eye(self.n) if self.shift else self.B_raw
+        return self.B
+
+    def matrix(self) -> np.ndarray:
+        return self.B
+
+    def raw(self) -> np.ndarray:
+        """The exact Hessian itself (it may be indefinite)."""
+        return self.B_raw
+
+    def reseed(self) -> None:
+        raise ValueError("options: hessian_reseed is not available for hessian 'exact'")
+
+    def reset(self) -> None:
+        """After a failed line search: the Hessian is the exact one, so it is kept."""
+
+
 def _start_matrix(init, n: int) -> np.ndarray:
     """``hessian_init`` as a finite (n, n) matrix (an earlier approximation gives its matrix)."""
     if isinstance(init, (DenseBFGS, BlockBFGS, PartitionedQN, FiniteDifferenceHessian)):
@@ -544,7 +640,7 @@ def continuation(qn) -> dict:
 
 def make_hessian(kind: str, n: int, *, blocks=None, damping: float = DAMPING, init=None,
                  elements: Callable | None = None, lb=None, ub=None, seed: str | None = None,
-                 whole: Callable | None = None):
+                 whole: Callable | None = None, hess: Callable | None = None):
     """The approximation named ``kind`` (see ``HESSIANS``), built whole.
 
     ``blocks``: the partition of a block kind (required there, refused elsewhere);
@@ -570,6 +666,13 @@ def make_hessian(kind: str, n: int, *, blocks=None, damping: float = DAMPING, in
         raise ValueError(f"options: hessian '{kind}' needs 'elements' (x -> list of Element)")
     if seed is not None and (seed != "fd" or not partitioned):
         raise ValueError("options: hessian_seed 'fd' is for the partitioned hessians")
+    if kind == "exact":
+        if not callable(hess):
+            raise ValueError("options: hessian 'exact' needs minimize's hess (the Lagrangian's Hessian)")
+        if init is not None:
+            raise ValueError("options: hessian 'exact' computes its matrix at every point and takes no "
+                             "hessian_init")
+        return ExactHessian(n, hess)
     if kind == "fd":
         if init is not None:
             raise ValueError("options: hessian 'fd' computes its matrix at every point and takes no "

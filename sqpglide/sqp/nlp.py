@@ -111,6 +111,8 @@ class NLP:
     fd: str = "forward"
     batch: Callable | None = None
     sparse: bool = False          # constraint Jacobians as scipy.sparse CSC matrices
+    #: the Lagrangian's Hessian hess(x, l_eq, l_ineq, *args) (minimize's ``hess``), or None
+    hess_fun: Callable | None = None
     nfev: int = 0
     njev: int = 0
     ncev: int = 0
@@ -275,7 +277,24 @@ def at_x0(name: str, fun, x0, *args):
         raise ValueError(f"{name}: raised {type(exc).__name__} at x0: {exc}") from exc
 
 
-def build_nlp(fun, x0, jac=None, bounds=None, constraints=(), args=(), options=None):
+def checked_hess(hess, x0, nlp: NLP) -> Callable:
+    """``hess`` bound to the NLP's extra arguments, after one evaluation at x0 with zero
+    multipliers that must give a finite (n, n) matrix (dense or scipy.sparse); else a one-line
+    ValueError naming ``hess``."""
+    if not callable(hess):
+        raise ValueError(f"hess: expected a callable hess(x, l_eq, l_ineq), got {type(hess).__name__}")
+    args = nlp.args
+
+    def bound(x, l_eq, l_ineq):
+        return hess(x, l_eq, l_ineq, *args)
+    H = at_x0("hess", bound, np.clip(x0, nlp.lb, nlp.ub), np.zeros(nlp.m_eq), np.zeros(nlp.m_ineq))
+    H = H.toarray() if sp.issparse(H) else np.asarray(H, dtype=float)
+    if H.shape != (nlp.n, nlp.n) or not np.all(np.isfinite(H)):
+        raise ValueError(f"hess: expected a finite ({nlp.n}, {nlp.n}) matrix at x0, got shape {H.shape}")
+    return bound
+
+
+def build_nlp(fun, x0, jac=None, bounds=None, constraints=(), args=(), options=None, hess=None):
     """Validate scipy-style inputs; return (nlp, x0 projected into the bounds)."""
     if not callable(fun):
         raise ValueError("fun: must be callable")
@@ -313,4 +332,6 @@ def build_nlp(fun, x0, jac=None, bounds=None, constraints=(), args=(), options=N
         if not np.all(np.isfinite(v)):
             raise ValueError(f"constraints[{i}]: non-finite value at x0")
         c.m = v.size
+    if hess is not None:
+        nlp.hess_fun = checked_hess(hess, x0, nlp)
     return nlp, x0

@@ -63,9 +63,11 @@ class SQPOptions(Settings):
                                         check=count(1, allow_none=True))
     sparse: bool = option(False, "Jacobians and QP matrices as scipy.sparse CSC (dense-only QP backends "
                           "get them dense); on by itself when a jac is sparse", check=flag())
-    convexify: str = option("eigen", "an indefinite (SR1, fd) Hessian in the QP: 'eigen' (its eigenvalues "
-                            "clipped) or 'augmented' (B + rho A'A along the constraints active in the last "
-                            "QP)", check=one_of(CONVEXIFY))
+    convexify: str | None = option(None, "an indefinite (SR1, fd, exact) Hessian in the QP: 'eigen' (its "
+                                   "eigenvalues clipped; for exact: shifted by delta I) or 'augmented' "
+                                   "(B + rho A'A along the constraints active in the last QP); None: "
+                                   "'augmented' for the exact Hessian, 'eigen' for the others",
+                                   check=one_of(CONVEXIFY, allow_none=True))
 
     def check(self) -> None:
         if self.hessian_reseed is not None and self.hessian_seed != "fd":
@@ -82,5 +84,15 @@ def resolve(options) -> dict:
     checked and over the defaults; an unknown name, or a value its check refuses, raises a
     ValueError naming it."""
     opts = SQPOptions.of(options)
-    return {f.name: getattr(opts, f.name) for f in fields(opts)}
+    out = {f.name: getattr(opts, f.name) for f in fields(opts)}
+    if out["convexify"] is None:
+        out["convexify"] = "augmented" if out["hessian"] == "exact" else "eigen"
+    return out
+
+
+def with_exact(options) -> dict | SQPOptions:
+    """``options`` for a call that gives ``hess``: the exact Hessian unless they name another kind."""
+    if isinstance(options, SQPOptions):
+        return options
+    return {"hessian": "exact", **(options or {})}
 

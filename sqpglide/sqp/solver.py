@@ -41,7 +41,7 @@ from .linesearch import TINY_STEP, LineSearch, SearchContext, line_search, merit
 from .merit import max_violation, merit, update_penalty
 from .nlp import build_nlp
 from ..settings import options_table
-from .options import DEFAULTS, SQPOptions, resolve
+from .options import DEFAULTS, SQPOptions, resolve, with_exact
 from .subproblem import QPCall, Subproblem, active_sets, qp_hessian, solve_subproblem, split_solution
 
 #: the messages of :class:`sqpglide.Status` as the SQP says them
@@ -152,7 +152,7 @@ def build_hessian(opts: dict, nlp):
     """The approximation the options name, built whole for this NLP."""
     return make_hessian(opts["hessian"], nlp.n, blocks=opts["blocks"], damping=opts["damping"],
                         init=opts["hessian_init"], elements=opts["elements"], lb=nlp.lb, ub=nlp.ub,
-                        seed=opts["hessian_seed"], whole=whole_nlp_element(nlp))
+                        seed=opts["hessian_seed"], whole=whole_nlp_element(nlp), hess=nlp.hess_fun)
 
 
 @dataclass
@@ -258,7 +258,8 @@ class SQPRun:
                    active=kkt["active"], damping=1.0, qp_status=sub.status, qp_backend=sub.backend,
                    qp_time=sub.time, qp_iterations=sub.iterations, qp_residual=qp_res, ls_evals=0, soc=False,
                    soc_rounds=0, elastic=sub.elastic, nfev=self.nlp.nfev, hessian=self.hess.name,
-                   convexification=sub.hessian.kind, rho_augmented=sub.hessian.rho)
+                   convexification=sub.hessian.kind, rho_augmented=sub.hessian.rho,
+                   hessian_shift=float(self.hess.shift) if sub.hessian.kind == "shift" else 0.0)
         return Assessment(d, d_norm, kkt, phi0, rec)
 
     def termination(self, k: int, sub: Subproblem, a: Assessment) -> Status | None:
@@ -391,7 +392,8 @@ class SQPRun:
 def minimize(fun: Callable, x0: ArrayLike, jac: Callable | bool | str | None = None,
              bounds: Bounds | Sequence | None = None, constraints: dict | Sequence[dict] = (),
              qp_solver: str = "osqp", options: SQPOptions | dict | None = None,
-             callback: Callable | None = None, *, args: tuple = ()) -> OptimizeResult:
+             callback: Callable | None = None, *, args: tuple = (),
+             hess: Callable | None = None) -> OptimizeResult:
     """Minimize ``fun`` subject to constraints and bounds by SQP (Appendix A.1).
 
     A drop-in for ``scipy.optimize.minimize(fun, x0, method="SLSQP", jac=..., bounds=...,
@@ -418,7 +420,12 @@ def minimize(fun: Callable, x0: ArrayLike, jac: Callable | bool | str | None = N
         ``callback(xk)`` or ``callback(intermediate_result=OptimizeResult)`` after every accepted
         step; returning True stops (status 6), raising ``StopIteration`` stops (status 7).
     args : tuple
-        Extra arguments of ``fun``, ``jac`` and the constraints.
+        Extra arguments of ``fun``, ``jac``, ``hess`` and the constraints.
+    hess : callable, optional
+        The Hessian of the Lagrangian, ``hess(x, l_eq, l_ineq, *args) -> (n, n)`` (dense or
+        scipy.sparse): the Hessian of f - l_eq' c_eq - l_ineq' c_ineq in the multiplier convention
+        below.  Given, the SQP uses it (option ``hessian`` "exact", the default then), shifted by
+        the smallest delta I that keeps the QP convex (each iteration's ``hessian_shift``).
 
     Returns
     -------
@@ -445,9 +452,9 @@ def minimize(fun: Callable, x0: ArrayLike, jac: Callable | bool | str | None = N
     >>> res.success, [round(float(v), 6) for v in res.x]
     (True, [0.0, 1.0])
     """
-    opts = resolve(options)
+    opts = resolve(options if hess is None else with_exact(options))
     spec(qp_solver)   # raises ValueError for an unavailable backend
-    nlp, x = build_nlp(fun, x0, jac, bounds, constraints, args, opts)
+    nlp, x = build_nlp(fun, x0, jac, bounds, constraints, args, opts, hess)
     run = SQPRun(nlp, x, opts, qp_solver, callback)
     for k in range(opts["maxiter"] + 1):
         if run.iteration(k):

@@ -115,14 +115,14 @@ def qp_hessian(hess: HessianApproximation, it: Iterate, active, lo, hi,
     if not hess.indefinite:        # BFGS: positive definite by construction
         return QPHessian(convex, convex)
     if convexify == "eigen":
-        return QPHessian(convex, convex, "eigen")
+        return QPHessian(convex, convex, hess.convexified_as)
     ineq, low, high = active
     Je = it.Je.toarray() if sp.issparse(it.Je) else it.Je
     Ji = it.Ji.toarray() if sp.issparse(it.Ji) else it.Ji
     eye = np.eye(it.x.size)
     A = np.vstack([Je, Ji[ineq], eye[low], eye[high]])
     if A.shape[0] == 0:             # nothing to convexify along: the clipped elements
-        return QPHessian(convex, convex, "eigen")
+        return QPHessian(convex, convex, hess.convexified_as)
     B = hess.raw()
     w = np.linalg.eigvalsh(B)
     scale = max(float(np.max(np.abs(w), initial=0.0)), 1e-300)
@@ -139,7 +139,7 @@ def qp_hessian(hess: HessianApproximation, it: Iterate, active, lo, hi,
         if rho >= rho_max:
             break
         rho = min(10.0 * rho, rho_max)
-    return QPHessian(convex, convex, "eigen")      # the reduced Hessian itself is indefinite
+    return QPHessian(convex, convex, hess.convexified_as)      # the reduced Hessian itself is indefinite
 
 
 #: the QP offset of a constant, satisfied inequality row (a zero Jacobian row with c_i >= 0):

@@ -1,0 +1,75 @@
+"""minimize with the exact Hessian of the Lagrangian (``hess``): the same optimum as the
+quasi-Newton runs, the local convergence quadratic, the shift that keeps the QP convex recorded,
+and bad input named."""
+import numpy as np
+import pytest
+import scipy.sparse as sp
+
+import sqpglide as sg
+
+#: Hock-Schittkowski 71 (Hock & Schittkowski 1981): its published optimum
+HS071_F = 17.0140173
+
+
+def _hs071():
+    f = lambda x: x[0] * x[3] * (x[0] + x[1] + x[2]) + x[2]
+    g = lambda x: np.array([x[3] * (2 * x[0] + x[1] + x[2]), x[0] * x[3], x[0] * x[3] + 1,
+                            x[0] * (x[0] + x[1] + x[2])])
+    cons = [{"type": "ineq", "fun": lambda x: np.array([x[0] * x[1] * x[2] * x[3] - 25.0]),
+             "jac": lambda x: np.array([[x[1] * x[2] * x[3], x[0] * x[2] * x[3], x[0] * x[1] * x[3],
+                                         x[0] * x[1] * x[2]]])},
+            {"type": "eq", "fun": lambda x: np.array([x @ x - 40.0]), "jac": lambda x: 2 * x[None, :]}]
+
+    def hess(x, l_eq, l_ineq):
+        s = 2 * x[0] + x[1] + x[2]
+        Hf = np.array([[2 * x[3], x[3], x[3], s], [x[3], 0, 0, x[0]], [x[3], 0, 0, x[0]], [s, x[0], x[0], 0]])
+        Hc = np.array([[0, x[2] * x[3], x[1] * x[3], x[1] * x[2]], [x[2] * x[3], 0, x[0] * x[3], x[0] * x[2]],
+                       [x[1] * x[3], x[0] * x[3], 0, x[0] * x[1]], [x[1] * x[2], x[0] * x[2], x[0] * x[1], 0]])
+        return Hf - l_ineq[0] * Hc - l_eq[0] * 2 * np.eye(4)
+    return f, g, cons, hess
+
+
+def _solve(**kw):
+    f, g, cons, hess = _hs071()
+    return sg.minimize(f, [1.0, 5.0, 5.0, 1.0], jac=g, bounds=[(1, 5)] * 4, constraints=cons,
+                       qp_solver="clarabel", **({"hess": hess} if kw.pop("exact", False) else {}), **kw)
+
+
+def test_the_exact_hessian_converges_quadratically_to_the_published_optimum():
+    exact, bfgs = _solve(exact=True), _solve()
+    assert exact.success and bfgs.success
+    assert exact.fun == pytest.approx(HS071_F, rel=1e-7) and bfgs.fun == pytest.approx(HS071_F, rel=1e-7)
+    assert {h["hessian"] for h in exact.history} == {"exact"}
+    s = [h["stationarity"] for h in exact.history]
+    # the last steps: s_{k+1} <= C s_k^2 (quadratic), where BFGS's ratio grows without bound
+    assert all(s[k + 1] <= 100.0 * s[k] ** 2 for k in range(len(s) - 3, len(s) - 1)), s
+    sb = [h["stationarity"] for h in bfgs.history]
+    assert sb[-1] / sb[-2] ** 2 > 100.0
+
+
+def test_an_indefinite_hessian_is_shifted_and_the_shift_is_recorded():
+    """Along no active constraint to convexify over ("eigen"), the QP takes H + delta I with
+    the smallest delta of the correction's ladder that factors; each row records it."""
+    exact = _solve(exact=True, options={"convexify": "eigen"})
+    assert exact.success and exact.fun == pytest.approx(HS071_F, rel=1e-7)
+    shifts = [h["hessian_shift"] for h in exact.history]
+    assert any(d > 0 for d in shifts) and {h["convexification"] for h in exact.history} == {"shift"}
+    from sqpglide.sqp.hessian import inertia_shift, positive_definite
+    H = np.diag([2.0, -1.0, 3.0])
+    d = inertia_shift(H, 0.0)
+    assert positive_definite(H + d * np.eye(3)) and not positive_definite(H + d / 100.0 * np.eye(3))
+    assert inertia_shift(np.eye(3), 5.0) == 0.0
+
+
+def test_a_sparse_hessian_and_bad_ones():
+    f, g, cons, hess = _hs071()
+    sparse = _solve(exact=False, hess=lambda x, le, li: sp.csr_matrix(hess(x, le, li)))
+    assert sparse.success and sparse.fun == pytest.approx(HS071_F, rel=1e-7)
+    with pytest.raises(ValueError, match=r"^hess: expected a finite \(4, 4\) matrix"):
+        _solve(hess=lambda x, le, li: np.eye(3))
+    with pytest.raises(ValueError, match=r"^hess: raised"):
+        _solve(hess=lambda x, le, li: x[9])
+    with pytest.raises(ValueError, match="needs minimize's hess"):
+        _solve(options={"hessian": "exact"})
+    with pytest.raises(ValueError, match="a CVP NLP has no exact Hessian"):
+        sg.CVPOptions(sqp={"hessian": "exact"})
