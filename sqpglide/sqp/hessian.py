@@ -106,6 +106,7 @@ class HessianApproximation(Protocol):
     elements: Callable | None       # x -> list of Element, for those that use elements
     convexified_as: str             # how matrix() made an indefinite raw() convex: "eigen" or "shift"
     shift: float                    # the shift delta of matrix() = raw() + delta I (0 for the others)
+    start_multipliers: bool         # begin() takes least-squares multipliers (not zeros)
 
     def matrix(self) -> np.ndarray: ...
 
@@ -128,6 +129,7 @@ class _Learning:
     elements = None
     convexified_as = "eigen"
     shift = 0.0
+    start_multipliers = False
 
     def begin(self, point: CurvaturePoint) -> None:
         return None
@@ -448,6 +450,7 @@ class FiniteDifferenceHessian:
     uses_elements = True
     convexified_as = "eigen"
     shift = 0.0
+    start_multipliers = False
 
     def __init__(self, n: int, elements, lb=None, ub=None, step: float = FD_HESSIAN_STEP):
         self.n, self.elements, self.step = n, elements, step
@@ -560,19 +563,23 @@ class ExactHessian:
     uses_elements = False
     elements = None
     convexified_as = "shift"
+    start_multipliers = True
 
     def __init__(self, n: int, hess: Callable):
         self.n, self.hess = n, hess
-        self.B = self.B_raw = np.eye(n)
+        self.B = self.B_raw = self.H = np.eye(n)
         self.shift = 0.0
+        self.damped = 0.0           # the regularization a failed line search added (reset)
         self.evaluations = 0
 
     def begin(self, point: CurvaturePoint) -> None:
-        """The Hessian at the start point, with zero multipliers."""
+        """The Hessian at the start point, with its least-squares multipliers."""
         self.compute(point.x, point.y_eq, point.z_in)
 
     def update(self, step: CurvatureStep) -> float:
-        """The Hessian at the new point with its multipliers (nothing is learned from the step)."""
+        """The Hessian at the new point with its multipliers (nothing is learned from the step);
+        the regularization of an earlier failed line search decays by DELTA_DOWN."""
+        self.damped = self.damped * DELTA_DOWN if self.damped > DELTA_MIN else 0.0
         self.compute(step.new.x, step.new.y_eq, step.new.z_in)
         return 1.0
 
@@ -584,7 +591,8 @@ class ExactHessian:
         H = self.hess(x, l_eq, l_ineq)
         H = np.asarray(sp.csr_matrix(H).toarray() if sp.issparse(H) else H, dtype=float)
         self.evaluations += 1
-        self.B_raw = 0.5 * (H + H.T)
+        self.H = 0.5 * (H + H.T)
+        self.B_raw = self.H + self.damped * np.eye(self.n) if self.damped else self.H
         self.shift = inertia_shift(self.B_raw, self.shift)
         self.B = self.B_raw + self.shift * np.eye(self.n) if self.shift else self.B_raw
         return self.B
@@ -600,7 +608,14 @@ class ExactHessian:
         raise ValueError("options: hessian_reseed is not available for hessian 'exact'")
 
     def reset(self) -> None:
-        """After a failed line search: the Hessian is the exact one, so it is kept."""
+        """After a failed line search: the matrix regularized by a growing multiple of I (from
+        DELTA_FIRST, times DELTA_UP), a shorter, steeper step in the next QP (Levenberg-Marquardt's
+        remedy); it decays again over the accepted steps."""
+        scale = max(1.0, float(np.max(np.abs(np.diag(self.H)), initial=0.0)))
+        self.damped = scale if self.damped == 0.0 else DELTA_UP * self.damped
+        self.B_raw = self.H + self.damped * np.eye(self.n)
+        self.shift = inertia_shift(self.B_raw, self.shift)
+        self.B = self.B_raw + self.shift * np.eye(self.n) if self.shift else self.B_raw
 
 
 def _start_matrix(init, n: int) -> np.ndarray:

@@ -27,6 +27,7 @@ import time
 from dataclasses import dataclass, field
 
 import numpy as np
+import scipy.sparse as sp
 from typing import Callable, Sequence
 
 from numpy.typing import ArrayLike
@@ -148,6 +149,29 @@ def whole_nlp_element(nlp):
     return whole
 
 
+#: least-squares first multipliers larger than this are replaced by zero (IPOPT's y_init rule)
+Y_INIT_MAX = 1e3
+
+
+def start_multipliers(it: Iterate) -> tuple[np.ndarray, np.ndarray]:
+    """Least-squares multipliers at the first point (internal signs: grad L = g + J_E'y - J_I'z),
+    the inequality ones clipped at 0; both zero when they exceed Y_INIT_MAX (Waechter & Biegler
+    2006, Sec. 3.6).  An exact Hessian's first matrix takes them: with zero multipliers a linear
+    objective gives a zero Hessian, and its first QP nearly a linear program."""
+    me, mi = it.ce.size, it.ci.size
+    if me + mi == 0:
+        return np.zeros(0), np.zeros(0)
+    n = it.x.size
+    Je = (it.Je.toarray() if sp.issparse(it.Je) else np.asarray(it.Je, dtype=float)).reshape(me, n)
+    Ji = (it.Ji.toarray() if sp.issparse(it.Ji) else np.asarray(it.Ji, dtype=float)).reshape(mi, n)
+    M = np.hstack([Je.T, -Ji.T])
+    w = np.linalg.lstsq(M, -it.g, rcond=None)[0]
+    y, z = w[:me], np.maximum(w[me:], 0.0)
+    if max(float(np.max(np.abs(y), initial=0.0)), float(np.max(z, initial=0.0))) > Y_INIT_MAX:
+        return np.zeros(me), np.zeros(mi)
+    return y, z
+
+
 def build_hessian(opts: dict, nlp):
     """The approximation the options name, built whole for this NLP."""
     return make_hessian(opts["hessian"], nlp.n, blocks=opts["blocks"], damping=opts["damping"],
@@ -179,7 +203,8 @@ class SQPRun:
         self.elements = self.hess.elements if self.hess.uses_elements else None
         self.it = start(nlp, x, self.elements)
         me, mi = self.it.ce.size, self.it.ci.size
-        self.hess.begin(CurvaturePoint(self.it.x, self.it.elements, np.zeros(me), np.zeros(mi)))
+        y0, z0 = start_multipliers(self.it) if self.hess.start_multipliers else (np.zeros(me), np.zeros(mi))
+        self.hess.begin(CurvaturePoint(self.it.x, self.it.elements, y0, z0))
         window = opts["hessian_reseed"]
         self.monitor = StallMonitor(int(window)) if window is not None else None
         self.reseeds = 0
