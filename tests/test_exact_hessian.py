@@ -75,3 +75,29 @@ def test_a_sparse_hessian_and_bad_ones():
         _solve(options={"hessian": "exact"})
     with pytest.raises(ValueError, match="a CVP NLP has no exact Hessian"):
         sg.CVPOptions(sqp={"hessian": "exact"})
+
+
+def test_the_hanging_chain_converges_in_iterations_that_do_not_grow_with_its_size():
+    """COPS' hanging chain (studies/bench_nlp_scale.py) with 404 and 804 variables: the exact
+    Hessian converges in the same few iterations to IPOPT's optimum of the identical NLP; at 804
+    its active rows are too ill-conditioned for B + rho A'A and the projector form takes over."""
+    casadi = pytest.importorskip("casadi")
+    del casadi
+    import importlib.util
+    from pathlib import Path
+    path = Path(__file__).resolve().parents[1] / "studies" / "bench_nlp_scale.py"
+    spec = importlib.util.spec_from_file_location("bench_nlp_scale", path)
+    study = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(study)
+    its = []
+    for n in (100, 200):
+        chain = study.Chain(n)
+        res = sg.minimize(chain.objective, chain.x0(), jac=chain.gradient, hess=chain.hessian,
+                          constraints={"type": "eq", "fun": chain.constraints, "jac": chain.jacobian},
+                          qp_solver="clarabel", options={"sparse": True, "maxiter": 60})
+        assert res.success, res.message
+        assert res.fun == pytest.approx(study.run_ipopt(chain)["f"], rel=1e-8)
+        its.append(res.nit)
+        kinds = {h["convexification"] for h in res.history}
+    assert max(its) <= 25 and "projected" in kinds
+    assert abs(res.fun - study.catenary_optimum()) / study.catenary_optimum() < 2e-4

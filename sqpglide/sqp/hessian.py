@@ -107,6 +107,7 @@ class HessianApproximation(Protocol):
     convexified_as: str             # how matrix() made an indefinite raw() convex: "eigen" or "shift"
     shift: float                    # the shift delta of matrix() = raw() + delta I (0 for the others)
     start_multipliers: bool         # begin() takes least-squares multipliers (not zeros)
+    augmentation: str               # B + rho A'A over the active rows ("gram"), or also their projector
 
     def matrix(self) -> np.ndarray: ...
 
@@ -130,6 +131,7 @@ class _Learning:
     convexified_as = "eigen"
     shift = 0.0
     start_multipliers = False
+    augmentation = "gram"
 
     def begin(self, point: CurvaturePoint) -> None:
         return None
@@ -451,6 +453,7 @@ class FiniteDifferenceHessian:
     convexified_as = "eigen"
     shift = 0.0
     start_multipliers = False
+    augmentation = "gram"
 
     def __init__(self, n: int, elements, lb=None, ub=None, step: float = FD_HESSIAN_STEP):
         self.n, self.elements, self.step = n, elements, step
@@ -564,6 +567,7 @@ class ExactHessian:
     elements = None
     convexified_as = "shift"
     start_multipliers = True
+    augmentation = "projector"
 
     def __init__(self, n: int, hess: Callable):
         self.n, self.hess = n, hess

@@ -31,7 +31,7 @@ class IterationRecord:
     nfev: int                   # objective evaluations so far
     hessian: str = "bfgs"       # the quasi-Newton approximation in use (options["hessian"])
     soc_rounds: int = 0         # second-order correction QPs solved in the line search
-    convexification: str = "none"   # the QP Hessian: "none", "augmented" (B + rho A'A), "eigen", "shift"
+    convexification: str = "none"   # the QP Hessian: "none", "augmented", "projected", "eigen", "shift"
     rho_augmented: float = 0.0  # rho of the augmented QP Hessian
     reseeded: bool = False      # the Hessian was seeded again after this step (hessian_reseed)
     hessian_shift: float = 0.0  # delta of the QP's exact Hessian + delta I (0: not shifted)

@@ -18,6 +18,7 @@ from dataclasses import dataclass
 
 import numpy as np
 import scipy.sparse as sp
+from scipy.linalg import qr, solve_triangular
 
 from ..qp import QPProblem, solve_on_working_set, solve_qp
 from .hessian import HessianApproximation
@@ -68,13 +69,17 @@ class QPHessian:
     elastic QP.  ``kind``: "none" (the approximation is positive definite as it is),
     "augmented" (P = B + rho A'A over the rows A expected active, with the linear term
     rho A'(A d + r) that vanishes where those rows hold, so the QP's solution is that of B
-    whenever they are active at it), or "eigen" (P = ``convex``)."""
+    whenever they are active at it), "projected" (the same with A's rows orthonormalized:
+    rho times the projector onto their span), or "eigen"/"shift" (P = ``convex``)."""
     P: np.ndarray
     convex: np.ndarray
     kind: str = "none"
     rho: float = 0.0
     A: np.ndarray | None = None
     rows: tuple = ()
+    #: with orthonormalized rows (``augmentation`` "projector"): the map from the rows' offsets
+    #: to those of the orthonormal rows (r -> R'^{-1} r[kept]), else None
+    row_map: tuple | None = None
 
     def clipped(self) -> "QPHessian":
         """The same iteration's QP Hessian without the augmentation (``convex``)."""
@@ -86,6 +91,9 @@ class QPHessian:
             return 0.0
         eq, ineq, low, high = self.rows
         r = np.concatenate([ce if eq else np.zeros(0), ci[ineq], -lo[low], -hi[high]])
+        if self.row_map is not None:
+            kept, Rt = self.row_map
+            r = solve_triangular(Rt, r[kept], lower=True)
         return self.rho * (self.A.T @ r)
 
 
@@ -96,6 +104,21 @@ CONVEX_FLOOR = 1e-6
 RHO_MAX = 1e6
 #: a multiplier above this marks a constraint or bound as active in the last QP
 ACTIVE_MULTIPLIER = 1e-10
+
+
+#: a row whose pivot in the QR of the active rows is below this share of the largest is dependent
+RANK_TOL = 1e-10
+
+
+def orthonormal_rows(A: np.ndarray):
+    """Orthonormal rows Q' spanning the rows of A (pivoted QR of A', dependent rows left out) and
+    the map of offsets r -> R'^{-1} r[kept]: rho Q Q' is rho times the projector onto the rows'
+    span, so B + rho Q Q' has B's reduced Hessian (as B + rho A'A) with a conditioning that does
+    not depend on A's."""
+    Q, R, piv = qr(A.T, mode="economic", pivoting=True)
+    d = np.abs(np.diag(R))
+    k = int(np.sum(d > RANK_TOL * max(float(d.max(initial=0.0)), 1e-300)))
+    return Q[:, :k].T, (piv[:k], R[:k, :k].T)
 
 
 def qp_hessian(hess: HessianApproximation, it: Iterate, active, lo, hi,
@@ -128,18 +151,31 @@ def qp_hessian(hess: HessianApproximation, it: Iterate, active, lo, hi,
     scale = max(float(np.max(np.abs(w), initial=0.0)), 1e-300)
     if w[0] >= CONVEX_FLOOR * scale:
         return QPHessian(B, convex)
+    rows = (Je.shape[0] > 0, ineq, low, high)
+    H = augmented(B, A, None, w[0], scale, convex, rows)
+    if H is None and hess.augmentation == "projector":
+        # ill-conditioned rows: rho A'A stays indefinite up to RHO_MAX although the reduced
+        # Hessian is positive definite; the projector onto their span has no such conditioning
+        Q, row_map = orthonormal_rows(A)
+        H = augmented(B, Q, row_map, w[0], scale, convex, rows)
+    return H if H is not None else QPHessian(convex, convex, hess.convexified_as)
+
+
+def augmented(B, A, row_map, w_min: float, scale: float, convex, rows) -> QPHessian | None:
+    """B + rho A'A with rho grown tenfold from |lambda_min(B)| / ||A'A|| until positive definite
+    (within CONVEX_FLOOR), or None when RHO_MAX is reached (the reduced Hessian is indefinite, or
+    the rows too ill-conditioned for this form)."""
     AtA = A.T @ A
     norm_AtA = max(float(np.linalg.eigvalsh(AtA)[-1]), 1e-300)
-    rho, rho_max = (CONVEX_FLOOR * scale - w[0]) / norm_AtA, RHO_MAX * scale / norm_AtA
-    rows = (Je.shape[0] > 0, ineq, low, high)
+    rho, rho_max = (CONVEX_FLOOR * scale - w_min) / norm_AtA, RHO_MAX * scale / norm_AtA
     while True:
         P = B + rho * AtA
         if np.linalg.eigvalsh(P)[0] >= CONVEX_FLOOR * scale:
-            return QPHessian(P, convex, "augmented", float(rho), A, rows)
+            return QPHessian(P, convex, "augmented" if row_map is None else "projected", float(rho), A, rows,
+                             row_map)
         if rho >= rho_max:
-            break
+            return None
         rho = min(10.0 * rho, rho_max)
-    return QPHessian(convex, convex, hess.convexified_as)      # the reduced Hessian itself is indefinite
 
 
 #: the QP offset of a constant, satisfied inequality row (a zero Jacobian row with c_i >= 0):
