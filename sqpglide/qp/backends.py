@@ -26,9 +26,11 @@ TIME_LIMIT = 60.0
 BACKENDS: dict[str, dict] = {
     # OSQP's defaults (eps 1e-3) are far too loose for a converging SQP; polishing gives
     # active-set accuracy but can report success with a large dual residual (osqp #790),
-    # hence the unpolished, tighter retry.
+    # hence the unpolished, tighter retry.  eps 1e-8: the polished answers meet our check
+    # (qp_tol 1e-7); at 1e-10 the ADMM ran to its iteration cap on the ill-conditioned
+    # quasi-Newton QPs of the hanging chain for the same answers (docs/measurements.md)
     "osqp": {"sparse": True, "warm_start": True,
-             "settings": {"eps_abs": 1e-10, "eps_rel": 1e-10, "eps_prim_inf": 1e-9,
+             "settings": {"eps_abs": 1e-8, "eps_rel": 1e-8, "eps_prim_inf": 1e-9,
                           "eps_dual_inf": 1e-9, "max_iter": 20000, _OSQP_POLISH: True,
                           "polish_refine_iter": 10, "time_limit": TIME_LIMIT},
              "retry": {"eps_abs": 1e-12, "eps_rel": 1e-12, "max_iter": 40000, _OSQP_POLISH: False,
