@@ -21,7 +21,7 @@ import scipy.sparse as sp
 from scipy.linalg import qr, solve_triangular
 
 from ..qp import QPProblem, solve_on_working_set, solve_qp
-from .hessian import HessianApproximation
+from .hessian import HessianApproximation, positive_definite
 from .iterate import Iterate, zero_jacobian_rows
 from .merit import l1_violation
 
@@ -166,11 +166,13 @@ def augmented(B, A, row_map, w_min: float, scale: float, convex, rows) -> QPHess
     (within CONVEX_FLOOR), or None when RHO_MAX is reached (the reduced Hessian is indefinite, or
     the rows too ill-conditioned for this form)."""
     AtA = A.T @ A
-    norm_AtA = max(float(np.linalg.eigvalsh(AtA)[-1]), 1e-300)
+    # orthonormal rows: A'A is a projector, of norm 1
+    norm_AtA = 1.0 if row_map is not None else max(float(np.linalg.eigvalsh(AtA)[-1]), 1e-300)
     rho, rho_max = (CONVEX_FLOOR * scale - w_min) / norm_AtA, RHO_MAX * scale / norm_AtA
+    floor = CONVEX_FLOOR * scale * np.eye(B.shape[0])
     while True:
         P = B + rho * AtA
-        if np.linalg.eigvalsh(P)[0] >= CONVEX_FLOOR * scale:
+        if positive_definite(P - floor):         # its eigenvalues at least CONVEX_FLOOR scale
             return QPHessian(P, convex, "augmented" if row_map is None else "projected", float(rho), A, rows,
                              row_map)
         if rho >= rho_max:
