@@ -160,18 +160,9 @@ class Settings:
                              f"(known: {', '.join(known)})")
         return dict(settings)
 
-    def changed(self) -> dict:
-        """The settings that differ from the class's defaults (nested ones as their own changes)."""
-        out = {}
-        for f in fields(self):
-            value = getattr(self, f.name)
-            if f.metadata.get("nested") is not None:
-                sub = value.changed()
-                if sub:
-                    out[f.name] = sub
-            elif f.default is MISSING or not _same(value, f.default):
-                out[f.name] = value
-        return out
+    def as_dict(self) -> dict:
+        """Every setting by name, the values as they are (nested settings as objects)."""
+        return {f.name: getattr(self, f.name) for f in fields(self)}
 
     @classmethod
     def doc(cls, name: str) -> str:
@@ -222,10 +213,3 @@ def options_table(cls):
         fn.__doc__ = fn.__doc__.replace("{options}", cls.table().replace("\n", "\n    "))
         return fn
     return decorate
-
-
-def _same(a, b) -> bool:
-    try:
-        return bool(a == b) if not isinstance(a, np.ndarray) else False
-    except (TypeError, ValueError):
-        return False

@@ -73,7 +73,6 @@ class CVPOptions(DenseCheckOptions):
                               "manifold (cvp.graze.GrazeWatch)", check=flag())
 
     def check(self) -> None:
-        given = dict(self.sqp or {}) if not isinstance(self.sqp, SQPOptions) else {}
         if self.sqp is not None and not isinstance(self.sqp, (dict, SQPOptions)):
             raise ValueError(f"cvp options: sqp must be SQPOptions or a dict of its fields, got "
                              f"{type(self.sqp).__name__}")
@@ -84,16 +83,14 @@ class CVPOptions(DenseCheckOptions):
                 raise ValueError(f"cvp options: sqp: hessian must be one of {kinds} (a CVP NLP has no exact "
                                  f"Hessian), got {sqp.hessian!r}")
         else:
-            unknown = sorted(set(given) - set(SLSQP_OPTIONS))
+            unknown = sorted(set(self.sqp_given()) - set(SLSQP_OPTIONS))
             if unknown:
                 raise ValueError(f"cvp options: sqp: unknown SLSQP option(s) {unknown} "
                                  f"(known: {', '.join(SLSQP_OPTIONS)})")
 
     def sqp_given(self) -> dict:
         """The NLP solver's options as given (a dict; an SQPOptions instance as all its fields)."""
-        if isinstance(self.sqp, SQPOptions):
-            return {name: getattr(self.sqp, name) for name in SQPOptions.names()}
-        return dict(self.sqp or {})
+        return self.sqp.as_dict() if isinstance(self.sqp, SQPOptions) else dict(self.sqp or {})
 
 
 def cvp_settings(ocp, N: int, options: CVPOptions | None = None) -> dict:

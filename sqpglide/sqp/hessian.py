@@ -596,6 +596,10 @@ class ExactHessian:
         H = np.asarray(sp.csr_matrix(H).toarray() if sp.issparse(H) else H, dtype=float)
         self.evaluations += 1
         self.H = 0.5 * (H + H.T)
+        return self.regularized()
+
+    def regularized(self) -> np.ndarray:
+        """raw() = H + damped I, and matrix() = raw() + shift I with the inertia correction's shift."""
         self.B_raw = self.H + self.damped * np.eye(self.n) if self.damped else self.H
         self.shift = inertia_shift(self.B_raw, self.shift)
         self.B = self.B_raw + self.shift * np.eye(self.n) if self.shift else self.B_raw
@@ -612,14 +616,13 @@ class ExactHessian:
         raise ValueError("options: hessian_reseed is not available for hessian 'exact'")
 
     def reset(self) -> None:
-        """After a failed line search: the matrix regularized by a growing multiple of I (from
-        DELTA_FIRST, times DELTA_UP), a shorter, steeper step in the next QP (Levenberg-Marquardt's
-        remedy); it decays again over the accepted steps."""
+        """After a failed line search: the matrix regularized by a growing multiple of I (the
+        Hessian's largest diagonal entry, at least 1, then DELTA_UP times the last), a shorter,
+        steeper step in the next QP (Levenberg-Marquardt's remedy); it decays again over the
+        accepted steps."""
         scale = max(1.0, float(np.max(np.abs(np.diag(self.H)), initial=0.0)))
         self.damped = scale if self.damped == 0.0 else DELTA_UP * self.damped
-        self.B_raw = self.H + self.damped * np.eye(self.n)
-        self.shift = inertia_shift(self.B_raw, self.shift)
-        self.B = self.B_raw + self.shift * np.eye(self.n) if self.shift else self.B_raw
+        self.regularized()
 
 
 def _start_matrix(init, n: int) -> np.ndarray:

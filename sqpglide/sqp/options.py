@@ -4,7 +4,7 @@ instance, a dict or None into the options the SQP reads (the defaults filled in,
 refused); ``DEFAULTS`` and the options table of ``minimize``'s docstring are derived from it."""
 from __future__ import annotations
 
-from dataclasses import dataclass, fields
+from dataclasses import dataclass
 from typing import ClassVar
 
 from ..settings import Settings, with_table, callable_or_none, count, flag, one_of, option, positive
@@ -84,7 +84,7 @@ def resolve(options) -> dict:
     checked and over the defaults; an unknown name, or a value its check refuses, raises a
     ValueError naming it."""
     opts = SQPOptions.of(options)
-    out = {f.name: getattr(opts, f.name) for f in fields(opts)}
+    out = opts.as_dict()
     if out["convexify"] is None:
         out["convexify"] = "augmented" if out["hessian"] == "exact" else "eigen"
     return out
