@@ -77,27 +77,98 @@ def test_a_sparse_hessian_and_bad_ones():
         sg.CVPOptions(sqp={"hessian": "exact"})
 
 
-def test_the_hanging_chain_converges_in_iterations_that_do_not_grow_with_its_size():
-    """COPS' hanging chain (studies/bench_nlp_scale.py) with 404 and 804 variables: the exact
-    Hessian converges in the same few iterations to IPOPT's optimum of the identical NLP; at 804
-    its active rows are too ill-conditioned for B + rho A'A and the projector form takes over."""
-    casadi = pytest.importorskip("casadi")
-    del casadi
+def _chain_study():
     import importlib.util
     from pathlib import Path
     path = Path(__file__).resolve().parents[1] / "studies" / "bench_nlp_scale.py"
     spec = importlib.util.spec_from_file_location("bench_nlp_scale", path)
     study = importlib.util.module_from_spec(spec)
     spec.loader.exec_module(study)
+    return study
+
+
+def _chain_run(study, n, **kw):
+    chain = study.Chain(n)
+    hess = kw.pop("hess", chain.hessian)
+    return chain, sg.minimize(chain.objective, chain.x0(), jac=chain.gradient, hess=hess,
+                              constraints={"type": "eq", "fun": chain.constraints, "jac": chain.jacobian},
+                              qp_solver="clarabel", options={"sparse": True, "maxiter": 60}, **kw)
+
+
+def test_the_hanging_chain_converges_in_iterations_that_do_not_grow_with_its_size():
+    """COPS' hanging chain (studies/bench_nlp_scale.py) with 404 and 804 variables, only
+    equality constraints: every QP is its KKT system, solved by one LDL' factorization whose
+    inertia certifies the reduced Hessian; the same few iterations at both sizes, to IPOPT's
+    optimum of the identical NLP, the last steps superlinear (each cuts the stationarity more
+    than twentyfold; the default BFGS takes 300 iterations at 204 variables, the scale study)."""
+    pytest.importorskip("casadi")
+    study = _chain_study()
     its = []
     for n in (100, 200):
-        chain = study.Chain(n)
-        res = sg.minimize(chain.objective, chain.x0(), jac=chain.gradient, hess=chain.hessian,
-                          constraints={"type": "eq", "fun": chain.constraints, "jac": chain.jacobian},
-                          qp_solver="clarabel", options={"sparse": True, "maxiter": 60})
+        chain, res = _chain_run(study, n)
         assert res.success, res.message
         assert res.fun == pytest.approx(study.run_ipopt(chain)["f"], rel=1e-8)
         its.append(res.nit)
-        kinds = {h["convexification"] for h in res.history}
-    assert max(its) <= 25 and "projected" in kinds
+        assert {(h["convexification"], h["qp_backend"]) for h in res.history} == {("inertia", "ldl")}
+        s = [h["stationarity"] for h in res.history]
+        assert s[-1] < 0.05 * s[-2] and s[-2] < 0.05 * s[-3], s
+    assert max(its) <= 25
     assert abs(res.fun - study.catenary_optimum()) / study.catenary_optimum() < 2e-4
+
+
+def test_bounds_keep_the_kkt_route_and_a_dense_hessian_gives_the_same_iterates():
+    """The chain with bounds that never become active (|u| <= 1000): the QP's KKT system over
+    its working set (here the equality rows) passes the check on the whole QP, so every step is
+    the same as without bounds, with a dense or a sparse Hessian."""
+    from scipy.optimize import Bounds
+    study = _chain_study()
+    chain = study.Chain(100)
+    lb, ub = np.full(4 * chain.N, -np.inf), np.full(4 * chain.N, np.inf)
+    lb[:chain.N], ub[:chain.N] = -1e3, 1e3
+    _, free = _chain_run(study, 100)
+    _, boxed = _chain_run(study, 100, bounds=Bounds(lb, ub))
+    _, dense = _chain_run(study, 100, bounds=Bounds(lb, ub), hess=lambda z, le, li: chain.hessian(z, le).toarray())
+    assert free.success and boxed.success and dense.success
+    assert boxed.nit == free.nit == dense.nit
+    np.testing.assert_allclose(boxed.x, free.x, rtol=0, atol=1e-9)
+    np.testing.assert_allclose(dense.x, free.x, rtol=0, atol=1e-9)
+
+
+def test_ill_conditioned_rows_take_the_projector_form_with_the_same_reduced_hessian():
+    """At the chain's optimum with 804 variables the Hessian is indefinite and positive definite
+    on the null space of the constraint rows, but the rows are so ill-conditioned that
+    B + rho A'A stays indefinite up to RHO_MAX: the convexification then takes B + rho Q Q'
+    (Q orthonormal rows of the same span), positive definite with B's reduced Hessian."""
+    from scipy.linalg import null_space
+    from sqpglide.sqp.hessian import ExactHessian, CurvaturePoint
+    from sqpglide.sqp.iterate import start
+    from sqpglide.sqp.nlp import build_nlp
+    from sqpglide.sqp.options import resolve, with_exact
+    from sqpglide.sqp.subproblem import active_sets, convexified
+    study = _chain_study()
+    chain, res = _chain_run(study, 200)
+    dense_hess = lambda z, le, li=None: chain.hessian(z, le).toarray()
+    cons = {"type": "eq", "fun": chain.constraints, "jac": lambda z: chain.jacobian(z).toarray()}
+    nlp, x = build_nlp(chain.objective, res.x, chain.gradient, None, cons, (), resolve(with_exact(None)),
+                       dense_hess)
+    it = start(nlp, x)
+    hess = ExactHessian(nlp.n, nlp.hess_fun)
+    hess.begin(CurvaturePoint(it.x, None, -res.multipliers["eq"], np.zeros(0)))
+    B = hess.raw()
+    assert np.linalg.eigvalsh(B)[0] < 0
+    H = convexified(hess, it, active_sets(np.zeros(0), np.zeros(nlp.n)))
+    assert H.kind == "projected"
+    Z = null_space(it.Je)
+    assert np.linalg.eigvalsh(H.P)[0] > 0
+    np.testing.assert_allclose(Z.T @ H.P @ Z, Z.T @ B @ Z, atol=1e-8 * np.abs(B).max())
+
+
+def test_a_wrong_working_set_falls_back_to_the_convexified_matrix():
+    """HS071's first QPs: the KKT system over the bounds held in the start point gives an answer
+    the check on the whole QP refuses (a multiplier of the wrong sign or a row left violated);
+    the iteration then takes the convexified matrix through the backend, later iterations the
+    KKT route, and the optimum is the published one."""
+    exact = _solve(exact=True)
+    kinds = [(h["convexification"], h["qp_backend"]) for h in exact.history]
+    assert kinds[0] != ("inertia", "ldl") and kinds[-1] == ("inertia", "ldl")
+    assert exact.success and exact.fun == pytest.approx(HS071_F, rel=1e-7)

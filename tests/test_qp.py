@@ -1,6 +1,7 @@
 """The QP layer: every backend, our own residual check, retries and fallbacks."""
 import numpy as np
 import pytest
+import scipy.sparse as sp
 
 from sqpglide.qp import QPProblem, available, check, solve_qp
 from sqpglide.qp import solve as qp_solve
@@ -73,8 +74,8 @@ def test_an_attempt_that_passed_its_check_is_returned_before_a_closer_failed_one
         ok, res = real_check(problem, sol, tol)
         calls.append(ok)
         res = dict(res)
-        if len(calls) == 1:          # closer, but rejected (e.g. complementarity)
-            res.update(primal_scaled=0.0, dual_scaled=0.0)
+        if len(calls) == 1:          # closer, but rejected for complementarity (far: no polishing)
+            res.update(primal_scaled=0.0, dual_scaled=0.0, complementarity_scaled=1.0)
             return False, res
         res.update(primal_scaled=1e-9, dual_scaled=1e-9)
         return True, res
@@ -292,3 +293,77 @@ def test_backends_print_nothing_through_python_or_the_c_streams(capfd):
                       constraints=[{"type": "ineq", "fun": lambda x: 5 - x[0] - x[1]}])
     out, err = capfd.readouterr()             # Python's streams and the file descriptors
     assert res.success and (out, err) == ("", "")
+
+
+def test_ldl_inertia_is_that_of_the_eigenvalues():
+    """The signs of qdldl's D are those of the eigenvalues (Sylvester), for definite, indefinite
+    and KKT matrices; the reduced-Hessian test agrees with the eigenvalues of Z'HZ."""
+    from scipy.linalg import null_space
+    from sqpglide.qp.ldl import kkt_matrix, ldl, positive_definite_sparse, reduced_positive_definite
+    rng = np.random.default_rng(7)
+    for trial in range(20):
+        n, m = 12, 4
+        H = rng.standard_normal((n, n))
+        H = H + H.T + rng.uniform(-3.0, 6.0) * np.eye(n)
+        A = rng.standard_normal((m, n))
+        w = np.linalg.eigvalsh(H)
+        assert ldl(H).inertia == (int(np.sum(w > 0)), int(np.sum(w < 0)), 0)
+        assert positive_definite_sparse(sp.csc_matrix(H)) == bool(w[0] > 0)
+        wk = np.linalg.eigvalsh(kkt_matrix(H, A).toarray())
+        assert ldl(kkt_matrix(H, A)).inertia == (int(np.sum(wk > 0)), int(np.sum(wk < 0)), 0)
+        Z = null_space(A)
+        ok, _ = reduced_positive_definite(H, A)
+        assert ok == bool(np.linalg.eigvalsh(Z.T @ H @ Z)[0] > 0), trial
+
+
+def test_the_kkt_system_on_a_working_set_gives_the_backends_answer():
+    """A convex QP with inequality rows and bounds: solved by Clarabel, then on the KKT system of
+    its active rows (found from Clarabel's multipliers): the same x and multipliers, and the check
+    passes on the whole QP; with a row of the working set left out the check refuses the
+    answer."""
+    from sqpglide.qp.ldl import WorkingSet, solve_on_working_set_kkt
+    rng = np.random.default_rng(3)
+    n = 8
+    M = rng.standard_normal((n, n))
+    P = M @ M.T + np.eye(n)
+    q = rng.standard_normal(n) * 5
+    x_in = rng.uniform(-0.1, 0.1, n)                 # a point inside everything: a feasible QP
+    G, A = rng.standard_normal((4, n)), rng.standard_normal((2, n))
+    h, b = G @ x_in + rng.uniform(0.0, 0.2, 4), A @ x_in
+    lb, ub = -0.3 * np.ones(n), 0.3 * np.ones(n)
+    problem = QPProblem(P=P, q=q, G=G, h=h, A=A, b=b, lb=lb, ub=ub)
+    ref = solve_qp(problem, "clarabel")
+    assert ref.ok
+    ws = WorkingSet(np.flatnonzero(ref.z > 1e-7), np.flatnonzero(ref.z_box < -1e-7),
+                    np.flatnonzero(ref.z_box > 1e-7))
+    assert ws.ineq.size + ws.low.size + ws.high.size > 0
+    sol = solve_on_working_set_kkt(problem, ws)
+    assert sol.ok and sol.backend == "ldl"
+    np.testing.assert_allclose(sol.x, ref.x, atol=1e-6)
+    np.testing.assert_allclose(sol.z_box, ref.z_box, atol=1e-5)
+    if ws.low.size:
+        fewer = WorkingSet(ws.ineq, ws.low[:-1], ws.high)
+    elif ws.high.size:
+        fewer = WorkingSet(ws.ineq, ws.low, ws.high[:-1])
+    else:
+        fewer = WorkingSet(ws.ineq[:-1], ws.low, ws.high)
+    assert not solve_on_working_set_kkt(problem, fewer).ok
+
+
+def test_a_near_miss_is_polished_on_its_active_rows_instead_of_handed_on(monkeypatch):
+    """OSQP stopped early (a loose eps, no polishing of its own) misses our check by a little on
+    a bounded QP: the answer is polished on the rows it holds and passes, with no retry and no
+    fallback backend; Clarabel's answer is the same."""
+    rng = np.random.default_rng(11)
+    n = 20
+    M = rng.standard_normal((n, n))
+    P = M @ M.T + 0.1 * np.eye(n)
+    qp = QPProblem(P=P, q=rng.standard_normal(n) * 10, A=rng.standard_normal((3, n)), b=np.zeros(3),
+                   lb=-np.ones(n), ub=np.ones(n))
+    loose = {"eps_abs": 1e-5, "eps_rel": 1e-5, "polishing": False}
+    sol = solve_qp(qp, "osqp", settings=loose)
+    labels = [a["settings"] for a in sol.attempts]
+    assert labels == ["tight", "polished"], labels
+    assert not sol.attempts[0]["ok"] and sol.ok and sol.status == "solved_after_retry"
+    ref = solve_qp(qp, "clarabel")
+    np.testing.assert_allclose(sol.x, ref.x, atol=1e-7)

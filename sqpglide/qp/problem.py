@@ -81,6 +81,29 @@ class QPProblem:
                 "complementarity_scaled": comp / (scale_p * scale_d), "dual_sign_scaled": sign / scale_d}
 
 
+#: scaled residual a QP answer must meet before the SQP uses it
+CHECK_TOL = 1e-7
+
+
+def check(problem: QPProblem, sol, tol: float = CHECK_TOL) -> tuple[bool, dict]:
+    """Our own KKT check of a backend answer (primal feasibility, stationarity, signs)."""
+    if sol is None or sol.x is None or not np.all(np.isfinite(sol.x)):
+        return False, {}
+    n = problem.n
+    mi = 0 if problem.G is None else problem.G.shape[0]
+    me = 0 if problem.A is None else problem.A.shape[0]
+    y = sol.y if sol.y is not None and np.size(sol.y) == me else np.zeros(me)
+    z = sol.z if sol.z is not None and np.size(sol.z) == mi else np.zeros(mi)
+    zb = sol.z_box if sol.z_box is not None and np.size(sol.z_box) == n else np.zeros(n)
+    if (me and (sol.y is None or np.size(sol.y) != me)) or (mi and (sol.z is None or np.size(sol.z) != mi)):
+        return False, {}
+    r = problem.residuals(sol.x, y, z, zb)
+    ok = (r["primal_scaled"] <= tol and r["dual_scaled"] <= tol and r["dual_sign_scaled"] <= tol
+          and r["complementarity_scaled"] <= tol)
+    return ok, r
+
+
+
 @dataclass
 class QPSolution:
     """What a backend returned, with our own residual check."""
@@ -97,6 +120,11 @@ class QPSolution:
     attempts: list = field(default_factory=list)   # (backend, settings label, found, ok)
     #: on a working set of the rows (:mod:`sqpglide.qp.working_set`): its ``rows`` and ``rounds``
     working_set: dict | None = None
+
+    @property
+    def extras(self) -> dict:
+        """The backend-specific extras of qpsolvers' Solution: here the iteration count."""
+        return {"iterations": self.iterations}
 
     @property
     def status(self) -> str:

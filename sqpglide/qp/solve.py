@@ -16,11 +16,10 @@ import scipy.sparse as sp
 from .aligned import aligned, aligned_problem
 from .backends import FALLBACKS, spec
 from .cvxpy_backend import is_cvxpy, solve_cvxpy
-from .problem import QPProblem, QPSolution
+from .ldl import near_miss, polished
+from .problem import CHECK_TOL, QPProblem, QPSolution, check
 from .proxqp_backend import solve_proxqp
 
-#: scaled residual a QP answer must meet before the SQP uses it
-CHECK_TOL = 1e-7
 #: wall time (s) the attempts on one QP may take together: once spent, the attempts not yet made
 #: are skipped (each recorded with the reason) and the QP counts as failed.  Every backend's
 #: iterations are capped (:mod:`.backends`), so this is a safety net that a run on a working
@@ -115,24 +114,6 @@ def _iterations(sol) -> int | None:
     return None
 
 
-def check(problem: QPProblem, sol, tol: float = CHECK_TOL) -> tuple[bool, dict]:
-    """Our own KKT check of a backend answer (primal feasibility, stationarity, signs)."""
-    if sol is None or sol.x is None or not np.all(np.isfinite(sol.x)):
-        return False, {}
-    n = problem.n
-    mi = 0 if problem.G is None else problem.G.shape[0]
-    me = 0 if problem.A is None else problem.A.shape[0]
-    y = sol.y if sol.y is not None and np.size(sol.y) == me else np.zeros(me)
-    z = sol.z if sol.z is not None and np.size(sol.z) == mi else np.zeros(mi)
-    zb = sol.z_box if sol.z_box is not None and np.size(sol.z_box) == n else np.zeros(n)
-    if (me and (sol.y is None or np.size(sol.y) != me)) or (mi and (sol.z is None or np.size(sol.z) != mi)):
-        return False, {}
-    r = problem.residuals(sol.x, y, z, zb)
-    ok = (r["primal_scaled"] <= tol and r["dual_scaled"] <= tol and r["dual_sign_scaled"] <= tol
-          and r["complementarity_scaled"] <= tol)
-    return ok, r
-
-
 def regularized(problem: QPProblem, share: float) -> QPProblem:
     """The problem with P + delta I, delta = ``share`` max(1, max |diag P|); its answers are still
     checked against the original problem."""
@@ -143,11 +124,26 @@ def regularized(problem: QPProblem, share: float) -> QPProblem:
     return replace(problem, P=P + delta * eye)
 
 
+def polish_attempt(problem: QPProblem, sol, tol: float, attempts: list):
+    """Polish a near miss (:func:`sqpglide.qp.ldl.polished`), recorded as an attempt "polished"
+    of the same backend: (the answer to rank, whether it passed, its residuals)."""
+    pol = polished(problem, sol, tol)
+    attempts.append({"backend": attempts[-1]["backend"], "settings": "polished", "found": pol.found,
+                     "ok": pol.ok, "time": pol.time,
+                     "error": None if pol.ok else "polishing failed its check", "residuals": pol.residuals})
+    if pol.ok:
+        return pol, True, pol.residuals
+    return sol, False, attempts[-2]["residuals"]
+
+
 def solve_qp(problem: QPProblem, backend: str = "osqp", *, initvals=None, settings: dict | None = None,
              tol: float = CHECK_TOL, fallback: bool = True, budget: float = QP_BUDGET) -> QPSolution:
     """Solve ``problem`` with ``backend`` through qpsolvers and check the answer.
 
-    On a failed check: retry the same backend with its retry settings (for OSQP:
+    An answer of the first attempt that misses the check by at most NEAR_MISS times ``tol`` is
+    polished instead (:func:`sqpglide.qp.ldl.polished`: the KKT system on the rows it holds,
+    checked on the whole QP); a polished answer that passes ends the attempts.  On a failed
+    check otherwise: retry the same backend with its retry settings (for OSQP:
     unpolished, tighter) or on the regularized problem (quadprog, see
     :func:`regularized`), then the fallback backends.  Every attempt is
     recorded in ``solution.attempts``.  The returned solution has ``ok=False``
@@ -178,6 +174,11 @@ def solve_qp(problem: QPProblem, backend: str = "osqp", *, initvals=None, settin
         ok, res = check(problem, sol, tol) if sol is not None else (False, {})
         attempts.append({"backend": name, "settings": label, "found": found, "ok": ok,
                          "time": dt, "error": err, "residuals": res})
+        if not ok and label == "tight" and sol is not None and sol.x is not None and near_miss(res, tol):
+            # a near miss: polished on the rows it holds instead of retried or handed on
+            sol, ok, res = polish_attempt(problem, sol, tol, attempts)
+            total += attempts[-1]["time"]
+            found = found or ok
         if sol is not None and sol.x is not None and res:
             # an attempt that passed its check ranks before every one that did not
             score = (not ok, max(res["primal_scaled"], res["dual_scaled"]))

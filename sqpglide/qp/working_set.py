@@ -17,7 +17,7 @@ from dataclasses import replace
 import numpy as np
 
 from .problem import QPProblem, QPSolution
-from .solve import CHECK_TOL, check
+from .problem import CHECK_TOL, check
 
 #: rows with h_i at most this (the problem's units; scaled rows in the SQP) start in the set
 WORKING_SET_MARGIN = 0.1

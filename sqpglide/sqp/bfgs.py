@@ -3,6 +3,9 @@ from __future__ import annotations
 
 import numpy as np
 
+#: the Powell damping threshold of the BFGS updates (``SQPOptions.damping``)
+DAMPING = 0.2
+
 
 def damped_bfgs(B: np.ndarray, s: np.ndarray, y: np.ndarray, threshold: float = 0.2):
     """Return (B_new, theta): the Powell-damped BFGS update, which stays positive definite.

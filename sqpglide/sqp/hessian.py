@@ -23,8 +23,14 @@
   (``Element.piece`` differs) does not update it.
 
 * :class:`ExactHessian` (``"exact"``): the user's Hessian of the Lagrangian (``minimize``'s
-  ``hess``) at every accepted point, shifted by the smallest delta I that makes it positive
-  definite (Waechter and Biegler's inertia correction, by Cholesky attempts).
+  ``hess``, dense or scipy.sparse) at every accepted point.  Its QP is first the KKT system over
+  the working set with the inertia corrected there (``equality_kkt``;
+  :func:`sqpglide.sqp.subproblem.working_set_hessian`); ``matrix()`` is shifted by the smallest
+  delta I that makes it positive definite (Waechter and Biegler's inertia correction, by
+  Cholesky or LDL' attempts), for the QPs that need a convex matrix.
+
+* :class:`sqpglide.sqp.lbfgs.LimitedMemoryBFGS` (``"lbfgs"``): the BFGS matrix of the last
+  ``memory`` pairs in product form, its QP lifted so that it stays sparse (:mod:`.lbfgs`).
 
 * :class:`FiniteDifferenceHessian` (``"fd"``, for studies): the Hessian of the Lagrangian at
   every accepted point, by forward differences of the elements' Lagrangian gradients (of the
@@ -52,16 +58,16 @@ from typing import Callable, Protocol
 import numpy as np
 import scipy.sparse as sp
 
-from .bfgs import damped_bfgs, initial_scaling
+from ..qp.ldl import positive_definite_sparse
+from .bfgs import DAMPING, damped_bfgs, initial_scaling
+from .lbfgs import LimitedMemoryBFGS
 
 #: every kind of approximation, with the structure of the NLP it needs (the ``blocks`` or
 #: ``elements`` option of :func:`sqpglide.minimize`)
 HESSIAN_NEEDS = {"bfgs": (), "block-bfgs": ("blocks",), "block-sr1": ("blocks",),
                  "partitioned-bfgs": ("elements",), "partitioned-sr1": ("elements",), "fd": ("elements",),
-                 "exact": ("hess",)}
+                 "exact": ("hess",), "lbfgs": ()}
 HESSIANS = tuple(HESSIAN_NEEDS)
-#: the Powell damping threshold of the BFGS updates (``SQPOptions.damping``)
-DAMPING = 0.2
 #: the inertia correction of the exact Hessian (Waechter & Biegler 2006, Algorithm IC): the
 #: first shift tried, the factors up (the first time / after) and down, the smallest and the
 #: largest shift
@@ -108,6 +114,7 @@ class HessianApproximation(Protocol):
     shift: float                    # the shift delta of matrix() = raw() + delta I (0 for the others)
     start_multipliers: bool         # begin() takes least-squares multipliers (not zeros)
     augmentation: str               # B + rho A'A over the active rows ("gram"), or also their projector
+    equality_kkt: bool              # an equality-only QP is solved on its KKT matrix, its inertia corrected
 
     def matrix(self) -> np.ndarray: ...
 
@@ -132,6 +139,7 @@ class _Learning:
     shift = 0.0
     start_multipliers = False
     augmentation = "gram"
+    equality_kkt = False
 
     def begin(self, point: CurvaturePoint) -> None:
         return None
@@ -454,6 +462,7 @@ class FiniteDifferenceHessian:
     shift = 0.0
     start_multipliers = False
     augmentation = "gram"
+    equality_kkt = False
 
     def __init__(self, n: int, elements, lb=None, ub=None, step: float = FD_HESSIAN_STEP):
         self.n, self.elements, self.step = n, elements, step
@@ -530,8 +539,11 @@ class FiniteDifferenceHessian:
         self.B = self.B_raw = np.eye(self.n) * (tr / self.n if np.isfinite(tr) and tr > 0 else 1.0)
 
 
-def positive_definite(H: np.ndarray) -> bool:
-    """H admits a Cholesky factorization (is numerically positive definite)."""
+def positive_definite(H) -> bool:
+    """H admits a Cholesky factorization (dense) or an LDL' factorization with positive pivots
+    (scipy.sparse): it is numerically positive definite."""
+    if sp.issparse(H):
+        return positive_definite_sparse(H)
     try:
         np.linalg.cholesky(H)
     except np.linalg.LinAlgError:
@@ -539,16 +551,23 @@ def positive_definite(H: np.ndarray) -> bool:
     return True
 
 
-def inertia_shift(H: np.ndarray, last: float) -> float:
-    """The shift delta >= 0 with H + delta I positive definite, by factorization attempts
-    (Waechter & Biegler 2006, Algorithm IC): 0 when H is; else from DELTA_FIRST (or a third of
-    the ``last`` shift), times DELTA_UP_FIRST (the first time) or DELTA_UP until one factors."""
-    if positive_definite(H):
+def identity_like(H):
+    """The identity of H's size, sparse where H is."""
+    return sp.identity(H.shape[0], format="csc") if sp.issparse(H) else np.eye(H.shape[0])
+
+
+def inertia_shift(H, last: float, test: Callable | None = None) -> float:
+    """The shift delta >= 0 with H + delta I positive definite (``test``, by default
+    :func:`positive_definite`), by factorization attempts (Waechter & Biegler 2006,
+    Algorithm IC): 0 when H is; else from DELTA_FIRST (or a third of the ``last`` shift), times
+    DELTA_UP_FIRST (the first time) or DELTA_UP until one factors."""
+    test = test or positive_definite
+    if test(H):
         return 0.0
-    eye = np.eye(H.shape[0])
+    eye = identity_like(H)
     delta = DELTA_FIRST if last == 0.0 else max(DELTA_MIN, DELTA_DOWN * last)
     up = DELTA_UP_FIRST if last == 0.0 else DELTA_UP
-    while delta < DELTA_MAX and not positive_definite(H + delta * eye):
+    while delta < DELTA_MAX and not test(H + delta * eye):
         delta *= up
     return float(min(delta, DELTA_MAX))
 
@@ -568,10 +587,12 @@ class ExactHessian:
     convexified_as = "shift"
     start_multipliers = True
     augmentation = "projector"
+    equality_kkt = True
 
     def __init__(self, n: int, hess: Callable):
         self.n, self.hess = n, hess
-        self.B = self.B_raw = self.H = np.eye(n)
+        self.H = self.B_raw = np.eye(n)
+        self.B = None                # matrix(), made when first asked for
         self.shift = 0.0
         self.damped = 0.0           # the regularization a failed line search added (reset)
         self.evaluations = 0
@@ -587,28 +608,32 @@ class ExactHessian:
         self.compute(step.new.x, step.new.y_eq, step.new.z_in)
         return 1.0
 
-    def compute(self, x, y_eq, z_in) -> np.ndarray:
+    def compute(self, x, y_eq, z_in) -> None:
         """B at x for the SQP's multipliers (y_eq, z_in in its internal signs: l_eq = -y_eq,
-        l_ineq = z_in)."""
+        l_ineq = z_in); a scipy.sparse Hessian stays sparse (CSC)."""
         l_eq = -np.asarray(y_eq, dtype=float) if y_eq is not None else np.zeros(0)
         l_ineq = np.asarray(z_in, dtype=float) if z_in is not None else np.zeros(0)
         H = self.hess(x, l_eq, l_ineq)
-        H = np.asarray(sp.csr_matrix(H).toarray() if sp.issparse(H) else H, dtype=float)
+        H = sp.csc_matrix(H, dtype=float) if sp.issparse(H) else np.asarray(H, dtype=float)
         self.evaluations += 1
-        self.H = 0.5 * (H + H.T)
-        return self.regularized()
+        self.H = (0.5 * (H + H.T)).tocsc() if sp.issparse(H) else 0.5 * (H + H.T)
+        self.regularized()
 
-    def regularized(self) -> np.ndarray:
-        """raw() = H + damped I, and matrix() = raw() + shift I with the inertia correction's shift."""
-        self.B_raw = self.H + self.damped * np.eye(self.n) if self.damped else self.H
-        self.shift = inertia_shift(self.B_raw, self.shift)
-        self.B = self.B_raw + self.shift * np.eye(self.n) if self.shift else self.B_raw
+    def regularized(self) -> None:
+        """raw() = H + damped I; matrix() (made when first asked for) adds the inertia
+        correction's shift."""
+        self.B_raw = self.H + self.damped * identity_like(self.H) if self.damped else self.H
+        self.B = None
+
+    def matrix(self):
+        """raw() + shift I with the smallest shift of :func:`inertia_shift` that makes it positive
+        definite."""
+        if self.B is None:
+            self.shift = inertia_shift(self.B_raw, self.shift)
+            self.B = self.B_raw + self.shift * identity_like(self.B_raw) if self.shift else self.B_raw
         return self.B
 
-    def matrix(self) -> np.ndarray:
-        return self.B
-
-    def raw(self) -> np.ndarray:
+    def raw(self):
         """The exact Hessian itself (it may be indefinite)."""
         return self.B_raw
 
@@ -620,9 +645,27 @@ class ExactHessian:
         Hessian's largest diagonal entry, at least 1, then DELTA_UP times the last), a shorter,
         steeper step in the next QP (Levenberg-Marquardt's remedy); it decays again over the
         accepted steps."""
-        scale = max(1.0, float(np.max(np.abs(np.diag(self.H)), initial=0.0)))
+        scale = max(1.0, float(np.max(np.abs(self.H.diagonal()), initial=0.0)))
         self.damped = scale if self.damped == 0.0 else DELTA_UP * self.damped
         self.regularized()
+
+
+#: why a kind takes no ``hessian_init``
+NO_INIT = {"exact": "computes its matrix at every point", "fd": "computes its matrix at every point",
+           "lbfgs": "starts from a scaled identity"}
+
+
+def _unlearned(kind: str, n: int, init, hess, memory, damping, elements, lb, ub):
+    """The kinds that take no ``hessian_init``: ``exact`` (needs ``hess``), ``lbfgs``, ``fd``."""
+    if init is not None:
+        raise ValueError(f"options: hessian '{kind}' {NO_INIT[kind]} and takes no hessian_init")
+    if kind == "exact":
+        if not callable(hess):
+            raise ValueError("options: hessian 'exact' needs minimize's hess (the Lagrangian's Hessian)")
+        return ExactHessian(n, hess)
+    if kind == "lbfgs":
+        return LimitedMemoryBFGS(n, memory, damping)
+    return FiniteDifferenceHessian(n, elements, lb, ub)
 
 
 def _start_matrix(init, n: int) -> np.ndarray:
@@ -662,7 +705,7 @@ def continuation(qn) -> dict:
 
 def make_hessian(kind: str, n: int, *, blocks=None, damping: float = DAMPING, init=None,
                  elements: Callable | None = None, lb=None, ub=None, seed: str | None = None,
-                 whole: Callable | None = None, hess: Callable | None = None):
+                 whole: Callable | None = None, hess: Callable | None = None, memory: int | None = None):
     """The approximation named ``kind`` (see ``HESSIANS``), built whole.
 
     ``blocks``: the partition of a block kind (required there, refused elsewhere);
@@ -673,7 +716,7 @@ def make_hessian(kind: str, n: int, *, blocks=None, damping: float = DAMPING, in
     from (e.g. the ``hess`` of an earlier result; block kinds take its diagonal blocks), or an
     earlier result's ``quasi_newton`` (a partitioned approximation continues from its elements;
     the dense and block kinds take its matrix).  An option the kind cannot honour raises a
-    ``ValueError`` naming it.
+    ``ValueError`` naming it.  ``memory``: the pairs of the limited-memory kind ``lbfgs``.
     """
     if kind not in HESSIANS:
         raise ValueError(f"options: unknown hessian {kind!r} (choose from {', '.join(HESSIANS)})")
@@ -688,18 +731,8 @@ def make_hessian(kind: str, n: int, *, blocks=None, damping: float = DAMPING, in
         raise ValueError(f"options: hessian '{kind}' needs 'elements' (x -> list of Element)")
     if seed is not None and (seed != "fd" or not partitioned):
         raise ValueError("options: hessian_seed 'fd' is for the partitioned hessians")
-    if kind == "exact":
-        if not callable(hess):
-            raise ValueError("options: hessian 'exact' needs minimize's hess (the Lagrangian's Hessian)")
-        if init is not None:
-            raise ValueError("options: hessian 'exact' computes its matrix at every point and takes no "
-                             "hessian_init")
-        return ExactHessian(n, hess)
-    if kind == "fd":
-        if init is not None:
-            raise ValueError("options: hessian 'fd' computes its matrix at every point and takes no "
-                             "hessian_init")
-        return FiniteDifferenceHessian(n, elements, lb, ub)
+    if kind in ("exact", "lbfgs", "fd"):
+        return _unlearned(kind, n, init, hess, memory, damping, elements, lb, ub)
     if partitioned:
         seeder = FiniteDifferenceHessian(n, elements, lb, ub) if seed == "fd" else None
         return _partitioned(kind, n, damping, init, seeder, elements)

@@ -9,7 +9,7 @@ import numpy as np
 
 from .iterate import Iterate, evaluate
 from .merit import l1_violation, merit
-from .subproblem import QPCall, QPHessian, qp_problem
+from .subproblem import QPCall, QPHessian, qp_problem, solver_for
 
 #: a step whose ||d||_inf is below this, relative to 1 + ||x||_inf, is no step at all
 TINY_STEP = 1e-14
@@ -105,7 +105,7 @@ def second_order_correction(ctx: SearchContext, d, trial: Iterate, phi_max: floa
     dc = d
     viol = l1_violation(trial.ce, trial.ci)
     # a failed correction with the augmented Hessian costs no backend fallbacks
-    solve = ctx.qp.single if H.kind == "augmented" else ctx.qp
+    solve = solver_for(H, ctx.qp)
     for _ in range(SOC_ROUNDS):
         qs = qp_problem(H, it.g, trial.ce - (it.Je @ dc if me else 0.0), it.Je,
                         trial.ci - (it.Ji @ dc if mi else 0.0), it.Ji, ctx.lo, ctx.hi, it.zero_rows)

@@ -9,6 +9,7 @@ from typing import ClassVar
 
 from ..settings import Settings, with_table, callable_or_none, count, flag, one_of, option, positive
 from .hessian import DAMPING, HESSIANS
+from .lbfgs import MEMORY
 
 FD_RULES = ("forward", "central")
 CONVEXIFY = ("eigen", "augmented")
@@ -46,7 +47,9 @@ class SQPOptions(Settings):
                                            check=positive(allow_none=True))
     hessian: str = option("bfgs", "the approximation of the Hessian of the Lagrangian: 'bfgs' (dense), "
                           "'block-bfgs'/'block-sr1' (need 'blocks'), 'partitioned-bfgs'/'partitioned-sr1' "
-                          "(need 'elements'), 'fd' (finite differences)", check=one_of(HESSIANS))
+                          "(need 'elements'), 'fd' (finite differences), 'lbfgs' (limited memory, its QP "
+                          "lifted and sparse), 'exact' (needs minimize's hess)", check=one_of(HESSIANS))
+    memory: int = option(MEMORY, "with hessian 'lbfgs': the (s, y) pairs kept", check=count(1))
     blocks: object = option(None, "disjoint variable index blocks of a block-diagonal Hessian")
     elements: object = option(None, "x -> list of hessian.Element (partially separable NLPs)",
                               check=callable_or_none)

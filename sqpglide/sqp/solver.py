@@ -35,6 +35,7 @@ from scipy.optimize import Bounds, OptimizeResult
 
 from ..errors import Status
 from ..qp.backends import spec
+from ..qp.ldl import kkt_matrix, ldl
 from .hessian import CurvaturePoint, CurvatureStep, Element, make_hessian
 from .history import HEADER, IterationRecord, format_record
 from .iterate import Iterate, start
@@ -43,7 +44,8 @@ from .merit import max_violation, merit, update_penalty
 from .nlp import build_nlp
 from ..settings import options_table
 from .options import DEFAULTS, SQPOptions, resolve, with_exact
-from .subproblem import QPCall, Subproblem, active_sets, qp_hessian, solve_subproblem, split_solution
+from .subproblem import (QPCall, QPHessian, Subproblem, active_sets, any_sparse, qp_hessian, solve_subproblem,
+                         split_solution)
 
 #: the messages of :class:`sqpglide.Status` as the SQP says them
 STATUS = {int(s): s.message for s in Status}
@@ -161,22 +163,42 @@ def start_multipliers(it: Iterate) -> tuple[np.ndarray, np.ndarray]:
     me, mi = it.ce.size, it.ci.size
     if me + mi == 0:
         return np.zeros(0), np.zeros(0)
-    n = it.x.size
-    Je = (it.Je.toarray() if sp.issparse(it.Je) else np.asarray(it.Je, dtype=float)).reshape(me, n)
-    Ji = (it.Ji.toarray() if sp.issparse(it.Ji) else np.asarray(it.Ji, dtype=float)).reshape(mi, n)
-    M = np.hstack([Je.T, -Ji.T])
-    w = np.linalg.lstsq(M, -it.g, rcond=None)[0]
+    w = least_squares_multipliers(it)
     y, z = w[:me], np.maximum(w[me:], 0.0)
     if max(float(np.max(np.abs(y), initial=0.0)), float(np.max(z, initial=0.0))) > Y_INIT_MAX:
         return np.zeros(me), np.zeros(mi)
     return y, z
 
 
+def least_squares_multipliers(it: Iterate) -> np.ndarray:
+    """w = (y, z) minimizing ||g + J_E'y - J_I'z||: dense by lstsq; with sparse Jacobians from
+    the augmented system [[I, M], [M', -eps I]] [r; w] = [-g; 0], M = [J_E', -J_I'] (one LDL')."""
+    me, mi, n = it.ce.size, it.ci.size, it.x.size
+    if not any_sparse(it.Je, it.Ji):
+        Je = np.asarray(it.Je, dtype=float).reshape(me, n)
+        Ji = np.asarray(it.Ji, dtype=float).reshape(mi, n)
+        return np.linalg.lstsq(np.hstack([Je.T, -Ji.T]), -it.g, rcond=None)[0]
+    M = sp.hstack([sp.csc_matrix(it.Je).T, -sp.csc_matrix(it.Ji).T], format="csc")
+    factor = ldl(kkt_matrix(sp.identity(n, format="csc"), M.T))
+    if factor.solver is None:
+        return np.zeros(me + mi)
+    return factor.solve(np.concatenate([-it.g, np.zeros(me + mi)]))[n:]
+
+
 def build_hessian(opts: dict, nlp):
     """The approximation the options name, built whole for this NLP."""
     return make_hessian(opts["hessian"], nlp.n, blocks=opts["blocks"], damping=opts["damping"],
                         init=opts["hessian_init"], elements=opts["elements"], lb=nlp.lb, ub=nlp.ub,
-                        seed=opts["hessian_seed"], whole=whole_nlp_element(nlp), hess=nlp.hess_fun)
+                        seed=opts["hessian_seed"], whole=whole_nlp_element(nlp), hess=nlp.hess_fun,
+                        memory=opts["memory"])
+
+
+def shift_of(H: QPHessian, hess) -> float:
+    """The shift delta I in this iteration's QP Hessian: the inertia correction's on the KKT
+    matrix (kind "inertia"), the approximation's own (kind "shift"), else 0."""
+    if H.kind == "inertia":
+        return float(H.delta)
+    return float(hess.shift) if H.kind == "shift" else 0.0
 
 
 @dataclass
@@ -217,6 +239,7 @@ class SQPRun:
         self.y, self.z, self.zb = np.zeros(me), np.zeros(mi), np.zeros(nlp.n)
         self.kkt = {"stationarity": np.inf, "feasibility": np.inf, "complementarity": np.inf}
         self.just_reset = False
+        self.kkt_delta = 0.0         # the last inertia correction of an equality-only QP
         self.precision_limit = False
         self.last_qp = None          # the multipliers (z, zb) of the last QP: its active set
         self.callback = callback
@@ -254,7 +277,9 @@ class SQPRun:
         it, nlp = self.it, self.nlp
         self.lo, self.hi = nlp.lb - it.x, nlp.ub - it.x
         active = active_sets(*(self.last_qp or (None, None)), it.ci, self.lo, self.hi)
-        H = qp_hessian(self.hess, it, active, self.lo, self.hi, self.opts["convexify"])
+        H = qp_hessian(self.hess, it, active, self.lo, self.hi, self.opts["convexify"], self.kkt_delta)
+        if H.kind == "inertia":
+            self.kkt_delta = H.delta
         sub = solve_subproblem(H, it, self.lo, self.hi, self.qp, self.d_prev, self.rho_el,
                                self.opts["feas_tol"])
         self.rho_el = sub.rho_el
@@ -284,7 +309,7 @@ class SQPRun:
                    qp_time=sub.time, qp_iterations=sub.iterations, qp_residual=qp_res, ls_evals=0, soc=False,
                    soc_rounds=0, elastic=sub.elastic, nfev=self.nlp.nfev, hessian=self.hess.name,
                    convexification=sub.hessian.kind, rho_augmented=sub.hessian.rho,
-                   hessian_shift=float(self.hess.shift) if sub.hessian.kind == "shift" else 0.0)
+                   hessian_shift=shift_of(sub.hessian, self.hess))
         return Assessment(d, d_norm, kkt, phi0, rec)
 
     def termination(self, k: int, sub: Subproblem, a: Assessment) -> Status | None:
@@ -449,8 +474,11 @@ def minimize(fun: Callable, x0: ArrayLike, jac: Callable | bool | str | None = N
     hess : callable, optional
         The Hessian of the Lagrangian, ``hess(x, l_eq, l_ineq, *args) -> (n, n)`` (dense or
         scipy.sparse): the Hessian of f - l_eq' c_eq - l_ineq' c_ineq in the multiplier convention
-        below.  Given, the SQP uses it (option ``hessian`` "exact", the default then), shifted by
-        the smallest delta I that keeps the QP convex (each iteration's ``hessian_shift``).
+        below.  Given, the SQP uses it (option ``hessian`` "exact", the default then): each QP is
+        first solved on its KKT system over the working set, with the smallest shift delta I that
+        gives that system the inertia of a minimum (one sparse LDL'; ``convexification``
+        "inertia", backend "ldl"); where that answer fails the check on the whole QP, the QP goes
+        to ``qp_solver`` with a convex matrix.  Each iteration's shift is its ``hessian_shift``.
 
     Returns
     -------

@@ -21,8 +21,10 @@ import scipy.sparse as sp
 from scipy.linalg import qr, solve_triangular
 
 from ..qp import QPProblem, solve_on_working_set, solve_qp
-from .hessian import HessianApproximation, positive_definite
+from ..qp.ldl import Factor, WorkingSet, reduced_positive_definite, solve_on_working_set_kkt
+from .hessian import DELTA_MAX, HessianApproximation, identity_like, inertia_shift, positive_definite
 from .iterate import Iterate, zero_jacobian_rows
+from .lbfgs import ProductForm, lifted_problem
 from .merit import l1_violation
 
 #: the elastic weight grows tenfold up to this value when the relaxed step adds violation
@@ -50,6 +52,9 @@ class QPCall:
     rows: str = "all"
 
     def __call__(self, problem: QPProblem, initvals=None):
+        if initvals is not None and np.size(initvals) < problem.n:     # a lifted QP: its extra variables at 0
+            initvals = np.concatenate([initvals, np.zeros(problem.n - np.size(initvals))])
+
         def solve(p):
             return solve_qp(p, self.backend, initvals=initvals, settings=self.settings, tol=self.tol,
                             fallback=self.fallback)
@@ -70,9 +75,13 @@ class QPHessian:
     "augmented" (P = B + rho A'A over the rows A expected active, with the linear term
     rho A'(A d + r) that vanishes where those rows hold, so the QP's solution is that of B
     whenever they are active at it), "projected" (the same with A's rows orthonormalized:
-    rho times the projector onto their span), or "eigen"/"shift" (P = ``convex``)."""
+    rho times the projector onto their span), "inertia" (an equality-only QP: P = B + delta I
+    with the smallest delta that gives its KKT matrix the inertia (n, m, 0), solved on that
+    matrix's LDL' factorization, ``factor``), or "eigen"/"shift" (P = ``convex``).  ``convex_of``
+    is that matrix or a callable that makes it (the exact Hessian's shifted matrix, made only
+    when a QP needs it)."""
     P: np.ndarray
-    convex: np.ndarray
+    convex_of: object
     kind: str = "none"
     rho: float = 0.0
     A: np.ndarray | None = None
@@ -80,10 +89,29 @@ class QPHessian:
     #: with orthonormalized rows (``augmentation`` "projector"): the map from the rows' offsets
     #: to those of the orthonormal rows (r -> R'^{-1} r[kept]), else None
     row_map: tuple | None = None
+    #: kind "inertia": the LDL' factorization of the working set's KKT matrix, the shift delta,
+    #: the working set, and what to use when the answer fails its check
+    factor: Factor | None = None
+    delta: float = 0.0
+    working_set: WorkingSet | None = None
+    then: object = None
+
+    @property
+    def convex(self):
+        """The approximation's own positive definite matrix (the elastic QP's)."""
+        if callable(self.convex_of):
+            self.convex_of = self.convex_of()
+        return self.convex_of
 
     def clipped(self) -> "QPHessian":
         """The same iteration's QP Hessian without the augmentation (``convex``)."""
         return self if self.P is self.convex else QPHessian(self.convex, self.convex, "eigen")
+
+    def next(self) -> "QPHessian":
+        """What the iteration's QP is solved with when this one's answer fails: the
+        convexified matrix after the working set's KKT system, the clipped one after the
+        augmented."""
+        return self.then() if self.kind == "inertia" else self.clipped()
 
     def shift(self, ce, ci, lo, hi):
         """rho A'r for a QP with constraint offsets ce, ci and step bounds lo, hi."""
@@ -121,8 +149,8 @@ def orthonormal_rows(A: np.ndarray):
     return Q[:, :k].T, (piv[:k], R[:k, :k].T)
 
 
-def qp_hessian(hess: HessianApproximation, it: Iterate, active, lo, hi,
-               convexify: str) -> QPHessian:
+def qp_hessian(hess: HessianApproximation, it: Iterate, active, lo, hi, convexify: str,
+               last_delta: float = 0.0) -> QPHessian:
     """Convexify the approximation along the constraints expected active, as far as possible.
 
     An SR1 or finite-difference approximation of the Hessian of the Lagrangian is indefinite
@@ -133,12 +161,29 @@ def qp_hessian(hess: HessianApproximation, it: Iterate, active, lo, hi,
     ``active`` in the last QP (rho grown until positive definite) has the same reduced
     Hessian (Debreu's lemma).  When no rho up to RHO_MAX works (the reduced Hessian itself is
     indefinite), or nothing is active, the clipped ``hess.matrix()`` (an identity shift was
-    measured too: on the CVP NLPs it made the line search fail or crawl)."""
-    convex = hess.matrix()
+    measured too: on the CVP NLPs it made the line search fail or crawl).
+
+    An exact Hessian (``hess.equality_kkt``) is first tried on the QP's KKT system over its
+    working set (:func:`working_set_hessian`), which needs no convex matrix at all; the
+    convexified matrix is made only when that answer fails the check."""
     if not hess.indefinite:        # BFGS: positive definite by construction
+        convex = hess.matrix()
         return QPHessian(convex, convex)
     if convexify == "eigen":
+        convex = hess.matrix()
         return QPHessian(convex, convex, hess.convexified_as)
+    if hess.equality_kkt:
+        return working_set_hessian(hess, it, active, lo, hi, last_delta)
+    return convexified(hess, it, active)
+
+
+def convexified(hess: HessianApproximation, it: Iterate, active) -> QPHessian:
+    """B itself where positive definite, else B + rho A'A (or its projector form) along the
+    rows ``active`` in the last QP, else the clipped or shifted ``hess.matrix()``
+    (:func:`qp_hessian`)."""
+    if sp.issparse(hess.raw()):
+        return augmented_sparse(hess, it, active)
+    convex = hess.matrix()
     ineq, low, high = active
     Je = it.Je.toarray() if sp.issparse(it.Je) else it.Je
     Ji = it.Ji.toarray() if sp.issparse(it.Ji) else it.Ji
@@ -159,6 +204,81 @@ def qp_hessian(hess: HessianApproximation, it: Iterate, active, lo, hi,
         Q, row_map = orthonormal_rows(A)
         H = augmented(B, Q, row_map, w[0], scale, convex, rows)
     return H if H is not None else QPHessian(convex, convex, hess.convexified_as)
+
+
+def working_set(it: Iterate, active, lo, hi) -> WorkingSet:
+    """The rows held with equality in the QP's KKT system: the inequality rows and bounds
+    ``active`` in the last QP (constant rows, a zero Jacobian row, left out; a variable at both
+    bounds only once)."""
+    ineq, low, high = active
+    if it.zero_rows is not None and ineq.size:
+        ineq = ineq[~it.zero_rows[ineq]]
+    low = low[np.isfinite(lo[low])]
+    high = np.setdiff1d(high[np.isfinite(hi[high])], low)
+    return WorkingSet(ineq, low, high)
+
+
+def working_set_hessian(hess: HessianApproximation, it: Iterate, active, lo, hi,
+                        last_delta: float) -> QPHessian:
+    """P = B + delta I with the smallest delta (Algorithm IC of Waechter & Biegler 2006: 0
+    first, then from DELTA_FIRST or a third of ``last_delta``, growing) at which the KKT matrix
+    [[P, A_W'], [A_W, -eps I]] of the equality rows and the working set (:func:`working_set`)
+    has the inertia (n, m, 0): P is then positive definite on the null space of A_W, and the
+    KKT system's solution is the QP's minimum wherever the rest of the QP's rows hold there and
+    the multipliers have their signs (the check says; :func:`sqpglide.qp.ldl.solve_on_working_set_kkt`).
+    With delta = 0 the step is Newton's on the KKT conditions (quadratic convergence).  Where no
+    delta up to DELTA_MAX works, or the answer fails its check, :func:`convexified` (``then``)."""
+    B = hess.raw()
+    ws = working_set(it, active, lo, hi)
+    A_W = ws.rows(it.Je, -it.Ji if sp.issparse(it.Ji) else -np.asarray(it.Ji), it.x.size)
+    made: dict = {}
+
+    def corrected(M) -> bool:
+        ok, made["factor"] = reduced_positive_definite(M, A_W)
+        return ok
+    then = lambda: convexified(hess, it, active)
+    delta = inertia_shift(B, last_delta, corrected)     # the last factorization tried is P's
+    if delta >= DELTA_MAX:
+        return then()
+    P = B + delta * identity_like(B) if delta else B
+    return QPHessian(P, hess.matrix, "inertia", factor=made["factor"], delta=delta, working_set=ws,
+                     then=then)
+
+
+def inf_norm(M) -> float:
+    """max_i sum_j |M_ij| of a sparse matrix (a bound on its spectral radius)."""
+    sums = np.asarray(abs(M).sum(axis=1)).ravel()
+    return float(np.max(sums, initial=0.0))
+
+
+def augmented_sparse(hess: HessianApproximation, it: Iterate, active) -> QPHessian:
+    """The sparse counterpart of :func:`augmented` (a scipy.sparse exact Hessian): B itself when
+    its LDL' pivots are positive above the floor; else B + rho A'A over the rows expected active
+    (A sparse), rho grown tenfold from scale / ||A'A|| up to RHO_MAX scale / ||A'A||, with scale
+    = ||B||_inf (a bound on B's largest eigenvalue) and positive definiteness by LDL' pivots;
+    else the shifted ``hess.matrix()``."""
+    B = sp.csc_matrix(hess.raw())
+    ineq, low, high = active
+    n = it.x.size
+    eye = sp.identity(n, format="csr")
+    Je, Ji = sp.csr_matrix(it.Je), sp.csr_matrix(it.Ji)
+    A = sp.vstack([Je, Ji[ineq], eye[low], eye[high]], format="csc")
+    scale = max(inf_norm(B), 1e-300)
+    floor = CONVEX_FLOOR * scale * sp.identity(n, format="csc")
+    if positive_definite(B - floor):
+        return QPHessian(B, hess.matrix)
+    if A.shape[0] == 0:
+        return QPHessian(hess.matrix(), hess.matrix(), hess.convexified_as)
+    AtA = (A.T @ A).tocsc()
+    norm_AtA = max(inf_norm(AtA), 1e-300)
+    rho, rho_max = scale / norm_AtA, RHO_MAX * scale / norm_AtA
+    while True:
+        P = (B + rho * AtA).tocsc()
+        if positive_definite(P - floor):
+            return QPHessian(P, hess.matrix, "augmented", float(rho), A, (Je.shape[0] > 0, ineq, low, high))
+        if rho >= rho_max:
+            return QPHessian(hess.matrix(), hess.matrix(), hess.convexified_as)
+        rho = min(10.0 * rho, rho_max)
 
 
 def augmented(B, A, row_map, w_min: float, scale: float, convex, rows) -> QPHessian | None:
@@ -211,14 +331,21 @@ def active_sets(z, zb, ci=None, x_lo=None, x_hi=None):
 
 
 def qp_problem(H: QPHessian, g, ce, Je, ci, Ji, lo, hi, zero_rows=None) -> QPProblem:
+    """The QP of Eq. (2) of Appendix A.1 with H's matrix (a limited-memory product form lifted,
+    :func:`sqpglide.sqp.lbfgs.lifted_problem`)."""
     B = H.P
     g = g + H.shift(ce, ci, lo, hi)
-    if any_sparse(Je, Ji):
+    product = isinstance(B, ProductForm)
+    if product:
+        B = sp.csc_matrix(B.shape)
+    elif any_sparse(Je, Ji):
         B = sp.csc_matrix(B)
     ci = qp_offsets(Ji, ci, zero_rows)
-    return QPProblem(P=B, q=g, G=-Ji if Ji.shape[0] else None, h=ci if Ji.shape[0] else None,
-                     A=Je if Je.shape[0] else None, b=-ce if Je.shape[0] else None,
-                     lb=lo if np.any(np.isfinite(lo)) else None, ub=hi if np.any(np.isfinite(hi)) else None)
+    problem = QPProblem(P=B, q=g, G=-Ji if Ji.shape[0] else None, h=ci if Ji.shape[0] else None,
+                        A=Je if Je.shape[0] else None, b=-ce if Je.shape[0] else None,
+                        lb=lo if np.any(np.isfinite(lo)) else None,
+                        ub=hi if np.any(np.isfinite(hi)) else None)
+    return lifted_problem(H.P, problem) if product else problem
 
 
 
@@ -230,6 +357,9 @@ def elastic_qp(B, g, ce, Je, ci, Ji, lo, hi, rho, relax=None, zero_rows=None) ->
     a sparse QP, with the same variables and rows.
     """
     n, me, mi = g.size, ce.size, ci.size
+    product = B if isinstance(B, ProductForm) else None
+    if product is not None:              # lifted after the slacks are in place
+        B, Je, Ji = sp.csc_matrix((n, n)), sp.csc_matrix(Je), sp.csc_matrix(Ji)
     relax = np.ones(mi, dtype=bool) if relax is None else np.asarray(relax, dtype=bool)
     ms = int(relax.sum())
     N = n + 2 * me + ms
@@ -250,8 +380,9 @@ def elastic_qp(B, g, ce, Je, ci, Ji, lo, hi, rho, relax=None, zero_rows=None) ->
     G = hstack([-Ji, zeros(mi, 2 * me), S]) if mi else None
     lb = np.concatenate([lo, np.zeros(N - n)])
     ub = np.concatenate([hi, np.full(N - n, np.inf)])
-    return QPProblem(P=P, q=q, G=G, h=qp_offsets(Ji, ci, zero_rows) if mi else None, A=A,
-                     b=-ce if me else None, lb=lb, ub=ub)
+    problem = QPProblem(P=P, q=q, G=G, h=qp_offsets(Ji, ci, zero_rows) if mi else None, A=A,
+                        b=-ce if me else None, lb=lb, ub=ub)
+    return lifted_problem(product, problem) if product is not None else problem
 
 
 
@@ -262,6 +393,16 @@ def split_solution(sol, n, me, mi):
     zb = sol.z_box[:n] if np.size(sol.z_box) >= n else np.zeros(n)
     return d, y, z, zb
 
+
+
+def solver_for(H: QPHessian, qp: QPCall):
+    """How a QP with the Hessian H is solved: on its KKT matrix's factorization (kind
+    "inertia"), by the backend alone (kind "augmented": a failure costs no fallbacks), or by
+    ``qp`` with its retries and fallbacks.  A callable (problem, initvals) -> QPSolution."""
+    if H.kind == "inertia":
+        return lambda problem, initvals=None: solve_on_working_set_kkt(problem, H.working_set, H.factor,
+                                                                       qp.tol)
+    return qp.single if H.kind == "augmented" else qp
 
 
 @dataclass
@@ -285,12 +426,14 @@ def solve_subproblem(H: QPHessian, it: Iterate, lo, hi, qp: QPCall, d_prev, rho_
     the relaxed step predicts an increase of the constraint violation.
     """
     qp_time = 0.0
-    if H.kind == "augmented":
-        # its rho can leave the QP ill-conditioned: one attempt, then the clipped matrix
-        sol = qp.single(qp_problem(H, it.g, it.ce, it.Je, it.ci, it.Ji, lo, hi, it.zero_rows), d_prev)
+    while H.kind in ("augmented", "inertia"):
+        # augmented: its rho can leave the QP ill-conditioned; inertia: the KKT system's answer
+        # is checked as a backend's.  One attempt each, then the next matrix (QPHessian.next)
+        sol = solver_for(H, qp)(qp_problem(H, it.g, it.ce, it.Je, it.ci, it.Ji, lo, hi, it.zero_rows), d_prev)
+        qp_time += sol.time
         if sol.ok:
-            return Subproblem(sol, sol.time, sol.status, sol.backend, sol.iterations, False, rho_el, H)
-        qp_time, H = sol.time, H.clipped()
+            return Subproblem(sol, qp_time, sol.status, sol.backend, sol.iterations, False, rho_el, H)
+        H = H.next()
     sol = qp(qp_problem(H, it.g, it.ce, it.Je, it.ci, it.Ji, lo, hi, it.zero_rows), d_prev)
     qp_time += sol.time
     if sol.ok:
