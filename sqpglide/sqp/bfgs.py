@@ -33,3 +33,24 @@ def initial_scaling(s: np.ndarray, y: np.ndarray) -> float:
     """y'y / s'y, the scaling of the identity before the first update (Nocedal & Wright 6.20)."""
     sy = float(s @ y)
     return float(y @ y) / sy if sy > 0 else 1.0
+
+
+class LearnedApproximation:
+    """The attributes of the Hessian approximations that learn from steps (the protocol
+    ``sqpglide.sqp.hessian.HessianApproximation``): nothing to do at the start point, no
+    finite-difference seed to take again, convexified by clipped eigenvalues, continuable with
+    ``hessian_init`` (``learns``)."""
+    learns = True
+    uses_elements = False
+    elements = None
+    convexified_as = "eigen"
+    shift = 0.0
+    start_multipliers = False
+    augmentation = "gram"
+    equality_kkt = False
+
+    def begin(self, point) -> None:
+        return None
+
+    def reseed(self) -> None:
+        raise ValueError(f"options: hessian_reseed is not available for hessian '{self.name}'")

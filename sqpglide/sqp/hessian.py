@@ -59,7 +59,7 @@ import numpy as np
 import scipy.sparse as sp
 
 from ..qp.ldl import positive_definite_sparse
-from .bfgs import DAMPING, damped_bfgs, initial_scaling
+from .bfgs import DAMPING, LearnedApproximation, damped_bfgs, initial_scaling
 from .lbfgs import LimitedMemoryBFGS
 
 #: every kind of approximation, with the structure of the NLP it needs (the ``blocks`` or
@@ -129,26 +129,7 @@ class HessianApproximation(Protocol):
     def reset(self) -> None: ...
 
 
-class _Learning:
-    """The defaults of approximations that learn from steps: nothing to do at the start point,
-    no finite-difference seed to take again."""
-    learns = True
-    uses_elements = False
-    elements = None
-    convexified_as = "eigen"
-    shift = 0.0
-    start_multipliers = False
-    augmentation = "gram"
-    equality_kkt = False
-
-    def begin(self, point: CurvaturePoint) -> None:
-        return None
-
-    def reseed(self) -> None:
-        raise ValueError(f"options: hessian_reseed is not available for hessian '{self.name}'")
-
-
-class DenseBFGS(_Learning):
+class DenseBFGS(LearnedApproximation):
     """Powell-damped BFGS over all variables, scaled by y'y/s'y before the first update."""
     name = "bfgs"
     indefinite = False
@@ -222,7 +203,7 @@ def check_blocks(blocks, n: int) -> list[np.ndarray]:
     return out
 
 
-class BlockBFGS(_Learning):
+class BlockBFGS(LearnedApproximation):
     """Block-diagonal quasi-Newton matrix over disjoint ``blocks`` (damped BFGS or SR1 per block)."""
 
     def __init__(self, n: int, blocks, damping: float = DAMPING, update: str = "bfgs"):
@@ -313,7 +294,7 @@ def convexified(H, floor_rel: float = SR1_FLOOR):
     return (V * np.maximum(np.abs(w), floor)) @ V.T
 
 
-class PartitionedQN(_Learning):
+class PartitionedQN(LearnedApproximation):
     """Partitioned quasi-Newton matrix over overlapping elements (module docstring).
 
     ``seeder`` (a :class:`FiniteDifferenceHessian` over the same elements; the ``hessian_seed``

@@ -32,7 +32,7 @@ import numpy as np
 import scipy.sparse as sp
 
 from ..qp import QPProblem
-from .bfgs import DAMPING
+from .bfgs import DAMPING, LearnedApproximation
 
 #: pairs kept (``SQPOptions.memory``)
 MEMORY = 10
@@ -123,28 +123,19 @@ def pairs_to_factors(sigma: float, pairs: list) -> ProductForm:
     return B
 
 
-class LimitedMemoryBFGS:
+class LimitedMemoryBFGS(LearnedApproximation):
     """``hessian="lbfgs"``: the Powell-damped BFGS matrix of the last ``memory`` pairs from
-    sigma I, in product form (:class:`ProductForm`); its QPs are lifted (:func:`lifted_problem`)."""
+    sigma I, in product form (:class:`ProductForm`); its QPs are lifted (:func:`lifted_problem`).
+    It takes no ``hessian_init`` (``learns`` False)."""
     name = "lbfgs"
     indefinite = False
     learns = False
-    uses_elements = False
-    elements = None
-    convexified_as = "eigen"
-    shift = 0.0
-    start_multipliers = False
-    augmentation = "gram"
-    equality_kkt = False
 
     def __init__(self, n: int, memory: int = MEMORY, damping: float = DAMPING):
         self.n, self.memory, self.damping = n, memory, damping
         self.pairs: list = []
         self.sigma = 1.0
         self.B = ProductForm(1.0, np.zeros((n, 0)), np.zeros((n, 0)))
-
-    def begin(self, point) -> None:
-        return None
 
     def update(self, step) -> float:
         """Damp y against the current matrix (Powell), keep the pair, rebuild from the newest
@@ -170,9 +161,6 @@ class LimitedMemoryBFGS:
 
     def raw(self) -> ProductForm:
         return self.B
-
-    def reseed(self) -> None:
-        raise ValueError("options: hessian_reseed is not available for hessian 'lbfgs'")
 
     def reset(self) -> None:
         """After a failed line search: the pairs forgotten, sigma I kept."""
