@@ -127,7 +127,8 @@ def test_bounds_keep_the_kkt_route_and_a_dense_hessian_gives_the_same_iterates()
     lb[:chain.N], ub[:chain.N] = -1e3, 1e3
     _, free = _chain_run(study, 100)
     _, boxed = _chain_run(study, 100, bounds=Bounds(lb, ub))
-    _, dense = _chain_run(study, 100, bounds=Bounds(lb, ub), hess=lambda z, le, li: chain.hessian(z, le).toarray())
+    dense_hess = lambda z, le, li: chain.hessian(z, le).toarray()
+    _, dense = _chain_run(study, 100, bounds=Bounds(lb, ub), hess=dense_hess)
     assert free.success and boxed.success and dense.success
     assert boxed.nit == free.nit == dense.nit
     np.testing.assert_allclose(boxed.x, free.x, rtol=0, atol=1e-9)
