@@ -9,13 +9,16 @@
   optimum is the area of Scherk's surface over the square (quadrature, 5.69751221).
 
 For each size: iterations, wall time and the gap to the continuous optimum of ``minimize`` with
-the exact Hessian, the default dense BFGS and the limited-memory BFGS (``lbfgs``), of SciPy's
+the exact Hessian, the default dense BFGS, the partitioned BFGS over the chain's intervals
+(its ``elements``; the surface's triangles are not stated as elements) and the limited-memory
+BFGS (``lbfgs``), of SciPy's
 SLSQP and trust-constr (exact Hessian), and of IPOPT (CasADi, exact Hessian) on the identical
 NLP, with IPOPT's build time apart; and the growth exponent of each wall time in the number of
 variables (least squares on log-log).
 
     python studies/bench_nlp_scale.py [--n 25,50,100,200,400,800] [--m 10,20,40,57]
-        [--bfgs-max 100] [--lbfgs-max 400] [--slsqp-max 50] [--trust-max 200] [--json FILE]
+        [--bfgs-max 100] [--lbfgs-max 400] [--partitioned-max 25] [--slsqp-max 50] [--trust-max 200]
+        [--json FILE]
 
 The minimize runs use Clarabel with sparse matrices; the quasi-Newton runs, SLSQP and
 trust-constr are run only up to the given sizes (``--*-max``: chain n, or the minimal surface's
@@ -111,6 +114,22 @@ class Chain:
         put(b, np.array([X1, X1 + n, X2, X3, X3 + n]), 1.0)
         return sp.csr_matrix((np.concatenate(vals), (np.concatenate(rows), np.concatenate(cols))),
                              shape=(3 * n + 5, 4 * N))
+
+    def elements(self, z) -> list:
+        """The chain as a partially separable NLP (``minimize``'s ``elements``): interval i's
+        element has the variables (u_i, u_i+1, x1_i, x1_i+1) and the curved parts of its x2 and
+        x3 rows (the linear parts carry no curvature and are left out)."""
+        u, x1, _, _ = self.split(z)
+        n, N, h = self.n, self.N, self.h
+        s, ds = np.sqrt(1 + u ** 2), u / np.sqrt(1 + u ** 2)
+        out = []
+        for i in range(n):
+            jac = -h / 2 * np.array([[x1[i] * ds[i], x1[i + 1] * ds[i + 1], s[i], s[i + 1]],
+                                     [ds[i], ds[i + 1], 0.0, 0.0]])
+            out.append(sg.sqp.hessian.Element(np.array([i, i + 1, N + i, N + i + 1]), np.zeros(4),
+                                              np.array([n + i, 2 * n + i]), jac, np.zeros(0, dtype=int),
+                                              np.zeros((0, 4))))
+        return out
 
     def hessian(self, z, l_eq, l_ineq=None) -> sp.csr_matrix:
         """The Hessian of f - l_eq' c (f is linear): only the x2 and x3 rows are curved."""
@@ -210,11 +229,14 @@ class MinimalSurface:
 
 
 def run_minimize(problem, hessian: str) -> dict:
-    """minimize with ``hessian`` "exact", "bfgs" or "lbfgs" (Clarabel, sparse matrices)."""
+    """minimize with ``hessian`` "exact", "bfgs", "lbfgs" or "partitioned-bfgs" (the chain's
+    elements; Clarabel, sparse matrices)."""
     cons = ({"type": "eq", "fun": problem.constraints, "jac": problem.jacobian}
             if isinstance(problem, Chain) else ())
     kw = {"hess": problem.hessian} if hessian == "exact" else {}
     opts = {"maxiter": 300, "sparse": True, **({"hessian": hessian} if hessian != "exact" else {})}
+    if hessian == "partitioned-bfgs":
+        opts["elements"] = problem.elements
     t0 = time.perf_counter()
     res = sg.minimize(problem.objective, problem.x0(), jac=problem.gradient, constraints=cons,
                       qp_solver="clarabel", options=opts, **kw)
@@ -307,7 +329,7 @@ def growth(rows: list[dict], method: str) -> float | None:
     return float(np.polyfit(x, y, 1)[0])
 
 
-METHODS = ("exact", "bfgs", "lbfgs", "slsqp", "trust-constr", "ipopt")
+METHODS = ("exact", "bfgs", "partitioned", "lbfgs", "slsqp", "trust-constr", "ipopt")
 
 
 def sizes_of(text: str, name: str, ap) -> list[int]:
@@ -325,6 +347,8 @@ def run_all(problem, size: int, limits: dict) -> dict:
     row = {"size": size, "n_var": problem.x0().size}
     row["exact"] = run_minimize(problem, "exact")
     row["bfgs"] = run_minimize(problem, "bfgs") if size <= limits["bfgs"] else None
+    row["partitioned"] = (run_minimize(problem, "partitioned-bfgs")
+                          if isinstance(problem, Chain) and size <= limits["partitioned"] else None)
     row["lbfgs"] = run_minimize(problem, "lbfgs") if size <= limits["lbfgs"] else None
     row["slsqp"] = run_slsqp(problem) if size <= limits["slsqp"] else None
     row["trust-constr"] = run_trust_constr(problem) if size <= limits["trust"] else None
@@ -355,13 +379,15 @@ def main() -> int:
     ap.add_argument("--m", default="10,20,40,57", help="minimal-surface grid sizes, comma-separated")
     ap.add_argument("--bfgs-max", type=int, default=100, help="largest chain n for the dense BFGS run")
     ap.add_argument("--lbfgs-max", type=int, default=400, help="largest chain n for the lbfgs run")
+    ap.add_argument("--partitioned-max", type=int, default=25,
+                    help="largest chain n for the partitioned BFGS (its elastic QPs grow slow, see the docs)")
     ap.add_argument("--slsqp-max", type=int, default=50, help="largest chain n for SLSQP")
     ap.add_argument("--trust-max", type=int, default=200, help="largest chain n for trust-constr")
     ap.add_argument("--json", help="write the rows to this file")
     args = ap.parse_args()
     chains, grids = sizes_of(args.n, "n", ap), sizes_of(args.m, "m", ap)
     limits = {"bfgs": args.bfgs_max, "lbfgs": args.lbfgs_max, "slsqp": args.slsqp_max,
-              "trust": args.trust_max}
+              "trust": args.trust_max, "partitioned": args.partitioned_max}
     f_chain = catenary_optimum()
     print(f"hanging chain (COPS), a = {A}, b = {B}, L = {L}: continuous optimum {f_chain:.8f}; "
           f"minimal surface (Scherk's boundary values): continuous optimum {SCHERK_AREA:.8f}")

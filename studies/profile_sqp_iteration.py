@@ -31,7 +31,7 @@ from bench_nlp_scale import Chain  # noqa: E402
 #: the categories: (label, (module path ending, function name) whose cumulative time it is)
 PARTS = (("backend", ("qp/solve.py", "_solve_problem")),
          ("convert", ("qp/solve.py", "attempt")),
-         ("check", ("qp/solve.py", "check")),
+         ("check", ("qp/problem.py", "check")),
          ("assembly", ("sqp/subproblem.py", "qp_problem")),
          ("convexify", ("sqp/subproblem.py", "qp_hessian")),
          ("kkt_ldl", ("qp/ldl.py", "solve_on_working_set_kkt")),

@@ -367,3 +367,22 @@ def test_a_near_miss_is_polished_on_its_active_rows_instead_of_handed_on(monkeyp
     assert not sol.attempts[0]["ok"] and sol.ok and sol.status == "solved_after_retry"
     ref = solve_qp(qp, "clarabel")
     np.testing.assert_allclose(sol.x, ref.x, atol=1e-7)
+
+
+def test_an_equality_only_qp_is_polished_whatever_the_miss():
+    """Equality rows only: the KKT system is the exact answer, so even an answer far off (OSQP
+    stopped at eps 1e-2) is polished into the solution of the linear system."""
+    rng = np.random.default_rng(4)
+    n = 15
+    M = rng.standard_normal((n, n))
+    P, q = M @ M.T + np.eye(n), rng.standard_normal(n)
+    A, b = rng.standard_normal((4, n)), rng.standard_normal(4)
+    qp = QPProblem(P=P, q=q, A=A, b=b)
+    sol = solve_qp(qp, "osqp", settings={"eps_abs": 1e-2, "eps_rel": 1e-2, "polishing": False})
+    assert [a["settings"] for a in sol.attempts] == ["tight", "polished"]
+    assert sol.attempts[0]["residuals"]["dual_scaled"] > 1e3 * 1e-7       # far beyond a near miss
+    K = np.block([[P, A.T], [A, np.zeros((4, 4))]])
+    xy = np.linalg.solve(K, np.concatenate([-q, b]))
+    assert sol.ok
+    np.testing.assert_allclose(sol.x, xy[:n], atol=1e-10)
+    np.testing.assert_allclose(sol.y, xy[n:], atol=1e-9)

@@ -207,6 +207,18 @@ def near_miss(residuals: dict, tol: float) -> bool:
     return bool(residuals) and all(np.isfinite(v) and v <= NEAR_MISS * tol for v in vals)
 
 
+def equality_only(problem: QPProblem) -> bool:
+    """No inequality rows and no finite bound: the QP's KKT conditions are one linear system."""
+    no_rows = problem.G is None or problem.G.shape[0] == 0
+    return no_rows and all(v is None or not np.any(np.isfinite(v)) for v in (problem.lb, problem.ub))
+
+
+def worth_polishing(problem: QPProblem, residuals: dict, tol: float) -> bool:
+    """A failed answer is polished when it missed by a little (:func:`near_miss`) or whatever
+    its miss when the QP is :func:`equality_only` (its KKT system is then the exact answer)."""
+    return near_miss(residuals, tol) or equality_only(problem)
+
+
 def guessed_working_set(problem: QPProblem, sol) -> WorkingSet:
     """The rows an approximate answer holds: an inequality row or bound whose multiplier
     exceeds its slack (the classification of interior-point answers)."""
@@ -231,6 +243,7 @@ def polished(problem: QPProblem, sol, tol: float = CHECK_TOL) -> QPSolution:
     return solve_on_working_set_kkt(problem, guessed_working_set(problem, sol), None, tol)
 
 
-__all__ = ["NEAR_MISS", "near_miss", "guessed_working_set", "polished", "factor_kkt", "Factor", "WorkingSet",
+__all__ = ["NEAR_MISS", "near_miss", "equality_only", "worth_polishing", "guessed_working_set", "polished",
+           "factor_kkt", "Factor", "WorkingSet",
            "ldl", "positive_definite_sparse", "kkt_matrix", "reduced_positive_definite", "solve_equality_qp",
            "solve_on_working_set_kkt"]

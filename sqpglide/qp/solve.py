@@ -16,7 +16,7 @@ import scipy.sparse as sp
 from .aligned import aligned, aligned_problem
 from .backends import FALLBACKS, spec
 from .cvxpy_backend import is_cvxpy, solve_cvxpy
-from .ldl import near_miss, polished
+from .ldl import polished, worth_polishing
 from .problem import CHECK_TOL, QPProblem, QPSolution, check
 from .proxqp_backend import solve_proxqp
 
@@ -140,7 +140,8 @@ def solve_qp(problem: QPProblem, backend: str = "osqp", *, initvals=None, settin
              tol: float = CHECK_TOL, fallback: bool = True, budget: float = QP_BUDGET) -> QPSolution:
     """Solve ``problem`` with ``backend`` through qpsolvers and check the answer.
 
-    An answer of the first attempt that misses the check by at most NEAR_MISS times ``tol`` is
+    An answer of the first attempt that misses the check by at most NEAR_MISS times ``tol``, or
+    any answer of a QP with equality rows only (no inequality row, no finite bound), is
     polished instead (:func:`sqpglide.qp.ldl.polished`: the KKT system on the rows it holds,
     checked on the whole QP); a polished answer that passes ends the attempts.  On a failed
     check otherwise: retry the same backend with its retry settings (for OSQP:
@@ -174,8 +175,10 @@ def solve_qp(problem: QPProblem, backend: str = "osqp", *, initvals=None, settin
         ok, res = check(problem, sol, tol) if sol is not None else (False, {})
         attempts.append({"backend": name, "settings": label, "found": found, "ok": ok,
                          "time": dt, "error": err, "residuals": res})
-        if not ok and label == "tight" and sol is not None and sol.x is not None and near_miss(res, tol):
-            # a near miss: polished on the rows it holds instead of retried or handed on
+        if not ok and label == "tight" and sol is not None and sol.x is not None and worth_polishing(
+                problem, res, tol):
+            # a near miss, or an equality-only QP: polished on the rows it holds (its KKT
+            # system) instead of retried or handed on
             sol, ok, res = polish_attempt(problem, sol, tol, attempts)
             total += attempts[-1]["time"]
             found = found or ok
