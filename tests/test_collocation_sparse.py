@@ -597,6 +597,46 @@ def test_refine_reduces_degrees_where_the_error_has_room_to_spare():
     assert refine([0.0, 1.0], [8], [1e-12], tol, reduce=False)[1] == [8]
 
 
+def test_a_raised_interval_is_never_reduced_and_keeps_its_mark_when_split():
+    """Hysteresis: an interval marked as raised keeps its degree however small its error; the
+    mark follows an interval into its parts and through a moved mesh point."""
+    from sqpglide.collocation.mesh import inherited, refine
+    tol = 1e-6
+    mesh, deg = refine([0.0, 0.5, 1.0], [8, 8], [1e-14, 1e-14], tol, protected=[True, False])
+    assert deg[0] == 8 and deg[1] < 8
+    marks = inherited([0.0, 0.5, 1.0], [True, False], [0.0, 0.2, 0.45, 0.7, 1.0])
+    assert list(marks) == [True, True, False, False]
+
+
+def test_the_refinement_stops_on_a_settled_mesh_and_says_so():
+    """The same intervals and degrees as the mesh before, the objective unchanged, the error
+    above the tolerance: reason "settled", which is not convergence; a changed objective goes on."""
+    from sqpglide.collocation.mesh import HP_REASONS, stop_reason
+    hist = [{"objective": 1.2345678}, {"objective": 1.2345678 * (1 + 1e-10)}]
+    errs, x = np.array([2e-6, 1e-7]), np.zeros(3)
+    assert stop_reason(hist, errs, x, True, True, 1e-6, False, False) == "settled"
+    assert "settled" in HP_REASONS
+    moved = [{"objective": 1.0}, {"objective": 1.001}]
+    assert stop_reason(moved, errs, x, True, True, 1e-6, False, False) is None
+    assert stop_reason(hist, errs, x, True, False, 1e-6, False, True) == "refinements"
+    assert stop_reason(hist, np.array([1e-7]), x, True, True, 1e-6, False, False) == "tolerance"
+
+
+@pytest.mark.parametrize("name", ["van_der_pol", "cstr"])
+def test_a_tight_tolerance_no_longer_makes_the_mesh_go_back_and_forth(name):
+    """At tol = 1e-8 the refinement used to undo its own increases (Van der Pol's LG points
+    194 -> 172 -> 163 -> 183 -> 172 -> 181 -> 176 -> 184, the CSTR's 84 -> 72 -> 93 -> 84 -> ...):
+    with the hysteresis the point count never falls and the estimate reaches the tolerance
+    within the default ten refinements."""
+    from sqpglide.problems import GALLERY
+    gp = GALLERY[name]
+    res = sg.solve_collocation(gp.make(), {"tol": 1e-8}, **gp.guess)
+    points = [h["points"] for h in res.mesh_history]
+    assert res.hp_reason == "tolerance" and res.mesh_converged, (res.hp_reason, points)
+    assert all(b >= a for a, b in zip(points, points[1:])), points
+    assert res.objective == pytest.approx(gp.optimum() if callable(gp.optimum) else gp.optimum, rel=1e-6)
+
+
 def test_refined_meshes_start_warm_unless_the_problem_says_otherwise():
     """By default every solve after the first starts from the previous one's penalty and
     multipliers: on the hyper-sensitive problem the refined meshes then take fewer SCP

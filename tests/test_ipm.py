@@ -106,3 +106,29 @@ def test_a_mesh_where_the_interior_point_finds_no_optimum_falls_back_to_the_scp(
     assert [h["solver"] for h in full.history] == ["ipm"]
     assert short.nlp.fallback_from.startswith("Iteration limit")
     assert short.nlp.success and short.nlp.fun == pytest.approx(full.nlp.fun, rel=1e-6)
+
+
+def test_a_fixed_control_is_a_parameter_and_raises_no_warning():
+    """The brachistochrone with a second control fixed by its bounds (lower = upper = 0, a
+    variable on both its bounds) and its initial state a "free" one with equal bounds: the
+    interior point treats the
+    fixed entries as parameters (no barrier term, no step; IPOPT's make_parameter), raises no
+    RuntimeWarning, and reaches the cycloid's time on every mesh without the SCP fallback."""
+    import warnings
+    import sqpglide as sg
+    from sqpglide.problems.brachistochrone import END, G, START, brachistochrone_time
+
+    def dyn(x, u, t):
+        v, th = x[..., 2], u[..., 0]
+        return np.stack([v * np.sin(th), -v * np.cos(th), G * np.cos(th) + 0.0 * u[..., 1]], axis=-1)
+    ocp = sg.OCP(dynamics=dyn, x0=[START[0], START[1], 0.0], final_time=(0.5, 10.0),
+                 u_lower=[0.0, 0.0], u_upper=[np.pi, 0.0], x0_lower=[START[0], START[1], 0.0],
+                 x0_upper=[START[0], START[1], 0.0],
+                 objective=lambda xf, tf: tf,
+                 boundary=[sg.BoundaryConstraint("end", lambda x0, xf, tf: xf[:2] - np.asarray(END))])
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        res = solve_collocation(ocp, u_guess=[1.0, 0.0], t_guess=2.0)
+    assert res.converged and {h["solver"] for h in res.mesh_history} == {"ipm"}
+    assert res.t_f == pytest.approx(brachistochrone_time(), rel=1e-8)
+    assert np.all(res.control(np.linspace(0.0, res.t_f, 7))[:, 1] == 0.0)

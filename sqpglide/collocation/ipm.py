@@ -138,6 +138,11 @@ class InteriorPoint:
         self.L = np.r_[lb, np.zeros(self.mi)]
         self.U = np.r_[ub, np.full(self.mi, np.inf)]
         self.fl, self.fu = np.isfinite(self.L), np.isfinite(self.U)
+        # lower = upper: a parameter, not a variable (IPOPT's fixed_variable_treatment
+        # "make_parameter"): no barrier term, no step (:meth:`fixed_out`)
+        self.fixed = self.fl & self.fu & (self.L == self.U)
+        self.fl, self.fu = self.fl & ~self.fixed, self.fu & ~self.fixed
+        self.free = (~self.fixed).astype(float)
         z = pushed_inside(np.clip(np.asarray(z0, dtype=float), lb, ub), lb, ub, push)
         e = tr.evaluate(z)
         s = pushed_inside(np.maximum(e["cin"], 0.0), self.L[self.n:], self.U[self.n:], push)
@@ -183,8 +188,9 @@ class InteriorPoint:
         self.nfev += 1
         self.g, self.Je, self.Ji, self.info = sparse_jacobian(self.tr, z, base=self.e)
         self.njev += 1
-        self.A = (sp.bmat([[self.Je, None], [self.Ji, -sp.identity(self.mi)]], format="csr") if self.mi
-                  else self.Je.tocsr())
+        A = (sp.bmat([[self.Je, None], [self.Ji, -sp.identity(self.mi)]], format="csr") if self.mi
+             else self.Je.tocsr())
+        self.A = (A @ sp.diags(self.free)).tocsr() if self.fixed.any() else A
         self.c = self.constraints(self.w, self.e)
         self.theta = float(np.sum(np.abs(self.c)))
 
@@ -214,14 +220,39 @@ class InteriorPoint:
         blocks, extra = hessian_parts(self.tr, self.w[:self.n], nu, lam, self.info)
         extra = [*extra, terminal_hessian_block(self.tr, self.w[:self.n], nu, lam, self.info, base=self.e)]
         W = block_matrix(self.tr, blocks, 0.0, extra)
-        return sp.block_diag([W, sp.csc_matrix((self.mi, self.mi))], format="csc") if self.mi else W
+        W = sp.block_diag([W, sp.csc_matrix((self.mi, self.mi))], format="csc") if self.mi else W
+        return self.fixed_out(W)
+
+    def fixed_out(self, W):
+        """W with the fixed variables' rows and columns replaced by the identity's: their step
+        is zero (with the zero right-hand side of :meth:`barrier_gradient` there)."""
+        if not self.fixed.any():
+            return W
+        F = sp.diags(self.free)
+        return (F @ W @ F + sp.diags(self.fixed.astype(float))).tocsc()
 
     # --- the optimality error and the barrier rule --------------------------------------------
     def grad_w(self) -> np.ndarray:
         return np.r_[self.g, np.zeros(self.mi)]
 
     def dual_residual(self) -> np.ndarray:
-        return self.grad_w() + self.A.T @ self.y - self.zl + self.zu
+        """grad f + A'y - zl + zu, zero at the fixed variables (their bound multipliers take it
+        up, :meth:`fixed_multipliers`)."""
+        return (self.grad_w() + self.A.T @ self.y - self.zl + self.zu) * self.free
+
+    def fixed_multipliers(self):
+        """The bound multipliers of the fixed variables: what stationarity leaves at them,
+        grad f + A_full'y (positive: the lower bound's, negative: the upper's)."""
+        r = np.zeros(self.w.size)
+        if self.fixed.any():
+            full = np.r_[self.g, np.zeros(self.mi)] + self.A_full().T @ self.y
+            r[self.fixed] = full[self.fixed]
+        return np.maximum(r, 0.0), np.maximum(-r, 0.0)
+
+    def A_full(self):
+        """The constraint Jacobian in w with the fixed variables' columns."""
+        return (sp.bmat([[self.Je, None], [self.Ji, -sp.identity(self.mi)]], format="csr") if self.mi
+                else self.Je.tocsr())
 
     def error(self, mu: float) -> float:
         """The scaled optimality error E_mu of the barrier problem (Waechter & Biegler, Eq. 5)."""
@@ -278,8 +309,10 @@ class InteriorPoint:
         return np.where(self.fl, self.zl / dl, 0.0) + np.where(self.fu, self.zu / du, 0.0)
 
     def barrier_gradient(self) -> np.ndarray:
+        """grad f - mu / (w - L) + mu / (U - w), zero at the fixed variables."""
         dl, du = self.gaps()
-        return self.grad_w() - np.where(self.fl, self.mu / dl, 0.0) + np.where(self.fu, self.mu / du, 0.0)
+        return (self.grad_w() - np.where(self.fl, self.mu / dl, 0.0)
+                + np.where(self.fu, self.mu / du, 0.0)) * self.free
 
     def factor(self, K, delta_w: float, delta_c: float):
         """(solve, negative pivots) for the primal-dual matrix M = K + diag(delta_w I, -delta_c I),
@@ -289,7 +322,8 @@ class InteriorPoint:
         (:func:`.kkt_lu.negative_eigenvalues`), the diagonal shifted by +-INERTIA_EPS so that
         the zero diagonal of the constraint block does not force a pivot; when SuperLU still
         had to pivot off the diagonal (on the gallery, mostly without a correction: structurally
-        zero diagonal entries) the count is None, unknown."""
+        zero diagonal entries) the count is None, unknown.  (qdldl's LDL', which never pivots,
+        breaks down on the same matrices: docs/measurements.md.)"""
         nw, m = self.w.size, self.y.size
         M = (K + sp.diags(np.r_[np.full(nw, delta_w), np.full(m, -delta_c)])).tocsc()
         try:
@@ -467,7 +501,8 @@ class InteriorPoint:
         if self.status == Status.SUCCESS:
             message = f"{message} (feasible; KKT residuals within tolerance)"
         mult = documented(nu, lam)
-        mult["lower"], mult["upper"] = self.zl[:self.n].copy(), self.zu[:self.n].copy()
+        fl, fu = self.fixed_multipliers()
+        mult["lower"], mult["upper"] = (self.zl + fl)[:self.n], (self.zu + fu)[:self.n]
         return OptimizeResult(x=z, fun=self.e["f"], success=self.status == Status.SUCCESS, status=self.status,
                               message=message, nit=self.nit, nfev=self.nfev, njev=self.njev, nqp=0,
                               qp_iterations=0, maxcv=violation(self.e), kkt=self.kkt, multipliers=mult,

@@ -65,20 +65,23 @@ def interval_errors(tr: LGTranscription, z, n_check: int = 25) -> np.ndarray:
 
 
 def refine(mesh, degrees, errors, tol: float, p_min: int = 3, p_max: int = 12, max_split: int = 8,
-           reduce: bool = True):
+           reduce: bool = True, protected=None):
     """New (mesh fractions, degrees) from the per-interval errors.
 
     An interval over ``tol`` gets a higher degree or is split (module docstring).  With
     ``reduce``, one whose error is below tol / N^2 loses degrees (Liu, Hager & Rao's mesh size
     reduction, by the same model of the error as the increase: a factor N per degree):
-    floor(log(tol / e) / log(N)) - 1 of them, keeping a factor N of margin, down to ``p_min``."""
+    floor(log(tol / e) / log(N)) - 1 of them, keeping a factor N of margin, down to ``p_min``;
+    never an interval marked in ``protected`` (one raised or split before: the hysteresis that
+    keeps a reduction from undoing an increase, :func:`solve_hp`)."""
     mesh = np.asarray(mesh, dtype=float)
+    keep = np.zeros(len(degrees), dtype=bool) if protected is None else np.asarray(protected, dtype=bool)
     new_mesh, new_deg = [mesh[0]], []
     for k, (N, e) in enumerate(zip(degrees, errors)):
         a, b = mesh[k], mesh[k + 1]
         if e <= tol:
             new_mesh.append(b)
-            cut = degree_reduction(N, e, tol) if reduce else 0
+            cut = degree_reduction(N, e, tol) if reduce and not keep[k] else 0
             new_deg.append(int(max(min(N, p_min), N - cut)))
             continue
         inc = max(1, math.ceil(math.log(e / tol) / math.log(max(N, 2))))
@@ -93,6 +96,15 @@ def refine(mesh, degrees, errors, tol: float, p_min: int = 3, p_max: int = 12, m
     return np.array(new_mesh), new_deg
 
 
+def inherited(old_mesh, flags, new_mesh) -> np.ndarray:
+    """Per interval of ``new_mesh``: the flag of the interval of ``old_mesh`` holding its
+    midpoint (an interval split, raised or moved keeps its parent's mark)."""
+    old_mesh, new_mesh = np.asarray(old_mesh, dtype=float), np.asarray(new_mesh, dtype=float)
+    mid = 0.5 * (new_mesh[:-1] + new_mesh[1:])
+    k = np.clip(np.searchsorted(old_mesh, mid, side="right") - 1, 0, len(flags) - 1)
+    return np.asarray(flags, dtype=bool)[k]
+
+
 def degree_reduction(N: int, e: float, tol: float) -> int:
     """Degrees an interval of degree N with error e <= tol can lose: the error model of the
     increase (a factor N per degree) with a factor N of margin; 0 above tol / N^2."""
@@ -105,8 +117,12 @@ def degree_reduction(N: int, e: float, tol: float) -> int:
 SWITCH_TOL = 1e-7
 #: why :func:`solve_hp` stopped
 HP_REASONS = {"tolerance": "every interval's error estimate within tol and every switch on a mesh point",
+              "settled": "the mesh and the objective stopped changing above the tolerance (the same "
+                         "intervals and degrees twice, the objective within the NLP tolerance)",
               "refinements": "the refinement limit", "points": "the LG point limit",
               "not finite": "the NLP's answer or its error estimate is not finite (NaN or inf)"}
+#: the objective change (relative) below which two meshes count as having the same objective
+SETTLED_OBJECTIVE = 1e-8
 
 
 def switches(tr: LGTranscription, z, jump: float) -> list:
@@ -329,6 +345,8 @@ def solve_hp(ocp, options=None, *, mesh=None, z0=None, t_guess: float | None = N
     tr = LGTranscription(ocp, mesh, degrees, t_guess=t_guess)
     z = tr.initial_guess() if z0 is None else z0
     history, warm = [], None
+    protected = np.zeros(len(degrees), dtype=bool)      # raised or split once: never reduced
+    previous = None                                     # (mesh, degrees) of the last solve
     for it in range(opts.max_refinements + 1):
         res = solve(tr, z, warm)
         errs = interval_errors(tr, res.x)
@@ -337,15 +355,15 @@ def solve_hp(ocp, options=None, *, mesh=None, z0=None, t_guess: float | None = N
         history.append(history_row(it, tr, res, errs, switch_move=float(moved)))
         if progress is not None:
             progress(history[-1])
-        finite = bool(np.all(np.isfinite(errs)) and np.all(np.isfinite(res.x)))
-        reason = ("not finite" if not finite          # NaN or inf in the NLP's answer: nothing to refine
-                  else "tolerance" if errs.max() <= tol and resolved
-                  else "points" if sum(degrees) >= max_points
-                  else "refinements" if it == opts.max_refinements else None)
+        reason = stop_reason(history, errs, res.x, resolved, previous == (list(mesh), list(degrees)),
+                             tol, sum(degrees) >= max_points, it == opts.max_refinements)
         if reason is not None:
             break
-        new_mesh, new_deg = (refine(mesh, degrees, errs, tol) if resolved
-                             else refined_around_switches(degrees, new_mesh, new_deg, errs, tol))
+        previous = (list(mesh), list(degrees))
+        grown = protected | (errs > tol)
+        new_mesh, new_deg = (refine(mesh, degrees, errs, tol, protected=protected) if resolved
+                             else refined_around_switches(degrees, new_mesh, new_deg, errs, tol, protected))
+        protected = inherited(mesh, grown, new_mesh)
         new_tr = LGTranscription(ocp, new_mesh, new_deg, t_guess=t_guess)
         z = transfer(tr, res.x, new_tr, opts.transfer)
         warm = warm_start(tr, res, new_tr, z) if opts.warm_starts else None
@@ -353,7 +371,26 @@ def solve_hp(ocp, options=None, *, mesh=None, z0=None, t_guess: float | None = N
     return HPRefinement(tr, res, mesh, degrees, errs, history, reason)
 
 
-def refined_around_switches(degrees, moved_mesh, moved_degrees, errs, tol: float):
+def stop_reason(history: list, errs, x, resolved: bool, same_mesh: bool, tol: float, full: bool,
+                last: bool) -> str | None:
+    """Why the hp refinement stops after this mesh (a key of :data:`HP_REASONS`), or None:
+    a non-finite answer; every error within ``tol`` with every switch resolved; the same
+    intervals and degrees as the mesh before with the objective unchanged (SETTLED_OBJECTIVE,
+    relative) above the tolerance; the point limit (``full``); the refinement limit (``last``)."""
+    if not (np.all(np.isfinite(errs)) and np.all(np.isfinite(x))):
+        return "not finite"           # NaN or inf in the NLP's answer: nothing to refine
+    if errs.max() <= tol and resolved:
+        return "tolerance"
+    if same_mesh and len(history) >= 2:
+        f0, f1 = history[-2]["objective"], history[-1]["objective"]
+        if abs(f1 - f0) <= SETTLED_OBJECTIVE * max(1.0, abs(f1)):
+            return "settled"
+    if full:
+        return "points"
+    return "refinements" if last else None
+
+
+def refined_around_switches(degrees, moved_mesh, moved_degrees, errs, tol: float, protected=None):
     """A mesh whose switch points moved (``moved_mesh``, :func:`place_switches`) with every
     interval also refined by its error as :func:`refine` would (raised, split or reduced); when
     a switch split an interval (the errors no longer match the intervals) the moved mesh as it
@@ -362,7 +399,7 @@ def refined_around_switches(degrees, moved_mesh, moved_degrees, errs, tol: float
     estimate was still 3e-5 after the default ten refinements."""
     if len(moved_degrees) != len(degrees):
         return moved_mesh, moved_degrees
-    return refine(moved_mesh, moved_degrees, errs, tol)
+    return refine(moved_mesh, moved_degrees, errs, tol, protected=protected)
 
 
 def same_points(old: LGTranscription, new: LGTranscription) -> bool:
