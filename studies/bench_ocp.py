@@ -1,8 +1,11 @@
 """The OCP gallery solved by collocation (hp, default settings, no scales given), by CVP, and by
-IPOPT on the identical collocation NLP.
+IPOPT on the identical collocation NLP; and the SUGV range problem by the collocation run of
+``sqpglide reproduce`` (its settings, the SCP) beside IPOPT on its final mesh.
 
     python studies/bench_ocp.py [--problems brachistochrone,min_time,...] [--cvp-nodes 21]
-                                [--json FILE]
+                                [--tol TOL] [--no-sugv] [--json FILE]
+
+``--tol`` sets the collocation's hp tolerance (default: the package's, 1e-6) for the gallery.
 
 Per gallery problem (:data:`sqpglide.problems.GALLERY`) and method: the objective, its
 relative gap to the known optimum (and whether it is within the reference's stated accuracy),
@@ -60,12 +63,12 @@ def ipopt_on_final_mesh(col, guess) -> dict:
             "wall_s": time.perf_counter() - t0}
 
 
-def run(name: str, cvp_nodes: int) -> list:
+def run(name: str, cvp_nodes: int, tol: float | None = None) -> list:
     entry = GALLERY[name]
     make, guess, acc = entry.make, entry.guess, entry.accuracy
     optimum = known_optimum(name)
     t0 = time.perf_counter()
-    col = solve_collocation(make(), **guess)
+    col = solve_collocation(make(), None if tol is None else {"tol": tol}, **guess)
     wall = time.perf_counter() - t0
     nit = sum(h["iterations"] for h in col.history)
     ip = ipopt_on_final_mesh(col, guess)
@@ -73,8 +76,9 @@ def run(name: str, cvp_nodes: int) -> list:
                                     "at_pace": at_pace(nit, wall, ip["wall_s"])}
     solvers = sorted({h.get("solver", "?") for h in col.history})
     label = f"collocation ({'+'.join(s.upper() for s in solvers)}, hp)"
+    points = "->".join(str(h["points"]) for h in col.history)
     rows = [_row(name, label, col.objective, optimum, acc, nit, wall, col.converged,
-                 f"{col.n_points} LG points, {len(col.history)} meshes, hp: {col.hp_reason}",
+                 f"{col.n_points} LG points, {len(col.history)} meshes ({points}), hp: {col.hp_reason}",
                  hp_reason=col.hp_reason, verified=col.verified, solvers=solvers, **timing)]
     if ip is None:
         rows.append({"problem": name, "method": "IPOPT (final mesh)", "note": "casadi not installed"})
@@ -88,6 +92,39 @@ def run(name: str, cvp_nodes: int) -> list:
                      cvp.nlp.certificate is not None and cvp.verification["agrees"],
                      f"certificate {cvp.nlp.certificate}{hessian_switch_note(cvp.nlp.history)}"))
     return rows
+
+
+def run_sugv() -> list:
+    """The SUGV range problem (reference airframe, thesis scenario) as ``sqpglide reproduce``'s
+    collocation run states and solves it, and IPOPT on its final mesh from the same guess.  It
+    has no published optimum (the thesis' airframe is not published): the reference is IPOPT's
+    objective on the identical NLP, so the gap is the NLP solver's alone."""
+    from sqpglide.runs.config import RunConfig
+    from sqpglide.runs.runners import collocation_options
+    from sqpglide.sugv.range_problem import range_ocp
+    from sqpglide.sugv.vehicle import get_airframe, get_scenario
+    from sqpglide.sugv.simulate import simulate
+    from sqpglide.sugv.units import DEG
+    af, sc = get_airframe("reference"), get_scenario("thesis")
+    de0 = min(max(5.0 * DEG, sc.de_bounds[0]), sc.de_bounds[1])
+    sim = simulate(af, de0, sc)
+    guess = {"u_guess": [de0], "t_guess": float(sim.t_s) if sim.stop_reason == "ground" else 0.9 * sc.t_max}
+    t0 = time.perf_counter()
+    col = solve_collocation(range_ocp(af, sc), collocation_options(RunConfig()), **guess)
+    wall = time.perf_counter() - t0
+    nit = sum(h["iterations"] for h in col.history)
+    ip = ipopt_on_final_mesh(col, guess)
+    if ip is None:
+        return [{"problem": "sugv_range", "method": "IPOPT (final mesh)", "note": "casadi not installed"}]
+    solvers = sorted({h.get("solver", "?") for h in col.history})
+    label = f"collocation ({'+'.join(s.upper() for s in solvers)}, hp)"
+    timing = {"ipopt_wall_s": ip["wall_s"], "ratio": wall / ip["wall_s"],
+              "at_pace": at_pace(nit, wall, ip["wall_s"])}
+    note = f"{col.n_points} LG points, {len(col.history)} meshes, hp: {col.hp_reason}; optimum: IPOPT's"
+    return [_row("sugv_range", label, col.objective, ip["objective"], 1e-6, nit, wall, col.converged, note,
+                 hp_reason=col.hp_reason, verified=col.verified, solvers=solvers, **timing),
+            _row("sugv_range", "IPOPT (final mesh)", ip["objective"], ip["objective"], 1e-6, ip["nit"],
+                 ip["wall_s"], ip["success"], "same NLP, cold start")]
 
 
 def at_pace(iterations: int, wall: float, ipopt_wall: float) -> bool:
@@ -120,6 +157,8 @@ def main():
     ap.add_argument("--problems", default=",".join(GALLERY))
     ap.add_argument("--cvp-nodes", type=int, default=21)
     ap.add_argument("--json", default=None, help="also write the rows to this JSON file")
+    ap.add_argument("--no-sugv", action="store_true", help="leave out the SUGV range problem's row")
+    ap.add_argument("--tol", type=float, default=None, help="the gallery's hp tolerance (default: 1e-6)")
     args = ap.parse_args()
     names = [p.strip() for p in args.problems.split(",") if p.strip()]
     for p in names:
@@ -128,8 +167,12 @@ def main():
     rows = []
     print(f"{'problem':<17} {'method':<24} {'objective':>14} {'gap':>9} {'its':>5} {'wall s':>7} "
           f"{'ratio':>6} conv  note")
-    for p in names:
-        for r in run(p, args.cvp_nodes):
+    if args.tol is not None and not args.tol > 0:
+        ap.error("--tol: a positive number")
+    jobs = [lambda p=p: run(p, args.cvp_nodes, args.tol) for p in names]
+    jobs += [] if args.no_sugv else [run_sugv]
+    for job in jobs:
+        for r in job():
             rows.append(r)
             head = f"{r['problem']:<17} {r['method']:<24}"
             if "objective" not in r:
