@@ -9,8 +9,8 @@ import numpy as np
 
 from sqpglide.runs.store import without_times
 
-#: a minimum-time Dubins car of our own through sg.OCP (its CVP QPs fall back from Clarabel to
-#: the next backends on a third of its iterations: the chain is exercised too)
+#: a minimum-time Dubins car of our own through sg.OCP, with PCHIP controls (its CVP QPs miss
+#: Clarabel's check on many iterations and are polished or handed on: the chain is exercised too)
 DUBINS = '''
 import json, sys
 import numpy as np
@@ -27,7 +27,7 @@ def dubins():
 
 
 def solved():
-    res = sg.solve_cvp(dubins(), 10, u_guess=[0.3], t_guess=5.0)
+    res = sg.solve_cvp(dubins(), 10, {"kind": "pchip"}, u_guess=[0.3], t_guess=5.0)
     rows = [{k: v for k, v in r.items() if k != "qp_time"} for r in res.nlp.history]
     return {"history": rows, "z": [float(v) for v in res.z], "t_f": float(res.t_f)}
 

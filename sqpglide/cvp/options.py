@@ -43,7 +43,10 @@ class CVPOptions(DenseCheckOptions):
     ``sample_dt``, ``dense_window``, ``dense_dt``) are seconds of the problem's time; with a free
     final time they are taken on the normalized horizon as fractions of t_f's upper bound."""
     LABEL: ClassVar[str] = "cvp options"
-    kind: str = option(KINDS[0], "control interpolation between the nodes (pchip: Eqs. 4.52-4.57)",
+    # linear: the NLP is smooth in the node values (PCHIP's slope limiter makes it piecewise
+    # smooth, docs/ocp.md); the SUGV's thesis runs state pchip in their preferred settings
+    kind: str = option("linear", "control interpolation between the nodes: 'linear' (smooth in the node "
+                       "values), 'pchip' (Eqs. 4.52-4.57, the thesis' choice), 'pchip_smooth', 'constant'",
                        check=one_of(KINDS))
     shooting: object = option("multiple", "'multiple' (a shooting interval per node interval), 'single', "
                               "or an integer k (every k-th node starts one)", check=_check_shooting)

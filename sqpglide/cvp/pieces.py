@@ -257,7 +257,9 @@ def _pieces_result(res, cert, nonsmooth, events, history, nit, nfev, njev, branc
                piece_events=events, history=history, nit=nit, nfev=nfev, njev=njev,
                branches=[{"sigma": list(b.sigma), "ends": list(b.ends)} for b in branches])
     if cert is None and res.success:
-        out.message = "KKT conditions hold on the last piece, but the one-sided test across it fails"
+        out.message = ("KKT conditions hold on the last piece, but the one-sided test across it fails "
+                       "(a PCHIP kink the optimum may sit on; kind='linear' makes the NLP smooth in the "
+                       "node values, more nodes move the kinks)")
     return out
 
 

@@ -16,6 +16,7 @@ from ..cvp.options import CVP_HESSIANS, CVPOptions
 from ..errors import InputError
 from ..qp.backends import available as qp_backends
 from ..qp.backends import check_backend
+from ..sugv.range_problem import SUGV_CVP
 
 #: every run name in order; ``guidance`` last
 RUN_NAMES = ("max_de", "uniform_N10", "uniform_N15", "uniform_N20", "nonuniform_N10", "nonuniform_N15",
@@ -64,7 +65,7 @@ class RunConfig:
                              "docs/reproduction.md for why not osqp here)", choices=qp_backends,
                              check=_qp_check("--qp-solver"))
     maxiter: int = setting(600, "SQP iteration limit per run", minimum=1, type=int)
-    interp: str = setting(CVPOptions.default("kind"), "control interpolation of the CVP runs: "
+    interp: str = setting(SUGV_CVP.kind, "control interpolation of the CVP runs: "
                           + CVPOptions.doc("kind"), choices=CVPOptions.choices("kind"))
     hessian: str | None = setting(None, "Hessian of the SQP on the CVP runs (default: partitioned-sr1, "
                                   "seeded by finite differences; fd: finite differences at every point)",

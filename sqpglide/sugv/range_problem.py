@@ -121,8 +121,10 @@ def _path(sc, p) -> list:
 #: solver and a switch only where the elevator jumps by half its box (with a quarter, a switch
 #: was placed in the release transient of the first mesh and the dense-violation rounds then
 #: ended at the SCP's iteration limit, R_g 115.75 km)
+#: the SUGV's CVP settings: PCHIP controls (the thesis' Eqs. 4.52-4.57), its time spans
+SUGV_CVP = CVPOptions(kind="pchip", dt_max=0.1, sample_dt=1.0, dense_window=20.0, dense_dt=0.02)
 SUGV_PREFERRED = (
-    CVPOptions(dt_max=0.1, sample_dt=1.0, dense_window=20.0, dense_dt=0.02),
+    SUGV_CVP,
     CollocationOptions(dense_dt=0.02, n_intervals=300, n_graded=60, chi=1000.0, graded_until=0.02, degrees=4,
                        max_refinements=2, scp=SCPOptions(trust_quadrature=True, acceptance="merit"),
                        warm_starts=False, transfer="simulate", nlp="scp_sparse", switch_jump=0.5),
