@@ -278,3 +278,57 @@ def test_cvp_time_spans_are_in_the_problems_time_with_a_free_final_time():
     coarse = CVPTranscription(tr.ocp, tr.nodes,
                               {"kind": "linear", "dt_max": 0.01, "sample_dt": 0.5, "dense_window": 0.0})
     assert tr.m_ineq == same.m_ineq > coarse.m_ineq
+
+
+def _bryson_denham_with_a_running_cost():
+    L = 1.0 / 9.0
+    return OCP(dynamics=lambda x, u, t: np.stack([x[..., 1], u[..., 0]], axis=-1), x0=[0.0, 1.0],
+               final_time=1.0, u_lower=[-np.inf], u_upper=[np.inf], objective=lambda xf, tf: 0.0,
+               running_cost=lambda x, u, t: 0.5 * u[..., 0] ** 2,
+               path=[PathConstraint("x <= l", lambda x, u, t: x[..., 0], upper=L)],
+               boundary=[BoundaryConstraint("end", lambda x0, xf, tf: xf - np.array([0.0, -1.0]))])
+
+
+def test_a_running_cost_gives_what_a_hand_made_quadrature_state_gives():
+    """Bryson-Denham with L = u^2/2 stated as ``running_cost``: by collocation and by CVP the
+    objective of the gallery's formulation (a quadrature state by hand) on the same grid, to 1e-9,
+    and the analytic 4 within each method's accuracy; the results show the problem's two states."""
+    from sqpglide.problems import GALLERY
+    gp = GALLERY["bryson_denham"]
+    ref_col, ref_cvp = solve_collocation(gp.make(), **gp.guess), solve_cvp(gp.make(), 21, **gp.guess)
+    col = solve_collocation(_bryson_denham_with_a_running_cost(), u_guess=[0.0])
+    cvp = solve_cvp(_bryson_denham_with_a_running_cost(), 21, u_guess=[0.0])
+    assert col.converged and col.verified and cvp.converged and cvp.verified
+    assert col.objective == pytest.approx(ref_col.objective, rel=1e-9)
+    assert cvp.objective == pytest.approx(ref_cvp.objective, rel=1e-9)
+    assert col.objective == pytest.approx(4.0, rel=1e-6) and cvp.objective == pytest.approx(4.0, rel=1e-3)
+    assert col.state(np.array([0.0, 0.5])).shape == (2, 2) == cvp.state(np.array([0.0, 0.5])).shape
+
+
+def test_a_problem_without_controls_fits_its_parameter():
+    """x' = -k x, x(0) = 1, fitted to exp(-0.7 t) on [0, 2] by the running cost (x - data)^2, no
+    controls: both methods find k = 0.7 with the residual near zero, certified and verified, and
+    the interior point raises no warning on the fixed control it is given."""
+    import warnings
+    fit = OCP(dynamics=lambda x, u, t, p: -p[..., :1] * x, x0=[1.0], final_time=2.0,
+              objective=lambda xf, tf, p: 0.0,
+              running_cost=lambda x, u, t, p: (x[..., 0] - np.exp(-0.7 * t)) ** 2,
+              p0=[0.2], p_lower=[0.0], p_upper=[5.0])
+    assert fit.n_u == 0
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        col = solve_collocation(fit)
+    cvp = solve_cvp(fit, 11)
+    for res in (col, cvp):
+        assert res.converged and res.verified, res.diagnosis
+        assert res.parameters[0] == pytest.approx(0.7, rel=1e-5)
+        assert abs(res.objective) < 1e-10
+        assert res.control(np.array([0.1, 0.2])).shape == (2, 0)
+
+
+def test_controls_and_running_costs_are_checked_by_name():
+    f = lambda x, u, t: -x
+    with pytest.raises(ValueError, match="^OCP.u_lower/u_upper: give both"):
+        OCP(dynamics=f, x0=[1.0], final_time=1.0, u_lower=[0.0], objective=lambda xf, tf: 0.0)
+    with pytest.raises(ValueError, match="^OCP.running_cost: expected a callable"):
+        OCP(dynamics=f, x0=[1.0], final_time=1.0, objective=lambda xf, tf: 0.0, running_cost=3.0)

@@ -11,7 +11,7 @@ from numpy.typing import ArrayLike
 from scipy.optimize import OptimizeResult
 
 from ..ocp.problem import OCP, control_at_start
-from ..ocp.lowering import Lowering, autoscaled, guess_control, guess_trajectory, lower
+from ..ocp.lowering import Lowering, autoscaled, guess_control, guess_trajectory, lower, user_guess
 from ..settings import options_table
 from ..ocp.verify import compare_with_nlp, dense_verify, piecewise_verify, worst_violation
 from ..ocp.options import preferred
@@ -164,7 +164,8 @@ class CollocationResult(Result):
     def control(self, t):
         """The collocated control (each interval's Lagrange polynomial, clipped to its box),
         (len(t), n_u) (a scalar t: (n_u,))."""
-        return as_points(t, evaluate_polynomials(self.transcription, self.z, np.atleast_1d(t))[1])
+        U = evaluate_polynomials(self.transcription, self.z, np.atleast_1d(t))[1]
+        return as_points(t, U[:, :self.lowering.user.n_u] if self.lowering is not None else U)
 
     def state(self, t):
         """The collocated state, (len(t), n_x) (a scalar t: (n_x,)); the problem's states only."""
@@ -249,6 +250,7 @@ def solve_collocation(ocp: OCP, options: CollocationOptions | dict | None = None
     opts = preferred(ocp, CollocationOptions, options)
     ocp.check_functions(control_at_start(ocp, u_guess))
     low = lower(ocp, normalize_time=False)
+    u_guess = user_guess(low, u_guess)
     mesh = (graded_mesh(opts.n_intervals, opts.n_graded, opts.chi, opts.graded_until)
             if mesh is None else np.asarray(mesh, dtype=float))
     degs = list(np.broadcast_to(np.asarray(opts.degrees, dtype=int), (mesh.size - 1,)))

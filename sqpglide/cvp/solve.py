@@ -12,7 +12,7 @@ from numpy.typing import ArrayLike
 from scipy.optimize import OptimizeResult
 from scipy.optimize import minimize as scipy_minimize
 
-from ..ocp.lowering import Lowering, autoscaled, guess_control, guess_trajectory, lower
+from ..ocp.lowering import Lowering, autoscaled, guess_control, guess_trajectory, lower, user_guess
 from ..errors import Status
 from ..ocp.options import preferred
 from ..ocp.problem import OCP, checked_guess, control_at_start
@@ -96,7 +96,9 @@ class CVPResult(Result):
         s = np.asarray(t, dtype=float)
         if self.lowering is not None and self.lowering.tf_col is not None:
             s = s / self.t_f
-        return as_points(t, u(s))
+        n_u = self.transcription.ocp.n_u
+        U = np.asarray(u(np.atleast_1d(s)), dtype=float).reshape(np.size(s), n_u)
+        return as_points(t, U[:, :self.lowering.user.n_u] if self.lowering is not None else U)
 
     def state(self, t):
         """The state of the dense re-simulation at times ``t`` (linear between its steps),
@@ -221,6 +223,7 @@ def solve_cvp(ocp: OCP, nodes: ArrayLike | int, options: CVPOptions | dict | Non
     if z0 is None:
         ocp.check_functions(control_at_start(ocp, u_guess))
     low = lower(ocp, normalize_time=True, t_guess=t_guess)
+    u_guess = user_guess(low, u_guess)
     nodes = node_grid(nodes, low.ocp.t_max)
     u_guess = nodal_guess(low.ocp, u_guess, z0, nodes)
     if low.ocp.unset_scales and z0 is None:

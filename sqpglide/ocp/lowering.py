@@ -6,6 +6,10 @@ is rewritten here into those terms, and the answers are mapped back (:class:`Low
 
 * static parameters p become constant states (dp/dt = 0) whose initial values are free within
   the parameter bounds (:func:`parameters_as_states`);
+* a running cost L becomes a quadrature state after them, q' = L, q(0) = 0, whose final value
+  the objective adds (:func:`running_cost_as_state`);
+* a problem without controls gets one, fixed at zero by its bounds, that no function sees
+  (:func:`with_a_control`);
 * a free final time t_f in (lower, upper) becomes, for CVP, a constant state on the normalized
   horizon s = t / t_f in [0, 1], with every time derivative multiplied by t_f
   (:func:`time_scaled`); collocation keeps t_f as its own variable.
@@ -82,7 +86,7 @@ def lower(ocp: OCP, *, normalize_time: bool, t_guess: float | None = None) -> Lo
     """The lowered form of ``ocp``: parameters as states, and with ``normalize_time`` a free
     final time as a state on s in [0, 1] (its guess ``t_guess``, default the middle of the
     interval)."""
-    low = parameters_as_states(ocp)
+    low = with_a_control(running_cost_as_state(parameters_as_states(ocp)))
     n = ocp.n_x
     tf_col = None
     if normalize_time and ocp.free_final_time:
@@ -108,6 +112,7 @@ def parameters_as_states(ocp: OCP) -> OCP:
     path = [dataclasses.replace(pc, fun=_path_with_p(pc.fun, n)) for pc in ocp.path]
     boundary = [dataclasses.replace(b, fun=_boundary_with_p(b.fun, n)) for b in ocp.boundary]
     stop = None if ocp.stop is None else (lambda x: ocp.stop(*split(x)))
+    cost = None if ocp.running_cost is None else _path_with_p(ocp.running_cost, n)
     unset = set(ocp.unset_scales) - {"x_scale", "p_scale"}
     if "x_scale" in ocp.unset_scales:
         unset |= {f"x_scale[{i}]" for i in range(n)}
@@ -119,9 +124,84 @@ def parameters_as_states(ocp: OCP) -> OCP:
         ocp, dynamics=dynamics, x0=np.r_[ocp.x0, ocp.p0], x0_lower=np.r_[ocp.x0_lower, ocp.p_lower],
         x0_upper=np.r_[ocp.x0_upper, ocp.p_upper], x_scale=np.r_[ocp.x_scale, ocp.p_scale],
         objective=lambda xf, tf: ocp.objective(xf[:n], tf, xf[n:]), path=path, boundary=boundary,
-        stop=stop, p0=None, p_lower=None, p_upper=None, p_scale=None, parameter_names=(),
+        stop=stop, running_cost=cost, p0=None, p_lower=None, p_upper=None, p_scale=None, parameter_names=(),
         state_names=names, unset_scales=frozenset(unset),
         symbolic=None if ocp.symbolic is None else _symbolic_with_p(ocp.symbolic, n, ocp.n_p))
+
+
+def running_cost_as_state(ocp: OCP) -> OCP:
+    """``ocp`` (its parameters already states) with its running cost L as a last quadrature
+    state q' = L(x, u, t), q(0) = 0, and the objective phi(x_f, t_f) + q(t_f); every other
+    function sees the states without q.  The CasADi twin keeps up when it gives a
+    ``running_cost`` of its own, else there is none."""
+    if ocp.running_cost is None:
+        return ocp
+    if ocp.integrator is not None:
+        raise ValueError("OCP.integrator: a compiled integrator cannot take a running cost")
+    n, L = ocp.n_x, ocp.running_cost
+    cut = lambda x: x[..., :n]
+
+    def dynamics(x, u, t):
+        xs = cut(x)
+        cost = np.broadcast_to(np.asarray(L(xs, u, t), dtype=float), xs.shape[:-1])
+        return np.concatenate([ocp.dynamics(xs, u, t), cost[..., None]], axis=-1)
+
+    path = [dataclasses.replace(pc, fun=lambda x, u, t, f=pc.fun: f(cut(x), u, t)) for pc in ocp.path]
+    boundary = [dataclasses.replace(b, fun=lambda x0, xf, tf, f=b.fun: f(x0[:n], xf[:n], tf))
+                for b in ocp.boundary]
+    unset = set(ocp.unset_scales) - {"x_scale"}
+    unset |= {f"x_scale[{i}]" for i in range(n)} if "x_scale" in ocp.unset_scales else set()
+    names = tuple(ocp.state_names) + ("running cost",) if ocp.state_names else ()
+    return dataclasses.replace(
+        ocp, dynamics=dynamics, x0=np.r_[ocp.x0, 0.0], x0_lower=np.r_[ocp.x0_lower, 0.0],
+        x0_upper=np.r_[ocp.x0_upper, 0.0], x_scale=np.r_[ocp.x_scale, 1.0],
+        objective=lambda xf, tf: ocp.objective(xf[:n], tf) + xf[n], path=path, boundary=boundary,
+        stop=None if ocp.stop is None else (lambda x: ocp.stop(cut(x))), running_cost=None,
+        quadrature=tuple(ocp.quadrature) + (n,), state_names=names,
+        unset_scales=frozenset(unset | {f"x_scale[{n}]"}),
+        symbolic=None if ocp.symbolic is None else _symbolic_with_cost(ocp.symbolic, n))
+
+
+def _symbolic_with_cost(symbolic, n: int):
+    """The CasADi twin of :func:`running_cost_as_state` from the twin's ``running_cost``; None
+    when it has none (no IPOPT twin then)."""
+    def twin():
+        import casadi as ca
+        sym = symbolic()
+        if sym.get("running_cost") is None:
+            raise ValueError("OCP.symbolic: the twin has no running_cost")
+        L = sym["running_cost"]
+        return {"dynamics": lambda x, u, t: ca.vertcat(sym["dynamics"](x[:n], u, t), L(x[:n], u, t)),
+                "path": [lambda x, u, t, f=f: f(x[:n], u, t) for f in sym.get("path", [])],
+                "stop": None if sym.get("stop") is None else (lambda x: sym["stop"](x[:n])),
+                "objective": lambda xf, tf: sym["objective"](xf[:n], tf) + xf[n],
+                "boundary": [lambda x0, xf, tf, f=f: f(x0[:n], xf[:n], tf) for f in sym.get("boundary", [])]}
+    return twin
+
+
+def with_a_control(ocp: OCP) -> OCP:
+    """A problem without controls with one, fixed at 0 by its bounds (the transcriptions take
+    controls as variables; the interior point treats a fixed one as a parameter), that its
+    functions do not see: they get u[..., :0]."""
+    if ocp.n_u:
+        return ocp
+    none = lambda u: u[..., :0]
+    path = [dataclasses.replace(pc, fun=lambda x, u, t, f=pc.fun: f(x, none(u), t)) for pc in ocp.path]
+    twin = None
+    if ocp.symbolic is not None:
+        def twin():
+            sym = ocp.symbolic()
+            return {**sym, "dynamics": lambda x, u, t: sym["dynamics"](x, u[:0], t),
+                    "path": [lambda x, u, t, f=f: f(x, u[:0], t) for f in sym.get("path", [])]}
+    return dataclasses.replace(
+        ocp, dynamics=lambda x, u, t: ocp.dynamics(x, none(u), t), u_lower=np.zeros(1), u_upper=np.zeros(1),
+        u_scale=np.ones(1), path=path, symbolic=twin,
+        unset_scales=frozenset(set(ocp.unset_scales) - {"u_scale"}))
+
+
+def user_guess(low: Lowering, u_guess):
+    """The control guess for the lowered problem: none for a problem without controls."""
+    return None if low.user.n_u == 0 else u_guess
 
 
 def _symbolic_with_p(symbolic, n: int, q: int):
@@ -362,5 +442,6 @@ def autoscaled(ocp: OCP, t, X, U) -> OCP:
 
 
 __all__ = ["Lowering", "LoweredResult", "lower", "guess_control", "parameters_as_states", "time_scaled",
+           "running_cost_as_state", "with_a_control", "user_guess",
            "BoundaryRows", "boundary_rows", "guess_trajectory", "autoscaled", "BoundaryConstraint",
            "PathConstraint"]

@@ -11,9 +11,11 @@
     given by a stopping manifold Delta(x) = 0 (4.31):
                t_f = t_s = first crossing of Delta = 0 from above, t_s <= t_max  (4.32-4.34)
 
-A Lagrange objective is written through an augmented state (as aleph in
-4.39): add a state with derivative equal to the integrand, list it in
-``quadrature`` (it does not feed back into f) and read it in ``objective``.
+A Lagrange objective is the integral of ``running_cost(x, u, t [, p])`` over [0, t_f], added to
+phi (the solvers integrate it as a quadrature state of their own, as aleph in 4.39; an
+augmented state listed in ``quadrature`` and read in ``objective`` does the same by hand).  A
+problem without controls leaves ``u_lower``/``u_upper`` out (its functions get u of shape
+(..., 0)).
 
 Static parameters (``p0`` given): every function of the problem receives p as its last
 argument -- ``dynamics(x, u, t, p)``, ``PathConstraint.fun(x, u, t, p)``, ``stop(x, p)``,
@@ -110,9 +112,12 @@ class OCP:
     t_max : float, optional
         The horizon without ``final_time``; with ``stop``, the latest stop (Eqs. 4.32-4.34).
     u_lower, u_upper : array_like, shape (n_u,)
-        The control box (``-inf``/``inf`` allowed; then give an initial guess).
+        The control box (``-inf``/``inf`` allowed; then give an initial guess); both left out:
+        no controls.
     objective : callable
-        ``phi(x_f, t_f[, p]) -> float``, minimized (a Lagrange term is a quadrature state).
+        ``phi(x_f, t_f[, p]) -> float``, minimized (with ``running_cost``, its integral added).
+    running_cost : callable, optional
+        ``L(x, u, t[, p]) -> (...)``, vectorized: the Lagrange term, integrated over [0, t_f].
     path : sequence of PathConstraint
     boundary : sequence of BoundaryConstraint
     stop : callable, optional
@@ -167,14 +172,20 @@ class OCP:
     p_scale: np.ndarray | None = None
     parameter_names: tuple = ()
     preferred: tuple = ()
+    running_cost: Callable | None = None
     #: the scales that were left unset (filled with 1 here, chosen by :func:`autoscaled`)
     unset_scales: frozenset = field(default=frozenset(), repr=False)
 
     def __post_init__(self):
         self._check_preferred()
         self.x0 = np.atleast_1d(np.asarray(self.x0, dtype=float))
+        if self.u_lower is None and self.u_upper is None:         # no controls
+            self.u_lower, self.u_upper = np.zeros(0), np.zeros(0)
         if self.u_lower is None or self.u_upper is None:
-            raise ValueError("OCP.u_lower/u_upper: the control bounds are required (use -inf/inf)")
+            raise ValueError("OCP.u_lower/u_upper: give both control bounds (use -inf/inf), or neither "
+                             "for a problem without controls")
+        if self.running_cost is not None and not callable(self.running_cost):
+            raise ValueError("OCP.running_cost: expected a callable L(x, u, t[, p]) or None")
         if self.objective is None:
             raise ValueError("OCP.objective: required")
         self.u_lower = np.atleast_1d(np.asarray(self.u_lower, dtype=float))

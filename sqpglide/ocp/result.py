@@ -173,6 +173,7 @@ def as_points(t, values: np.ndarray) -> np.ndarray:
     """``values`` (len(t), n) for a 1-D ``t``, its one row (n,) for a scalar ``t``: the shape
     convention of :meth:`Result.state` and :meth:`Result.control`."""
     values = np.asarray(values, dtype=float)
+    columns = values.shape[-1] if values.ndim == 2 else max(values.size // max(np.size(t), 1), 0)
     if np.ndim(t) == 0:
-        return values.reshape(-1)
-    return values.reshape(np.size(t), -1)
+        return values.reshape(columns)
+    return values.reshape(np.size(t), columns)

@@ -161,6 +161,9 @@ def violation_peaks(ocp: OCP, report: dict, threshold: float, t=None, names=None
 #: relative disagreement of the re-simulated objective or final time with the NLP's above which
 #: an optimum is not verified
 VERIFY_TOL = 1e-3
+#: an objective gap is relative to |J_nlp|, but at least this share of the objective's scale (an
+#: optimum at J = 0, a perfect fit, would otherwise be compared to rounding)
+OBJECTIVE_FLOOR = 1e-6
 
 
 def compare_with_nlp(ocp: OCP, report: dict, objective_nlp: float, t_f_nlp: float,
@@ -170,10 +173,11 @@ def compare_with_nlp(ocp: OCP, report: dict, objective_nlp: float, t_f_nlp: floa
     With a stopping manifold the re-simulation stops where *it* first crosses the manifold,
     which can be earlier than the NLP's t_f when the collocated state dips below it between
     the collocation points (or never, when the NLP's stop is not reached); either shows as a
-    gap here.  Relative gaps: |J_dense - J_nlp| / max(|J_nlp|, 1e-12) and the same for t_f;
-    ``agrees`` when both are within ``tol`` and, with a stopping manifold, the re-simulation
-    stopped."""
-    obj_gap = abs(report["objective"] - objective_nlp) / max(abs(objective_nlp), 1e-12)
+    gap here.  Relative gaps: |J_dense - J_nlp| / max(|J_nlp|, OBJECTIVE_FLOOR objective_scale,
+    1e-12) and |t_dense - t_nlp| / max(|t_nlp|, 1e-12); ``agrees`` when both are within ``tol``
+    and, with a stopping manifold, the re-simulation stopped."""
+    size = max(abs(objective_nlp), OBJECTIVE_FLOOR * float(ocp.objective_scale), 1e-12)
+    obj_gap = abs(report["objective"] - objective_nlp) / size
     tf_gap = abs(report["t_f"] - t_f_nlp) / max(abs(t_f_nlp), 1e-12)
     stop_ok = ocp.stop is None or bool(report["stopped"]) or t_f_nlp >= ocp.t_max * (1 - 1e-9)
     return {"objective_nlp": float(objective_nlp), "t_f_nlp": float(t_f_nlp), "objective_gap": float(obj_gap),
