@@ -249,16 +249,6 @@ def test_structured_jacobian_is_accurate_next_to_a_pchip_kink(ocp):
         np.testing.assert_allclose(ours, fd, atol=1e-5 * max(1.0, np.max(np.abs(fd))))
 
 
-def _dubins():
-    """Minimum-time Dubins car to (1, 3, pi/2), turn rate within +-1."""
-    def f(x, u, t):
-        return np.stack([np.cos(x[..., 2]), np.sin(x[..., 2]), u[..., 0]], axis=-1)
-    target = np.array([1.0, 3.0, np.pi / 2])
-    return sg.OCP(dynamics=f, x0=[0.0, 0.0, 0.0], final_time=(0.5, 20.0), u_lower=[-1.0], u_upper=[1.0],
-                  objective=lambda xf, tf: tf,
-                  boundary=[sg.BoundaryConstraint("target", lambda x0, xf, tf: xf - target)], name="dubins")
-
-
 def _double_integrator():
     """Minimum time from rest at 0 to rest at 3, |u| <= 1, v <= 1.2: accelerate for 1.2 s, coast
     1.3 s, brake 1.2 s, t_f = 3.7."""
@@ -274,13 +264,12 @@ def _double_integrator():
 def test_two_user_problems_converge_with_the_default_settings():
     """A user's problems with no settings given: linear controls by default (the NLP is smooth in
     the node values), a KKT certificate and an agreeing dense re-simulation; the Dubins car's
-    time is the collocation's (an independent method) within the 21-node grid's error, the double
-    integrator's the bang-coast-bang 3.7 s within it."""
-    dub = solve_cvp(_dubins(), 21, u_guess=[0.3], t_guess=5.0)
+    time is the quarter turn and the straight, pi/2 + 2, within the 21-node grid's error, the
+    double integrator's the bang-coast-bang 3.7 s within it."""
+    from sqpglide.problems.dubins import DUBINS_T_F, GUESS, dubins_ocp
+    dub = solve_cvp(dubins_ocp(), 21, **GUESS)
     assert dub.transcription.kind == "linear" and dub.converged and dub.verified
-    # the collocation's switch placement needs eleven refinements here (docs/measurements.md)
-    ref = sg.solve_collocation(_dubins(), {"max_refinements": 20}, u_guess=[0.3], t_guess=5.0)
-    assert ref.converged and dub.t_f == pytest.approx(ref.t_f, rel=1e-3)
+    assert dub.t_f == pytest.approx(DUBINS_T_F, rel=1e-3)
     di = solve_cvp(_double_integrator(), 21, u_guess=[0.5], t_guess=5.0)
     assert di.converged and di.verified and di.certificate == "kkt"
     assert di.t_f == pytest.approx(3.7, rel=2e-3)

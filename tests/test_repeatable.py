@@ -15,19 +15,11 @@ DUBINS = '''
 import json, sys
 import numpy as np
 import sqpglide as sg
-
-
-def dubins():
-    def f(x, u, t):
-        return np.stack([np.cos(x[..., 2]), np.sin(x[..., 2]), u[..., 0]], axis=-1)
-    target = np.array([1.0, 3.0, np.pi / 2])
-    return sg.OCP(dynamics=f, x0=[0.0, 0.0, 0.0], final_time=(0.5, 20.0), u_lower=[-1.0], u_upper=[1.0],
-                  objective=lambda xf, tf: tf,
-                  boundary=[sg.BoundaryConstraint("target", lambda x0, xf, tf: xf - target)], name="dubins")
+from sqpglide.problems.dubins import GUESS, dubins_ocp
 
 
 def solved():
-    res = sg.solve_cvp(dubins(), 10, {"kind": "pchip"}, u_guess=[0.3], t_guess=5.0)
+    res = sg.solve_cvp(dubins_ocp(), 10, {"kind": "pchip"}, **GUESS)
     rows = [{k: v for k, v in r.items() if k != "qp_time"} for r in res.nlp.history]
     return {"history": rows, "z": [float(v) for v in res.z], "t_f": float(res.t_f)}
 

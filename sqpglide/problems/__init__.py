@@ -3,7 +3,8 @@ a stopping-manifold problem whose optimum skims the manifold) and the OCP galler
 (:data:`GALLERY`): the brachistochrone, the minimum-time double integrator, Goddard's rocket, a
 design-parameter problem, the CSTR, and the classic mesh-refinement benchmarks -- the moon
 lander (bang-bang), the Bryson-Denham problem (a state constraint active on an arc), Zermelo's
-navigation problem, the hyper-sensitive problem (boundary layers) and Van der Pol's oscillator.
+navigation problem, the hyper-sensitive problem (boundary layers) and Van der Pol's oscillator;
+and a minimum-time Dubins car (:mod:`.dubins`, optimum pi/2 + 2).
 """
 from __future__ import annotations
 
