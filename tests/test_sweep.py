@@ -294,3 +294,28 @@ def test_a_signal_stops_a_sweep_whose_tasks_are_running_and_says_what_is_kept(tm
     assert p.returncode == code, err
     assert "interrupted; 0 finished task record(s) kept" in err and "Traceback" not in err
     assert group_ended(p.pid), "worker processes outlived the interrupted sweep"
+
+
+def test_a_deferred_signal_waits_for_the_block_even_when_another_thread_receives_it():
+    """SIGTERM sent while the submission block runs by a thread that was started before it (as
+    Dask's event loop is, so the kernel may hand the signal to it): the handler does not run
+    inside the block, and runs once after it."""
+    from sqpglide.runs.processes import signals_deferred
+    handled, go, sent = [], threading.Event(), threading.Event()
+
+    def sender():
+        go.wait(timeout=60)
+        os.kill(os.getpid(), signal.SIGTERM)
+        sent.set()
+    old = signal.signal(signal.SIGTERM, lambda signum, frame: handled.append(signum))
+    thread = threading.Thread(target=sender)
+    thread.start()
+    try:
+        with signals_deferred():
+            go.set()
+            assert sent.wait(timeout=60)
+            thread.join()
+            inside = sum(range(1000)) and list(handled)      # bytecode runs: a pending handler would
+        assert inside == [] and handled == [signal.SIGTERM]
+    finally:
+        signal.signal(signal.SIGTERM, old)

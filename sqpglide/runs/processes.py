@@ -50,13 +50,26 @@ def terminate_as_exception():
 def signals_deferred():
     """SIGINT and SIGTERM held while the block runs and delivered when it ends: for the steps a
     signal must not cut in half (Dask builds a future in several steps, and one interrupted
-    half-way fails again when it is collected)."""
-    held = {signal.SIGINT, signal.SIGTERM}
-    signal.pthread_sigmask(signal.SIG_BLOCK, held)
+    half-way fails again when it is collected).  The Python-level handlers are replaced by ones
+    that only note the signal, and the noted ones are raised again once the old handlers are
+    back.  (Blocking the signals with pthread_sigmask is not enough: it holds them for the
+    calling thread only, the kernel then hands them to another one, Dask's event loop, and
+    Python still runs the handler in the main thread, in the middle of the block.)  Outside the
+    main thread the block runs as it is."""
+    held = (signal.SIGINT, signal.SIGTERM)
+    caught: list = []
+    try:
+        previous = {s: signal.signal(s, lambda signum, frame: caught.append(signum)) for s in held}
+    except ValueError:        # not the main thread: Python delivers no signal here anyway
+        yield
+        return
     try:
         yield
     finally:
-        signal.pthread_sigmask(signal.SIG_UNBLOCK, held)
+        for s, handler in previous.items():
+            signal.signal(s, handler)
+        for s in dict.fromkeys(caught):
+            signal.raise_signal(s)
 
 
 def end_with_parent() -> None:
