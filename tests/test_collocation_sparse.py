@@ -700,3 +700,12 @@ def test_the_filter_and_the_merit_reach_the_same_cstr_optimum_the_filter_in_fewe
 def test_an_unknown_acceptance_rule_is_refused_by_name():
     with pytest.raises(ValueError, match="acceptance"):
         SCPOptions(acceptance="armijo")
+
+
+def test_a_result_stopped_above_its_tolerance_says_where_it_stands():
+    """The one-line diagnosis of a refinement cut short names the reason and the largest
+    interval error against the tolerance."""
+    from sqpglide.problems.dubins import GUESS, dubins_ocp
+    res = sg.solve_collocation(dubins_ocp(), {"max_refinements": 2}, **GUESS)
+    assert not res.converged and res.hp_reason == "refinements"
+    assert f"largest interval error {max(res.errors):.1e} > tol 1e-06" in res.diagnosis

@@ -139,8 +139,15 @@ class CollocationResult(Result):
         return bool(self.hp_converged)
 
     def mesh_diagnosis(self) -> str:
+        """Why the mesh is not within its tolerance: the hp reason, and the largest interval
+        error against the tolerance (or that the errors are within it and a switch still moved)."""
         why = HP_REASONS.get(self.hp_reason, self.hp_reason)
-        return f"the hp refinement stopped before its tolerance ({why})"
+        worst, tol = float(np.max(self.errors, initial=0.0)), self.extra.get("hp_tol")
+        if tol is None:
+            return f"the hp refinement stopped before its tolerance ({why})"
+        where = (f"largest interval error {worst:.1e} > tol {tol:.0e}" if worst > tol
+                 else f"errors within tol {tol:.0e}, a control switch still moving")
+        return f"the hp refinement stopped before its tolerance ({why}; {where})"
 
     @property
     def history(self) -> list:
@@ -273,7 +280,7 @@ def solve_collocation(ocp: OCP, options: CollocationOptions | dict | None = None
                              tr.t_f(res.x), ver, wall,
                              hp_converged=bool(out.converged and np.max(run.errs) <= opts.tol),
                              hp_reason=str(out.reason),
-                             extra={"z_start_final": run.z_start}, lowering=low)
+                             extra={"z_start_final": run.z_start, "hp_tol": float(opts.tol)}, lowering=low)
 
 
 
