@@ -100,15 +100,11 @@ def run_sugv() -> list:
     has no published optimum (the thesis' airframe is not published): the reference is IPOPT's
     objective on the identical NLP, so the gap is the NLP solver's alone."""
     from sqpglide.runs.config import RunConfig
-    from sqpglide.runs.runners import collocation_options
+    from sqpglide.runs.runners import collocation_guess, collocation_options
     from sqpglide.sugv.range_problem import range_ocp
     from sqpglide.sugv.vehicle import get_airframe, get_scenario
-    from sqpglide.sugv.simulate import simulate
-    from sqpglide.sugv.units import DEG
     af, sc = get_airframe("reference"), get_scenario("thesis")
-    de0 = min(max(5.0 * DEG, sc.de_bounds[0]), sc.de_bounds[1])
-    sim = simulate(af, de0, sc)
-    guess = {"u_guess": [de0], "t_guess": float(sim.t_s) if sim.stop_reason == "ground" else 0.9 * sc.t_max}
+    guess = collocation_guess(af, sc)
     t0 = time.perf_counter()
     col = solve_collocation(range_ocp(af, sc), collocation_options(RunConfig()), **guess)
     wall = time.perf_counter() - t0

@@ -188,9 +188,9 @@ class InteriorPoint:
         self.nfev += 1
         self.g, self.Je, self.Ji, self.info = sparse_jacobian(self.tr, z, base=self.e)
         self.njev += 1
-        A = (sp.bmat([[self.Je, None], [self.Ji, -sp.identity(self.mi)]], format="csr") if self.mi
-             else self.Je.tocsr())
-        self.A = (A @ sp.diags(self.free)).tocsr() if self.fixed.any() else A
+        self.A_full = (sp.bmat([[self.Je, None], [self.Ji, -sp.identity(self.mi)]], format="csr") if self.mi
+                       else self.Je.tocsr())
+        self.A = (self.A_full @ sp.diags(self.free)).tocsr() if self.fixed.any() else self.A_full
         self.c = self.constraints(self.w, self.e)
         self.theta = float(np.sum(np.abs(self.c)))
 
@@ -245,14 +245,9 @@ class InteriorPoint:
         grad f + A_full'y (positive: the lower bound's, negative: the upper's)."""
         r = np.zeros(self.w.size)
         if self.fixed.any():
-            full = np.r_[self.g, np.zeros(self.mi)] + self.A_full().T @ self.y
+            full = np.r_[self.g, np.zeros(self.mi)] + self.A_full.T @ self.y    # with their columns
             r[self.fixed] = full[self.fixed]
         return np.maximum(r, 0.0), np.maximum(-r, 0.0)
-
-    def A_full(self):
-        """The constraint Jacobian in w with the fixed variables' columns."""
-        return (sp.bmat([[self.Je, None], [self.Ji, -sp.identity(self.mi)]], format="csr") if self.mi
-                else self.Je.tocsr())
 
     def error(self, mu: float) -> float:
         """The scaled optimality error E_mu of the barrier problem (Waechter & Biegler, Eq. 5)."""

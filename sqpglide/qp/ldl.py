@@ -165,15 +165,16 @@ def solve_equality_qp(problem: QPProblem, factor: Factor | None = None) -> QPSol
 
 
 def solve_on_working_set_kkt(problem: QPProblem, ws: WorkingSet, factor: Factor | None = None,
-                             tol: float = CHECK_TOL) -> QPSolution:
+                             tol: float = CHECK_TOL, A_W=None) -> QPSolution:
     """The QP's KKT point on the working set ``ws``: its rows held with equality and the rest
     left out (:func:`solve_equality_qp`; ``factor``: the KKT matrix's factorization when made),
     the multipliers put back in the QP's layout (qpsolvers' signs: z >= 0 on G x <= h, z_box
     negative at a lower bound) and the answer checked on the whole QP
     (:func:`sqpglide.qp.check`): it passes when the left-out rows hold and the multipliers have
-    their signs.  One attempt of the backend "ldl"."""
+    their signs.  ``A_W``: ``ws.rows`` of the problem when already made (with ``factor``).  One
+    attempt of the backend "ldl"."""
     n = problem.n
-    A_W = ws.rows(problem.A, problem.G, n)
+    A_W = ws.rows(problem.A, problem.G, n) if A_W is None else A_W
     eq = QPProblem(P=problem.P, q=problem.q, A=A_W if A_W.shape[0] else None,
                    b=ws.offsets(problem) if A_W.shape[0] else None)
     sol = solve_equality_qp(eq, factor)

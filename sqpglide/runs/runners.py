@@ -251,14 +251,22 @@ def closest_approach(arrays: dict) -> dict:
     return {"h_min_before_descent_m": float(h[before][k]), "t_h_min_s": float(t[before][k])}
 
 
+def collocation_guess(af, sc) -> dict:
+    """The collocation run's initial guess: a constant elevator of 5 degrees (within the
+    scenario's box) and the final time of the uncontrolled flight under it (0.9 t_m when it does
+    not reach the ground); ``u_guess`` and ``t_guess`` for :func:`sqpglide.solve_collocation`."""
+    de0 = min(max(5.0 * DEG, sc.de_bounds[0]), sc.de_bounds[1])
+    flight = simulate(af, de0, sc)
+    t_guess = float(flight.t_s) if flight.stop_reason == "ground" else 0.9 * sc.t_max
+    return {"u_guess": [de0], "t_guess": t_guess}
+
+
 def collocation_outcome(af, sc, cfg: RunConfig, formulation: str, progress=None) -> Outcome:
     """The collocation run on the range problem stated as ``formulation``, verified densely."""
     from ..collocation.solve import solve_collocation
     from ..sugv.range_problem import range_ocp
     ocp = range_ocp(af, sc, formulation=formulation)
-    de0 = min(max(5.0 * DEG, sc.de_bounds[0]), sc.de_bounds[1])
-    guess = simulate(af, de0, sc)
-    t_guess = float(guess.t_s) if guess.stop_reason == "ground" else 0.9 * sc.t_max
+    guess = collocation_guess(af, sc)
 
     def mesh_row(h):
         if progress is not None:
@@ -270,8 +278,7 @@ def collocation_outcome(af, sc, cfg: RunConfig, formulation: str, progress=None)
         if progress is not None and h["iter"] % 10 == 0:
             progress(f"        SCP iteration {h['iter']}: violation {h['cv']:.1e}, step {h['step']:.1e}")
     t0 = time.perf_counter()
-    res = solve_collocation(ocp, collocation_options(cfg), u_guess=[de0], t_guess=t_guess,
-                            progress=mesh_row, callback=it_row)
+    res = solve_collocation(ocp, collocation_options(cfg), **guess, progress=mesh_row, callback=it_row)
     wall = time.perf_counter() - t0
     tr, s, viol, rel, feasible = _verified_summary(res.verification, af, sc)
     ev = res.transcription.evaluate(res.z)

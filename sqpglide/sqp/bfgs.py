@@ -16,17 +16,27 @@ def damped_bfgs(B: np.ndarray, s: np.ndarray, y: np.ndarray, threshold: float = 
     B+ = B - Bs s'B / s'Bs + r r' / s'r.  theta = 1 is the plain BFGS update.
     """
     Bs = B @ s
+    r, theta, sBs = powell_damped(s, y, Bs, threshold)
+    if r is None:
+        return B, theta
+    Bn = B - np.outer(Bs, Bs) / sBs + np.outer(r, r) / float(s @ r)
+    return 0.5 * (Bn + Bn.T), theta
+
+
+def powell_damped(s: np.ndarray, y: np.ndarray, Bs: np.ndarray, threshold: float = 0.2):
+    """Powell's damped gradient difference (the rule of :func:`damped_bfgs`) for the step s, the
+    difference y and B s: (r, theta, s'Bs), with r None where s'Bs or s'r is not a positive finite
+    number (no update then)."""
     sBs = float(s @ Bs)
     if not np.isfinite(sBs) or sBs <= 1e-300:
-        return B, 1.0
+        return None, 1.0, sBs
     sy = float(s @ y)
     theta = 1.0 if sy >= threshold * sBs else (1.0 - threshold) * sBs / (sBs - sy)
     r = theta * y + (1.0 - theta) * Bs
     sr = float(s @ r)
     if not np.isfinite(sr) or sr <= 1e-300:
-        return B, theta
-    Bn = B - np.outer(Bs, Bs) / sBs + np.outer(r, r) / sr
-    return 0.5 * (Bn + Bn.T), theta
+        return None, theta, sBs
+    return r, theta, sBs
 
 
 def initial_scaling(s: np.ndarray, y: np.ndarray) -> float:

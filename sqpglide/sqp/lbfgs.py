@@ -32,7 +32,7 @@ import numpy as np
 import scipy.sparse as sp
 
 from ..qp import QPProblem
-from .bfgs import DAMPING, LearnedApproximation
+from .bfgs import DAMPING, LearnedApproximation, powell_damped
 
 #: pairs kept (``SQPOptions.memory``)
 MEMORY = 10
@@ -141,14 +141,10 @@ class LimitedMemoryBFGS(LearnedApproximation):
         """Damp y against the current matrix (Powell), keep the pair, rebuild from the newest
         pairs; returns the damping factor."""
         s, y = np.asarray(step.s, dtype=float), np.asarray(step.y, dtype=float)
-        Bs = self.B @ s
-        sBs, sy = float(s @ Bs), float(s @ y)
-        if not (np.isfinite(sBs) and np.isfinite(sy)) or sBs <= 1e-300:
+        if not np.isfinite(float(s @ y)):
             return 1.0
-        theta = 1.0 if sy >= self.damping * sBs else (1.0 - self.damping) * sBs / (sBs - sy)
-        r = theta * y + (1.0 - theta) * Bs
-        sr = float(s @ r)
-        if not np.isfinite(sr) or sr <= 1e-300:
+        r, theta, _ = powell_damped(s, y, self.B @ s, self.damping)
+        if r is None:
             return theta
         self.pairs = (self.pairs + [(s.copy(), r)])[-self.memory:]
         s_new, r_new = self.pairs[-1]

@@ -94,6 +94,7 @@ class QPHessian:
     factor: Factor | None = None
     delta: float = 0.0
     working_set: WorkingSet | None = None
+    working_rows: object = None        # the working set's rows, [J_E; -J_I[ineq]; I[low]; I[high]]
     then: object = None
 
     @property
@@ -242,7 +243,7 @@ def working_set_hessian(hess: HessianApproximation, it: Iterate, active, lo, hi,
         return then()
     P = B + delta * identity_like(B) if delta else B
     return QPHessian(P, hess.matrix, "inertia", factor=made["factor"], delta=delta, working_set=ws,
-                     then=then)
+                     working_rows=A_W, then=then)
 
 
 def inf_norm(M) -> float:
@@ -401,7 +402,7 @@ def solver_for(H: QPHessian, qp: QPCall):
     ``qp`` with its retries and fallbacks.  A callable (problem, initvals) -> QPSolution."""
     if H.kind == "inertia":
         return lambda problem, initvals=None: solve_on_working_set_kkt(problem, H.working_set, H.factor,
-                                                                       qp.tol)
+                                                                       qp.tol, H.working_rows)
     return qp.single if H.kind == "augmented" else qp
 
 
