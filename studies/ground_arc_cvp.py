@@ -1,7 +1,7 @@
 """The closure of the range problem by CVP with a free final time.
 
     python studies/ground_arc_cvp.py [--N 20] [--chi 400] [--sample-dt S] [--maxiter 400] [--threads T]
-                                     [--json FILE]
+                                     [--sensitivities fd|exact] [--json FILE]
 
 Solves ``range_ocp(formulation="ground_arc")`` (h >= 0 on the whole flight, h(t_f) = 0, t_f free
 up to t_m) by CVP: PCHIP controls on N exponentially spaced nodes of the normalized horizon
@@ -16,7 +16,9 @@ first-crossing CVP on fixed nodes (``nonuniform_N20_chi400``).  The dense sample
 release transient need a grid fine at the start (``studies/transient_feasibility.py``): with
 N = 10 and chi = 100 the SQP ended without a feasible point.  ``--threads`` sets the batched
 integrator's threads (default: numba's, one per core); the run repeats exactly with any number
-of them (docs/runs.md, "Repeatable records").
+of them (docs/runs.md, "Repeatable records").  ``--sensitivities exact`` takes the NLP's first
+derivatives from the tangent RK4 instead of forward differences (``CVPOptions.sensitivities``);
+the final stationarity is printed with the certificate.
 """
 import argparse
 import json
@@ -46,6 +48,8 @@ def main():
     ap.add_argument("--maxiter", type=int, default=400)
     ap.add_argument("--threads", type=int, default=None,
                     help="threads of the batched integrator (default: one per core)")
+    ap.add_argument("--sensitivities", choices=("fd", "exact"), default="fd",
+                    help="the NLP's first derivatives (default fd: forward differences)")
     ap.add_argument("--json", help="write the figures to this file")
     args = ap.parse_args()
     if args.N < 2:
@@ -65,7 +69,8 @@ def main():
     nodes = make_grid("exponential", 0.0, 1.0, args.N, args.chi)
     sample_dt = sc.t_max if args.sample_dt is None else args.sample_dt
     t0 = time.perf_counter()
-    res = solve_cvp(ocp, nodes, {"sample_dt": sample_dt, "sqp": {"maxiter": args.maxiter}},
+    res = solve_cvp(ocp, nodes, {"sample_dt": sample_dt, "sqp": {"maxiter": args.maxiter},
+                                 "sensitivities": args.sensitivities},
                     u_guess=np.full(args.N, 4.0 * DEG), t_guess=t_guess,
                     progress=lambda line: print(line, flush=True))
     wall = time.perf_counter() - t0
@@ -74,7 +79,8 @@ def main():
     out = {
         "N": args.N, "chi": args.chi, "sample_dt_s": sample_dt,
         "converged": bool(res.converged), "certificate": res.nlp.get("certificate"),
-        "message": str(res.nlp.message),
+        "message": str(res.nlp.message), "sensitivities": args.sensitivities,
+        "stationarity": float((res.kkt or {}).get("stationarity", np.nan)),
         "iterations": int(res.nlp.nit), "wall_s": wall,
         "R_g_km": float(ver["X"][-1, P.R] / 1000.0),
         "t_f_s": float(res.t_f),
@@ -85,9 +91,9 @@ def main():
         "h_final_m": float(h[-1]),
         "sample_rounds": res.extra.get("sample_rounds", []),
     }
-    print(f"closure by CVP (exponential N = {args.N}, chi = {args.chi:g}, free t_f): "
-          f"certificate {out['certificate']}, {out['iterations']} iterations, {wall:.1f} s "
-          f"({out['message']})")
+    print(f"closure by CVP (exponential N = {args.N}, chi = {args.chi:g}, free t_f, {args.sensitivities} "
+          f"sensitivities): certificate {out['certificate']}, stationarity {out['stationarity']:.1e}, "
+          f"{out['iterations']} iterations, {wall:.1f} s ({out['message']})")
     print(f"  R_g {out['R_g_km']:.3f} km, t_f {out['t_f_s']:.2f} s, h(t_f) {out['h_final_m'] * 1000:.1f} mm, "
           f"lowest altitude before the final descent {out['h_min_before_descent_m']:.1f} m")
     print(f"  worst dense path violation {out['worst_path_violation_relative']:.1e} (relative); "

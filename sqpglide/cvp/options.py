@@ -17,6 +17,7 @@ NLP_SOLVERS = ("sqpglide", "slsqp")
 #: and elements; the exact Hessian it does not have)
 CVP_HESSIANS = tuple(kind for kind, needs in HESSIAN_NEEDS.items() if set(needs) <= {"blocks", "elements"})
 SAMPLES = ("dense", "nodes")
+SENSITIVITIES = ("fd", "exact")
 #: the options of scipy's SLSQP that ``CVPOptions.sqp`` may hold with ``nlp_solver="slsqp"``, and
 #: their defaults here: our SQP's iteration limit, and an ftol tighter than scipy's 1e-6
 SLSQP_DEFAULTS = {"maxiter": SQPOptions.default("maxiter"), "ftol": 1e-10, "disp": False}
@@ -72,6 +73,9 @@ class CVPOptions(DenseCheckOptions):
                                   check=_check_names)
     extra_samples: object = option(None, "times sampled from the start (on the transcription's horizon), "
                                    "or a mapping from path-constraint names to times")
+    sensitivities: str = option("fd", "the NLP's first derivatives: 'fd' (forward differences of the batched "
+                                "RK4, the thesis' choice) or 'exact' (the derivative of the RK4 recursion, "
+                                "ocp.tangents)", check=one_of(SENSITIVITIES))
     graze_stop: bool = option(True, "end the SQP where its iterates approach a touch of the stopping "
                               "manifold (cvp.graze.GrazeWatch)", check=flag())
 

@@ -255,6 +255,7 @@ def solve_cvp(ocp: OCP, nodes: ArrayLike | int, options: CVPOptions | dict | Non
         if watch is not None and watch.found is not None:
             res.message = watch.message()
             result.extra["graze"] = watch.found
+        result.extra["sensitivities"] = sensitivities_report(tr)
         return result
     tr = transcription()
     if z0 is None:
@@ -269,6 +270,15 @@ def solve_cvp(ocp: OCP, nodes: ArrayLike | int, options: CVPOptions | dict | Non
     return refine_samples(run(tr, z0), transcription, run, rounds, names, progress)
 
 
+
+
+def sensitivities_report(tr: CVPTranscription) -> dict:
+    """How the NLP's first derivatives were obtained: ``kind`` (``"fd"`` or ``"exact"``) and, for
+    exact ones, per function of the problem the method (:class:`sqpglide.ocp.tangents.Tangents`:
+    analytic, complex step or central differences) and the flight's (the problem's tangent
+    integrator, ``"analytic"``, or the generic tangent RK4)."""
+    return {"kind": tr.sensitivities,
+            "methods": dict(tr.tangents.methods) if tr.sensitivities == "exact" else None}
 
 
 def extra_samples_by_name(ocp: OCP, extra) -> dict:

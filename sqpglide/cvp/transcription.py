@@ -33,31 +33,20 @@ from dataclasses import dataclass, field
 import numpy as np
 import scipy.sparse as sp
 
-from ..ocp.differences import central_differences
 from ..ocp.hermite import hermite_state as _hermite
 from .interpolation import (branch_rows, interpolate, interpolation_matrices, nodal_slopes, pchip_branch,
                             slope_jacobian)
 from ..ocp.lowering import boundary_rows
 from ..ocp.options import preferred
 from ..ocp.problem import OCP
-from ..sqp.hessian import Element
+from ..ocp.tangents import Tangents
+from .jacobian import DifferenceAssembly, TangentAssembly, ends_jacobian
 from .layout import CVPLayout, build_layout
 from .options import CVPOptions, cvp_settings
 
 #: smoothing of "pchip_smooth" relative to a typical secant (control scale over a mean interval):
 #: secants well below it get the centred-secant Hermite slope (smooth), larger ones PCHIP's
 EPS_FACTOR = 0.3
-
-
-def _element(variables, grad, rows, piece=None) -> Element:
-    """One interval's :class:`Element` from its gradient share and its (rows, block) lists."""
-    def stack(parts, k):
-        if not parts:
-            return np.zeros(0, dtype=int), np.zeros((0, k))
-        return np.concatenate([r for r, _ in parts]), np.vstack([b for _, b in parts])
-    eq_rows, jac_eq = stack(rows["eq"], variables.size)
-    ineq_rows, jac_ineq = stack(rows["ineq"], variables.size)
-    return Element(variables, grad, eq_rows, jac_eq, ineq_rows, jac_ineq, piece)
 
 
 #: inner points of a step at which the stop function's Hermite interpolant is examined for a dip
@@ -187,6 +176,9 @@ class CVPTranscription:
         self.dyn = ocp.dynamic_states
         self.quad = np.array(ocp.quadrature, dtype=int)
         self.fd_step = fd_step
+        self.sensitivities = opts.sensitivities
+        self._tangents = None
+        self.n_tangent_integrations = 0
         self._rows_per_sample = [
             (k, lohi)
             for k, pc in enumerate(ocp.path)
@@ -502,16 +494,30 @@ class CVPTranscription:
                 break
         xf = _hermite(x0, x1, f0, f1, dtv, tau)
         uf = _quad_u(u0, um, u1, tau)
-        return found, (tau, t0 + tau * iv.dt, xf, uf)
+        return found, (tau, t0 + tau * iv.dt, xf, uf, k)
 
     def _sample_values(self, iv, X, u, clip=None, offset=None):
         """Path-constraint rows (scaled, >= 0 feasible) of interval ``iv`` for each item."""
-        ocp = self.ocp
+        xs, us, ts = self.sample_points(iv, X, u, clip, offset)
+        vals = {}
+
+        def row(k, lohi):
+            pc = self.ocp.path[k]
+            if k not in vals:
+                vals[k] = pc.fun(xs, us, np.broadcast_to(ts, xs.shape[:2]))
+            v = vals[k]
+            return ((v - pc.lower) if lohi == "lo" else (pc.upper - v)) / pc.scale
+        return self.stack_rows(iv, X.shape[0], row)
+
+    def sample_points(self, iv, X, u, clip=None, offset=None):
+        """The states (B, m, n_x), controls (B, m, n_u) and times (m,) of interval ``iv``'s path
+        samples for each item: the step samples, then those between steps; quadrature states
+        shifted by ``offset``, the samples after the stop ``clip`` = (t_s, x_f, u_f) at the
+        stopping state."""
         ks = iv.samples
         xs = X[:, ks].copy()
         us = u[:, 2 * ks].copy()
         ts = iv.T0 + ks * iv.dt
-        n_step = ks.size
         if iv.between_k.size:
             xb, ub, tb = self._between_states(iv, X, u)
             xs, us, ts = np.concatenate([xs, xb], axis=1), np.concatenate([us, ub], axis=1), np.r_[ts, tb]
@@ -522,18 +528,18 @@ class CVPTranscription:
             late = ts[None, :] > t_s[:, None]
             xs = np.where(late[:, :, None], xf[:, None, :], xs)
             us = np.where(late[:, :, None], uf[:, None, :], us)
-        rows = []
-        vals = {}
-        for k, lohi in self._rows_per_sample:
-            pc = ocp.path[k]
-            if k not in vals:
-                vals[k] = pc.fun(xs, us, np.broadcast_to(ts, xs.shape[:2]))
-            v = vals[k]
-            rows.append(((v - pc.lower) if lohi == "lo" else (pc.upper - v)) / pc.scale)
+        return xs, us, ts
+
+    def stack_rows(self, iv, B: int, row) -> np.ndarray:
+        """Interval ``iv``'s path rows (B, rows) from ``row(k, "lo" | "hi") -> (B, m)``, the row of
+        path constraint k at every sample: sample-major at the step samples, then the selected
+        rows of the samples between steps."""
+        rows = [row(k, lohi) for k, lohi in self._rows_per_sample]
         if not rows:
-            return np.zeros((X.shape[0], 0))
+            return np.zeros((B, 0))
         out = np.stack(rows, axis=2)                               # (B, samples, rows per sample)
-        steps = out[:, :n_step].reshape(X.shape[0], -1)            # sample-major
+        n_step = iv.samples.size
+        steps = out[:, :n_step].reshape(B, -1)                     # sample-major
         return np.concatenate([steps, out[:, n_step:][:, iv.between_rows]], axis=1) \
             if iv.between_k.size else steps
 
@@ -590,13 +596,17 @@ class CVPTranscription:
     def terminal(self, x0, xf, tf) -> np.ndarray:
         """The functions of the ends, for B items: (B, 1 + m_beq + m_bineq) -- the scaled
         objective, then the boundary equality and inequality rows at (x0, x_f, t_f)."""
-        ocp = self.ocp
         out = np.empty((xf.shape[0], 1 + self.bnd.m_eq + self.bnd.m_ineq))
         for b in range(xf.shape[0]):
-            out[b, 0] = ocp.objective(xf[b], float(tf[b])) / ocp.objective_scale
-            e, i = self.bnd.rows(x0[b], xf[b], float(tf[b]))
-            out[b, 1:] = np.r_[e, i]
+            out[b] = self.ends_values(x0[b], xf[b], float(tf[b]))
         return out
+
+    def ends_values(self, x0, xf, tf) -> np.ndarray:
+        """The functions of the ends at one point (x0, x_f, t_f): the scaled objective, then the
+        boundary equality and inequality rows (complex where the point is, for the complex step
+        of the exact sensitivities)."""
+        e, i = self.bnd.rows(x0, xf, tf)
+        return np.r_[self.ocp.objective(xf, tf) / self.ocp.objective_scale, e, i]
 
     def _assemble(self, U, S, Xs, us, x0):
         ocp = self.ocp
@@ -618,7 +628,7 @@ class CVPTranscription:
             uf = us[-1][:, -1].copy()
             stopped = False
         else:
-            j_s, (tau, t_s, xf, uf) = crossing
+            j_s, (tau, t_s, xf, uf, _) = crossing
             stopped = True
         xf_full = xf.copy()
         if self.quad.size:
@@ -641,28 +651,92 @@ class CVPTranscription:
 
     # -- Jacobian ---------------------------------------------------------------
     def jacobian(self, z) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """(grad f, J_eq, J_ineq) by structured forward differences (cached): each variable
-        re-integrates only the intervals it acts on (``CVPLayout.interval_cols``), all of them
-        in one batched integrator call."""
+        """(grad f, J_eq, J_ineq) (cached), by ``sensitivities``: structured forward differences
+        (each variable re-integrates only the intervals it acts on, ``CVPLayout.interval_cols``,
+        all of them in one batched integrator call) or exactly (one tangent integration per
+        interval, :mod:`sqpglide.cvp.jacobian`)."""
         z = np.asarray(z, dtype=float)
         if self._cache_jac is not None and np.array_equal(self._cache_jac[0], z):
             return self._cache_jac[1]
         base = self.evaluate(z)
-        asm = JacobianAssembly(self, base, self.fd_step * np.maximum(1.0, np.abs(z)))
-        groups = self._perturbed(z, base, asm.h)
-        results = self._integrate_groups(groups)
+        h = self.fd_step * np.maximum(1.0, np.abs(z))
+        if self.sensitivities == "exact":
+            asm = TangentAssembly(self, base, self.tangents, ends_jacobian(self, base, self.tangents))
+            flights, starts = self._tangent_flights(z, base)
+        else:
+            asm = DifferenceAssembly(self, base, h)
+            groups = self._perturbed(z, base, h)
+            flights, starts = self._integrate_groups(groups), [g[1] for g in groups]
         asm.continuity_identity()
         pieces = self.element_pieces(z)
         elements = []
         for j, iv in enumerate(self.intervals):
             vs = self.layout.interval_cols[j]
             if vs.size:
-                elements.append(asm.interval(j, iv, vs, results[j], groups[j][1], pieces[j]))
+                elements.append(asm.interval(j, iv, vs, flights[j], starts[j], pieces[j]))
         if self.interior_intervals.size:
-            elements.append(asm.interior(z))
+            elements.append(asm.interior(z, h))
         out = (asm.g, asm.Je, asm.Ji)
         self._cache_jac = (z.copy(), out, elements)
         return out
+
+    @property
+    def tangents(self) -> Tangents:
+        """The problem's directional derivatives for the exact sensitivities (chosen once per
+        transcription: :class:`sqpglide.ocp.tangents.Tangents`)."""
+        if self._tangents is None:
+            self._tangents = Tangents(self.ocp)
+        return self._tangents
+
+    def directions(self, z) -> list:
+        """Per interval, the derivatives of its start state (D, n_x) and of its half-step controls
+        (D, 2n + 1, n_u) with respect to each of its D variables (``CVPLayout.interval_cols``,
+        per unit of the scaled variable): a shooting state or free initial state moves the start,
+        a nodal control the controls along their exact derivative (:meth:`_control_sensitivities`)."""
+        ocp, lay = self.ocp, self.layout
+        U, _ = self.split(z)
+        dudU = self._control_sensitivities(U)
+        out = []
+        for j, iv in enumerate(self.intervals):
+            vs = lay.interval_cols[j]
+            dx0 = np.zeros((vs.size, ocp.n_x))
+            du = np.zeros((vs.size, 2 * iv.n + 1, ocp.n_u))
+            starts = lay.x0_cols if j == 0 else lay.scol[j]
+            states = self.free0 if j == 0 else self.dyn
+            for b, v in enumerate(vs):
+                owner = lay.control_of(v)
+                if owner is not None:
+                    node, c = owner
+                    du[b, :, c] = ocp.u_scale[c] * dudU[j][c, :, node]
+                else:
+                    i = int(np.flatnonzero(starts == v)[0])
+                    dx0[b, states[i]] = ocp.x_scale[states[i]]
+            out.append((dx0, du))
+        return out
+
+    def _tangent_flights(self, z, base) -> tuple[list, list]:
+        """Per interval, the tangent flights (dX (D, n + 1, n_x), du (D, 2n + 1, n_u)) of its
+        variables, all intervals in one tangent integration, and their start tangents."""
+        dirs = self.directions(z)
+        ivs, M = self.intervals, self.M
+        D = max(d[0].shape[0] for d in dirs)
+        W = 2 * max(iv.n for iv in ivs) + 1
+        nx, nu = self.ocp.n_x, self.ocp.n_u
+        x0 = np.array([base["X"][j][0, 0] for j in range(M)])
+        u = np.empty((M, W, nu))
+        dx0 = np.zeros((M, D, nx))
+        du = np.zeros((M, D, W, nu))
+        for j, iv in enumerate(ivs):
+            uj = base["u"][j][0]
+            u[j, :uj.shape[0]], u[j, uj.shape[0]:] = uj, uj[-1]
+            d = dirs[j][0].shape[0]
+            dx0[j, :d] = dirs[j][0]
+            du[j, :d, :uj.shape[0]] = dirs[j][1]
+        dX = self.tangents.flight(x0, np.array([iv.T0 for iv in ivs]), np.array([iv.dt for iv in ivs]),
+                                  np.array([iv.n for iv in ivs]), u, dx0, du)
+        self.n_tangent_integrations += M
+        flights = [(dX[j, :dirs[j][0].shape[0], :iv.n + 1], dirs[j][1]) for j, iv in enumerate(ivs)]
+        return flights, [d[0] for d in dirs]
 
     def _perturbed(self, z, base, h) -> list:
         """Per interval, (interval, perturbed start states, perturbed half-step controls): one
@@ -693,7 +767,8 @@ class CVPTranscription:
         return groups
 
     def stop_crossing(self, iv, X, u):
-        """The stop inside interval ``iv`` for each item (found or not): (tau, t_s, x_f, u_f)."""
+        """The stop inside interval ``iv`` for each item (found or not): (tau, t_s, x_f, u_f, the
+        step it is in)."""
         return self._crossing(iv, X, u, require=True)[1]
 
     def sample_values(self, iv, X, u, clip=None, offset=None):
@@ -782,124 +857,3 @@ class CVPTranscription:
         return lambda t: np.stack(
             [interpolate(nodes, U[:, c], t, kind, eps) for c in range(U.shape[1])], axis=-1
         )
-
-
-class JacobianAssembly:
-    """The Jacobian of one point under assembly, interval by interval: ``g``, ``Je``, ``Ji``
-    (the whole NLP's) and, per interval, its :class:`Element` share.  ``base``: the
-    transcription's evaluation at the point, ``h``: the forward-difference steps."""
-
-    def __init__(self, tr: CVPTranscription, base: dict, h: np.ndarray):
-        self.tr, self.base, self.h = tr, base, h
-        self.lay = tr.layout
-        self.g = np.zeros(tr.n_var)
-        self.Je = np.zeros((tr.m_eq, tr.n_var))
-        self.Ji = np.zeros((tr.m_ineq, tr.n_var))
-
-    def continuity_identity(self) -> None:
-        """The analytic part: d(continuity_j)/d(S_{j+1}) = I (scaled)."""
-        for j in range(self.tr.M - 1):
-            self.Je[self.lay.continuity_rows[j], self.lay.scol[j + 1]] = 1.0
-
-    def interval(self, j: int, iv, vs, flights, x0s, piece) -> Element:
-        """Every row interval j's variables ``vs`` move, from their perturbed ``flights`` (X, u);
-        ``x0s`` their initial states (the first interval's perturbed ones)."""
-        tr, base = self.tr, self.base
-        X, u = flights
-        hv = self.h[vs]
-        g_before = self.g[vs].copy()
-        el = {"eq": [], "ineq": []}
-        if j > 0:
-            x0s = np.repeat(base["x_0"][None], vs.size, 0)
-        if j < tr.M - 1:
-            self.continuity(j, vs, X, hv, el)
-        clip = self.ends(j, iv, vs, X, u, hv, x0s, el)
-        self.samples(j, iv, vs, X, u, hv, clip, el)
-        if j == base["j_s"] and base["stopped"]:
-            self.later_samples(j, vs, hv, clip, el)
-        if j == tr.M - 1 and tr.ocp.stop is not None:
-            self.stop_row(vs, X, hv, el)
-        return _element(np.asarray(vs), self.g[vs] - g_before, el, piece)
-
-    def interior(self, z) -> Element:
-        """The interior-time cost's element: its gradient in the shooting states at the
-        interior times (central differences; the cost needs no integration), no rows."""
-        tr = self.tr
-        cols = tr.interior_cols.ravel()
-        grad = central_differences(tr.interior_cost, z, cols, self.h[cols]) / tr.ocp.objective_scale
-        self.g[cols] += grad
-        return _element(cols, grad, {"eq": [], "ineq": []})
-
-    def continuity(self, j, vs, X, hv, el) -> None:
-        """Continuity row j: the interval's end state against the next shooting state."""
-        tr, dyn = self.tr, self.tr.dyn
-        dend = (X[:, -1][:, dyn] - self.base["X"][j][0, -1, dyn]) / tr.ocp.x_scale[dyn]
-        rows = self.lay.continuity_rows[j]
-        self.Je[np.ix_(rows, vs)] -= (dend / hv[:, None]).T
-        el["eq"].append((rows, -(dend / hv[:, None]).T))
-
-    def terminal(self, vs, hv, x0s, xfs, tfs, el) -> None:
-        """Objective and boundary rows of perturbed ends: gradient, Jacobian, element."""
-        d = (self.tr.terminal(x0s, xfs, tfs) - self.base["terminal"][None]) / hv[:, None]
-        self.g[vs] += d[:, 0]
-        nbe = self.tr.bnd.m_eq
-        for J, rows, block, kind in ((self.Je, self.lay.boundary_eq_rows, d[:, 1:1 + nbe].T, "eq"),
-                                     (self.Ji, self.lay.boundary_ineq_rows, d[:, 1 + nbe:].T, "ineq")):
-            if rows.size:
-                J[np.ix_(rows, vs)] += block
-                el[kind].append((rows, block))
-
-    def ends(self, j, iv, vs, X, u, hv, x0s, el):
-        """The objective and the boundary rows as far as interval j moves them; returns the
-        clip of its samples (the perturbed stop in the stop's interval)."""
-        tr, base = self.tr, self.base
-        offset = base["offsets"][j][None]
-        if j == base["j_s"]:
-            if base["stopped"]:
-                _, t_s, xf, uf = tr.stop_crossing(iv, X, u)
-            else:           # no stop: the final state of the last interval
-                t_s, xf, uf = np.full(vs.size, tr.ocp.t_max), X[:, -1], None
-            xf_full = xf.copy()
-            if tr.quad.size:
-                xf_full[:, tr.quad] += offset
-            self.terminal(vs, hv, x0s, xf_full, t_s, el)
-            return (t_s, xf_full, uf) if base["stopped"] else None
-        # the ends see interval j < j_s through the quadrature states, and interval 0 through
-        # the free initial states
-        quad_seen = j < base["j_s"] and tr.quad.size
-        if quad_seen or (j == 0 and tr.free0.size):
-            xfp = np.repeat(base["x_f"][None], vs.size, 0)
-            if quad_seen:
-                xfp[:, tr.quad] += X[:, -1][:, tr.quad] - base["quad_inc"][j][None]
-            self.terminal(vs, hv, x0s, xfp, np.full(vs.size, base["t_s"]), el)
-        return (np.full(vs.size, base["t_s"]), np.repeat(base["x_f"][None], vs.size, 0),
-                np.repeat(base["u_f"][None], vs.size, 0))
-
-    def samples(self, j, iv, vs, X, u, hv, clip, el) -> None:
-        """Interval j's own path rows.  ``+=``: a row of an interval after the stop also depends,
-        through the stopping state, on the variables of the stop's interval."""
-        base, rows = self.base, self.lay.interval_path_rows(j)
-        vals = self.tr.sample_values(iv, X, u, clip, np.repeat(base["offsets"][j][None], vs.size, 0))
-        own = ((vals - base["cin"][rows][None]) / hv[:, None]).T
-        self.Ji[rows, vs] += own
-        el["ineq"].append((np.arange(rows.start, rows.stop), own))
-
-    def later_samples(self, j, vs, hv, clip, el) -> None:
-        """The clipped rows of the intervals after the stop follow the stopping state of the
-        stop's interval j."""
-        tr, base = self.tr, self.base
-        for jj in range(j + 1, tr.M):
-            rows = self.lay.interval_path_rows(jj)
-            vals = tr.sample_values(tr.intervals[jj], np.repeat(base["X"][jj], vs.size, 0),
-                                    np.repeat(base["u"][jj], vs.size, 0), clip,
-                                    np.repeat(base["offsets"][jj][None], vs.size, 0))
-            later = ((vals - base["cin"][rows][None]) / hv[:, None]).T
-            self.Ji[rows, vs] += later
-            el["ineq"].append((np.arange(rows.start, rows.stop), later))
-
-    def stop_row(self, vs, X, hv, el) -> None:
-        """The row asking for the stop within the horizon (the last interval's end)."""
-        ocp, r = self.tr.ocp, self.lay.stop_row
-        dv = -ocp.stop(X[:, -1]) / ocp.stop_scale
-        self.Ji[r, vs] += (dv - self.base["cin"][r]) / hv
-        el["ineq"].append((np.array([r]), ((dv - self.base["cin"][r]) / hv)[None]))

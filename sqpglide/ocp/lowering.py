@@ -25,6 +25,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from .problem import OCP, BoundaryConstraint, PathConstraint
+from .tangents import scaled_derivatives
 
 #: a scale chosen from values smaller than this (relative to the largest state scale, or
 #: absolutely for scalars) falls back to 1
@@ -126,7 +127,7 @@ def parameters_as_states(ocp: OCP) -> OCP:
         x0_upper=np.r_[ocp.x0_upper, ocp.p_upper], x_scale=np.r_[ocp.x_scale, ocp.p_scale],
         objective=lambda xf, tf: ocp.objective(xf[:n], tf, xf[n:]), path=path, boundary=boundary,
         stop=stop, running_cost=cost, interior_cost=interior, p0=None, p_lower=None, p_upper=None,
-        p_scale=None, parameter_names=(),
+        p_scale=None, parameter_names=(), derivatives=None,
         state_names=names, unset_scales=frozenset(unset),
         symbolic=None if ocp.symbolic is None else _symbolic_with_p(ocp.symbolic, n, ocp.n_p))
 
@@ -160,7 +161,7 @@ def running_cost_as_state(ocp: OCP) -> OCP:
         objective=lambda xf, tf: ocp.objective(xf[:n], tf) + xf[n], path=path, boundary=boundary,
         stop=None if ocp.stop is None else (lambda x: ocp.stop(cut(x))), running_cost=None,
         interior_cost=None if ocp.interior_cost is None else (lambda X: ocp.interior_cost(X[:, :n])),
-        quadrature=tuple(ocp.quadrature) + (n,), state_names=names,
+        quadrature=tuple(ocp.quadrature) + (n,), state_names=names, derivatives=None,
         unset_scales=frozenset(unset | {f"x_scale[{n}]"}),
         symbolic=None if ocp.symbolic is None else _symbolic_with_cost(ocp.symbolic, n))
 
@@ -200,7 +201,7 @@ def with_a_control(ocp: OCP) -> OCP:
                     "path": [lambda x, u, t, f=f: f(x, u[:0], t) for f in sym.get("path", [])]}
     return dataclasses.replace(
         ocp, dynamics=lambda x, u, t: ocp.dynamics(x, none(u), t), u_lower=np.zeros(1), u_upper=np.zeros(1),
-        u_scale=np.ones(1), path=path, symbolic=twin,
+        u_scale=np.ones(1), path=path, symbolic=twin, derivatives=None,
         unset_scales=frozenset(set(ocp.unset_scales) - {"u_scale"}))
 
 
@@ -262,6 +263,7 @@ def time_scaled(ocp: OCP, t_guess: float | None = None) -> OCP:
         objective=lambda xf, s: ocp.objective(xf[:n], xf[n]), path=path, boundary=boundary,
         final_time=1.0, t_max=None, state_names=names, symbolic=None,
         integrator=None if ocp.integrator is None else _integrator_scaled(ocp.integrator, n),
+        derivatives=scaled_derivatives(ocp.derivatives, ocp.dynamics, n),
         unset_scales=frozenset(unset))
 
 
@@ -313,8 +315,8 @@ class BoundaryRows:
         """All boundary functions at (x0, x_f, t_f), one vector."""
         if not self.constraints:
             return np.zeros(0)
-        return np.concatenate([np.atleast_1d(np.asarray(b.fun(x0, xf, tf), dtype=float)).ravel()
-                               for b in self.constraints])
+        parts = [np.atleast_1d(np.asarray(b.fun(x0, xf, tf))).ravel() for b in self.constraints]
+        return np.concatenate([p.astype(np.result_type(p, float)) for p in parts])
 
     def rows(self, x0, xf, tf) -> tuple[np.ndarray, np.ndarray]:
         """(equality rows, inequality rows) at (x0, x_f, t_f)."""

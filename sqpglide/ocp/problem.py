@@ -140,6 +140,10 @@ class OCP:
         For reports.
     integrator : callable, optional
         A compiled replacement for the generic RK4 (the SUGV problem passes its kernel).
+    derivatives : Derivatives, optional
+        Directional derivatives of the dynamics, the path functions and the stop, and a tangent of
+        ``integrator``, for the CVP's exact sensitivities (:class:`sqpglide.ocp.tangents.Derivatives`;
+        what is left out is taken by complex step or central differences).
     symbolic : callable, optional
         The CasADi twin, for IPOPT on the identical collocation NLP.
     preferred : tuple of settings objects
@@ -180,6 +184,7 @@ class OCP:
     running_cost: Callable | None = None
     interior_times: tuple = ()
     interior_cost: Callable | None = None
+    derivatives: object = None
     #: the scales that were left unset (filled with 1 here, chosen by :func:`autoscaled`)
     unset_scales: frozenset = field(default=frozenset(), repr=False)
 
@@ -205,6 +210,7 @@ class OCP:
         self._resolve_initial_state()
         self._resolve_parameters()
         self._resolve_scales()
+        self._check_derivatives()
         self.boundary = tuple(self.boundary)
         for b in self.boundary:
             if not isinstance(b, BoundaryConstraint):
@@ -259,6 +265,22 @@ class OCP:
             self.final_time, self.t_max = (lo, hi), hi
         if not (np.isfinite(self.t_max) and self.t_max > 0):
             raise ValueError(f"OCP.t_max: must be a positive number, got {self.t_max!r}")
+
+    def _check_derivatives(self):
+        from .tangents import Derivatives
+        d = self.derivatives
+        if d is None:
+            return
+        if not isinstance(d, Derivatives):
+            raise ValueError(f"OCP.derivatives: expected a Derivatives object, got {type(d).__name__}")
+        names = [pc.name for pc in self.path]
+        unknown = [k for k in d.path if k not in names]
+        if unknown:
+            raise ValueError(f"OCP.derivatives: path: no path constraint named {unknown[0]!r}")
+        if d.stop is not None and self.stop is None:
+            raise ValueError("OCP.derivatives: stop given for a problem without a stop")
+        if d.tangent_integrator is not None and self.integrator is None:
+            raise ValueError("OCP.derivatives: tangent_integrator given without OCP.integrator")
 
     def _check_interior(self):
         times = np.atleast_1d(np.asarray(self.interior_times, dtype=float))

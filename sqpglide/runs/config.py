@@ -70,6 +70,9 @@ class RunConfig:
     hessian: str | None = setting(None, "Hessian of the SQP on the CVP runs (default: partitioned-sr1, "
                                   "seeded by finite differences; fd: finite differences at every point)",
                                   choices=CVP_HESSIANS)
+    sensitivities: str = setting(CVPOptions.default("sensitivities"), "first derivatives of the CVP runs: "
+                                 + CVPOptions.doc("sensitivities"),
+                                 choices=CVPOptions.choices("sensitivities"))
     colloc_intervals: int = setting(40, "equal mesh intervals (4 LG points each) the collocation run starts "
                                     "from", minimum=1, type=int)
     colloc_refinements: int = setting(1, "error-driven hp refinements of the collocation run", minimum=0,
@@ -125,6 +128,8 @@ class RunConfig:
                     "colloc_qp": self.colloc_qp}
         out = {"nlp_solver": self.nlp_solver, "qp_solver": self.qp_solver, "maxiter": self.maxiter,
                "interp": self.interp, "hessian": self.hessian}
+        if self.sensitivities != "fd":      # the default is left out: older records stay valid
+            out["sensitivities"] = self.sensitivities
         if self.start != "default":         # the default start is left out: older records stay valid
             out["start"] = self.start
         if self.seed is not None:

@@ -168,46 +168,57 @@ def _cvp_runner(grid: str, N: int, chi: float | None = None, samples: str = "nod
         solver = cfg.nlp_solver
         res = solve_cvp(ocp, nodes,
                         {"nlp_solver": solver, "qp_solver": cfg.qp_solver, "kind": cfg.interp,
-                         "samples": samples, "sqp": opts}, u_guess=u0, callback=cb)
+                         "samples": samples, "sqp": opts, "sensitivities": cfg.sensitivities},
+                        u_guess=u0, callback=cb)
         wall = time.perf_counter() - t0
         # the dense re-simulation (dt = 0.02 s) of the optimal control
         tr, s, viol, rel, feasible = _verified_summary(res.verification, af, sc)
-        s.update(
-            name=f"{'uniform' if grid == 'uniform' else 'nonuniform'}_N{N}"
-            + ("" if chi is None else f"_chi{chi:g}"),
-            grid=grid,
-            N=N,
-            chi=chi,
-            nodes=nodes.tolist(),
-            de_nodes_deg=(res.U[:, 0] / DEG).tolist(),
-            converged=res.converged,
-            verified=res.verified,
-            certificate=res.certificate,
-            pieces=res.nlp.get("pieces"),            # our SQP on PCHIP pieces; None otherwise
-            hessian=res.nlp.get("hessian"),
-            message=str(res.nlp.message),
-            kkt=res.kkt,
-            nlp_max_constraint_violation=float(res.nlp.get("maxcv", np.nan)),
-            max_violation=viol,
-            max_violation_relative=rel,
-            feasible_dense=bool(feasible),
-            iterations=res.nit,
-            nfev=int(res.nlp.nfev),
-            wall_time_s=wall,
-            t_s_nlp=res.t_s,
-            nlp_solver=solver,
-            constraint_samples=samples,
-            n_constraint_rows=res.transcription.m_ineq,
-            sample_rounds=res.extra.get("sample_rounds", []),
-            graze=res.extra.get("graze"),
-            interpolation=res.transcription.kind,
-            de_min_node_step_deg=float(min_node_step(res.U[:, 0])[0] / DEG),
-            start=cfg.start if cfg.seed is None else f"seed {cfg.seed}",
-            de_start_deg=(u0 / DEG).tolist(),
-        )
+        s.update(cvp_record(res, grid, N, chi, nodes, samples, solver, wall, (viol, rel, feasible),
+                            cfg.start if cfg.seed is None else f"seed {cfg.seed}", u0))
         s["diagnosis"] = diagnosis(s)
         return Outcome(s, trajectory_arrays(tr), {"sqp_history": res.nlp.history})
     return run
+
+
+def cvp_record(res, grid: str, N: int, chi, nodes, samples: str, solver: str, wall: float, dense: tuple,
+               start: str, u0) -> dict:
+    """The results of a thesis CVP run: its solve ``res``, grid and settings, wall time, the dense
+    check's (violation, relative violation, feasible) and the start."""
+    viol, rel, feasible = dense
+    return dict(
+        name=f"{'uniform' if grid == 'uniform' else 'nonuniform'}_N{N}"
+        + ("" if chi is None else f"_chi{chi:g}"),
+        grid=grid,
+        N=N,
+        chi=chi,
+        nodes=nodes.tolist(),
+        de_nodes_deg=(res.U[:, 0] / DEG).tolist(),
+        converged=res.converged,
+        verified=res.verified,
+        certificate=res.certificate,
+        pieces=res.nlp.get("pieces"),            # our SQP on PCHIP pieces; None otherwise
+        hessian=res.nlp.get("hessian"),
+        message=str(res.nlp.message),
+        kkt=res.kkt,
+        nlp_max_constraint_violation=float(res.nlp.get("maxcv", np.nan)),
+        max_violation=viol,
+        max_violation_relative=rel,
+        feasible_dense=bool(feasible),
+        iterations=res.nit,
+        nfev=int(res.nlp.nfev),
+        wall_time_s=wall,
+        t_s_nlp=res.t_s,
+        nlp_solver=solver,
+        constraint_samples=samples,
+        n_constraint_rows=res.transcription.m_ineq,
+        sample_rounds=res.extra.get("sample_rounds", []),
+        graze=res.extra.get("graze"),
+        interpolation=res.transcription.kind,
+        sensitivities=res.extra["sensitivities"],
+        de_min_node_step_deg=float(min_node_step(res.U[:, 0])[0] / DEG),
+        start=start,
+        de_start_deg=(u0 / DEG).tolist(),
+    )
 
 
 #: the collocation run's LG-point limit (its other mesh settings are the ``--colloc-*`` options of

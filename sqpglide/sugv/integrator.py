@@ -17,6 +17,7 @@ from __future__ import annotations
 import numpy as np
 from numba import njit, prange
 
+from .model.jacobian import derivative_jacobian
 from .model.longitudinal import derivatives
 
 REASON_END = 0      # reached the end of the horizon (t_m)
@@ -173,3 +174,95 @@ def integrate(x0, t0, dt, nsteps, u, p, stop=True, store=True):
                      bool(stop), bool(store), X, x_end, t_end, u_end, n_out, reason)
     return {"X": X if store else None, "x_end": x_end, "t_end": t_end, "u_end": u_end,
             "n_out": n_out, "reason": reason}
+
+
+@njit(cache=True)
+def _tangent_stage(x, dx, de, dde, p, F, A, Bu, dF, k, dk):
+    """One RK4 stage and its tangent: k = f(x, de), dk = A dx + Bu dde per direction (A's
+    zero columns R and aleph skipped)."""
+    derivative_jacobian(x, de, p, F, A, Bu, dF)
+    for i in range(7):
+        k[i] = F[i]
+    for d in range(dx.shape[0]):
+        for i in range(7):
+            s = Bu[i] * dde[d]
+            for m in (0, 1, 2, 3, 5):
+                s += A[i, m] * dx[d, m]
+            dk[d, i] = s
+
+
+#: the RK4 stages' offsets (in steps) and their control samples (in half steps)
+STAGE_C = np.array([0.0, 0.5, 0.5, 1.0])
+STAGE_U = np.array([0, 1, 1, 2])
+
+
+@njit(cache=True, parallel=True)
+def tangent_kernel(x0, dt, nsteps, u, dx0, du, dh, nd, p, dX):
+    """The derivative of the RK4 recursion of :func:`integrate_kernel` (``stop=False``) along
+    ``nd[b]`` directions per item: start-state directions dx0 (B, D, 7), half-step elevator
+    directions du (B, D, W) and step directions dh (B, D) (a time-scaled horizon moves the step).
+    Every stage's tangent is the model's Jacobian (:mod:`.model.jacobian`) applied to the
+    stage's own tangent, so dX (B, D, max(nsteps) + 1, 7) is the exact derivative of the
+    discrete flight (the discrete variational equations)."""
+    B = x0.shape[0]
+    for b in prange(B):
+        D = nd[b]
+        F = np.empty(7)
+        A = np.empty((7, 7))
+        Bu = np.empty(7)
+        dF = np.empty((3, 5))
+        ks = np.zeros((4, 7))
+        dks = np.zeros((4, D, 7))
+        x = x0[b].copy()
+        dx = dx0[b, :D].copy()
+        xs = np.empty(7)
+        dxs = np.empty((D, 7))
+        dde = np.empty(D)
+        h = dt[b]
+        n = nsteps[b]
+        for d in range(D):
+            for i in range(7):
+                dX[b, d, 0, i] = dx[d, i]
+        for k in range(n):
+            for s in range(4):
+                j = 2 * k + STAGE_U[s]
+                c = STAGE_C[s]
+                for i in range(7):
+                    xs[i] = x[i] + c * h * ks[s - 1, i] if s > 0 else x[i]
+                for d in range(D):
+                    dde[d] = du[b, d, j]
+                    for i in range(7):
+                        dxs[d, i] = (dx[d, i] + c * (dh[b, d] * ks[s - 1, i] + h * dks[s - 1, d, i])
+                                     if s > 0 else dx[d, i])
+                _tangent_stage(xs, dxs, u[b, j], dde, p, F, A, Bu, dF, ks[s], dks[s])
+            for i in range(7):
+                x[i] = x[i] + h / 6.0 * (ks[0, i] + 2.0 * ks[1, i] + 2.0 * ks[2, i] + ks[3, i])
+            for d in range(D):
+                for i in range(7):
+                    ksum = ks[0, i] + 2.0 * ks[1, i] + 2.0 * ks[2, i] + ks[3, i]
+                    dksum = dks[0, d, i] + 2.0 * dks[1, d, i] + 2.0 * dks[2, d, i] + dks[3, d, i]
+                    dx[d, i] = dx[d, i] + dh[b, d] / 6.0 * ksum + h / 6.0 * dksum
+                    dX[b, d, k + 1, i] = dx[d, i]
+        for j in range(n + 1, dX.shape[2]):
+            for d in range(D):
+                for i in range(7):
+                    dX[b, d, j, i] = dx[d, i]
+
+
+def integrate_tangent(x0, dt, nsteps, u, dx0, du, dh, p) -> np.ndarray:
+    """Python entry to :func:`tangent_kernel`: x0 (B, 7), dt/nsteps (B,), u (B, W) half-step
+    elevators, dx0 (B, D, 7), du (B, D, W), dh (B, D) -> dX (B, D, max(nsteps) + 1, 7)."""
+    x0 = np.ascontiguousarray(np.atleast_2d(x0), dtype=np.float64)
+    B = x0.shape[0]
+    dt = np.ascontiguousarray(np.broadcast_to(np.asarray(dt, dtype=np.float64), (B,)))
+    nsteps = np.ascontiguousarray(np.broadcast_to(np.asarray(nsteps, dtype=np.int64), (B,)))
+    dx0 = np.ascontiguousarray(dx0, dtype=np.float64)
+    D = dx0.shape[1]
+    u = np.ascontiguousarray(u, dtype=np.float64)
+    if u.shape[0] != B or u.shape[1] < 2 * nsteps.max() + 1:
+        raise ValueError("u: need shape (B, 2*max(nsteps)+1) of half-step control samples")
+    dX = np.empty((B, D, int(nsteps.max()) + 1, 7))
+    tangent_kernel(x0, dt, nsteps, u, dx0, np.ascontiguousarray(du, dtype=np.float64),
+                   np.ascontiguousarray(dh, dtype=np.float64), np.full(B, D, dtype=np.int64),
+                   np.ascontiguousarray(p, dtype=np.float64), dX)
+    return dX

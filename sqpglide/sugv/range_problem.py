@@ -4,14 +4,16 @@ from __future__ import annotations
 
 import numpy as np
 
-from .integrator import integrate
+from .integrator import integrate, integrate_tangent
 from .model import params as P
 from .model.aero import load_factor_squared
+from .model.jacobian import load_factor_squared_jvp, state_derivative_jvp
 from .model.longitudinal import state_derivative
 from ..collocation.options import CollocationOptions
 from ..collocation.scp_sparse import SCPOptions
 from ..cvp.options import CVPOptions
 from ..ocp.problem import OCP, BoundaryConstraint, PathConstraint
+from ..ocp.tangents import Derivatives
 from .vehicle import Airframe, Scenario, get_airframe, get_scenario
 from .units import DEG
 
@@ -57,7 +59,8 @@ def range_ocp(airframe: Airframe | str = "reference", scenario: Scenario | str =
                objective=lambda xf, tf: -xf[P.ALEPH], objective_scale=1e5,
                path=path, stop=lambda x: x[..., P.H], stop_scale=1e4,
                quadrature=(P.R, P.ALEPH), x_scale=X_SCALE, u_scale=U_SCALE, integrator=_fast(p),
-               state_names=P.STATE_NAMES, name=f"{name}[{af.name}]",
+               derivatives=_derivatives(p, path, stop=True), state_names=P.STATE_NAMES,
+               name=f"{name}[{af.name}]",
                symbolic=lambda: _symbolic(p, altitude_row=formulation == "ground_arc_stop"),
                preferred=SUGV_PREFERRED)
 
@@ -76,7 +79,8 @@ def _ground_arc(af, sc, p, t_max: float) -> OCP:
                u_lower=[sc.de_bounds[0]], u_upper=[sc.de_bounds[1]],
                objective=lambda xf, tf: -xf[P.ALEPH], objective_scale=1e5, path=path, boundary=[ground],
                quadrature=(P.R, P.ALEPH), x_scale=X_SCALE, u_scale=U_SCALE, integrator=_fast(p),
-               state_names=P.STATE_NAMES, name=f"sugv_range_ground_arc[{af.name}]",
+               derivatives=_derivatives(p, path, stop=False), state_names=P.STATE_NAMES,
+               name=f"sugv_range_ground_arc[{af.name}]",
                symbolic=lambda: _symbolic(p, ground_arc=True), preferred=SUGV_PREFERRED)
 
 
@@ -94,6 +98,24 @@ def _fast(p):
     def fast(x0, t0, dt, nsteps, u):
         return integrate(x0, t0, dt, nsteps, u[..., 0], p, stop=False, store=True)["X"]
     return fast
+
+
+def _derivatives(p, path_constraints, stop: bool) -> Derivatives:
+    """The model's directional derivatives written out (:mod:`.model.jacobian`): the dynamics
+    (3.26-3.31, 4.39), the path functions (4.41-4.43 and h), the stop h and the tangent of the RK4
+    kernel, for the CVP's exact sensitivities."""
+    def dynamics(x, u, t, dx, du, dt):
+        return state_derivative_jvp(x, u[..., 0], dx, du[..., 0], p)
+
+    def tangent(x0, t0, dt, nsteps, u, dx0, du, dh):
+        return integrate_tangent(x0, dt, nsteps, u[..., 0], dx0, du[..., 0], dh, p)
+
+    pick = {"alpha": P.ALPHA, "Q": P.QRATE, "h": P.H}
+    path = {name: (lambda x, u, t, dx, du, dt, i=i: dx[..., i]) for name, i in pick.items()}
+    path["LF"] = lambda x, u, t, dx, du, dt: load_factor_squared_jvp(x, u[..., 0], dx, du[..., 0], p)
+    path = {pc.name: path[pc.name] for pc in path_constraints}
+    return Derivatives(dynamics=dynamics, path=path, stop=(lambda x, dx: dx[..., P.H]) if stop else None,
+                       tangent_integrator=tangent, autonomous=True)
 
 
 def _path(sc, p) -> list:
