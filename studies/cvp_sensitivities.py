@@ -9,13 +9,16 @@
    and the gap of each to central differences (relative to each row's largest entry).
 2. The seven thesis CVP runs of ``sqpglide reproduce`` (their settings, ``--runs`` to choose) and
    the closure (``studies/ground_arc_cvp.py``'s default setup) solved with each: iterations,
-   certificate, final stationarity, R_g, wall time.
+   certificate, final stationarity, R_g, wall time; and each finite-difference optimum handed to
+   the exact run as its start (``exact@fd``: does the certificate stand with exact derivatives,
+   and does the SQP move?).
 3. ``--figure``: the stationarity histories of each run with both side by side (PNG).
 
 ``--json`` writes every figure printed.
 """
 import argparse
 import json
+import tempfile
 import time
 
 import numpy as np
@@ -98,17 +101,27 @@ def jacobian_table(repeat: int) -> list:
 
 
 def thesis_runs(names) -> tuple[list, dict]:
+    """Each run with fd, with exact sensitivities, and with exact ones from the fd optimum."""
     af, sc = sg.get_airframe("reference"), sg.get_scenario("thesis")
     rows, histories = [], {}
-    for name in names:
-        for kind in KINDS:
-            out = run(name, af, sc, RunConfig(sensitivities=kind, names=(name,), figures=False, quiet=True))
-            s = out.results
-            rows.append({"run": name, "sensitivities": kind, "iterations": s["iterations"],
-                         "certificate": s["certificate"], "stationarity": (s["kkt"] or {}).get("stationarity"),
-                         "R_g_km": s["R_g_km"], "wall_s": s["wall_time_s"]})
-            histories[(name, kind)] = [r.get("stationarity") for r in out.extra["sqp_history"]]
-            print(_line(rows[-1]), flush=True)
+    with tempfile.TemporaryDirectory() as tmp:
+        for name in names:
+            start = f"{tmp}/{name}.json"
+            for kind, label in (("fd", "fd"), ("exact", "exact"), ("exact", "exact@fd")):
+                cfg = RunConfig(sensitivities=kind, names=(name,), figures=False, quiet=True,
+                                start=start if label == "exact@fd" else "default")
+                out = run(name, af, sc, cfg)
+                s = out.results
+                if label == "fd":        # the start of exact@fd: the fd optimum's nodal controls
+                    with open(start, "w") as f:
+                        json.dump({"de_nodes_deg": s["de_nodes_deg"]}, f)
+                rows.append({"run": name, "sensitivities": label, "iterations": s["iterations"],
+                             "certificate": s["certificate"],
+                             "stationarity": (s["kkt"] or {}).get("stationarity"),
+                             "R_g_km": s["R_g_km"], "wall_s": s["wall_time_s"]})
+                if label != "exact@fd":
+                    histories[(name, label)] = [r.get("stationarity") for r in out.extra["sqp_history"]]
+                print(_line(rows[-1]), flush=True)
     return rows, histories
 
 
@@ -128,7 +141,7 @@ def closure(kind: str) -> tuple[dict, list]:
 
 def _line(r: dict) -> str:
     st = "-" if r["stationarity"] is None else f"{r['stationarity']:.1e}"
-    return (f"{r['run']:40s} {r['sensitivities']:6s} {r['iterations']:5d} {str(r['certificate']):10s} "
+    return (f"{r['run']:40s} {r['sensitivities']:8s} {r['iterations']:5d} {str(r['certificate']):10s} "
             f"{st:>8s} {r['R_g_km']:10.5f} {r['wall_s']:7.1f}")
 
 
@@ -136,7 +149,7 @@ def figure(histories: dict, path: str) -> None:
     import matplotlib
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
-    names = sorted({n for n, _ in histories}, key=lambda n: list(dict.fromkeys(n for n, _ in histories)).index(n))
+    names = list(dict.fromkeys(n for n, _ in histories))
     fig, axes = plt.subplots(len(names), 1, figsize=(7, 2.0 * len(names)), sharex=False, squeeze=False)
     for ax, name in zip(axes[:, 0], names):
         for kind, style in zip(KINDS, ("-", "--")):
@@ -152,7 +165,8 @@ def figure(histories: dict, path: str) -> None:
 
 def main():
     ap = argparse.ArgumentParser()
-    ap.add_argument("--runs", default=",".join(CVP_RUNS), help="thesis CVP runs (comma separated; '' for none)")
+    ap.add_argument("--runs", default=",".join(CVP_RUNS),
+                    help="thesis CVP runs (comma separated; '' for none)")
     ap.add_argument("--no-closure", action="store_true", help="leave out the closure")
     ap.add_argument("--jacobian-only", action="store_true", help="only the Jacobian timings")
     ap.add_argument("--repeat", type=int, default=5, help="Jacobian calls timed (best of)")
@@ -166,13 +180,15 @@ def main():
     if args.repeat < 1:
         ap.error(f"--repeat: at least 1, got {args.repeat}")
     out = {"jacobian": jacobian_table(args.repeat)}
-    print(f"{'Jacobian':40s} {'n_var':>5s} {'fd (ms)':>8s} {'exact (ms)':>10s} {'fd gap':>8s} {'exact gap':>9s}")
+    print(f"{'Jacobian':40s} {'n_var':>5s} {'fd (ms)':>8s} {'exact (ms)':>10s} {'fd gap':>8s} "
+          f"{'exact gap':>9s}")
     for r in out["jacobian"]:
         print(f"{r['problem']:40s} {r['n_var']:5d} {1e3 * r['fd_s']:8.2f} {1e3 * r['exact_s']:10.2f} "
               f"{r['fd_gap']:8.1e} {r['exact_gap']:9.1e}")
     histories = {}
     if not args.jacobian_only:
-        print(f"\n{'run':40s} {'sens.':6s} {'its':>5s} {'cert.':10s} {'stat.':>8s} {'R_g (km)':>10s} {'wall s':>7s}")
+        print(f"\n{'run':40s} {'sens.':8s} {'its':>5s} {'cert.':10s} {'stat.':>8s} {'R_g (km)':>10s} "
+              f"{'wall s':>7s}")
         out["runs"], histories = thesis_runs(names)
         if not args.no_closure:
             for kind in KINDS:

@@ -1,7 +1,8 @@
 """The closure of the range problem by CVP with a free final time.
 
     python studies/ground_arc_cvp.py [--N 20] [--chi 400] [--sample-dt S] [--maxiter 400] [--threads T]
-                                     [--sensitivities fd|exact] [--json FILE]
+                                     [--sensitivities fd|exact] [--kind pchip|linear] [--tol 1e-6]
+                                     [--json FILE]
 
 Solves ``range_ocp(formulation="ground_arc")`` (h >= 0 on the whole flight, h(t_f) = 0, t_f free
 up to t_m) by CVP: PCHIP controls on N exponentially spaced nodes of the normalized horizon
@@ -18,7 +19,9 @@ N = 10 and chi = 100 the SQP ended without a feasible point.  ``--threads`` sets
 integrator's threads (default: numba's, one per core); the run repeats exactly with any number
 of them (docs/runs.md, "Repeatable records").  ``--sensitivities exact`` takes the NLP's first
 derivatives from the tangent RK4 instead of forward differences (``CVPOptions.sensitivities``);
-the final stationarity is printed with the certificate.
+the final stationarity is printed with the certificate.  ``--kind linear`` makes the controls
+linear between the nodes (the smooth NLP) instead of the thesis' PCHIP; ``--tol`` is the SQP's
+stationarity tolerance.
 """
 import argparse
 import json
@@ -50,6 +53,9 @@ def main():
                     help="threads of the batched integrator (default: one per core)")
     ap.add_argument("--sensitivities", choices=("fd", "exact"), default="fd",
                     help="the NLP's first derivatives (default fd: forward differences)")
+    ap.add_argument("--kind", choices=("pchip", "linear"), default="pchip",
+                    help="control interpolation (default pchip, the thesis' Eqs. 4.52-4.57)")
+    ap.add_argument("--tol", type=float, default=1e-6, help="the SQP's stationarity tolerance")
     ap.add_argument("--json", help="write the figures to this file")
     args = ap.parse_args()
     if args.N < 2:
@@ -57,6 +63,8 @@ def main():
     if args.threads is not None and args.threads < 1:
         ap.error(f"--threads: at least 1, got {args.threads}")
     numba.set_num_threads(min(args.threads or numba.config.NUMBA_NUM_THREADS, numba.config.NUMBA_NUM_THREADS))
+    if not args.tol > 0.0:
+        ap.error(f"--tol: must be positive, got {args.tol}")
     if args.sample_dt is not None and not args.sample_dt > 0.0:
         ap.error(f"--sample-dt: must be positive seconds, got {args.sample_dt}")
     try:
@@ -69,8 +77,8 @@ def main():
     nodes = make_grid("exponential", 0.0, 1.0, args.N, args.chi)
     sample_dt = sc.t_max if args.sample_dt is None else args.sample_dt
     t0 = time.perf_counter()
-    res = solve_cvp(ocp, nodes, {"sample_dt": sample_dt, "sqp": {"maxiter": args.maxiter},
-                                 "sensitivities": args.sensitivities},
+    res = solve_cvp(ocp, nodes, {"sample_dt": sample_dt, "sqp": {"maxiter": args.maxiter, "tol": args.tol},
+                                 "sensitivities": args.sensitivities, "kind": args.kind},
                     u_guess=np.full(args.N, 4.0 * DEG), t_guess=t_guess,
                     progress=lambda line: print(line, flush=True))
     wall = time.perf_counter() - t0
@@ -79,10 +87,11 @@ def main():
     out = {
         "N": args.N, "chi": args.chi, "sample_dt_s": sample_dt,
         "converged": bool(res.converged), "certificate": res.nlp.get("certificate"),
-        "message": str(res.nlp.message), "sensitivities": args.sensitivities,
+        "message": str(res.nlp.message), "sensitivities": args.sensitivities, "kind": args.kind,
         "stationarity": float((res.kkt or {}).get("stationarity", np.nan)),
         "iterations": int(res.nlp.nit), "wall_s": wall,
-        "R_g_km": float(ver["X"][-1, P.R] / 1000.0),
+        "R_g_km": float(ver["X"][-1, P.ALEPH] / 1000.0),
+        "R_h_km": float(ver["X"][-1, P.R] / 1000.0),
         "t_f_s": float(res.t_f),
         "h_min_before_descent_m": closest_approach({"t": ver["t"], "x": ver["X"]})["h_min_before_descent_m"],
         "worst_path_violation_relative": max(v["relative"] for n, v in ver["violations"].items()
@@ -91,10 +100,12 @@ def main():
         "h_final_m": float(h[-1]),
         "sample_rounds": res.extra.get("sample_rounds", []),
     }
-    print(f"closure by CVP (exponential N = {args.N}, chi = {args.chi:g}, free t_f, {args.sensitivities} "
-          f"sensitivities): certificate {out['certificate']}, stationarity {out['stationarity']:.1e}, "
-          f"{out['iterations']} iterations, {wall:.1f} s ({out['message']})")
-    print(f"  R_g {out['R_g_km']:.3f} km, t_f {out['t_f_s']:.2f} s, h(t_f) {out['h_final_m'] * 1000:.1f} mm, "
+    print(f"closure by CVP (exponential N = {args.N}, chi = {args.chi:g}, free t_f, {args.kind} controls, "
+          f"{args.sensitivities} sensitivities): certificate {out['certificate']}, "
+          f"stationarity {out['stationarity']:.1e}, {out['iterations']} iterations, {wall:.1f} s "
+          f"({out['message']})")
+    print(f"  R_g {out['R_g_km']:.5f} km (R_h {out['R_h_km']:.3f} km), t_f {out['t_f_s']:.2f} s, "
+          f"h(t_f) {out['h_final_m'] * 1000:.1f} mm, "
           f"lowest altitude before the final descent {out['h_min_before_descent_m']:.1f} m")
     print(f"  worst dense path violation {out['worst_path_violation_relative']:.1e} (relative); "
           f"dense-feasible: {out['dense_feasible']}")

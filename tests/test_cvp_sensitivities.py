@@ -283,3 +283,13 @@ def test_solve_cvp_with_exact_sensitivities_reports_them():
     assert res.extra["sensitivities"] == {"kind": "exact", "methods": {
         "dynamics": "complex_step", "flight": "rk4_tangent", "ends": "complex_step"}}
     assert ref.extra["sensitivities"] == {"kind": "fd", "methods": None}
+
+
+def test_reproduce_takes_the_sensitivities_and_records_them_only_when_exact():
+    from sqpglide.errors import InputError
+    from sqpglide.runs.config import RunConfig
+    assert "sensitivities" not in RunConfig().solver_inputs("uniform_N10")
+    assert RunConfig(sensitivities="exact").solver_inputs("uniform_N10")["sensitivities"] == "exact"
+    assert "sensitivities" not in RunConfig(sensitivities="exact").solver_inputs("collocation")
+    with pytest.raises(InputError, match="--sensitivities"):
+        RunConfig(sensitivities="adjoint").validate()

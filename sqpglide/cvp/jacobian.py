@@ -256,8 +256,9 @@ class TangentAssembly(JacobianAssembly):
         return (clip, None)
 
     def stop_tangent(self, j, iv, dX, du):
-        """(dt_s, dx_f, du_f) of the stop in interval j along the tangent flights: the implicit
-        function theorem on Delta(H(tau)) = 0 (see the module docstring)."""
+        """(dt_s, dx_f, du_f) of the stop (Eqs. 4.31-4.34) in interval j along the tangent
+        flights: the implicit function theorem on Delta(H(tau)) = 0, H the cubic Hermite
+        interpolant (4.54-4.57) of the crossing step (see the module docstring)."""
         tr, base, tg = self.tr, self.base, self.tangents
         X, u = base["X"][j][0], base["u"][j][0]
         tau, _, _, _, k = tr.stop_crossing(iv, base["X"][j], base["u"][j])

@@ -2,5 +2,6 @@
 transcription's terms (scaling, defaults), dense verification of a solution, and the control
 interpolants (PCHIP, Eqs. 4.52-4.57)."""
 from .problem import OCP, BoundaryConstraint, PathConstraint, control_at_start
+from .tangents import Derivatives
 
-__all__ = ["OCP", "BoundaryConstraint", "PathConstraint", "control_at_start"]
+__all__ = ["OCP", "BoundaryConstraint", "PathConstraint", "Derivatives", "control_at_start"]
