@@ -22,11 +22,11 @@ class _Parser(argparse.ArgumentParser):
 
 def _cmd_simulate(args) -> int:
     from .sugv.simulate import simulate
-    from .sugv.vehicle import get_airframe, get_scenario
+    from .sugv.vehicle import get_airframe
     if not (math.isfinite(args.dt) and args.dt > 0):
         raise InputError(f"--dt: must be a positive number, got {args.dt}")
     af = get_airframe(args.airframe)
-    sc = get_scenario(args.scenario)
+    sc = _scenario(args)
     de = args.elevator_deg * DEG
     lo, hi = sc.de_bounds
     if not math.isfinite(args.elevator_deg) or not (lo - 1e-12 <= de <= hi + 1e-12):
@@ -35,12 +35,23 @@ def _cmd_simulate(args) -> int:
     tr = simulate(af, de, sc, dt=args.dt)
     s = tr.summary()
     s.update(airframe=af.name, dt=args.dt)
+    if not sc.wind.still:
+        s["wind"] = sc.wind.describe()
     return _emit(args, s, [
-        f"airframe {af.name}, elevator held at {args.elevator_deg:g} deg, dt {args.dt:g} s",
+        f"airframe {af.name}, elevator held at {args.elevator_deg:g} deg, dt {args.dt:g} s"
+        + ("" if sc.wind.still else f", wind: {sc.wind.describe()}"),
         f"  stop: {s['stop_reason']} at t_s = {s['t_s']:.3f} s",
         f"  R_g = {s['R_g_km']:.3f} km   R_h = {s['R_h_km']:.3f} km",
         f"  alpha_max = {s['alpha_max_deg']:.4f} deg   Q in [{s['Q_min_deg_s']:.4f}, "
         f"{s['Q_max_deg_s']:.4f}] deg/s   LF_max = {s['LF_max']:.4f}"])
+
+
+def _scenario(args):
+    """The scenario of ``--scenario`` with ``--wind`` over its air mass when given."""
+    from .sugv.vehicle import get_scenario
+    from .sugv.wind import parse_wind
+    sc = get_scenario(args.scenario)
+    return sc if args.wind is None else sc.with_(wind=parse_wind(args.wind))
 
 
 def _emit(args, record: dict, lines: list[str]) -> int:
@@ -60,16 +71,18 @@ def _cmd_airframe(args) -> int:
 
 def _cmd_guidance(args) -> int:
     from .guidance import simulate_guidance
-    from .sugv.vehicle import get_airframe, get_scenario
+    from .sugv.vehicle import get_airframe
     if not (math.isfinite(args.range_km) and args.range_km > 0):
         raise InputError(f"--range-km: must be a positive number, got {args.range_km}")
-    af, sc = get_airframe(args.airframe), get_scenario(args.scenario)
+    af, sc = get_airframe(args.airframe), _scenario(args)
     if args.range_km * 1e3 <= sc.x0[4]:
         raise InputError(f"--range-km: must exceed the release range {sc.x0[4] / 1e3:g} km")
     from .guidance.reachable import REACH_TOL_M, reached
     r = simulate_guidance(args.range_km * 1e3, args.controller, af, sc)
     s = r.summary()
     s["airframe"] = af.name
+    if not sc.wind.still:
+        s["wind"] = sc.wind.describe()
     s["reachable"] = reached(s["terminal_error_m"])
     s["reach_tol_m"] = REACH_TOL_M
     rc = _emit(
@@ -120,6 +133,11 @@ def _cmd_sweep(args) -> int:
     return 0
 
 
+#: the help of ``--wind`` on simulate and guidance (reproduce's is RunConfig's)
+WIND_HELP = ("the air mass: a number, a constant horizontal wind in m/s (positive: a tailwind), or a TOML "
+             "file of [[wind]] component tables (docs/wind.md); default: the scenario's (still air)")
+
+
 def build_parser() -> argparse.ArgumentParser:
     ap = _Parser(
         prog="sqpglide",
@@ -132,6 +150,7 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--airframe", default="reference", help="shipped airframe name or TOML file")
     s.add_argument("--scenario", default="thesis", help="shipped scenario name or TOML file")
     s.add_argument("--dt", type=float, default=0.1, help="RK4 step (s), default 0.1")
+    s.add_argument("--wind", default=None, help=WIND_HELP)
     s.add_argument("--json", action="store_true", help="print one JSON object")
     s.set_defaults(func=_cmd_simulate)
 
@@ -145,6 +164,7 @@ def build_parser() -> argparse.ArgumentParser:
     g.add_argument("--controller", default="ia-smc", choices=["ia-smc", "pid-smc"])
     g.add_argument("--airframe", default="reference", help="shipped airframe name or TOML file")
     g.add_argument("--scenario", default="thesis", help="shipped scenario name or TOML file")
+    g.add_argument("--wind", default=None, help=WIND_HELP)
     g.add_argument("--json", action="store_true", help="print one JSON object")
     g.add_argument("--allow-unreachable", action="store_true",
                    help="exit 0 even when the terminal error exceeds the reach tolerance (100 m)")

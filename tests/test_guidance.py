@@ -2,6 +2,7 @@
 import math
 
 import numpy as np
+from sqpglide.sugv.model.longitudinal import NO_TABLE, STILL_AIR
 import pytest
 
 from sqpglide.guidance import ControllerConfig, glide_path_angle, simulate_guidance
@@ -50,7 +51,7 @@ def test_equivalent_control_cancels_the_surface_derivative():
         de, raw, S0, e0, _ = sliding_law(0, x, vth, omega, de, gamma_c, p, gains, -1.0, 1.0)
     z = np.r_[x, vth, omega]
     f = np.empty(9)
-    closed_loop_rhs(z, vth, omega, de, gamma_c, 0, p, gains, f)
+    closed_loop_rhs(z, 0.0, vth, omega, de, gamma_c, 0, p, gains, STILL_AIR, NO_TABLE, f)
     h = 1e-6
     zp = z + h * f
     _, _, Sp, _, _ = sliding_law(0, zp[:7], zp[7], zp[8], de, gamma_c, p, gains, -1.0, 1.0)
@@ -59,7 +60,7 @@ def test_equivalent_control_cancels_the_surface_derivative():
     S_dot = (Sp - Sm) / (2 * h)
     # the same derivative with the elevator off its equivalent value is clearly nonzero
     f2 = np.empty(9)
-    closed_loop_rhs(z, vth, omega, de + 0.01, gamma_c, 0, p, gains, f2)
+    closed_loop_rhs(z, 0.0, vth, omega, de + 0.01, gamma_c, 0, p, gains, STILL_AIR, NO_TABLE, f2)
     zp2, zm2 = z + h * f2, z - h * f2
     S_dot_off = (sliding_law(0, zp2[:7], zp2[7], zp2[8], de + 0.01, gamma_c, p, gains, -1, 1)[2]
                  - sliding_law(0, zm2[:7], zm2[7], zm2[8], de + 0.01, gamma_c, p, gains, -1, 1)[2]) / (2 * h)

@@ -31,7 +31,7 @@ import numpy as np
 from numba import njit
 
 from ..sugv.model.atmosphere import density
-from ..sugv.model.longitudinal import derivatives
+from ..sugv.model.longitudinal import NO_TABLE, STILL_AIR, derivatives, derivatives_in_wind
 from ..sugv.vehicle import Airframe, Scenario, get_airframe, get_scenario
 from ..sugv.units import DEG
 
@@ -118,8 +118,10 @@ def sliding_law(kind, x, vth, omega, de_prev, gamma_c, p, gains, lo, hi):
 
 
 @njit(cache=True)
-def closed_loop_rhs(x, vth, omega, de, gamma_c, kind, p, gains, out):
-    d = derivatives(x[0], x[1], x[2], x[3], x[5], de, p)
+def closed_loop_rhs(x, t, vth, omega, de, gamma_c, kind, p, gains, w, table, out):
+    """The plant (in the air mass ``w`` at time t) and the controller's filter and integral
+    states; the controller's own model (:func:`sliding_law`) knows only still air."""
+    d = derivatives_in_wind(x[0], x[1], x[2], x[3], x[5], t, de, p, w, table)
     for i in range(7):
         out[i] = d[i]
     theta_c = x[1] + gamma_c
@@ -133,7 +135,7 @@ def closed_loop_rhs(x, vth, omega, de, gamma_c, kind, p, gains, out):
 
 @njit(cache=True)
 def _closed_loop(kind, x0, gamma_c, p, gains, lo, hi, dt, t_max, T, X, U, RAW, S, E,
-                 R_int, retarget, tau, rate):
+                 R_int, retarget, tau, rate, w, table):
     n = int(t_max / dt + 0.5)
     z = np.zeros(9)
     for i in range(7):
@@ -165,16 +167,17 @@ def _closed_loop(kind, x0, gamma_c, p, gains, lo, hi, dt, t_max, T, X, U, RAW, S
         m = k
         if k == n:
             break
-        closed_loop_rhs(z, z[7], z[8], de, gamma_c, kind, p, gains, k1)
+        tk = k * dt
+        closed_loop_rhs(z, tk, z[7], z[8], de, gamma_c, kind, p, gains, w, table, k1)
         for i in range(9):
             tmp[i] = z[i] + 0.5 * dt * k1[i]
-        closed_loop_rhs(tmp, tmp[7], tmp[8], de, gamma_c, kind, p, gains, k2)
+        closed_loop_rhs(tmp, tk + 0.5 * dt, tmp[7], tmp[8], de, gamma_c, kind, p, gains, w, table, k2)
         for i in range(9):
             tmp[i] = z[i] + 0.5 * dt * k2[i]
-        closed_loop_rhs(tmp, tmp[7], tmp[8], de, gamma_c, kind, p, gains, k3)
+        closed_loop_rhs(tmp, tk + 0.5 * dt, tmp[7], tmp[8], de, gamma_c, kind, p, gains, w, table, k3)
         for i in range(9):
             tmp[i] = z[i] + dt * k3[i]
-        closed_loop_rhs(tmp, tmp[7], tmp[8], de, gamma_c, kind, p, gains, k4)
+        closed_loop_rhs(tmp, tk + dt, tmp[7], tmp[8], de, gamma_c, kind, p, gains, w, table, k4)
         h_old = z[5]
         for i in range(9):
             z[i] = z[i] + dt / 6.0 * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i])
@@ -270,7 +273,9 @@ def simulate_guidance(
     Beyond the thesis (for the studies of its terminal errors): ``retarget`` recomputes the
     glide command (5.8)-(5.9) every step from the current position instead of the release point;
     ``actuator_tau`` (s) puts a first-order lag and ``rate_limit`` (rad/s) a rate limit between
-    the saturated law and the elevator.  The defaults are the thesis' loop.
+    the saturated law and the elevator.  The defaults are the thesis' loop.  The plant flies the
+    scenario's air mass (``scenario.wind``; still air by default); the controller's equivalent
+    control keeps its still-air model, so a wind is a disturbance it does not know.
     """
     if controller not in CONTROLLERS:
         raise ValueError(f"controller: choose from {', '.join(CONTROLLERS)}, got {controller!r}")
@@ -289,7 +294,8 @@ def simulate_guidance(
     U, RAW, S, E = np.empty(n), np.empty(n), np.empty(n), np.empty(n)
     m = _closed_loop(CONTROLLERS[controller], x_init, gamma_c, af.parameter_vector(sc.g), cfg.vector(),
                      sc.de_bounds[0], sc.de_bounds[1], dt, sc.t_max, T, X, U, RAW, S, E,
-                     float(intended_range_m), bool(retarget), float(actuator_tau), float(rate_limit))
+                     float(intended_range_m), bool(retarget), float(actuator_tau), float(rate_limit),
+                     *((STILL_AIR, NO_TABLE) if sc.wind.still else (sc.wind.components, sc.wind.table)))
     stopped = X[m - 1, 5] <= 1e-9
     return GuidanceResult(controller, float(intended_range_m), T[:m].copy(), X[:m, :7].copy(), U[:m].copy(),
                           RAW[:m].copy(), S[:m].copy(), E[:m].copy(), bool(stopped), cfg)

@@ -47,6 +47,12 @@ def setting(default, help: str, *, choices=None, minimum: int | None = None, swe
                                             "sweep": sweep, "type": type, "check": check})
 
 
+def _check_wind(value) -> None:
+    from ..sugv.wind import parse_wind
+    if value is not None:
+        parse_wind(value)
+
+
 def _check_start(value) -> None:
     from pathlib import Path
     if not isinstance(value, str) or not (value in STARTS or Path(value).is_file()):
@@ -90,6 +96,10 @@ class RunConfig:
     seed: int | None = setting(None, "draw the CVP runs' initial control instead: a level uniform on the "
                                "elevator's box plus at each node an independent perturbation uniform on "
                                "+-0.5 deg, clipped (numpy.random.default_rng(seed))", minimum=0, type=int)
+    wind: str | None = setting(None, "the air mass of every run: a number, a constant horizontal wind in m/s "
+                               "(positive: a tailwind), or a TOML file of [[wind]] component tables "
+                               "(docs/wind.md); the range problem then maximizes R_h (default: the "
+                               "scenario's air mass, still air for the shipped one)", check=_check_wind)
     figures: bool = True
     quiet: bool = False
     jobs: int | None = setting(None, "runs at a time, each in its own worker process (default: one per "
@@ -138,6 +148,13 @@ class RunConfig:
 
     def to_dict(self) -> dict:
         return asdict(self)
+
+    def scenario_of(self):
+        """The scenario of the runs: ``scenario`` with ``wind`` over its air mass when given."""
+        from ..sugv.vehicle import get_scenario
+        from ..sugv.wind import parse_wind
+        sc = get_scenario(self.scenario)
+        return sc if self.wind is None else sc.with_(wind=parse_wind(self.wind))
 
 
 #: the declared options, in order

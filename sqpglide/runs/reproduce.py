@@ -49,7 +49,8 @@ from concurrent.futures import ProcessPoolExecutor, as_completed
 from concurrent.futures.process import BrokenProcessPool
 from contextlib import contextmanager
 
-from ..sugv.vehicle import get_airframe, get_scenario
+from ..sugv.range_problem import objective_of
+from ..sugv.vehicle import get_airframe
 from .config import RunConfig
 from .processes import Terminated, end_with_parent, terminate_as_exception
 from .report import write_report
@@ -69,7 +70,8 @@ def run_inputs(name: str, af, sc, cfg: RunConfig) -> dict:
     return {"run": name, "airframe": {"name": af.name, **af.to_dict()},
             "scenario": {"name": sc.name, "x0": [float(v) for v in sc.x0],
                          "alpha_bounds": list(sc.alpha_bounds), "Q_bounds": list(sc.Q_bounds),
-                         "LF_max": sc.LF_max, "de_bounds": list(sc.de_bounds), "t_max": sc.t_max, "g": sc.g},
+                         "LF_max": sc.LF_max, "de_bounds": list(sc.de_bounds), "t_max": sc.t_max, "g": sc.g,
+                         **({} if sc.wind.still else {"wind": list(sc.wind.spec)})},
             "settings": cfg.solver_inputs(name)}
 
 
@@ -246,7 +248,7 @@ def draw_figures(store: RunStore, records: list[dict], cfg: RunConfig, af, sc) -
 
 def run_reproduce(args) -> int:
     cfg = RunConfig.from_args(args)
-    af, sc = get_airframe(cfg.airframe), get_scenario(cfg.scenario)
+    af, sc = get_airframe(cfg.airframe), cfg.scenario_of()
     store = RunStore(args.out)           # --out is checked before anything runs
 
     def say(msg):
@@ -266,6 +268,8 @@ def run_reproduce(args) -> int:
     records = [r for r in (store.get(n) for n in cfg.names) if r is not None]
     meta = {"airframe": af.name, "airframe_parameters": af.to_dict(), "scenario": sc.name,
             "nlp_solver": cfg.nlp_solver, "qp_solver": cfg.qp_solver, "store": str(store.dir)}
+    if not sc.wind.still:           # still air: the thesis' tables, keys unchanged
+        meta.update(wind=sc.wind.describe(), range_objective=objective_of(sc, None))
     written, texts = write_tables(records, store.root, meta)
     print("\n\n".join(texts))
     if cfg.figures:

@@ -18,6 +18,7 @@ import numpy as np
 from ..errors import InputError
 from ..cvp.interpolation import min_node_step
 from ..sugv.model import params as P
+from ..sugv.range_problem import objective_of
 from ..sugv.simulate import Trajectory, simulate
 from ..ocp.verify import DENSE_DT
 from .config import RunConfig
@@ -31,6 +32,7 @@ class Outcome:
     results: dict
     arrays: dict = field(default_factory=dict)
     extra: dict = field(default_factory=dict)
+
 
 
 def trajectory_arrays(tr) -> dict:
@@ -67,11 +69,14 @@ def _verified_summary(ver: dict, af, sc):
     """Trajectory and summary of a dense re-simulation, the worst violations (absolute and
     relative) and the acceptance test: every bound within 1e-3 relative, LF within 0.001."""
     tr = Trajectory(t=ver["t"], x=ver["X"], de=ver["u"][:, 0],
-                    stop_reason="ground" if ver["stopped"] else "t_max", p=af.parameter_vector(sc.g))
+                    stop_reason="ground" if ver["stopped"] else "t_max", p=af.parameter_vector(sc.g),
+                    wind=None if sc.wind.still else sc.wind)
     viol = {k: v["max_violation"] for k, v in ver["violations"].items()}
     rel = {k: v["relative"] for k, v in ver["violations"].items()}
     feasible = all(r <= 1e-3 for k, r in rel.items() if k != "LF") and viol.get("LF", 0.0) <= 1e-3
     summary = tr.summary()
+    if not sc.wind.still:          # still air: the thesis' records, keys unchanged
+        summary.update(wind=list(sc.wind.spec), range_objective=objective_of(sc, None))
     for key in ("objective_gap", "t_f_gap", "agrees"):       # the re-simulation against the NLP
         if key in ver:
             summary[f"resimulation_{key}"] = ver[key]

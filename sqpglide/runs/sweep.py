@@ -256,12 +256,12 @@ def run_task(task: Task) -> dict:
     t0 = time.perf_counter()
     out = {"task": task.id, "k": task.k, "CD0": task.CD0, "settings": dict(task.settings)}
     try:
-        from ..sugv.vehicle import get_airframe, get_scenario
+        from ..sugv.vehicle import get_airframe
         from .runners import run
         from .writers import BULKY
         af = _member_airframe(task, out) if task.member else get_airframe(task.airframe)
-        sc = get_scenario(task.scenario)
         cfg = RunConfig(names=task.runs, scenario=task.scenario, figures=False, quiet=True, **task.settings)
+        sc = cfg.scenario_of()
         out["results"] = {}
         for name in task.runs:
             res = run(name, af, sc, cfg).results

@@ -40,13 +40,14 @@ def write_tables(records: list[dict], out: Path, meta: dict) -> tuple[list[Path]
     runs = run_summaries(records)
     written, texts = [], []
     airframe = meta.get("airframe", "")
+    air = f", wind: {meta['wind']} (maximized: {meta['range_objective']})" if meta.get("wind") else ""
     if runs:
         for fname, key, rows, title in (
                 ("table_4_4.csv", "table_4_4_constraint_maxima", T44_ROWS, "Table 4.4 (constraint maxima)"),
                 ("table_4_5.csv", "table_4_5_stopping_values", T45_ROWS, "Table 4.5 (stopping values)")):
             write_csv(out / fname, *comparison_table(runs, thesis[key], rows))
             written.append(out / fname)
-            texts.append(format_table(f"{title}, airframe '{airframe}'", runs, thesis[key], rows)
+            texts.append(format_table(f"{title}, airframe '{airframe}'{air}", runs, thesis[key], rows)
                          + diagnosis_notes(runs, key == "table_4_5_stopping_values"))
         by_name = {r["name"]: r for r in runs}
         if "collocation" in by_name:

@@ -18,31 +18,31 @@ import numpy as np
 from numba import njit, prange
 
 from .model.jacobian import derivative_jacobian
-from .model.longitudinal import derivatives
+from .model.longitudinal import NO_TABLE, STILL_AIR, derivatives_in_wind
 
 REASON_END = 0      # reached the end of the horizon (t_m)
 REASON_GROUND = 1   # crossed h = 0
 
 
 @njit(cache=True)
-def _f(x, de, p, out):
-    d = derivatives(x[0], x[1], x[2], x[3], x[5], de, p)
+def _f(x, t, de, p, w, table, out):
+    d = derivatives_in_wind(x[0], x[1], x[2], x[3], x[5], t, de, p, w, table)
     for i in range(7):
         out[i] = d[i]
 
 
 @njit(cache=True)
-def _rk4_step(x, h, u0, um, u1, p, k1, k2, k3, k4, tmp, out):
-    _f(x, u0, p, k1)
+def _rk4_step(x, t, h, u0, um, u1, p, w, table, k1, k2, k3, k4, tmp, out):
+    _f(x, t, u0, p, w, table, k1)
     for i in range(7):
         tmp[i] = x[i] + 0.5 * h * k1[i]
-    _f(tmp, um, p, k2)
+    _f(tmp, t + 0.5 * h, um, p, w, table, k2)
     for i in range(7):
         tmp[i] = x[i] + 0.5 * h * k2[i]
-    _f(tmp, um, p, k3)
+    _f(tmp, t + 0.5 * h, um, p, w, table, k3)
     for i in range(7):
         tmp[i] = x[i] + h * k3[i]
-    _f(tmp, u1, p, k4)
+    _f(tmp, t + h, u1, p, w, table, k4)
     for i in range(7):
         out[i] = x[i] + h / 6.0 * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i])
 
@@ -55,7 +55,7 @@ def _quad(u0, um, u1, s):
 
 
 @njit(cache=True)
-def _ground_crossing(x, xn, h, u0, um, u1, p, k1, k2, k3, k4, tmp, xt):
+def _ground_crossing(x, t, xn, h, u0, um, u1, p, w, table, k1, k2, k3, k4, tmp, xt):
     """The step fraction tau at which h = 0 inside an RK4 step from x (h >= 0) to xn (h < 0):
     safeguarded Newton on the RK4 step of length tau (Eqs. 4.31-4.34), bisection where Newton
     leaves the bracket.  Returns (tau, the control there); ``xt`` holds the state at tau."""
@@ -66,7 +66,7 @@ def _ground_crossing(x, xn, h, u0, um, u1, p, k1, k2, k3, k4, tmp, xt):
     for it in range(50):
         s = tau / h
         ue = _quad(u0, um, u1, s)
-        _rk4_step(x, tau, u0, _quad(u0, um, u1, 0.5 * s), ue, p, k1, k2, k3, k4, tmp, xt)
+        _rk4_step(x, t, tau, u0, _quad(u0, um, u1, 0.5 * s), ue, p, w, table, k1, k2, k3, k4, tmp, xt)
         ht = xt[5]
         if ht > 0.0:
             lo = tau
@@ -74,7 +74,8 @@ def _ground_crossing(x, xn, h, u0, um, u1, p, k1, k2, k3, k4, tmp, xt):
             hi = tau
         if abs(ht) < 1e-10 or hi - lo < 1e-13:
             break
-        hdot = xt[0] * np.sin(xt[3] - xt[1])
+        hdot = xt[0] * np.sin(xt[3] - xt[1])        # the air's vertical motion left out: a Newton
+        #                                             slope only, the bracket keeps the root
         tn = tau - ht / hdot if hdot < 0.0 else 0.5 * (lo + hi)
         if not (lo < tn < hi):
             tn = 0.5 * (lo + hi)
@@ -92,7 +93,8 @@ def _hold(X, b, first, x):
 
 
 @njit(cache=True, parallel=True)
-def integrate_kernel(x0, t0, dt, nsteps, u, p, stop, store, X, x_end, t_end, u_end, n_out, reason):
+def integrate_kernel(x0, t0, dt, nsteps, u, p, w, table, stop, store, X, x_end, t_end, u_end, n_out,
+                     reason):
     """Integrate B trajectories; see the module docstring.
 
     Outputs: ``X[b, j]`` the state after j steps (rows 0..n_out[b]; the last
@@ -124,9 +126,10 @@ def integrate_kernel(x0, t0, dt, nsteps, u, p, stop, store, X, x_end, t_end, u_e
             u0 = u[b, 2 * k]
             um = u[b, 2 * k + 1]
             u1 = u[b, 2 * k + 2]
-            _rk4_step(x, h, u0, um, u1, p, k1, k2, k3, k4, tmp, xn)
+            tk = t0[b] + k * h
+            _rk4_step(x, tk, h, u0, um, u1, p, w, table, k1, k2, k3, k4, tmp, xn)
             if stop and xn[5] < 0.0 and x[5] >= 0.0:
-                tau, ue = _ground_crossing(x, xn, h, u0, um, u1, p, k1, k2, k3, k4, tmp, xt)
+                tau, ue = _ground_crossing(x, tk, xn, h, u0, um, u1, p, w, table, k1, k2, k3, k4, tmp, xt)
                 for i in range(7):
                     x[i] = xt[i]
                 reason[b] = REASON_GROUND
@@ -148,10 +151,11 @@ def integrate_kernel(x0, t0, dt, nsteps, u, p, stop, store, X, x_end, t_end, u_e
             _hold(X, b, n_out[b] + 1, x)
 
 
-def integrate(x0, t0, dt, nsteps, u, p, stop=True, store=True):
+def integrate(x0, t0, dt, nsteps, u, p, stop=True, store=True, wind=None):
     """Python entry to :func:`integrate_kernel`; allocates and returns the outputs.
 
-    Shapes: x0 (B, 7), t0/dt/nsteps (B,), u (B, >= 2 max(nsteps) + 1).
+    Shapes: x0 (B, 7), t0/dt/nsteps (B,), u (B, >= 2 max(nsteps) + 1).  ``wind``: a
+    :class:`sqpglide.sugv.wind.Wind` (None: still air), evaluated at each stage's time.
     Returns a dict with ``X`` (B, max(nsteps)+1, 7) or None, ``x_end``,
     ``t_end``, ``u_end``, ``n_out``, ``reason``.
     """
@@ -170,7 +174,9 @@ def integrate(x0, t0, dt, nsteps, u, p, stop=True, store=True):
     u_end = np.empty(B)
     n_out = np.empty(B, dtype=np.int64)
     reason = np.empty(B, dtype=np.int64)
+    w, table = (STILL_AIR, NO_TABLE) if wind is None else (wind.components, wind.table)
     integrate_kernel(x0, t0, dt, nsteps, u, np.ascontiguousarray(p, dtype=np.float64),
+                     np.ascontiguousarray(w, dtype=np.float64), np.ascontiguousarray(table, dtype=np.float64),
                      bool(stop), bool(store), X, x_end, t_end, u_end, n_out, reason)
     return {"X": X if store else None, "x_end": x_end, "t_end": t_end, "u_end": u_end,
             "n_out": n_out, "reason": reason}

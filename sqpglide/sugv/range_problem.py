@@ -27,12 +27,20 @@ FORMULATIONS = ("first_crossing", "ground_arc", "ground_arc_stop")
 
 
 def range_ocp(airframe: Airframe | str = "reference", scenario: Scenario | str = "thesis",
-              t_max: float | None = None, formulation: str = "first_crossing") -> OCP:
+              t_max: float | None = None, formulation: str = "first_crossing",
+              objective: str | None = None) -> OCP:
     """max aleph(t_s) (4.40) s.t. the SUGV dynamics, alpha and Q bounds (4.41-4.42),
     LF <= LF_max (4.43, imposed squared), the elevator box (4.44) and the stop h(t_s) = 0 (4.45).
 
     The objective is stated for minimization: phi = -aleph(t_s).  R and aleph are
     quadrature states (they do not feed back into the dynamics).
+
+    ``objective``: the range maximized, ``"R_g"`` (aleph, the air-path length of Eqs. 4.39-4.40,
+    the thesis' objective) or ``"R_h"`` (R, the ground-relative horizontal range); None takes
+    R_g in still air and R_h in a moving air mass (the scenario's ``wind``), where a uniform wind
+    leaves R_g unchanged and R_h is the range that matters.  In wind the dynamics are
+    :func:`sqpglide.sugv.model.longitudinal.derivatives_in_wind` at the flight's own time; the
+    model's written-out derivatives (exact CVP sensitivities) are those of still air only.
 
     ``formulation="first_crossing"`` (default) is the thesis' problem: the flight ends at the
     first crossing of h = 0 (4.31-4.33), t_s <= t_m (4.34).  Its feasible set is open at a touch
@@ -50,19 +58,39 @@ def range_ocp(airframe: Airframe | str = "reference", scenario: Scenario | str =
     af = get_airframe(airframe)
     sc = get_scenario(scenario)
     p = af.parameter_vector(sc.g)
+    objective = objective_of(sc, objective)
     if formulation == "ground_arc":
-        return _ground_arc(af, sc, p, sc.t_max if t_max is None else t_max)
+        return _ground_arc(af, sc, p, sc.t_max if t_max is None else t_max, objective)
     path = _path(sc, p) + ([_altitude_row()] if formulation == "ground_arc_stop" else [])
     name = "sugv_range" if formulation == "first_crossing" else "sugv_range_ground_arc_stop"
-    return OCP(dynamics=_dynamics(p), x0=sc.x0.copy(), t_max=sc.t_max if t_max is None else t_max,
+    col = RANGE_STATE[objective]
+    return OCP(dynamics=_dynamics(p, sc.wind), x0=sc.x0.copy(), t_max=sc.t_max if t_max is None else t_max,
                u_lower=[sc.de_bounds[0]], u_upper=[sc.de_bounds[1]],
-               objective=lambda xf, tf: -xf[P.ALEPH], objective_scale=1e5,
+               objective=lambda xf, tf: -xf[col], objective_scale=1e5,
                path=path, stop=lambda x: x[..., P.H], stop_scale=1e4,
-               quadrature=(P.R, P.ALEPH), x_scale=X_SCALE, u_scale=U_SCALE, integrator=_fast(p),
-               derivatives=_derivatives(p, path, stop=True), state_names=P.STATE_NAMES,
-               name=f"{name}[{af.name}]",
-               symbolic=lambda: _symbolic(p, altitude_row=formulation == "ground_arc_stop"),
+               quadrature=(P.R, P.ALEPH), x_scale=X_SCALE, u_scale=U_SCALE, integrator=_fast(p, sc.wind),
+               derivatives=_derivatives(p, path, stop=True) if sc.wind.still else None,
+               state_names=P.STATE_NAMES, name=f"{name}[{af.name}]" + _wind_tag(sc, objective),
+               symbolic=lambda: _symbolic(p, altitude_row=formulation == "ground_arc_stop", wind=sc.wind,
+                                          objective=objective),
                preferred=SUGV_PREFERRED)
+
+
+#: the state each range objective reads: R_g = aleph (Eqs. 4.39-4.40), R_h = R
+RANGE_STATE = {"R_g": P.ALEPH, "R_h": P.R}
+
+
+def objective_of(sc: Scenario, objective: str | None) -> str:
+    """The range maximized: as given, else R_g in still air and R_h in wind."""
+    if objective is None:
+        return "R_g" if sc.wind.still else "R_h"
+    if objective not in RANGE_STATE:
+        raise ValueError(f"objective: {objective!r} is not one of {', '.join(RANGE_STATE)}")
+    return objective
+
+
+def _wind_tag(sc: Scenario, objective: str) -> str:
+    return "" if sc.wind.still and objective == "R_g" else f"[{objective}, {sc.wind.describe()}]"
 
 
 #: the altitude row of the ground-arc formulation: h >= 0 with the scale of a metre, so that the
@@ -70,33 +98,41 @@ def range_ocp(airframe: Airframe | str = "reference", scenario: Scenario | str =
 H_PATH_SCALE = 1.0
 
 
-def _ground_arc(af, sc, p, t_max: float) -> OCP:
+def _ground_arc(af, sc, p, t_max: float, objective: str) -> OCP:
     """The closure of the first-crossing problem (see :func:`range_ocp`): h(t) >= 0 on the flight,
     h(t_f) = 0, t_f free in (0, t_m]."""
     path = _path(sc, p) + [_altitude_row()]
     ground = BoundaryConstraint("ground", lambda x0, xf, tf: np.array([xf[P.H]]), 0.0, 0.0, scale=1e4)
-    return OCP(dynamics=_dynamics(p), x0=sc.x0.copy(), final_time=(0.0, t_max),
+    col = RANGE_STATE[objective]
+    return OCP(dynamics=_dynamics(p, sc.wind), x0=sc.x0.copy(), final_time=(0.0, t_max),
                u_lower=[sc.de_bounds[0]], u_upper=[sc.de_bounds[1]],
-               objective=lambda xf, tf: -xf[P.ALEPH], objective_scale=1e5, path=path, boundary=[ground],
-               quadrature=(P.R, P.ALEPH), x_scale=X_SCALE, u_scale=U_SCALE, integrator=_fast(p),
-               derivatives=_derivatives(p, path, stop=False), state_names=P.STATE_NAMES,
-               name=f"sugv_range_ground_arc[{af.name}]",
-               symbolic=lambda: _symbolic(p, ground_arc=True), preferred=SUGV_PREFERRED)
+               objective=lambda xf, tf: -xf[col], objective_scale=1e5, path=path, boundary=[ground],
+               quadrature=(P.R, P.ALEPH), x_scale=X_SCALE, u_scale=U_SCALE, integrator=_fast(p, sc.wind),
+               derivatives=_derivatives(p, path, stop=False) if sc.wind.still else None,
+               state_names=P.STATE_NAMES, name=f"sugv_range_ground_arc[{af.name}]" + _wind_tag(sc, objective),
+               symbolic=lambda: _symbolic(p, ground_arc=True, wind=sc.wind, objective=objective),
+               preferred=SUGV_PREFERRED)
 
 
 def _altitude_row() -> PathConstraint:
     return PathConstraint("h", lambda x, u, t: x[..., P.H], 0.0, np.inf, scale=H_PATH_SCALE, unit="m")
 
 
-def _dynamics(p):
-    def dynamics(x, u, t):
-        return state_derivative(x, u[..., 0], p)
-    return dynamics
+def _dynamics(p, wind):
+    if wind.still:
+        def dynamics(x, u, t):
+            return state_derivative(x, u[..., 0], p)
+        return dynamics
+
+    def in_wind(x, u, t):
+        return state_derivative(x, u[..., 0], p, t, wind)
+    return in_wind
 
 
-def _fast(p):
+def _fast(p, wind):
     def fast(x0, t0, dt, nsteps, u):
-        return integrate(x0, t0, dt, nsteps, u[..., 0], p, stop=False, store=True)["X"]
+        return integrate(x0, t0, dt, nsteps, u[..., 0], p, stop=False, store=True,
+                         wind=None if wind.still else wind)["X"]
     return fast
 
 
@@ -153,13 +189,16 @@ SUGV_PREFERRED = (
 )
 
 
-def _symbolic(p, ground_arc: bool = False, altitude_row: bool = False) -> dict:
+def _symbolic(p, ground_arc: bool = False, altitude_row: bool = False, wind=None,
+              objective: str = "R_g") -> dict:
     """CasADi twin of the range problem (for the IPOPT cross-check of the collocation NLP)."""
     from .model import symbolic as S
     path = [lambda x, u, t: x[P.ALPHA], lambda x, u, t: x[P.QRATE],
             lambda x, u, t: S.load_factor_squared(x, u[0], p)]
     path += [lambda x, u, t: x[P.H]] if ground_arc or altitude_row else []
-    twin = {"dynamics": lambda x, u, t: S.derivative(x, u[0], p), "objective": lambda xf, tf: -xf[P.ALEPH],
+    col = RANGE_STATE[objective]
+    twin = {"dynamics": lambda x, u, t: S.derivative(x, u[0], p, t, wind),
+            "objective": lambda xf, tf: -xf[col],
             "path": path}
     if ground_arc:
         return {**twin, "boundary": [lambda x0, xf, tf: xf[P.H]]}

@@ -19,6 +19,7 @@ from .model import params as P
 from .model.aero import load_factor_squared
 from .model.longitudinal import state_derivative
 from .vehicle import Airframe, Scenario, get_airframe, get_scenario
+from .wind import Wind
 from .units import DEG
 
 #: default integration step (s): resolves the ~1.7 s short period with RK4
@@ -43,12 +44,15 @@ class Trajectory:
         ``"ground"`` (the first crossing of h = 0, Eq. 4.33) or ``"t_max"``.
     p : ndarray
         The parameter vector the flight was integrated with.
+    wind : Wind, optional
+        The air mass it flew in (None: still air).
     """
     t: np.ndarray
     x: np.ndarray
     de: np.ndarray
     stop_reason: str
     p: np.ndarray = field(repr=False)
+    wind: "Wind | None" = field(default=None, repr=False)
 
     @property
     def t_s(self) -> float:
@@ -67,7 +71,7 @@ class Trajectory:
 
     def derivative(self) -> np.ndarray:
         """State derivatives at the samples (exact right-hand side of the model)."""
-        return state_derivative(self.x, self.de, self.p)
+        return state_derivative(self.x, self.de, self.p, self.t, self.wind)
 
     def dense(self, t_query) -> tuple[np.ndarray, np.ndarray]:
         """States and elevator at ``t_query`` by cubic Hermite interpolation.
@@ -195,7 +199,7 @@ def simulate_batch(airframe: Airframe | str, controls: Sequence[Control],
         u[i] = vals
     p = af.parameter_vector(sc.g)
     out = integrate(np.tile(x_init, (len(controls), 1)), 0.0, h, n, u, p,
-                    stop=stop_on_ground, store=True)
+                    stop=stop_on_ground, store=True, wind=sc.wind)
     trajs = []
     for b in range(len(controls)):
         m = int(out["n_out"][b])
@@ -205,7 +209,7 @@ def simulate_batch(airframe: Airframe | str, controls: Sequence[Control],
         de[-1] = out["u_end"][b]
         reason = "ground" if out["reason"][b] == REASON_GROUND else "t_max"
         trajs.append(Trajectory(t=t, x=out["X"][b, :m + 1], de=de,
-                                stop_reason=reason, p=p))
+                                stop_reason=reason, p=p, wind=sc.wind))
     return trajs
 
 

@@ -7,7 +7,7 @@ from __future__ import annotations
 
 import math
 import tomllib
-from dataclasses import dataclass, replace
+from dataclasses import dataclass, field, replace
 from importlib import resources
 from pathlib import Path
 
@@ -16,6 +16,7 @@ import numpy as np
 from ..errors import InputError
 from .model import params as P
 from .units import DEG
+from .wind import Wind, wind_from_spec
 
 
 _AIRFRAME_REQUIRED = ("mass", "Iy", "S", "cbar", "CL_alpha", "CL_Q", "CL_de", "CD_de",
@@ -96,6 +97,8 @@ class Scenario:
         Gravity (m/s^2).
     name : str
         For reports.
+    wind : Wind
+        The air mass (:mod:`sqpglide.sugv.wind`; default still air, as the thesis flies).
     """
     x0: np.ndarray                       # (V, alpha, Q, theta, R, h, aleph)
     alpha_bounds: tuple[float, float]
@@ -105,6 +108,7 @@ class Scenario:
     t_max: float
     g: float = 9.81
     name: str = "custom"
+    wind: Wind = field(default_factory=Wind)
 
     def with_(self, **changes) -> "Scenario":
         return replace(self, **changes)
@@ -225,7 +229,7 @@ _RELEASE = ("V", "alpha_deg", "Q_deg_s", "theta_deg", "R", "h")
 
 def scenario_from_dict(data: dict, where: str = "scenario") -> Scenario:
     """Validate the tables of a scenario file and build a :class:`Scenario`."""
-    _check_keys(data, ("name", "description", "release", "bounds", "t_max", "g"), where)
+    _check_keys(data, ("name", "description", "release", "bounds", "t_max", "g", "wind"), where)
     for tbl in ("release", "bounds"):
         if tbl not in data:
             raise InputError(f"{where}: missing table [{tbl}]")
@@ -263,9 +267,10 @@ def scenario_from_dict(data: dict, where: str = "scenario") -> Scenario:
     name = data.get("name", "custom")
     if not isinstance(name, str):
         raise InputError(f"{where}: field 'name' must be a string")
+    wind = wind_from_spec(data["wind"], f"{where}: [[wind]]") if "wind" in data else Wind()
     return Scenario(x0=x0, alpha_bounds=_bounds(b, "alpha_deg", bw, DEG),
                     Q_bounds=_bounds(b, "Q_deg_s", bw, DEG), LF_max=lf,
-                    de_bounds=_bounds(b, "de_deg", bw, DEG), t_max=t_max, g=g, name=name)
+                    de_bounds=_bounds(b, "de_deg", bw, DEG), t_max=t_max, g=g, name=name, wind=wind)
 
 
 def load_scenario(path: "str | Path") -> Scenario:

@@ -38,16 +38,61 @@ def forces(x, de, p):
     return qS * CL, qS * CD, qS * p[P.CBAR] * CM
 
 
-def derivative(x, de, p):
-    """dx/dt, Eqs. (3.26)-(3.31) and (4.39), as a CasADi column."""
+def derivative(x, de, p, t=None, wind=None):
+    """dx/dt, Eqs. (3.26)-(3.31) and (4.39), as a CasADi column; in a moving air mass ``wind``
+    (:class:`sqpglide.sugv.wind.Wind`) at time t, with the terms of
+    :func:`sqpglide.sugv.model.longitudinal.wind_terms`."""
     ca = _ca()
     p = np.asarray(p, dtype=float)
     L, D, M = forces(x, de, p)
     V, alpha, Q, theta = x[P.V], x[P.ALPHA], x[P.QRATE], x[P.THETA]
     gamma = theta - alpha
     m, g = p[P.MASS], p[P.G]
-    return ca.vertcat(-D / m - g * ca.sin(gamma), -L / (m * V) + g * ca.cos(gamma) / V + Q, M / p[P.IY], Q,
-                      V * ca.cos(gamma), V * ca.sin(gamma), V)
+    f = [-D / m - g * ca.sin(gamma), -L / (m * V) + g * ca.cos(gamma) / V + Q, M / p[P.IY], Q,
+         V * ca.cos(gamma), V * ca.sin(gamma), V]
+    if wind is not None and not wind.still:
+        wx, wx_h, wx_t, wz, wz_h, wz_t = wind_symbols(x[P.H], t, wind)
+        hdot = V * ca.sin(gamma) + wz
+        wx_dot, wz_dot = wx_h * hdot + wx_t, wz_h * hdot + wz_t
+        f[P.V] += -wx_dot * ca.cos(gamma) - wz_dot * ca.sin(gamma)
+        f[P.ALPHA] += -(wx_dot * ca.sin(gamma) - wz_dot * ca.cos(gamma)) / V
+        f[P.R] += wx
+        f[P.H] += wz
+    return ca.vertcat(*f)
+
+
+def wind_symbols(h, t, wind):
+    """W_x, dW_x/dh, dW_x/dt, W_z, dW_z/dh, dW_z/dt of :func:`sqpglide.sugv.model.wind.wind_at`
+    as CasADi expressions; a tabulated (turbulence) component has no twin."""
+    ca = _ca()
+    from .wind import CONSTANT, GUST, LOG, POWER, SHEAR
+    out = [0.0] * 6
+    for row in wind.components:
+        kind, a, b, c, d = int(row[0]), row[1], row[2], row[3], row[4]
+        if kind == CONSTANT:
+            out[0] += a
+            out[3] += b
+        elif kind == SHEAR:
+            out[0] += a + b * h
+            out[1] += b
+        elif kind == LOG:
+            out[0] += ca.if_else(h > b, a * ca.log(ca.fmax(h, b) / b) / np.log(c / b), 0.0)
+            out[1] += ca.if_else(h > b, a / (ca.fmax(h, b) * np.log(c / b)), 0.0)
+        elif kind == POWER:
+            hp = ca.fmax(h, 1e-9)
+            out[0] += ca.if_else(h > 0, a * (hp / c) ** b, 0.0)
+            out[1] += ca.if_else(h > 0, a * b * (hp / c) ** (b - 1.0) / c, 0.0)
+        elif kind == GUST:
+            s = 2.0 * np.pi * (t - b) / c
+            on = ca.logic_and(t >= b, t <= b + c)
+            f, df = ca.if_else(on, 0.5 * (1.0 - ca.cos(s)), 0.0), ca.if_else(on, np.pi * ca.sin(s) / c, 0.0)
+            out[0] += a * f
+            out[2] += a * df
+            out[3] += d * f
+            out[5] += d * df
+        else:
+            raise ValueError("OCP.symbolic: a tabulated wind (turbulence) has no CasADi twin")
+    return out
 
 
 def load_factor_squared(x, de, p):
