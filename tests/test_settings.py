@@ -36,6 +36,7 @@ NOT_A_SETTING = {
     ("sqp/solver.py", "minimize"): "minimize's scipy-style signature (qp_solver, DESIGN contract)",
     ("sugv/calibration.py", "family_member"): "the calibration's root-finding tolerance",
     ("sugv/simulate.py", "extremum"): "which extremum of a flight quantity, and its refinement",
+    ("sugv/wind.py", "{}"): "a wind component's kind (a constant wind), not the CVP's interpolation",
     ("plots/history.py", ".get"): "a history row's recorded Hessian, read for the figure title",
 }
 

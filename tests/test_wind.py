@@ -128,7 +128,7 @@ def test_profiles_are_checked_and_read_from_files(tmp_path):
         wind_from_spec([{"kind": "constant", "speeed": 1.0}])
     with pytest.raises(InputError, match="'reference_height' must exceed 'roughness'"):
         wind_from_spec([{"kind": "log", "speed": 5.0, "reference_height": 0.1, "roughness": 1.0}])
-    with pytest.raises(InputError, match="--wind: 'east' is neither a number"):
+    with pytest.raises(InputError, match="--wind: .east. is neither a number"):
         parse_wind("east")
     f = tmp_path / "w.toml"
     f.write_text('[[wind]]\nkind = "shear"\nspeed = -5.0\ngradient = 0.001\n')
@@ -160,3 +160,39 @@ def test_simulate_in_wind_from_the_command_line():
         assert abs(d["R_h_km"] - (base["R_h_km"] + float(w) * base["t_s"] / 1000)) < 1e-9
     rc, out, err = run_cli("simulate", "--wind", "gale")
     assert rc == 2 and out == "" and err.count("\n") == 1 and "--wind" in err
+
+
+def test_the_speed_to_fly_is_the_tangent_from_minus_w(p):
+    """In still air the speed to fly is the best glide ratio's airspeed; a headwind raises it, a
+    tailwind lowers it, and at the optimum the ground glide ratio is stationary in V."""
+    from sqpglide.sugv.speed_to_fly import speed_to_fly, steady_glide
+    h = 4000.0
+    still, head, tail = (speed_to_fly(p, h, W) for W in (0.0, -20.0, 20.0))
+    assert head.V > still.V > tail.V
+    for s in (still, head, tail):
+        lo, hi = steady_glide(p, h, s.V - 0.5, s.W).ratio, steady_glide(p, h, s.V + 0.5, s.W).ratio
+        assert s.ratio >= max(lo, hi) and abs(lo - hi) < 1e-4 * s.ratio
+    # trimmed: C_M = 0 and the lift carries the weight's normal component
+    P_ = P
+    rho = float(sg.sugv.model.density(h))
+    CL = 2 * p[P_.MASS] * p[P_.G] * np.cos(still.gamma) / (rho * still.V ** 2 * p[P_.S])
+    assert np.isclose(p[P_.CL_ALPHA] * still.alpha + p[P_.CL_DE] * still.de, CL)
+    assert np.isclose(p[P_.CM_ALPHA] * still.alpha + p[P_.CM_DE] * still.de, 0.0, atol=1e-12)
+
+
+def test_the_optimal_glide_in_a_headwind_flies_the_speed_to_fly(p):
+    """The collocation optimum of R_h in a 20 m/s headwind: at mid-glide its airspeed is the
+    quasi-steady speed to fly at that altitude (within 2 %), and faster than in still air."""
+    from sqpglide.runs.config import RunConfig
+    from sqpglide.runs.runners import run
+    from sqpglide.sugv.speed_to_fly import speed_to_fly
+    af = sg.get_airframe("reference")
+    cfg = RunConfig(names=("collocation",), figures=False, quiet=True, objective="R_h", wind="-20")
+    sc = cfg.scenario_of()
+    out = run("collocation", af, sc, cfg)
+    t, x = out.arrays["t"], out.arrays["x"]
+    i = int(np.argmin(np.abs(t - 0.5 * t[-1])))
+    stf = speed_to_fly(p, x[i, P.H], -20.0, sc.alpha_bounds, sc.de_bounds)
+    assert out.results["certificate"] == "kkt" and out.results["range_objective"] == "R_h"
+    assert abs(x[i, P.V] / stf.V - 1.0) < 0.02
+    assert stf.V > speed_to_fly(p, x[i, P.H], 0.0, sc.alpha_bounds, sc.de_bounds).V

@@ -100,6 +100,9 @@ class RunConfig:
                                "(positive: a tailwind), or a TOML file of [[wind]] component tables "
                                "(docs/wind.md); the range problem then maximizes R_h (default: the "
                                "scenario's air mass, still air for the shipped one)", check=_check_wind)
+    objective: str | None = setting(None, "the range the CVP and collocation runs maximize: R_g (aleph, the "
+                                    "thesis') or R_h (the ground-relative horizontal range); default R_g "
+                                    "in still air, R_h in wind", choices=("R_g", "R_h"))
     figures: bool = True
     quiet: bool = False
     jobs: int | None = setting(None, "runs at a time, each in its own worker process (default: one per "
@@ -132,14 +135,16 @@ class RunConfig:
         """The settings that decide the result of run ``name`` (part of its record's inputs)."""
         if name in ("max_de", "guidance"):
             return {}
+        chosen = {} if self.objective is None else {"objective": self.objective}
         if name in ("collocation", "ground_arc"):
             return {"colloc_intervals": self.colloc_intervals,
                     "colloc_refinements": self.colloc_refinements, "colloc_splits": self.colloc_splits,
-                    "colloc_qp": self.colloc_qp}
+                    "colloc_qp": self.colloc_qp, **chosen}
         out = {"nlp_solver": self.nlp_solver, "qp_solver": self.qp_solver, "maxiter": self.maxiter,
                "interp": self.interp, "hessian": self.hessian}
         if self.sensitivities != "fd":      # the default is left out: older records stay valid
             out["sensitivities"] = self.sensitivities
+        out.update(chosen)
         if self.start != "default":         # the default start is left out: older records stay valid
             out["start"] = self.start
         if self.seed is not None:

@@ -76,7 +76,7 @@ def _verified_summary(ver: dict, af, sc):
     feasible = all(r <= 1e-3 for k, r in rel.items() if k != "LF") and viol.get("LF", 0.0) <= 1e-3
     summary = tr.summary()
     if not sc.wind.still:          # still air: the thesis' records, keys unchanged
-        summary.update(wind=list(sc.wind.spec), range_objective=objective_of(sc, None))
+        summary["wind"] = list(sc.wind.spec)
     for key in ("objective_gap", "t_f_gap", "agrees"):       # the re-simulation against the NLP
         if key in ver:
             summary[f"resimulation_{key}"] = ver[key]
@@ -157,7 +157,7 @@ def _cvp_runner(grid: str, N: int, chi: float | None = None, samples: str = "nod
         from ..cvp import make_grid
         from ..cvp.solve import solve_cvp
         from ..sugv.range_problem import range_ocp
-        ocp = range_ocp(af, sc)
+        ocp = range_ocp(af, sc, objective=cfg.objective)
         nodes = make_grid(grid, 0.0, sc.t_max, N, chi)
         opts = {"maxiter": cfg.maxiter}
         if cfg.hessian:
@@ -178,11 +178,20 @@ def _cvp_runner(grid: str, N: int, chi: float | None = None, samples: str = "nod
         wall = time.perf_counter() - t0
         # the dense re-simulation (dt = 0.02 s) of the optimal control
         tr, s, viol, rel, feasible = _verified_summary(res.verification, af, sc)
+        s.update(objective_record(sc, cfg))
         s.update(cvp_record(res, grid, N, chi, nodes, samples, solver, wall, (viol, rel, feasible),
                             cfg.start if cfg.seed is None else f"seed {cfg.seed}", u0))
         s["diagnosis"] = diagnosis(s)
         return Outcome(s, trajectory_arrays(tr), {"sqp_history": res.nlp.history})
     return run
+
+
+def objective_record(sc, cfg: RunConfig) -> dict:
+    """The range a CVP or collocation run maximized (``range_objective``), in its record when it
+    is not the thesis' own case (still air, R_g): the still-air records keep their keys."""
+    if sc.wind.still and cfg.objective is None:
+        return {}
+    return {"range_objective": objective_of(sc, cfg.objective)}
 
 
 def cvp_record(res, grid: str, N: int, chi, nodes, samples: str, solver: str, wall: float, dense: tuple,
@@ -281,7 +290,7 @@ def collocation_outcome(af, sc, cfg: RunConfig, formulation: str, progress=None)
     """The collocation run on the range problem stated as ``formulation``, verified densely."""
     from ..collocation.solve import solve_collocation
     from ..sugv.range_problem import range_ocp
-    ocp = range_ocp(af, sc, formulation=formulation)
+    ocp = range_ocp(af, sc, formulation=formulation, objective=cfg.objective)
     guess = collocation_guess(af, sc)
 
     def mesh_row(h):
@@ -297,6 +306,7 @@ def collocation_outcome(af, sc, cfg: RunConfig, formulation: str, progress=None)
     res = solve_collocation(ocp, collocation_options(cfg), **guess, progress=mesh_row, callback=it_row)
     wall = time.perf_counter() - t0
     tr, s, viol, rel, feasible = _verified_summary(res.verification, af, sc)
+    s.update(objective_record(sc, cfg))
     ev = res.transcription.evaluate(res.z)
     xf = ev["x_f"]
     s.update(

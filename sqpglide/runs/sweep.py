@@ -102,7 +102,7 @@ class Spec:
 
 
 #: the figures a spec may name (``[sweep] figure``), written beside sweep.csv
-FIGURES = ("family_map", "multistart", "solver_matrix")
+FIGURES = ("family_map", "multistart", "solver_matrix", "wind_range", "guidance_wind")
 
 
 def _number(v, where: str) -> float:
@@ -423,6 +423,7 @@ def task_row(task: Task, rec: dict, status: str = "done") -> dict:
                 row[f"{label}_band_lo_km"], row[f"{label}_band_hi_km"] = (band or [None, None])
             for line in r["rows"]:
                 row[f"{line['controller']}_{line['case']}_error_m"] = line["terminal_error_m"]
+                row[f"{line['controller']}_{line['case']}_ISV"] = line["ISV"]
         else:
             for key in RUN_COLUMNS:
                 if key in r:

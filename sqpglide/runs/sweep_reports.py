@@ -8,7 +8,13 @@ A spec names its figure (``[sweep] figure``):
   (``optima.csv``, ``optima.json``, ``fig_multistart.png``: range against the start, and how many
   starts reached each optimum);
 * ``solver_matrix``: a heat table of the iterations of one CVP run over QP backend x Hessian,
-  each cell with its optimum and certificate (``fig_solver_matrix.png``).
+  each cell with its optimum and certificate (``fig_solver_matrix.png``);
+* ``wind_range``: over constant winds (the grid's ``wind``, m/s), each run's ground range R_h and
+  air-path length R_g, the certified optima marked (``fig_wind_range.png``);
+* ``guidance_wind``: the guidance run's terminal errors and control effort (ISV) over the tasks'
+  air masses, grouped as still air, turbulence (``dryden:...``) and gusts (``gust:...``):
+  ``guidance_wind.csv``/``.json`` (median, 90th percentile and largest error per controller and
+  case) and ``fig_guidance_wind.png`` (their distributions, still air marked).
 
 The figures are drawn on :class:`matplotlib.figure.Figure` objects (no pyplot state).
 """
@@ -198,11 +204,107 @@ def plot_family_map(rows: list[dict], runs, path: Path) -> Path:
     return path
 
 
+def plot_wind_range(rows: list[dict], runs, path: Path) -> Path:
+    """R_h and R_g of each run against the constant wind of each task (positive: a tailwind)."""
+    from matplotlib.figure import Figure
+    fig = Figure(figsize=(7.5, 4.5))
+    ax = fig.subplots()
+    for run in runs:
+        pts = sorted((_number(r.get("wind")), _number(r.get(f"{run}_R_h_km")),
+                      _number(r.get(f"{run}_R_g_km")), r.get(f"{run}_certificate") not in (None, "", "None"))
+                     for r in rows if f"{run}_R_h_km" in r and math.isfinite(_number(r.get("wind"))))
+        if not pts:
+            continue
+        W, Rh, Rg, cert = (np.array(v) for v in zip(*pts))
+        line = ax.plot(W, Rh, "-", label=f"{run}: R_h")
+        ax.plot(W, Rg, "--", color=line[0].get_color(), label=f"{run}: R_g (air path)")
+        ax.plot(W[cert.astype(bool)], Rh[cert.astype(bool)], "o", color=line[0].get_color(), ms=4)
+    ax.set_xlabel("constant horizontal wind W (m/s, positive: tailwind)")
+    ax.set_ylabel("range (km)")
+    ax.set_title("range maximized in a moving air mass (dots: certified)", fontsize=10)
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=8)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    return path
+
+
+#: the controllers and cases of the guidance run's rows (:mod:`sqpglide.runs.guidance_tables`)
+GUIDANCE_LINES = [(c, k) for c in ("ia-smc", "pid-smc") for k in ("case_A_120km", "case_B_125km")]
+
+
+def air_mass_group(wind) -> str:
+    """The group of a task's ``wind`` setting: still air, turbulence, gusts or other."""
+    w = str(wind if wind is not None else "0").strip()
+    if _number(w) == 0.0:
+        return "still air"
+    return {"dryden": "turbulence", "gust": "gusts"}.get(w.split(":")[0], "other")
+
+
+def guidance_wind_table(rows: list[dict]) -> list[dict]:
+    """Per group, controller and case: the tasks, the median, 90th percentile and largest
+    terminal error (m) and the median ISV (deg^2 s)."""
+    out = []
+    for group in ("still air", "turbulence", "gusts", "other"):
+        mine = [r for r in rows if air_mass_group(r.get("wind")) == group and r.get("status") == "done"]
+        for c, k in GUIDANCE_LINES:
+            err = np.array([_number(r.get(f"{c}_{k}_error_m")) for r in mine])
+            isv = np.array([_number(r.get(f"{c}_{k}_ISV")) for r in mine])
+            err, isv = err[np.isfinite(err)], isv[np.isfinite(isv)]
+            if err.size:
+                out.append({"air_mass": group, "controller": c, "case": k, "tasks": int(err.size),
+                            "median_error_m": float(np.median(err)),
+                            "p90_error_m": float(np.percentile(err, 90)),
+                            "max_error_m": float(err.max()),
+                            "median_ISV": float(np.median(isv)) if isv.size else math.nan})
+    return out
+
+
+def write_guidance_wind(rows: list[dict], out: Path) -> list[Path]:
+    table = guidance_wind_table(rows)
+    keys = list(table[0]) if table else ["air_mass"]
+    with open(out / "guidance_wind.csv", "w", newline="") as f:
+        w = csv.DictWriter(f, fieldnames=keys)
+        w.writeheader()
+        w.writerows(table)
+    (out / "guidance_wind.json").write_text(json.dumps(table, indent=1))
+    from matplotlib.figure import Figure
+    fig = Figure(figsize=(12, 4.5))
+    ax = fig.subplots(1, 2)
+    labels = [f"{c}\n{k[:6]}" for c, k in GUIDANCE_LINES]
+    for a, (col, unit) in zip(ax, (("error_m", "terminal error (m)"), ("ISV", "ISV (deg^2 s)"))):
+        for g, (group, marker) in enumerate((("turbulence", "o"), ("gusts", "s"))):
+            data = [[_number(r.get(f"{c}_{k}_{col}")) for r in rows if air_mass_group(r.get("wind")) == group]
+                    for c, k in GUIDANCE_LINES]
+            for i, d in enumerate(data):
+                d = [v for v in d if math.isfinite(v)]
+                a.plot(np.full(len(d), i + 0.15 * (2 * g - 1)), d, marker, alpha=0.5, ms=4, color=f"C{g}",
+                       label=group if i == 0 else None)
+        still = [r for r in rows if air_mass_group(r.get("wind")) == "still air"]
+        if still:
+            nominal = [_number(still[0].get(f"{c}_{k}_{col}")) for c, k in GUIDANCE_LINES]
+            a.plot(range(len(GUIDANCE_LINES)), nominal, "k_", ms=20, mew=2, label="still air")
+        a.set_xticks(range(len(GUIDANCE_LINES)), labels, fontsize=8)
+        a.set_ylabel(unit)
+        a.grid(alpha=0.3)
+        a.legend(fontsize=8)
+    if any(v > 0 for line in ax[0].get_lines() for v in np.asarray(line.get_ydata(), dtype=float)):
+        ax[0].set_yscale("log")
+    fig.suptitle("range guidance in a moving air mass: every task's flight", fontsize=10)
+    fig.tight_layout()
+    fig.savefig(out / "fig_guidance_wind.png", dpi=110)
+    return [out / "guidance_wind.csv", out / "guidance_wind.json", out / "fig_guidance_wind.png"]
+
+
 def write_report(figure: str | None, rows: list[dict], runs, out: Path) -> list[Path]:
     """The spec's figure (and table) from the sweep's rows; nothing without one or without rows
     to draw."""
     if figure is None or not rows:
         return []
+    if figure == "wind_range":
+        return [plot_wind_range(rows, runs, out / "fig_wind_range.png")]
+    if figure == "guidance_wind":
+        return write_guidance_wind(rows, out)
     if not cvp_runs(rows, runs):
         return []
     if figure == "multistart":

@@ -171,10 +171,30 @@ def dryden_series(sigma: float, length: float, airspeed: float, dt: float, durat
     return u
 
 
+def inline_spec(text: str) -> list[dict]:
+    """The component tables of an inline spec ``kind:field=value,...``, several joined by ``+``
+    (e.g. ``dryden:sigma=1.5,seed=3+gust:amplitude=-8,start=300,duration=20``)."""
+    comps = []
+    for part in text.split("+"):
+        kind, _, fields = part.partition(":")
+        table = {"kind": kind.strip()}
+        for item in filter(None, (f.strip() for f in fields.split(","))):
+            key, eq, val = item.partition("=")
+            try:
+                table[key.strip()] = float(val)
+            except ValueError:
+                raise InputError(f"--wind: {item!r} in {text!r} is not field=number") from None
+            if not eq:
+                raise InputError(f"--wind: {item!r} in {text!r} is not field=number")
+        comps.append(table)
+    return comps
+
+
 def parse_wind(value) -> Wind:
     """``--wind SPEC``: a number is a constant horizontal wind in m/s (positive: a tailwind), a
-    path a TOML file of ``[[wind]]`` component tables; a :class:`Wind` or None (still air) as
-    it is."""
+    path a TOML file of ``[[wind]]`` component tables, and ``kind:field=value,...`` (components
+    joined by ``+``) the same tables inline (:func:`inline_spec`); a :class:`Wind` or None
+    (still air) as it is."""
     if value is None or isinstance(value, Wind):
         return value or Wind()
     text = str(value)
@@ -183,8 +203,11 @@ def parse_wind(value) -> Wind:
     except ValueError:
         pass
     path = Path(text)
+    if not path.is_file() and ":" in text:
+        return wind_from_spec(inline_spec(text), "--wind")
     if not path.is_file():
-        raise InputError(f"--wind: {text!r} is neither a number (m/s, positive: tailwind) nor a TOML file")
+        raise InputError(f"--wind: {text!r} is neither a number (m/s, positive: tailwind), a TOML file nor "
+                         "kind:field=value,...")
     import tomllib
     try:
         data = tomllib.loads(path.read_text())
