@@ -52,26 +52,13 @@ def jacobian_times(tr_fd, tr_ex, z, repeat: int) -> dict:
             tr.jacobian(p)
             times.append(time.perf_counter() - t0)
         out[f"{kind}_s"] = min(times)
-    ref = central(tr_fd, z, 1e-6)
+    ref = tr_fd.central_jacobian(z, 1e-6)
     for kind, tr in (("fd", tr_fd), ("exact", tr_ex)):
         g, Je, Ji = tr.jacobian(z)
         A = np.vstack([g, Je, Ji])
         scale = np.maximum(np.abs(ref).max(axis=1), 1e-3 * np.abs(ref).max())
         out[f"{kind}_gap"] = float(np.max(np.abs(A - ref).max(axis=1) / scale))
     return out
-
-
-def central(tr, z, h):
-    def f(zz):
-        e = tr.evaluate(zz)
-        return np.r_[e["f"], e["ceq"], e["cin"]]
-    cols = []
-    for i in range(z.size):
-        zp, zm = z.copy(), z.copy()
-        zp[i] += h
-        zm[i] -= h
-        cols.append((f(zp) - f(zm)) / (2 * h))
-    return np.column_stack(cols)
 
 
 def jacobian_table(repeat: int) -> list:

@@ -154,16 +154,7 @@ def stacked_jacobian(tr, z):
 
 
 def central(tr, z, h):
-    def f(zz):
-        e = tr.evaluate(zz)
-        return np.r_[e["f"], e["ceq"], e["cin"]]
-    cols = []
-    for i in range(z.size):
-        zp, zm = z.copy(), z.copy()
-        zp[i] += h
-        zm[i] -= h
-        cols.append((f(zp) - f(zm)) / (2 * h))
-    return np.column_stack(cols)
+    return tr.central_jacobian(z, h)
 
 
 def relative_gap(A, R, floor=1e-3):

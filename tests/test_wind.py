@@ -196,3 +196,46 @@ def test_the_optimal_glide_in_a_headwind_flies_the_speed_to_fly(p):
     assert out.results["certificate"] == "kkt" and out.results["range_objective"] == "R_h"
     assert abs(x[i, P.V] / stf.V - 1.0) < 0.02
     assert stf.V > speed_to_fly(p, x[i, P.H], 0.0, sc.alpha_bounds, sc.de_bounds).V
+
+
+def test_reproduce_refuses_a_bad_wind_in_one_line(tmp_path):
+    out_dir = str(tmp_path / "r")
+    rc, out, err = run_cli("reproduce", "--only", "max_de", "--wind", "storm:speed=3", "--out", out_dir)
+    assert rc == 2 and err.count("\n") == 1 and "kind must be one of" in err
+    assert not (tmp_path / "r").exists() or not any((tmp_path / "r").rglob("*.json"))
+    rc, out, err = run_cli("reproduce", "--only", "max_de", "--objective", "R_x", "--out", out_dir)
+    assert rc == 2 and "--objective" in err
+
+
+def test_inline_specs_and_the_wind_records(tmp_path):
+    from sqpglide.runs.config import RunConfig
+    from sqpglide.sugv.wind import inline_spec
+    assert inline_spec("dryden:sigma=1.5,seed=3+gust:amplitude=-8,start=300,duration=20") == [
+        {"kind": "dryden", "sigma": 1.5, "seed": 3.0},
+        {"kind": "gust", "amplitude": -8.0, "start": 300.0, "duration": 20.0}]
+    with pytest.raises(InputError, match="is not field=number"):
+        parse_wind("gust:amplitude")
+    cfg = RunConfig(wind="-15")
+    cfg.validate()
+    assert np.isclose(cfg.scenario_of().wind.horizontal(100.0), -15.0)
+    assert RunConfig().scenario_of().wind.still
+
+
+def test_the_sweep_reports_of_wind(tmp_path):
+    from sqpglide.runs.sweep_reports import air_mass_group, guidance_wind_table, write_report
+    lines = [(c, k) for c in ("ia-smc", "pid-smc") for k in ("case_A_120km", "case_B_125km")]
+    winds = (("0", 2.0), ("-10", 3.0), ("dryden:sigma=1,seed=1", 500.0), ("dryden:sigma=1,seed=2", 700.0),
+             ("gust:amplitude=5,start=9,duration=2", 90.0))
+    rows = [{"wind": w, "status": "done",
+             "collocation_R_h_km": 119.1 + 0.8 * float(w) if ":" not in w else None,
+             "collocation_R_g_km": 119.5, "collocation_certificate": "kkt",
+             **{f"{c}_{k}_error_m": e for c, k in lines}, **{f"{c}_{k}_ISV": 5000.0 + e for c, k in lines}}
+            for w, e in winds]
+    groups = [air_mass_group(r["wind"]) for r in rows]
+    assert groups == ["still air", "other", "turbulence", "turbulence", "gusts"]
+    table = {(t["air_mass"], t["controller"], t["case"]): t for t in guidance_wind_table(rows)}
+    t = table[("turbulence", "ia-smc", "case_A_120km")]
+    assert t["tasks"] == 2 and t["median_error_m"] == 600.0 and t["max_error_m"] == 700.0
+    paths = write_report("guidance_wind", rows, ["guidance"], tmp_path)
+    assert all(p.is_file() for p in paths) and len(paths) == 3
+    assert write_report("wind_range", rows, ["collocation"], tmp_path)[0].is_file()

@@ -53,14 +53,7 @@ def stacked(tr, z):
     return np.vstack(tr.jacobian(z))
 
 
-def central(tr, z, h=1e-6):
-    def f(zz):
-        e = tr.evaluate(zz)
-        return np.r_[e["f"], e["ceq"], e["cin"]]
-    return np.column_stack([(f(z + h * e) - f(z - h * e)) / (2 * h) for e in np.eye(z.size)])
-
-
-ref = central(fd, z)
+ref = fd.central_jacobian(z, 1e-6)     # two evaluations per variable
 scale = np.maximum(np.abs(ref).max(axis=1), 1e-3 * np.abs(ref).max())
 for name, tr in (("fd", fd), ("exact", exact)):
     t0 = time.perf_counter()

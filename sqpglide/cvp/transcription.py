@@ -680,6 +680,16 @@ class CVPTranscription:
         self._cache_jac = (z.copy(), out, elements)
         return out
 
+    def central_jacobian(self, z, h: float = 1e-6) -> np.ndarray:
+        """The stacked (grad f; J_eq; J_ineq) by central differences of :meth:`evaluate` with the
+        step h in every scaled variable: the reference the sensitivities are checked against
+        (two evaluations per variable, each integrating every interval)."""
+        def f(zz):
+            e = self.evaluate(zz)
+            return np.r_[e["f"], e["ceq"], e["cin"]]
+        z = np.asarray(z, dtype=float)
+        return np.column_stack([(f(z + h * e) - f(z - h * e)) / (2 * h) for e in np.eye(z.size)])
+
     @property
     def tangents(self) -> Tangents:
         """The problem's directional derivatives for the exact sensitivities (chosen once per
