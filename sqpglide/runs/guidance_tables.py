@@ -73,14 +73,15 @@ def write_guidance(data: dict, out: Path, arrays: dict | None = None) -> list[Pa
     return written
 
 
-def format_guidance(g: dict) -> str:
+def format_guidance(g: dict, air: str = "") -> str:
+    """Tables 5.3 and 5.4 as text; ``air`` names a moving air mass after each title."""
     lines = [
-        "Table 5.3 (terminal error, m)",
+        f"Table 5.3 (terminal error, m){air}",
         f"{'controller':10s} {'case A thesis':>14s} {'ours':>10s} {'case B thesis':>14s} {'ours':>10s}",
     ]
     for line in g["table_5_3"][1]:
         lines.append(f"{line[0]:10s} {line[1]:14.2f} {line[2]:10.2f} {line[3]:14.2f} {line[4]:10.2f}")
-    lines += ["", "Table 5.4 (ISV in deg^2 s, RMSE in deg)",
+    lines += ["", f"Table 5.4 (ISV in deg^2 s, RMSE in deg){air}",
               f"{'controller':10s} {'A ISV th.':>10s} {'ours':>10s} {'A RMSE th.':>11s} {'ours':>8s} "
               f"{'B ISV th.':>10s} {'ours':>10s} {'B RMSE th.':>11s} {'ours':>8s}"]
     for line in g["table_5_4"][1]:

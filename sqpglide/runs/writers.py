@@ -62,12 +62,13 @@ def write_tables(records: list[dict], out: Path, meta: dict) -> tuple[list[Path]
                 th = dict(thesis[key], columns=["collocation", "nonuniform_N20"])
                 write_csv(out / fname, *comparison_table(cmp_runs, th, rows))
                 written.append(out / fname)
-                texts.append(format_table(title, cmp_runs, th, rows))
+                texts.append(format_table(title + air, cmp_runs, th, rows))
     guidance = next((r for r in records if r["name"] == "guidance" and r["status"] == "done"), None)
     if guidance is not None:
         from .guidance_tables import format_guidance, write_guidance
         written += write_guidance(guidance["results"], out)
-        texts.append(format_guidance(guidance["results"]))
+        flown_in = f", wind: {meta['wind']}" if meta.get("wind") else ""
+        texts.append(format_guidance(guidance["results"], flown_in))
     doc = dict(meta, runs=runs)
     if guidance is not None:
         doc["guidance"] = {"finished_at": guidance["finished_at"],
