@@ -239,3 +239,22 @@ def test_the_sweep_reports_of_wind(tmp_path):
     paths = write_report("guidance_wind", rows, ["guidance"], tmp_path)
     assert all(p.is_file() for p in paths) and len(paths) == 3
     assert write_report("wind_range", rows, ["collocation"], tmp_path)[0].is_file()
+
+
+def test_exact_sensitivities_in_a_shear():
+    """In wind the model's written-out derivatives (still air) do not apply: the tangent RK4 runs
+    on the dynamics in wind, each function differentiated as its check allows, and agrees with
+    central differences closer than forward differences do."""
+    sys.path.insert(0, str(__import__("pathlib").Path(__file__).parent))
+    from test_cvp_sensitivities import central, relative_gap, stacked_jacobian, transcriptions
+    from sqpglide.cvp import make_grid
+    from sqpglide.sugv.range_problem import range_ocp
+    sc = sg.get_scenario("thesis").with_(wind=wind_from_spec([PROFILE[0]]))
+    ex, fd, _ = transcriptions(range_ocp("reference", sc), make_grid("uniform", 0.0, sc.t_max, 10),
+                               {"samples": "nodes"}, [4.0 * DEG])
+    rng = np.random.default_rng(0)
+    z = ex.initial_guess((4.0 + rng.uniform(-1, 1, (10, 1))) * DEG)
+    R = central(fd, z, 1e-5)
+    assert ex.tangents.methods["flight"] == "rk4_tangent"
+    gap, gap_fd = relative_gap(stacked_jacobian(ex, z), R), relative_gap(stacked_jacobian(fd, z), R)
+    assert gap <= 1e-6 and gap < 0.5 * gap_fd

@@ -157,10 +157,9 @@ class Tangents:
                                    (x, u, t), (dx, du, None)) for pc in ocp.path]
         self._stop = None if ocp.stop is None else self._choose(
             "stop", None if d is None else d.stop, ocp.stop, (x,), (dx,), analytic_time=False)
+        # without a compiled tangent the flight's tangent is the generic RK4's on OCP.dynamics (for
+        # a problem with a compiled integrator: the same recursion, to rounding)
         self._integrator = None if d is None else d.tangent_integrator
-        if ocp.integrator is not None and self._integrator is None:
-            raise ValueError("OCP.derivatives: a problem with a compiled integrator needs its "
-                             "tangent_integrator for exact sensitivities")
         self.methods["flight"] = "analytic" if self._integrator is not None else "rk4_tangent"
         self.terminal_method = None
 
