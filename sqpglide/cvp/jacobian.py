@@ -27,7 +27,7 @@ import numpy as np
 
 from ..ocp.differences import central_differences
 from ..ocp.hermite import hermite_basis
-from ..ocp.tangents import Tangents, central_difference, complex_safe, complex_step
+from ..ocp.tangents import Tangents
 from ..sqp.hessian import Element
 
 
@@ -351,20 +351,17 @@ class TangentAssembly(JacobianAssembly):
 def ends_jacobian(tr, base: dict, tangents: Tangents) -> np.ndarray:
     """The Jacobian (1 + m_b, 2 n_x + 1) of the ends' functions (the scaled objective, the
     boundary rows) in (x_0, x_f, t_s) at the base point: by complex step where they are
-    complex-safe (checked once per transcription, ``tangents.methods["ends"]``), else central
+    complex-safe (checked once per transcription, :meth:`Tangents.ends_rule`), else central
     differences."""
     nx = tr.ocp.n_x
 
     def fun(x0, xf, tf):
         return tr.ends_values(x0, xf, tf)
     args = (np.asarray(base["x_0"], dtype=float), np.asarray(base["x_f"], dtype=float), float(base["t_s"]))
-    if tangents.terminal_method is None:
-        rng = np.random.default_rng(1)
-        dirs = (rng.standard_normal(nx) * tr.ocp.x_scale, rng.standard_normal(nx) * tr.ocp.x_scale,
-                float(rng.standard_normal()) * tr.ocp.t_max)
-        tangents.terminal_method = "complex_step" if complex_safe(fun, args, dirs) else "central_differences"
-        tangents.methods["ends"] = tangents.terminal_method
-    rule = complex_step if tangents.terminal_method == "complex_step" else central_difference
+    rng = np.random.default_rng(1)
+    dirs = (rng.standard_normal(nx) * tr.ocp.x_scale, rng.standard_normal(nx) * tr.ocp.x_scale,
+            float(rng.standard_normal()) * tr.ocp.t_max)
+    rule = tangents.ends_rule(fun, args, dirs)
     cols = []
     for a in range(2 * nx + 1):
         e = np.zeros(2 * nx + 1)

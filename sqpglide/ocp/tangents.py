@@ -137,7 +137,8 @@ class Tangents:
     for it (``methods``: function name -> one of :data:`METHODS`), and the tangent RK4.
 
     The choice is made at a test point near x0 (x0 plus a thousandth of the state scales in a
-    seeded random direction, the middle of the control box or zero, t = 0)."""
+    seeded random direction, the control near the middle of its finite bounds, t = t_max/10); the
+    ends' functions' rule when they are first differentiated (:meth:`ends_rule`)."""
 
     def __init__(self, ocp):
         self.ocp = ocp
@@ -161,7 +162,6 @@ class Tangents:
         # a problem with a compiled integrator: the same recursion, to rounding)
         self._integrator = None if d is None else d.tangent_integrator
         self.methods["flight"] = "analytic" if self._integrator is not None else "rk4_tangent"
-        self.terminal_method = None
 
     def _choose(self, name, analytic, fun, args, dirs, analytic_time=True):
         if analytic is not None:
@@ -175,6 +175,14 @@ class Tangents:
         if len(args) == 1:
             return lambda x, dx: rule(fun, (x,), (dx,))
         return lambda x, u, t, dx, du: rule(fun, (x, u, t), (dx, du, None))
+
+    def ends_rule(self, fun, args, dirs):
+        """The rule (:func:`complex_step` or :func:`central_difference`) for a function of one
+        point (the objective and boundary rows at (x_0, x_f, t_f)), chosen at its first call by
+        :func:`complex_safe` at ``args`` along ``dirs`` and reported as ``methods["ends"]``."""
+        if "ends" not in self.methods:
+            self.methods["ends"] = "complex_step" if complex_safe(fun, args, dirs) else "central_differences"
+        return complex_step if self.methods["ends"] == "complex_step" else central_difference
 
     # -- directional derivatives (time held fixed) ---------------------------------------
     def dynamics(self, x, u, t, dx, du) -> np.ndarray:
