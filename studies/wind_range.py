@@ -24,7 +24,8 @@ from sqpglide.runs.runners import run
 from sqpglide.sugv.model import params as P
 from sqpglide.sugv.speed_to_fly import speed_to_fly
 
-SHEAR = [{"kind": "shear", "speed": -2.0, "gradient": -2e-3}]
+#: the shear case as an inline wind spec (sqpglide.sugv.wind.inline_spec)
+SHEAR = "shear:speed=-2,gradient=-0.002"
 
 
 def solve(label: str, wind_arg: str, af, sc) -> dict:
@@ -85,14 +86,8 @@ def main():
     rows = []
     print(f"{'case':28s} {'R_h (km)':>9s} {'R_g (km)':>9s} {'t_s (s)':>8s} {'cert.':6s} {'h_mid (m)':>9s} "
           f"{'V_mid':>7s} {'V_stf':>7s} {'gap %':>6s} {'wall s':>6s}")
-    shear_file = None
     if args.shear:
-        import tempfile
-        shear_file = tempfile.NamedTemporaryFile("w", suffix=".toml", delete=False)
-        shear_file.write("".join(f'[[wind]]\nkind = "shear"\nspeed = {c["speed"]}\n'
-                                 f'gradient = {c["gradient"]}\n' for c in SHEAR))
-        shear_file.close()
-        cases.append(("shear: W = -2 - 0.002 h m/s", shear_file.name))
+        cases.append(("shear: W = -2 - 0.002 h m/s", SHEAR))
     for label, spec in cases:
         r = solve(label, spec, af, sc)
         rows.append(r)

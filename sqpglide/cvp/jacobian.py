@@ -26,7 +26,7 @@ from __future__ import annotations
 import numpy as np
 
 from ..ocp.differences import central_differences
-from ..ocp.hermite import hermite_basis
+from ..ocp.hermite import hermite_basis, hermite_basis_slope, step_quadratic, step_quadratic_slope
 from ..ocp.tangents import Tangents
 from ..sqp.hessian import Element
 
@@ -261,8 +261,7 @@ class TangentAssembly(JacobianAssembly):
         interpolant (4.54-4.57) of the crossing step (see the module docstring)."""
         tr, base, tg = self.tr, self.base, self.tangents
         X, u = base["X"][j][0], base["u"][j][0]
-        tau, _, _, _, k = tr.stop_crossing(iv, base["X"][j], base["u"][j])
-        tau, k = float(tau[0]), int(k[0])
+        k, tau = base["stop_step"]
         t0 = iv.T0 + k * iv.dt
         u0, um, u1 = u[2 * k], u[2 * k + 1], u[2 * k + 2]
         f0 = tr.ocp.dynamics(X[k][None], u0[None], np.array([t0]))[0]
@@ -273,15 +272,13 @@ class TangentAssembly(JacobianAssembly):
         h = iv.dt
         xf = b0 * X[k] + b1 * X[k + 1] + h * (bt0 * f0 + bt1 * f1)
         dH = b0 * dX[:, k] + b1 * dX[:, k + 1] + h * (bt0 * df0 + bt1 * df1)
-        # d/dtau of the basis (4.54)-(4.57)
-        H_tau = (6 * tau * (tau - 1)) * (X[k] - X[k + 1]) + h * ((1 - tau) * (1 - 3 * tau) * f0
-                                                                 + tau * (3 * tau - 2) * f1)
+        s0, s1, st0, st1 = hermite_basis_slope(tau)
+        H_tau = s0 * X[k] + s1 * X[k + 1] + h * (st0 * f0 + st1 * f1)
         slope = float(tg.stop(xf, H_tau))
         dtau = -tg.stop(np.broadcast_to(xf, dH.shape), dH) / slope
         dxf = dH + dtau[:, None] * H_tau[None]
-        q = lambda a0, am, a1, s: 2 * (s - 0.5) * (s - 1) * a0 - 4 * s * (s - 1) * am + 2 * s * (s - 0.5) * a1
-        q_tau = 2 * (2 * tau - 1.5) * u0 - 4 * (2 * tau - 1) * um + 2 * (2 * tau - 0.5) * u1
-        duf = q(du[:, 2 * k], du[:, 2 * k + 1], du[:, 2 * k + 2], tau) + dtau[:, None] * q_tau[None]
+        duf = (step_quadratic(du[:, 2 * k], du[:, 2 * k + 1], du[:, 2 * k + 2], tau)
+               + dtau[:, None] * step_quadratic_slope(u0, um, u1, tau)[None])
         return h * dtau, dxf, duf
 
     def sample_tangents(self, iv, X, u, dX, du, clip, dclip):
@@ -299,9 +296,7 @@ class TangentAssembly(JacobianAssembly):
             df1 = tg.dynamics(X[k + 1], u[2 * k + 2], t0 + iv.dt, dX[:, k + 1], du[:, 2 * k + 2])
             b0, b1, bt0, bt1 = (c[:, None] for c in hermite_basis(tau))
             dxb = b0 * dX[:, k] + b1 * dX[:, k + 1] + iv.dt * (bt0 * df0 + bt1 * df1)
-            s = tau[:, None]
-            dub = (2 * (s - 0.5) * (s - 1) * du[:, 2 * k] - 4 * s * (s - 1) * du[:, 2 * k + 1]
-                   + 2 * s * (s - 0.5) * du[:, 2 * k + 2])
+            dub = step_quadratic(du[:, 2 * k], du[:, 2 * k + 1], du[:, 2 * k + 2], tau[:, None])
             dxs, dus = np.concatenate([dxs, dxb], axis=1), np.concatenate([dus, dub], axis=1)
             ts = np.r_[ts, iv.T0 + (k + tau) * iv.dt]
         if clip is not None:

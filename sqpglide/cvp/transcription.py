@@ -34,6 +34,7 @@ import numpy as np
 import scipy.sparse as sp
 
 from ..ocp.hermite import hermite_state as _hermite
+from ..ocp.hermite import step_quadratic
 from .interpolation import (branch_rows, interpolate, interpolation_matrices, nodal_slopes, pchip_branch,
                             slope_jacobian)
 from ..ocp.lowering import boundary_rows
@@ -66,8 +67,7 @@ def _first_root(stop, x0, x1, f0, f1, dt, tau_neg, rows, iters: int = 40):
 
 
 def _quad_u(u0, um, u1, s):
-    s = s[:, None]
-    return 2 * (s - 0.5) * (s - 1) * u0 - 4 * s * (s - 1) * um + 2 * s * (s - 0.5) * u1
+    return step_quadratic(u0, um, u1, s[:, None])
 
 
 @dataclass
@@ -621,6 +621,7 @@ class CVPTranscription:
                 if found[0]:
                     crossing = (j, data)
                     break
+        step = None             # the stop's step and its fraction tau there
         if crossing is None:
             j_s = M - 1
             xf = Xs[-1][:, -1].copy()
@@ -628,8 +629,8 @@ class CVPTranscription:
             uf = us[-1][:, -1].copy()
             stopped = False
         else:
-            j_s, (tau, t_s, xf, uf, _) = crossing
-            stopped = True
+            j_s, (tau, t_s, xf, uf, k_s) = crossing
+            stopped, step = True, (int(k_s[0]), float(tau[0]))
         xf_full = xf.copy()
         if self.quad.size:
             xf_full[:, self.quad] += offsets[j_s]
@@ -647,7 +648,7 @@ class CVPTranscription:
         ceq.append(term[1:1 + self.bnd.m_eq])
         return {"f": f, "ceq": np.concatenate(ceq), "cin": np.concatenate([c.ravel() for c in cin]),
                 "t_s": float(t_s[0]), "x_f": xf_full[0], "x_0": x0, "u_f": uf[0], "stopped": stopped,
-                "j_s": j_s, "offsets": offsets, "quad_inc": quad_inc, "terminal": term}
+                "j_s": j_s, "offsets": offsets, "quad_inc": quad_inc, "terminal": term, "stop_step": step}
 
     # -- Jacobian ---------------------------------------------------------------
     def jacobian(self, z) -> tuple[np.ndarray, np.ndarray, np.ndarray]:

@@ -14,6 +14,23 @@ def hermite_basis(lam: np.ndarray):
     return b0, b1, bt0, bt1
 
 
+def hermite_basis_slope(lam):
+    """d/d(lam) of the cubic Hermite basis (4.54)-(4.57)."""
+    return (6.0 * lam * (lam - 1.0), 6.0 * lam * (1.0 - lam), (1.0 - lam) * (1.0 - 3.0 * lam),
+            lam * (3.0 * lam - 2.0))
+
+
+def step_quadratic(u0, um, u1, s):
+    """The quadratic through (0, u0), (1/2, um), (1, u1) at s: a control between the three
+    samples of one RK4 step (s broadcastable against the samples)."""
+    return 2 * (s - 0.5) * (s - 1) * u0 - 4 * s * (s - 1) * um + 2 * s * (s - 0.5) * u1
+
+
+def step_quadratic_slope(u0, um, u1, s):
+    """d/ds of :func:`step_quadratic`."""
+    return 2 * (2 * s - 1.5) * u0 - 4 * (2 * s - 1) * um + 2 * (2 * s - 0.5) * u1
+
+
 def hermite_state(x0, x1, f0, f1, h, tau):
     """Cubic Hermite interpolation of a state between two steps from values and derivatives.
 

@@ -69,12 +69,16 @@ class Derivatives:
     autonomous: bool = False
 
 
+def _complex_point(args, directions) -> list:
+    """The arguments a + i h d (h = CS_STEP; an argument without a direction as it is)."""
+    return [a if d is None else np.asarray(a, dtype=float) + 1j * CS_STEP * np.asarray(d, dtype=float)
+            for a, d in zip(args, directions)]
+
+
 def complex_step(fun, args, directions) -> np.ndarray:
     """Im fun(a + i h d, ...) / h: the directional derivative of ``fun`` at the real ``args``
     along ``directions`` (one per argument, None for an argument held fixed)."""
-    z = [a if d is None else np.asarray(a, dtype=float) + 1j * CS_STEP * np.asarray(d, dtype=float)
-         for a, d in zip(args, directions)]
-    return np.imag(np.asarray(fun(*z))) / CS_STEP
+    return np.imag(np.asarray(fun(*_complex_point(args, directions)))) / CS_STEP
 
 
 def central_difference(fun, args, directions) -> np.ndarray:
@@ -117,9 +121,7 @@ def complex_safe(fun, args, directions) -> bool:
         with np.errstate(all="ignore"), warnings.catch_warnings():
             warnings.simplefilter("ignore")       # a ComplexWarning is the failure looked for
             value = np.asarray(fun(*args), dtype=float)
-            z = [a if d is None else np.asarray(a, dtype=float) + 1j * CS_STEP * np.asarray(d, dtype=float)
-                 for a, d in zip(args, directions)]
-            out = np.asarray(fun(*z))
+            out = np.asarray(fun(*_complex_point(args, directions)))
             if not np.iscomplexobj(out) or out.shape != value.shape or not np.all(np.isfinite(out)):
                 return False
             cs = np.imag(out) / CS_STEP

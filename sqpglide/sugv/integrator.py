@@ -74,8 +74,8 @@ def _ground_crossing(x, t, xn, h, u0, um, u1, p, w, table, k1, k2, k3, k4, tmp, 
             hi = tau
         if abs(ht) < 1e-10 or hi - lo < 1e-13:
             break
-        hdot = xt[0] * np.sin(xt[3] - xt[1])        # the air's vertical motion left out: a Newton
-        #                                             slope only, the bracket keeps the root
+        # the Newton slope leaves a vertical wind out; the bracket keeps the root either way
+        hdot = xt[0] * np.sin(xt[3] - xt[1])
         tn = tau - ht / hdot if hdot < 0.0 else 0.5 * (lo + hi)
         if not (lo < tn < hi):
             tn = 0.5 * (lo + hi)
