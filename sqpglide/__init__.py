@@ -2,7 +2,7 @@
 gliding vehicle (SUGV) by SQP, control vector parameterization and collocation."""
 from .errors import InputError, Status
 from .sqp import minimize
-from .ocp import OCP, BoundaryConstraint, Derivatives, PathConstraint
+from .ocp import OCP, BoundaryConstraint, Derivatives, InteriorConstraint, PathConstraint
 from .cvp.options import CVPOptions
 from .cvp.solve import CVPResult, solve_cvp
 from .collocation.options import CollocationOptions
@@ -30,7 +30,8 @@ def __getattr__(name: str):
 
 __all__ = ["Airframe", "Scenario", "get_airframe", "get_scenario", "load_airframe",
            "load_scenario", "shipped_airframes", "Trajectory", "simulate", "simulate_batch",
-           "InputError", "Status", "minimize", "OCP", "PathConstraint", "BoundaryConstraint", "Derivatives",
+           "InputError", "Status", "minimize", "OCP", "PathConstraint", "BoundaryConstraint",
+           "InteriorConstraint", "Derivatives",
            "solve_cvp",
            "solve_collocation", "plot_sqp_history", "plot_result", "Result", "CVPResult", "CollocationResult",
            "SQPOptions", "CVPOptions", "CollocationOptions", "__version__"]

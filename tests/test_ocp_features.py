@@ -373,7 +373,7 @@ def test_the_interior_cost_enters_the_gradient_and_the_hessian():
         e = np.zeros(z.size); e[j] = h
         fd = (tr.evaluate(z + e)["f"] - tr.evaluate(z - e)["f"]) / (2 * h)
         assert g[j] == pytest.approx(fd, rel=1e-6, abs=1e-9)
-    cols, H = interior_hessian_block(tr, z)
+    cols, H = interior_hessian_block(tr, z, np.zeros(tr.layout.m_eq), np.zeros(tr.layout.m_ineq))
     k = cols.size // 2
     ek = np.zeros(z.size); ek[cols[k]] = 1e-3
     second = (tr.evaluate(z + ek)["f"] - 2 * tr.evaluate(z)["f"] + tr.evaluate(z - ek)["f"]) / 1e-6
@@ -390,7 +390,7 @@ class _Start:
     ({"interior_times": (3.0, 2.0)}, "OCP.interior_times"),
     ({"interior_times": (0.0, 1.0)}, "OCP.interior_times"),
     ({"interior_times": (1.0, 36420.0)}, "OCP.interior_times"),
-    ({"interior_cost": None}, "OCP.interior_times/interior_cost"),
+    ({"interior_cost": None}, "OCP.interior_times: given without"),
     ({"final_time": (100.0, 40000.0)}, "OCP.interior_times"),
 ])
 def test_interior_times_are_checked_when_the_problem_is_made(change, field):

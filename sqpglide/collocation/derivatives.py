@@ -156,7 +156,7 @@ def sparse_jacobian(tr, z, h: float = 1e-6, base: dict | None = None):
     inner = _continuity_triplets(tr, Ez, Etf, pcols, eq)
     xf_cols, xf_der = _final_state_map(tr, Ez, Etf, pcols, ~inner)
     g, gphi = _objective_gradient(tr, base["x_f"], tf, xf_cols, xf_der)
-    if tr.interior_intervals.size:
+    if ocp.interior_cost is not None:
         _interior_gradient(tr, z, g, h)
     gst = None
     if ocp.stop is not None:
@@ -169,6 +169,8 @@ def sparse_jacobian(tr, z, h: float = 1e-6, base: dict | None = None):
         vi.append((GS * ocp.x_scale / ocp.stop_scale).ravel())
     _check_triplets(tr, z, ri, ci, vi, h)
     gb = _boundary_triplets(tr, base, xf_cols, xf_der, eq, (ri, ci, vi), h)
+    if tr.inner.constraints:
+        _interior_row_triplets(tr, z, eq, (ri, ci, vi), h)
     Je = _csr(*eq, (base["ceq"].size, tr.n_var))
     Ji = _csr(ri, ci, vi, (base["cin"].size, tr.n_var))
     return g, Je, Ji, {"gphi": gphi, "gstop": gst, "gboundary": gb, "xf_cols": xf_cols, "xf_der": xf_der}
@@ -257,6 +259,21 @@ def _interior_gradient(tr, z, g, h) -> None:
     cols = tr.interior_cols.ravel()
     psi = lambda v: float(ocp.interior_cost(tr.interior_states(v))) / ocp.objective_scale
     g[cols] += central_differences(psi, z, cols, h * np.maximum(1.0, np.abs(z[cols])))
+
+
+def _interior_row_triplets(tr, z, eq, ineq, h) -> None:
+    """Append the Jacobian triplets of the interior-time constraints' rows: central differences
+    in the scaled states at the interior times (variables of their own)."""
+    lay = tr.layout
+    cols = tr.interior_cols.ravel()
+    m_e = tr.inner.m_eq
+
+    z = np.asarray(z, dtype=float)
+    D = central_differences(lambda v: np.r_[tr.inner.rows(tr.interior_states(v))], z, cols,
+                            h * np.maximum(1.0, np.abs(z[cols])))
+    for part, r, block in ((eq, lay.interior_eq_rows, D[:m_e]), (ineq, lay.interior_ineq_rows, D[m_e:])):
+        if r.size:
+            _append(part, np.repeat(r, cols.size), np.tile(cols, r.size), block.ravel())
 
 
 def _boundary_rows_derivatives(tr, x0, xf, tf, h):
@@ -574,20 +591,29 @@ def hessian_parts(tr, z, nu, lam, info, objective: bool = True):
     mu, eta = point_weights(tr, nu, lam, info["gphi"] if objective else None, info["gstop"],
                             info.get("gboundary"))
     extra = check_hessian_blocks(tr, z, check_weights(tr, lam))
-    if objective and tr.interior_intervals.size:
-        extra.append(interior_hessian_block(tr, z))
+    cost = objective and tr.ocp.interior_cost is not None
+    if tr.interior_intervals.size and (cost or tr.inner.constraints):
+        extra.append(interior_hessian_block(tr, z, nu, lam, cost))
     return hessian_blocks(tr, z, mu, eta), extra
 
 
-def interior_hessian_block(tr, z, h: float = 1e-4):
-    """The interior-time cost's curvature, (columns, block): the Hessian of
-    psi(X) / objective_scale in the scaled states at the interior times, by second differences."""
-    ocp = tr.ocp
+def interior_hessian_block(tr, z, nu, lam, cost: bool = True, h: float = 1e-4):
+    """The curvature of what reads the states at the interior times, (columns, block): the
+    Hessian of psi(X) / objective_scale (with ``cost``) + nu' C_eq(X) - lam' C_in(X) (the
+    interior-time constraints' rows and multipliers) in the scaled states there, by second
+    differences."""
+    ocp, lay = tr.ocp, tr.layout
     cols = tr.interior_cols
     shape = cols.shape
+    nu_i = np.asarray(nu, dtype=float)[lay.interior_eq_rows]
+    lam_i = np.asarray(lam, dtype=float)[lay.interior_ineq_rows]
 
-    def phi(V):
-        return np.array([float(ocp.interior_cost(v.reshape(shape) * ocp.x_scale)) for v in V]) \
-            / ocp.objective_scale
-    H = second_differences(phi, z[cols].reshape(1, -1), h)[0]
+    def one(v):
+        X = v.reshape(shape) * ocp.x_scale
+        out = float(ocp.interior_cost(X)) / ocp.objective_scale if cost else 0.0
+        if tr.inner.constraints:
+            e, i = tr.inner.rows(X)
+            out += float(nu_i @ e) - float(lam_i @ i)
+        return out
+    H = second_differences(lambda V: np.array([one(v) for v in V]), z[cols].reshape(1, -1), h)[0]
     return cols.ravel(), 0.5 * (H + H.T)

@@ -37,14 +37,25 @@ def _bound_rows(ocp, sym, pts, margins) -> list:
 def _boundary_rows(tr, sym, x0, xf, tf) -> tuple[list, list]:
     """The boundary rows as in :meth:`sqpglide.ocp.lowering.BoundaryRows.rows`, from the twin's
     ``boundary`` functions (one per BoundaryConstraint, on CasADi vectors)."""
+    return _condition_rows(tr.bnd, sym, "boundary", "BoundaryConstraint", tr.ocp.name, (x0, xf, tf))
+
+
+def _interior_rows(tr, sym, X) -> tuple[list, list]:
+    """The interior-time constraints' rows, from the twin's ``interior`` functions (one per
+    InteriorConstraint, on the (J, n_x) CasADi matrix of the states at the interior times)."""
+    return _condition_rows(tr.inner, sym, "interior", "InteriorConstraint", tr.ocp.name, (X,))
+
+
+def _condition_rows(b, sym, key: str, label: str, name: str, args: tuple) -> tuple[list, list]:
+    """Equality and inequality rows of :class:`sqpglide.ocp.lowering.BoundaryRows` ``b`` from
+    the twin's functions ``sym[key]`` at ``args``."""
     import casadi as ca
-    b = tr.bnd
     if not b.constraints:
         return [], []
-    if len(sym.get("boundary", ())) != len(b.constraints):
-        raise ValueError(f"OCP.symbolic: the twin of '{tr.ocp.name}' needs one 'boundary' function per "
-                         f"BoundaryConstraint ({len(b.constraints)})")
-    v = ca.vertcat(*[fun(x0, xf, tf) for fun in sym["boundary"]])
+    if len(sym.get(key, ())) != len(b.constraints):
+        raise ValueError(f"OCP.symbolic: the twin of '{name}' needs one '{key}' function per "
+                         f"{label} ({len(b.constraints)})")
+    v = ca.vertcat(*[fun(*args) for fun in sym[key]])
     eq = [(v[int(i)] - b.lower[i]) / b.scale[i] for i in b.eq]
     ineq = [(v[int(i)] - b.lower[i]) / b.scale[i] for i in b.lo] + \
         [(b.upper[i] - v[int(i)]) / b.scale[i] for i in b.hi]
@@ -126,11 +137,14 @@ def build_nlp(tr):
     if ocp.stop is not None:
         eq.append(sym["stop"](xf) / ocp.stop_scale)
     beq, bin_ = _boundary_rows(tr, sym, _support(tr, z, 0)[0], xf, tf)
-    eq += beq
-    ineq += bin_
+    X = ca.horzcat(*[_support(tr, z, int(k))[0] for k in tr.interior_intervals]).T \
+        if tr.interior_intervals.size else None
+    ieq, iin = _interior_rows(tr, sym, X)
+    eq += beq + ieq
+    ineq += bin_ + iin
     f = sym["objective"](xf, tf)
-    if tr.interior_intervals.size:
-        f += sym["interior_cost"](ca.horzcat(*[_support(tr, z, int(k))[0] for k in tr.interior_intervals]).T)
+    if tr.ocp.interior_cost is not None:
+        f += sym["interior_cost"](X)
     f = f / ocp.objective_scale
     ge, gi = ca.vertcat(*eq), ca.vertcat(*ineq) if ineq else ca.SX(0, 1)
     g = ca.vertcat(ge, gi)

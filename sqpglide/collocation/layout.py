@@ -12,13 +12,14 @@ the N_k LG controls; last, with a stopping manifold or a free final time, t_f.
 
 Equality rows, interval by interval: the N_k x n_x collocation defects (Eq. 11, point-major),
 then (not after the last interval) the n_x continuity rows x_start(k+1) - x_end(k) (Eq. 12); then,
-with a stopping manifold, the stop Delta(x_f) = 0; last the boundary equalities
-(:class:`sqpglide.ocp.lowering.BoundaryRows`).
+with a stopping manifold, the stop Delta(x_f) = 0; then the boundary equalities
+(:class:`sqpglide.ocp.lowering.BoundaryRows`); last the interior-time equalities.
 
 Inequality rows, interval by interval: for each path constraint its lower-bound rows at the N_k
 points, then its upper-bound rows (finite bounds only, Eq. 14); with a stopping manifold the N_k
 rows Delta(x_i) >= 0.  After all intervals, the check-point rows of the checked intervals,
-interval by interval, in the same per-constraint order; last the boundary inequalities.
+interval by interval, in the same per-constraint order; then the boundary inequalities; last
+the interior-time inequalities.
 """
 from __future__ import annotations
 
@@ -51,7 +52,8 @@ class LGLayout:
     ``check_interval`` (C,), ``check_rows`` (C, n_prow).  Scalars: ``i_tf`` (or None),
     ``stop_row`` (the terminal stop's equality row, or None), ``n_var``, ``m_eq``, ``m_ineq``.
     Boundary rows: ``boundary_eq_rows`` and ``boundary_ineq_rows`` (in the order of
-    :meth:`sqpglide.ocp.lowering.BoundaryRows.rows`).
+    :meth:`sqpglide.ocp.lowering.BoundaryRows.rows`); the interior-time constraints' rows
+    ``interior_eq_rows`` and ``interior_ineq_rows`` (the same order).
     """
     n_x: int
     n_u: int
@@ -77,6 +79,8 @@ class LGLayout:
     m_ineq: int
     boundary_eq_rows: np.ndarray
     boundary_ineq_rows: np.ndarray
+    interior_eq_rows: np.ndarray
+    interior_ineq_rows: np.ndarray
 
     @property
     def x0_cols(self) -> np.ndarray:
@@ -110,10 +114,10 @@ class LGLayout:
         return self.check_rows[self.check_interval == k]
 
 
-def build_layout(ocp, degrees, n_checks, free_time: bool, n_boundary=(0, 0)) -> LGLayout:
+def build_layout(ocp, degrees, n_checks, free_time: bool, n_boundary=(0, 0), n_interior=(0, 0)) -> LGLayout:
     """The layout of a mesh with LG points per interval ``degrees`` and ``n_checks`` check
-    points per interval (0 for an unchecked one); ``n_boundary``: the numbers of boundary
-    equality and inequality rows."""
+    points per interval (0 for an unchecked one); ``n_boundary``, ``n_interior``: the numbers of
+    boundary and of interior-time equality and inequality rows."""
     nx, nu = ocp.n_x, ocp.n_u
     deg = np.asarray(degrees, dtype=int)
     K, M = deg.size, int(deg.sum())
@@ -151,6 +155,7 @@ def build_layout(ocp, degrees, n_checks, free_time: bool, n_boundary=(0, 0)) -> 
     if has_stop:
         stop_row = row_e; row_e += 1
     bnd_eq = row_e + np.arange(int(n_boundary[0])); row_e += int(n_boundary[0])
+    int_eq = row_e + np.arange(int(n_interior[0])); row_e += int(n_interior[0])
     n_checks = np.asarray(n_checks, dtype=int)
     check_interval = np.repeat(np.arange(K), n_checks)
     check_rows = np.empty((check_interval.size, npr), dtype=int)
@@ -161,6 +166,7 @@ def build_layout(ocp, degrees, n_checks, free_time: bool, n_boundary=(0, 0)) -> 
         row_i += npr * n_c
         c0 += n_c
     bnd_in = row_i + np.arange(int(n_boundary[1])); row_i += int(n_boundary[1])
+    int_in = row_i + np.arange(int(n_interior[1])); row_i += int(n_interior[1])
     return LGLayout(nx, nu, deg, first, interval, index, xcol, ucol, start_cols, i_tf, defect_rows,
                     continuity_rows, stop_row, q, sign, path_rows, stop_rows, check_interval, check_rows,
-                    n_var, row_e, row_i, bnd_eq, bnd_in)
+                    n_var, row_e, row_i, bnd_eq, bnd_in, int_eq, int_in)

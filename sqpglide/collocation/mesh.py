@@ -443,6 +443,7 @@ def transfer_multipliers(old: LGTranscription, z_old, mult: dict, new: LGTranscr
         if lo.stop_rows is not None:
             lam_new[ln.stop_rows] = lam[lo.stop_rows]
         lam_new[ln.boundary_ineq_rows] = lam[lo.boundary_ineq_rows]
+        lam_new[ln.interior_ineq_rows] = lam[lo.interior_ineq_rows]
         for k in np.unique(lo.check_interval):
             rows_new = ln.interval_check_rows(k)
             if rows_new.size:
@@ -477,8 +478,10 @@ def transfer_multipliers(old: LGTranscription, z_old, mult: dict, new: LGTranscr
     if ocp.stop is not None:
         nu_new[ln.stop_row] = nu[lo.stop_row]
     nu_new[ln.boundary_eq_rows] = nu[lo.boundary_eq_rows]
+    nu_new[ln.interior_eq_rows] = nu[lo.interior_eq_rows]
     lam_new = np.zeros(ln.m_ineq)
     lam_new[ln.boundary_ineq_rows] = lam[lo.boundary_ineq_rows]
+    lam_new[ln.interior_ineq_rows] = lam[lo.interior_ineq_rows]
     if ocp.path:
         dens = eta / (0.5 * w_o * dt_o)[:, None]
         dens_n = np.stack([np.interp(t_n, t_o, dens[:, q]) for q in range(dens.shape[1])], axis=1)

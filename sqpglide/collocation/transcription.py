@@ -20,7 +20,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..ocp.lowering import boundary_rows
+from ..ocp.lowering import boundary_rows, interior_rows
 from ..ocp.problem import OCP
 from .layout import LGLayout, build_layout
 from .legendre_gauss import lagrange_interp_matrix, lg_collocation
@@ -99,6 +99,8 @@ class LGTranscription:
         self.free_time = ocp.stop is not None or ocp.free_final_time
         self.t_guess = ocp.final_time_guess() if t_guess is None else float(t_guess)
         self.bnd = boundary_rows(ocp)
+        #: the interior-time constraints' rows, after the boundary rows
+        self.inner = interior_rows(ocp)
         self.colloc = [lg_collocation(N) for N in degrees]
         self.fd_step = fd_step
         checks = np.asarray(path_checks, dtype=bool)
@@ -111,7 +113,7 @@ class LGTranscription:
         self.path_margins = _margins(path_margins, s.size - 1, len(ocp.path))
         self.layout: LGLayout = build_layout(
             ocp, degrees, [0 if c is None else c["tau"].size for c in self.checks], self.free_time,
-            (self.bnd.m_eq, self.bnd.m_ineq))
+            (self.bnd.m_eq, self.bnd.m_ineq), (self.inner.m_eq, self.inner.m_ineq))
         self.i_tf, self.n_var = self.layout.i_tf, self.layout.n_var
         self.interior_intervals = interior_intervals(ocp, s)
         #: the columns of the states at the interior times, (J, n_x)
@@ -292,10 +294,11 @@ class LGTranscription:
             ceq.append(np.atleast_1d(ocp.stop(xf) / ocp.stop_scale))
         x0 = parts[0][0]
         beq, bin_ = self.bnd.rows(x0, xf, tf)
-        ceq.append(beq)
-        cin.append(bin_)
+        ieq, iin = self.inner.rows(self.interior_states(z)) if self.inner.constraints else (beq[:0], bin_[:0])
+        ceq += [beq, ieq]
+        cin += [bin_, iin]
         J = float(ocp.objective(xf, tf))
-        if self.interior_intervals.size:
+        if ocp.interior_cost is not None:
             J += float(ocp.interior_cost(self.interior_states(z)))
         out = {"f": J / ocp.objective_scale, "J": J, "ceq": np.concatenate(ceq),
                "cin": np.concatenate(cin), "x_f": xf, "t_f": tf, "x_0": x0}

@@ -106,14 +106,22 @@ class JacobianAssembly:
         return element(np.asarray(vs), self.g[vs] - g_before, el, piece)
 
     def interior(self, z, h) -> Element:
-        """The interior-time cost's element: its gradient in the shooting states at the
-        interior times (central differences with steps ``h``; the cost needs no integration),
-        no rows."""
-        tr = self.tr
+        """The element of what reads the states at the interior times: the interior-time
+        cost's gradient and the interior-time constraints' rows in the shooting states there
+        (central differences with steps ``h``; neither needs an integration)."""
+        tr, lay = self.tr, self.lay
         cols = tr.interior_cols.ravel()
         grad = central_differences(tr.interior_cost, z, cols, h[cols]) / tr.ocp.objective_scale
         self.g[cols] += grad
-        return element(cols, grad, {"eq": [], "ineq": []})
+        el = {"eq": [], "ineq": []}
+        if tr.inner.constraints:
+            D = central_differences(lambda v: np.r_[tr.interior_rows(v)], z, cols, h[cols])
+            m_e = tr.inner.m_eq
+            for kind, rows, block in (("eq", lay.interior_eq_rows, D[:m_e]), ("ineq", lay.interior_ineq_rows,
+                                                                             D[m_e:])):
+                if rows.size:
+                    self.add(kind, rows, cols, block, el)
+        return element(cols, grad, el)
 
     # -- hooks ---------------------------------------------------------------------------
     def continuity_block(self, j, vs, flights) -> np.ndarray:

@@ -10,10 +10,11 @@ Variables (scaled: u / u_scale, x / x_scale), in this order: the nodal controls,
 (the start state of intervals 1 .. M-1); the free initial states.
 
 Equality rows: the continuity rows S_{j+1} - x_end(j) of the dynamic states, interval by
-interval (M - 1 of them), then the boundary equalities.  Inequality rows: the path-constraint
-samples, interval by interval (per sample, per constraint its lower then its upper row, finite
-bounds only); with a stopping manifold one row asking for the stop within the horizon; last the
-boundary inequalities.
+interval (M - 1 of them), then the boundary equalities, then the interior-time equalities.
+Inequality rows: the path-constraint samples, interval by interval (per sample, per constraint
+its lower then its upper row, finite bounds only); with a stopping manifold one row asking for
+the stop within the horizon; then the boundary inequalities; last the interior-time
+inequalities.
 """
 from __future__ import annotations
 
@@ -32,7 +33,8 @@ class CVPLayout:
     depends on (the nodal controls its interpolant reaches, its shooting state, for the first
     one the free initial states).  Rows: ``continuity_rows`` (M - 1, n_dyn),
     ``boundary_eq_rows``; ``path_row_start`` (M + 1,) the first path row of each interval (and
-    the end), ``stop_row`` (or None), ``boundary_ineq_rows``.  Sizes: ``n_var``, ``m_eq``,
+    the end), ``stop_row`` (or None), ``boundary_ineq_rows``; ``interior_eq_rows`` and
+    ``interior_ineq_rows`` of the interior-time constraints.  Sizes: ``n_var``, ``m_eq``,
     ``m_ineq``.
     """
     n_u: int
@@ -48,6 +50,8 @@ class CVPLayout:
     n_var: int
     m_eq: int
     m_ineq: int
+    interior_eq_rows: np.ndarray
+    interior_ineq_rows: np.ndarray
 
     @property
     def n_controls(self) -> int:
@@ -74,10 +78,11 @@ class CVPLayout:
 
 
 def build_layout(n_nodes: int, n_u: int, n_dyn: int, n_free0: int, deps, path_rows, has_stop: bool,
-                 m_beq: int, m_bineq: int) -> CVPLayout:
+                 m_beq: int, m_bineq: int, m_ieq: int = 0, m_iineq: int = 0) -> CVPLayout:
     """The layout of a CVP transcription with ``n_nodes`` nodes and M = len(deps) shooting
     intervals; ``deps[j]``: the nodes interval j's interpolant depends on; ``path_rows[j]``: the
-    rows of its path samples."""
+    rows of its path samples; ``m_beq``/``m_bineq`` and ``m_ieq``/``m_iineq``: the boundary and
+    the interior-time constraints' equality and inequality rows."""
     M = len(deps)
     ucol = np.arange(n_nodes * n_u).reshape(n_nodes, n_u)
     scol = np.full((M, n_dyn), -1, dtype=int)
@@ -99,4 +104,6 @@ def build_layout(n_nodes: int, n_u: int, n_dyn: int, n_free0: int, deps, path_ro
                      continuity_rows=np.arange(m_cont).reshape(max(M - 1, 0), n_dyn),
                      boundary_eq_rows=m_cont + np.arange(m_beq), path_row_start=path_row_start,
                      stop_row=stop_row, boundary_ineq_rows=i_bineq + np.arange(m_bineq),
-                     n_var=n_var, m_eq=m_cont + m_beq, m_ineq=i_bineq + m_bineq)
+                     n_var=n_var, m_eq=m_cont + m_beq + m_ieq, m_ineq=i_bineq + m_bineq + m_iineq,
+                     interior_eq_rows=m_cont + m_beq + np.arange(m_ieq),
+                     interior_ineq_rows=i_bineq + m_bineq + np.arange(m_iineq))

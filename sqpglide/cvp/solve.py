@@ -300,9 +300,9 @@ PEAK_SHARE = 0.1
 
 def path_feasible(report: dict, tol: float = DENSE_TOL, names=None) -> bool:
     """Every path constraint of a dense report (those in ``names``, default all) within ``tol``
-    relative (the boundary rows are checked by the NLP at its own ends)."""
+    relative (the boundary and interior-time rows are checked by the NLP at its own states)."""
     return all(v["relative"] <= tol for name, v in report["violations"].items()
-               if not name.startswith("boundary:") and (names is None or name in names))
+               if not name.startswith(("boundary:", "interior:")) and (names is None or name in names))
 
 
 def refine_samples(result: CVPResult, transcription, run, rounds: int, names, progress=None) -> CVPResult:

@@ -37,7 +37,7 @@ from ..ocp.hermite import hermite_state as _hermite
 from ..ocp.hermite import step_quadratic
 from .interpolation import (branch_rows, interpolate, interpolation_matrices, nodal_slopes, pchip_branch,
                             slope_jacobian)
-from ..ocp.lowering import boundary_rows
+from ..ocp.lowering import boundary_rows, interior_rows
 from ..ocp.options import preferred
 from ..ocp.problem import OCP
 from ..ocp.tangents import Tangents
@@ -196,10 +196,12 @@ class CVPTranscription:
         #: free initial states: their columns come after the shooting states
         self.free0 = ocp.free_initial
         self.bnd = boundary_rows(ocp)
+        #: the interior-time constraints' rows, after the boundary rows
+        self.inner = interior_rows(ocp)
         self.layout: CVPLayout = build_layout(
             N, ocp.n_u, self.dyn.size, self.free0.size, [iv.deps for iv in self.intervals],
             [iv.n_rows(len(self._rows_per_sample)) for iv in self.intervals], ocp.stop is not None,
-            self.bnd.m_eq, self.bnd.m_ineq)
+            self.bnd.m_eq, self.bnd.m_ineq, self.inner.m_eq, self.inner.m_ineq)
         self.n_var, self.m_eq, self.m_ineq = self.layout.n_var, self.layout.m_eq, self.layout.m_ineq
         self.interior_intervals = interior_shooting_intervals(ocp, self.nodes, bidx)
         #: the columns of the (dynamic) states at the interior times, (J, n_dyn)
@@ -268,7 +270,13 @@ class CVPTranscription:
 
     def interior_cost(self, z) -> float:
         """The interior-time cost at z in the OCP's units (zero without interior times)."""
-        return float(self.ocp.interior_cost(self.interior_states(z))) if self.interior_intervals.size else 0.0
+        if not self.interior_intervals.size or self.ocp.interior_cost is None:
+            return 0.0
+        return float(self.ocp.interior_cost(self.interior_states(z)))
+
+    def interior_rows(self, z) -> np.ndarray:
+        """The interior-time constraints' (equality rows, inequality rows) at z."""
+        return self.inner.rows(self.interior_states(z))
 
     def objective_value(self, z) -> float:
         """The NLP's objective at z in the OCP's units: the objective at (x_f, t_s) plus the
@@ -589,6 +597,9 @@ class CVPTranscription:
         out = self._assemble(U, S, Xs, us, starts[0])
         if self.interior_intervals.size:
             out["f"] += self.interior_cost(z) / ocp.objective_scale
+        if self.inner.constraints:
+            e, i = self.interior_rows(z)
+            out["ceq"], out["cin"] = np.r_[out["ceq"], e], np.r_[out["cin"], i]
         out["X"], out["u"] = Xs, us
         self._cache_eval = (z.copy(), out)
         return out

@@ -1,6 +1,7 @@
-"""Central differences of a scalar function of a transcription's variables in a few columns:
-the interior-time cost's gradient (``OCP.interior_cost``) in both transcriptions, where the
-cost reads only the states at the interior times and needs no integration."""
+"""Central differences of a function of a transcription's variables in a few columns: the
+interior-time cost's gradient (``OCP.interior_cost``) and the interior-time constraints'
+Jacobian (``OCP.interior``) in both transcriptions, where they read only the states at the
+interior times and need no integration."""
 from __future__ import annotations
 
 import numpy as np
@@ -8,12 +9,14 @@ import numpy as np
 
 def central_differences(fun, z, cols, steps) -> np.ndarray:
     """(fun(z + s e_j) - fun(z - s e_j)) / (2 s) for each column j of ``cols`` (flat) with its
-    step s of ``steps``."""
+    step s of ``steps``: (len(cols),) for a scalar ``fun``, (m, len(cols)) for one of m values."""
     z = np.asarray(z, dtype=float)
-    out = np.empty(len(cols))
-    for k, (j, s) in enumerate(zip(cols, steps)):
+    out = []
+    for j, s in zip(cols, steps):
         zp, zm = z.copy(), z.copy()
         zp[j] += s
         zm[j] -= s
-        out[k] = (fun(zp) - fun(zm)) / (2.0 * s)
-    return out
+        out.append((np.asarray(fun(zp), dtype=float) - np.asarray(fun(zm), dtype=float)) / (2.0 * s))
+    if not out:
+        return np.zeros(0)
+    return np.stack(out, axis=-1)

@@ -15,7 +15,8 @@ is rewritten here into those terms, and the answers are mapped back (:class:`Low
   (:func:`time_scaled`); collocation keeps t_f as its own variable.
 
 :func:`autoscaled` chooses the scales the user left unset, and :class:`BoundaryRows` turns the
-boundary constraints into scaled equality and inequality rows for every transcription.
+boundary constraints (:func:`boundary_rows`) and the interior-time ones (:func:`interior_rows`)
+into scaled equality and inequality rows for every transcription.
 """
 from __future__ import annotations
 
@@ -24,7 +25,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .problem import OCP, BoundaryConstraint, PathConstraint
+from .problem import OCP, BoundaryConstraint, InteriorConstraint, PathConstraint
 from .tangents import scaled_derivatives
 
 #: a scale chosen from values smaller than this (relative to the largest state scale, or
@@ -115,6 +116,7 @@ def parameters_as_states(ocp: OCP) -> OCP:
     stop = None if ocp.stop is None else (lambda x: ocp.stop(*split(x)))
     cost = None if ocp.running_cost is None else _path_with_p(ocp.running_cost, n)
     interior = None if ocp.interior_cost is None else (lambda X: ocp.interior_cost(X[:, :n], X[0, n:]))
+    conditions = [dataclasses.replace(c, fun=lambda X, f=c.fun: f(X[:, :n], X[0, n:])) for c in ocp.interior]
     unset = set(ocp.unset_scales) - {"x_scale", "p_scale"}
     if "x_scale" in ocp.unset_scales:
         unset |= {f"x_scale[{i}]" for i in range(n)}
@@ -126,7 +128,8 @@ def parameters_as_states(ocp: OCP) -> OCP:
         ocp, dynamics=dynamics, x0=np.r_[ocp.x0, ocp.p0], x0_lower=np.r_[ocp.x0_lower, ocp.p_lower],
         x0_upper=np.r_[ocp.x0_upper, ocp.p_upper], x_scale=np.r_[ocp.x_scale, ocp.p_scale],
         objective=lambda xf, tf: ocp.objective(xf[:n], tf, xf[n:]), path=path, boundary=boundary,
-        stop=stop, running_cost=cost, interior_cost=interior, p0=None, p_lower=None, p_upper=None,
+        stop=stop, running_cost=cost, interior_cost=interior, interior=conditions, p0=None, p_lower=None,
+        p_upper=None,
         p_scale=None, parameter_names=(), derivatives=None,
         state_names=names, unset_scales=frozenset(unset),
         symbolic=None if ocp.symbolic is None else _symbolic_with_p(ocp.symbolic, n, ocp.n_p))
@@ -161,6 +164,7 @@ def running_cost_as_state(ocp: OCP) -> OCP:
         objective=lambda xf, tf: ocp.objective(xf[:n], tf) + xf[n], path=path, boundary=boundary,
         stop=None if ocp.stop is None else (lambda x: ocp.stop(cut(x))), running_cost=None,
         interior_cost=None if ocp.interior_cost is None else (lambda X: ocp.interior_cost(X[:, :n])),
+        interior=[dataclasses.replace(c, fun=lambda X, f=c.fun: f(X[:, :n])) for c in ocp.interior],
         quadrature=tuple(ocp.quadrature) + (n,), state_names=names, derivatives=None,
         unset_scales=frozenset(unset | {f"x_scale[{n}]"}),
         symbolic=None if ocp.symbolic is None else _symbolic_with_cost(ocp.symbolic, n))
@@ -181,7 +185,8 @@ def _symbolic_with_cost(symbolic, n: int):
                 "objective": lambda xf, tf: sym["objective"](xf[:n], tf) + xf[n],
                 "boundary": [lambda x0, xf, tf, f=f: f(x0[:n], xf[:n], tf) for f in sym.get("boundary", [])],
                 "interior_cost": None if sym.get("interior_cost") is None else (
-                    lambda X: sym["interior_cost"](X[:, :n]))}
+                    lambda X: sym["interior_cost"](X[:, :n])),
+                "interior": [lambda X, f=f: f(X[:, :n]) for f in sym.get("interior", [])]}
     return twin
 
 
@@ -223,7 +228,8 @@ def _symbolic_with_p(symbolic, n: int, q: int):
                "boundary": [lambda x0, xf, tf, f=f: f(x0[:n], xf[:n], tf, x0[n:])
                             for f in sym.get("boundary", [])],
                "interior_cost": None if sym.get("interior_cost") is None else (
-                   lambda X: sym["interior_cost"](X[:, :n], X[0, n:].T))}
+                   lambda X: sym["interior_cost"](X[:, :n], X[0, n:].T)),
+               "interior": [lambda X, f=f: f(X[:, :n], X[0, n:].T) for f in sym.get("interior", [])]}
         return out
     return twin
 
@@ -293,7 +299,9 @@ class BoundaryRows:
     """The boundary constraints of a (lowered) problem as scaled rows: the values of all
     constraints stacked into one vector v, its components with equal bounds as equality rows
     (v - lower)/scale, the others as inequality rows (v - lower)/scale (finite lower bounds)
-    then (upper - v)/scale (finite upper bounds), >= 0 when satisfied."""
+    then (upper - v)/scale (finite upper bounds), >= 0 when satisfied.  The same rows serve the
+    interior-time constraints (:func:`interior_rows`), whose functions take the states at the
+    interior times instead of (x0, x_f, t_f): ``args`` below is what the constraints take."""
     constraints: tuple
     sizes: tuple
     lower: np.ndarray
@@ -311,16 +319,16 @@ class BoundaryRows:
     def m_ineq(self) -> int:
         return int(self.lo.size + self.hi.size)
 
-    def stacked(self, x0, xf, tf) -> np.ndarray:
-        """All boundary functions at (x0, x_f, t_f), one vector."""
+    def stacked(self, *args) -> np.ndarray:
+        """All the functions at ``args`` ((x0, x_f, t_f), or the interior states X), one vector."""
         if not self.constraints:
             return np.zeros(0)
-        parts = [np.atleast_1d(np.asarray(b.fun(x0, xf, tf))).ravel() for b in self.constraints]
+        parts = [np.atleast_1d(np.asarray(b.fun(*args))).ravel() for b in self.constraints]
         return np.concatenate([p.astype(np.result_type(p, float)) for p in parts])
 
-    def rows(self, x0, xf, tf) -> tuple[np.ndarray, np.ndarray]:
-        """(equality rows, inequality rows) at (x0, x_f, t_f)."""
-        v = self.stacked(x0, xf, tf)
+    def rows(self, *args) -> tuple[np.ndarray, np.ndarray]:
+        """(equality rows, inequality rows) at ``args`` ((x0, x_f, t_f), or X)."""
+        v = self.stacked(*args)
         eq = (v[self.eq] - self.lower[self.eq]) / self.scale[self.eq]
         ineq = np.r_[(v[self.lo] - self.lower[self.lo]) / self.scale[self.lo],
                      (self.upper[self.hi] - v[self.hi]) / self.scale[self.hi]]
@@ -336,10 +344,25 @@ def boundary_rows(ocp: OCP) -> BoundaryRows:
     evaluation at (x0, x0, t_max)."""
     if ocp.n_p:
         raise ValueError("boundary_rows: lower the parameters first (parameters_as_states)")
-    cons = tuple(ocp.boundary)
+    return _rows_of(tuple(ocp.boundary), lambda: (ocp.x0.copy(), ocp.x0.copy(), float(ocp.t_max)),
+                    "BoundaryConstraint")
+
+
+def interior_rows(ocp: OCP) -> BoundaryRows:
+    """The :class:`BoundaryRows` of the interior-time constraints (``OCP.interior``) of a problem
+    without parameters, on the states X (J, n_x) at the interior times; sized by one evaluation
+    at x0 repeated."""
+    if ocp.n_p:
+        raise ValueError("interior_rows: lower the parameters first (parameters_as_states)")
+    return _rows_of(tuple(ocp.interior), lambda: (np.tile(ocp.x0, (len(ocp.interior_times), 1)),),
+                    "InteriorConstraint")
+
+
+def _rows_of(cons: tuple, point, label: str) -> BoundaryRows:
+    """The scaled rows of constraints ``cons``, each sized by its value at ``point()``."""
     sizes, lo, hi, sc = [], [], [], []
     for b in cons:
-        m = np.atleast_1d(np.asarray(b.fun(ocp.x0.copy(), ocp.x0.copy(), float(ocp.t_max)), dtype=float)).size
+        m = np.atleast_1d(np.asarray(b.fun(*point()), dtype=float)).size
         sizes.append(m)
         lo.append(np.broadcast_to(np.asarray(b.lower, dtype=float), (m,)))
         hi.append(np.broadcast_to(np.asarray(b.upper, dtype=float), (m,)))
@@ -348,9 +371,9 @@ def boundary_rows(ocp: OCP) -> BoundaryRows:
     hi = np.concatenate(hi) if cons else np.zeros(0)
     sc = np.concatenate(sc) if cons else np.zeros(0)
     if np.any(np.isnan(lo)) or np.any(np.isnan(hi)) or np.any(lo > hi):
-        raise ValueError("BoundaryConstraint.lower/upper: NaN or a lower bound above the upper one")
+        raise ValueError(f"{label}.lower/upper: NaN or a lower bound above the upper one")
     if np.any(~np.isfinite(sc)) or np.any(sc <= 0):
-        raise ValueError("BoundaryConstraint.scale: scales must be positive and finite")
+        raise ValueError(f"{label}.scale: scales must be positive and finite")
     eq = np.flatnonzero(lo == hi)
     ineq = lo < hi
     return BoundaryRows(cons, tuple(sizes), lo, hi, sc, eq, np.flatnonzero(ineq & np.isfinite(lo)),
@@ -402,7 +425,8 @@ def autoscaled(ocp: OCP, t, X, U) -> OCP:
       magnitude along the guess;
     * a path constraint's: its largest finite bound or value magnitude along the guess;
     * a boundary constraint's (per component): its largest finite bound or value magnitude at
-      the guess's ends.
+      the guess's ends; an interior-time constraint's the same at the guess's states at the
+      interior times (linear between its samples).
 
     A magnitude below ``SCALE_FLOOR`` gives 1.  Scales the user set are kept."""
     unset = ocp.unset_scales
@@ -446,11 +470,29 @@ def autoscaled(ocp: OCP, t, X, U) -> OCP:
                                                            for i in range(v.size)]))
             boundary.append(b)
         changes["boundary"] = boundary
+        if ocp.interior:
+            changes["interior"] = _interior_scaled(ocp, tg, Xg)
     changes["unset_scales"] = frozenset()
     return dataclasses.replace(ocp, **changes)
 
 
+def _interior_scaled(ocp: OCP, t, X) -> list:
+    """The interior-time constraints with their unset scales chosen at the guess's states at
+    the interior times (see :func:`autoscaled`)."""
+    Xj = np.stack([np.interp(ocp.interior_times, t, X[:, i]) for i in range(ocp.n_x)], axis=1)
+    out = []
+    for c in ocp.interior:
+        if c.scale is None:
+            v = np.atleast_1d(np.asarray(c.fun(Xj.copy()), dtype=float))
+            lo = np.broadcast_to(np.asarray(c.lower, dtype=float), v.shape)
+            hi = np.broadcast_to(np.asarray(c.upper, dtype=float), v.shape)
+            c = dataclasses.replace(c, scale=np.array([_typical([v[i]], [lo[i], hi[i]])
+                                                       for i in range(v.size)]))
+        out.append(c)
+    return out
+
+
 __all__ = ["Lowering", "LoweredResult", "lower", "guess_control", "parameters_as_states", "time_scaled",
            "running_cost_as_state", "with_a_control", "user_guess",
-           "BoundaryRows", "boundary_rows", "guess_trajectory", "autoscaled", "BoundaryConstraint",
-           "PathConstraint"]
+           "BoundaryRows", "boundary_rows", "interior_rows", "guess_trajectory", "autoscaled",
+           "BoundaryConstraint", "InteriorConstraint", "PathConstraint"]

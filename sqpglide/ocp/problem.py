@@ -6,6 +6,7 @@
                u_lo <= u(t) <= u_hi                               (4.37, 4.44)
                lo_k <= g_k(x, u, t [, p]) <= hi_k                 (path, 4.36, 4.41-4.43)
                lo_b <= b(x(0), x(t_f), t_f [, p]) <= hi_b         (boundary conditions)
+               lo_c <= c(x(t_1), ..., x(t_J) [, p]) <= hi_c       (interior-time conditions)
                p_lower <= p <= p_upper                            (static parameters)
     with t_f fixed (``final_time`` a number), free in an interval (``final_time=(lo, hi)``), or
     given by a stopping manifold Delta(x) = 0 (4.31):
@@ -19,7 +20,8 @@ problem without controls leaves ``u_lower``/``u_upper`` out (its functions get u
 
 Static parameters (``p0`` given): every function of the problem receives p as its last
 argument -- ``dynamics(x, u, t, p)``, ``PathConstraint.fun(x, u, t, p)``, ``stop(x, p)``,
-``objective(x_f, t_f, p)``, ``BoundaryConstraint.fun(x0, x_f, t_f, p)`` -- with p broadcast like
+``objective(x_f, t_f, p)``, ``BoundaryConstraint.fun(x0, x_f, t_f, p)``,
+``InteriorConstraint.fun(X, p)`` -- with p broadcast like
 x ((..., n_p) where x is (..., n_x)).  Without parameters they take the arguments without p.
 
 Scales left unset (None) are chosen by the solvers from the bounds, the initial guess and a
@@ -86,6 +88,30 @@ class BoundaryConstraint:
     scale: float | np.ndarray | None = None
 
 
+@dataclass
+class InteriorConstraint:
+    """lower <= fun(X) <= upper: m conditions on the states at the interior times
+    (``OCP.interior_times``), X (J, n_x) their rows in time order -- a waypoint, a measurement
+    matched exactly, a bound at one instant.
+
+    Parameters
+    ----------
+    name : str
+        Names the constraint in reports and errors.
+    fun : callable
+        ``fun(X[, p]) -> (m,)`` on the (J, n_x) states at the interior times.
+    lower, upper : float or ndarray, shape (m,)
+        The bounds; the default 0, 0 makes it the equality fun = 0.
+    scale : float or ndarray, shape (m,), optional
+        A typical size (None: chosen along the initial guess, :func:`sqpglide.ocp.lowering.autoscaled`).
+    """
+    name: str
+    fun: Callable
+    lower: float | np.ndarray = 0.0
+    upper: float | np.ndarray = 0.0
+    scale: float | np.ndarray | None = None
+
+
 def _vector(value, n: int, name: str) -> np.ndarray:
     v = np.asarray(value, dtype=float)
     if v.ndim == 0:
@@ -120,9 +146,12 @@ class OCP:
         ``L(x, u, t[, p]) -> (...)``, vectorized: the Lagrange term, integrated over [0, t_f].
     interior_times, interior_cost : sequence of float, callable, optional
         Times t_1 < ... < t_J strictly inside (0, t_f) of a fixed final time (measurement
-        times), and ``psi(X[, p]) -> float`` of the states there, X (J, n_x), added to the
-        objective (a measurement at t_f belongs in ``objective``).  Each t_j is a mesh point of
-        the collocation and a shooting node of the CVP.
+        times, waypoints), and ``psi(X[, p]) -> float`` of the states there, X (J, n_x), added
+        to the objective (a measurement at t_f belongs in ``objective``).  Each t_j is a mesh
+        point of the collocation and a shooting node of the CVP.
+    interior : sequence of InteriorConstraint
+        Conditions on the states at the interior times (with ``interior_times``; the cost may
+        then be left out).
     path : sequence of PathConstraint
     boundary : sequence of BoundaryConstraint
     stop : callable, optional
@@ -184,6 +213,7 @@ class OCP:
     running_cost: Callable | None = None
     interior_times: tuple = ()
     interior_cost: Callable | None = None
+    interior: Sequence[InteriorConstraint] = ()
     derivatives: object = None
     #: the scales that were left unset (filled with 1 here, chosen by :func:`autoscaled`)
     unset_scales: frozenset = field(default=frozenset(), repr=False)
@@ -284,13 +314,19 @@ class OCP:
 
     def _check_interior(self):
         times = np.atleast_1d(np.asarray(self.interior_times, dtype=float))
-        if (times.size == 0) != (self.interior_cost is None):
-            raise ValueError("OCP.interior_times/interior_cost: give both (the times and psi(X[, p])) or "
-                             "neither")
+        self.interior = tuple(self.interior)
+        for c in self.interior:
+            if not isinstance(c, InteriorConstraint):
+                raise ValueError(f"OCP.interior: expected InteriorConstraint entries, got {type(c).__name__}")
+        uses = self.interior_cost is not None or bool(self.interior)
+        if times.size == 0 and uses:
+            raise ValueError("OCP.interior_times: interior_cost or interior constraints need the times")
+        if times.size and not uses:
+            raise ValueError("OCP.interior_times: given without interior_cost or interior constraints")
         if times.size == 0:
             self.interior_times = ()
             return
-        if not callable(self.interior_cost):
+        if self.interior_cost is not None and not callable(self.interior_cost):
             raise ValueError("OCP.interior_cost: expected a callable psi(X[, p]) -> float")
         if self.final_time is None or np.ndim(self.final_time) != 0:
             raise ValueError("OCP.interior_times: need a fixed final time (final_time=t_f)")
@@ -433,18 +469,25 @@ class OCP:
             p = (self.p0.copy(),) if self.n_p else ()
             _checked("OCP.objective", self.objective, (self.x0.copy(), tf, *p), (), None)
             for b in self.boundary:
-                self._check_boundary(b, tf, p)
+                self._check_conditions(b, f"BoundaryConstraint '{b.name}'",
+                                       (self.x0.copy(), self.x0.copy(), tf, *p))
+            X = np.tile(self.x0, (len(self.interior_times), 1))
+            for c in self.interior:
+                self._check_conditions(c, f"InteriorConstraint '{c.name}'", (X.copy(), *p),
+                                       f"the states at the interior times (X {X.shape})")
 
-    def _check_boundary(self, b, tf: float, p: tuple) -> None:
-        name = f"BoundaryConstraint '{b.name}'.fun"
-        v = np.atleast_1d(_checked(name, b.fun, (self.x0.copy(), self.x0.copy(), tf, *p), None, None))
+    @staticmethod
+    def _check_conditions(b, label: str, args: tuple, where: str | None = None) -> None:
+        """A boundary or interior constraint's function at one point: a finite vector whose size
+        its array bounds and scale match."""
+        name = f"{label}.fun"
+        v = np.atleast_1d(_checked(name, b.fun, args, None, None, where))
         if v.ndim != 1:
             raise ValueError(f"{name}: expected a vector (m,), got shape {v.shape}")
         for attr in ("lower", "upper", "scale"):
             val = getattr(b, attr)
             if val is not None and np.ndim(val) and np.size(val) != v.size:
-                raise ValueError(f"BoundaryConstraint '{b.name}'.{attr}: {np.size(val)} values for "
-                                 f"{v.size} conditions")
+                raise ValueError(f"{label}.{attr}: {np.size(val)} values for {v.size} conditions")
 
     def integrate(self, x0, t0, dt, nsteps, u):
         """Batched fixed-step RK4.
@@ -462,11 +505,12 @@ NOT_VECTORIZED = ("; it must be vectorized: take stacked points x (..., n_x), u 
                   "x[..., 1], not x[1]; np.stack([...], axis=-1), not np.array([...]))")
 
 
-def _checked(name: str, fun, args: tuple, shape, stacked: str | None):
+def _checked(name: str, fun, args: tuple, shape, stacked: str | None, where: str | None = None):
     """``fun(*args)`` as float, checked: an exception, another shape than ``shape`` (None: any)
     or a non-finite value is a ValueError naming ``name``; ``stacked`` describes the stacked
-    points the function got (None: one point, the objective and boundary functions)."""
-    where = f"2 stacked points ({stacked})" if stacked else "one point (x0, x_f (n_x,), t_f)"
+    points the function got (None: one point, the objective and boundary functions); ``where``
+    says what it got instead (the interior constraints' states)."""
+    where = where or (f"2 stacked points ({stacked})" if stacked else "one point (x0, x_f (n_x,), t_f)")
     hint = NOT_VECTORIZED if stacked else ""
     try:
         v = np.asarray(fun(*args), dtype=float)

@@ -31,7 +31,9 @@ def dense_verify(ocp: OCP, control, dt: float | None = None, *, x0=None, t_f: fl
     ``violations``: per path constraint the worst violation in reporting units
     (e.g. degrees), relative to the bound's size (the constraint's scale for a zero bound, so
     it stays finite), and the extreme values; per boundary constraint (``boundary:NAME``) the
-    worst violation of its bounds at the re-simulated ends, relative to its scale.
+    worst violation of its bounds at the re-simulated ends, relative to its scale, and per
+    interior-time constraint (``interior:NAME``) the same at the re-simulated states at the
+    interior times.
     """
     dt = dense_step(ocp, dt)
     T = float(ocp.t_max if t_f is None else t_f)
@@ -130,10 +132,12 @@ def trajectory_report(ocp: OCP, t, X, us, x0) -> dict:
         viol[pc.name] = {"max_violation": worst, "relative": worst / max(size, 1e-300), "unit": pc.unit,
                          "min": float(rep.min()), "max": float(rep.max()), "at_t": float(t[i]),
                          "bounds": [lo, hi]}
-    viol.update(_boundary_violations(ocp, x0, X[-1], float(t[-1])))
+    viol.update(_condition_violations(ocp.boundary, (x0, X[-1], float(t[-1])), "boundary", float(t[-1])))
     J = float(ocp.objective(X[-1], float(t[-1])))
     if ocp.interior_times:
-        J += float(ocp.interior_cost(states_at(ocp, t, X, us, ocp.interior_times)))
+        Xj = states_at(ocp, t, X, us, ocp.interior_times)
+        J += float(ocp.interior_cost(Xj)) if ocp.interior_cost is not None else 0.0
+        viol.update(_condition_violations(ocp.interior, (Xj,), "interior", ocp.interior_times[-1]))
     return {"t": t, "X": X, "u": us, "t_s": float(t[-1]), "t_f": float(t[-1]), "x_f": X[-1],
             "objective": J, "stopped": stopped,
             "dt": float(np.max(np.diff(t), initial=0.0)), "violations": viol}
@@ -200,21 +204,22 @@ def compare_with_nlp(ocp: OCP, report: dict, objective_nlp: float, t_f_nlp: floa
             "agrees": bool(obj_gap <= tol and tf_gap <= tol and stop_ok)}
 
 
-def _boundary_violations(ocp: OCP, x0, xf, tf) -> dict:
-    """Per boundary constraint of ``ocp`` (without parameters), its worst violation at the
-    ends, absolute and relative to its scale."""
+def _condition_violations(constraints, args: tuple, kind: str, at_t: float) -> dict:
+    """Per boundary constraint (``args`` the ends (x0, x_f, t_f)) or interior-time constraint
+    (``args`` the states at the interior times) of a problem without parameters, its worst
+    violation, absolute and relative to its scale, as ``KIND:NAME``."""
     out = {}
-    for b in ocp.boundary:
-        v = np.atleast_1d(np.asarray(b.fun(x0, xf, tf), dtype=float))
+    for b in constraints:
+        v = np.atleast_1d(np.asarray(b.fun(*args), dtype=float))
         lo = np.broadcast_to(np.asarray(b.lower, dtype=float), v.shape)
         hi = np.broadcast_to(np.asarray(b.upper, dtype=float), v.shape)
         sc = np.broadcast_to(np.asarray(1.0 if b.scale is None else b.scale, dtype=float), v.shape)
         over = np.maximum(np.maximum(lo - v, v - hi), 0.0)
-        out[f"boundary:{b.name}"] = {"max_violation": float(over.max(initial=0.0)),
+        out[f"{kind}:{b.name}"] = {"max_violation": float(over.max(initial=0.0)),
                                      "relative": float((over / sc).max(initial=0.0)), "unit": "",
                                      "min": float(v.min(initial=np.inf)),
                                      "max": float(v.max(initial=-np.inf)),
-                                     "at_t": float(tf), "bounds": [lo.tolist(), hi.tolist()]}
+                                     "at_t": float(at_t), "bounds": [lo.tolist(), hi.tolist()]}
     return out
 
 

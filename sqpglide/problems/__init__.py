@@ -4,7 +4,8 @@ a stopping-manifold problem whose optimum skims the manifold) and the OCP galler
 design-parameter problem, the CSTR, and the classic mesh-refinement benchmarks -- the moon
 lander (bang-bang), the Bryson-Denham problem (a state constraint active on an arc), Zermelo's
 navigation problem, the hyper-sensitive problem (boundary layers), Van der Pol's oscillator, and
-a parameter estimation from measurements at interior times (alpha-pinene, :mod:`.pinene`);
+a parameter estimation from measurements at interior times (alpha-pinene, :mod:`.pinene`), a
+minimum-energy flight through waypoints (conditions at interior times, :mod:`.waypoints`);
 and a minimum-time Dubins car (:mod:`.dubins`, optimum pi/2 + 2).
 """
 from __future__ import annotations
@@ -14,7 +15,7 @@ from typing import Callable
 
 from . import (brachistochrone, bryson_denham, design_parameter, goddard, hyper_sensitive, min_time,
                moon_lander, van_der_pol, zermelo)
-from . import pinene
+from . import pinene, waypoints
 from .cstr import cstr_dynamics, cstr_ocp
 from .hock_schittkowski import PROBLEMS, Problem, get, tank
 from .skim import SKIM_RANGE, SKIM_T_S, skim_ocp
@@ -64,6 +65,8 @@ GALLERY = {
                       van_der_pol.REFERENCE_ACCURACY),
     "pinene": _P(pinene.pinene_ocp, lambda: pinene.pinene_reference()["objective"], pinene.GUESS,
                  "SciPy least squares on a BDF integration (COPS 3.0: 19.8721)", 1e-8),
+    "waypoints": _P(waypoints.waypoints_ocp, lambda: waypoints.waypoints_optimum()["objective"],
+                    waypoints.GUESS, "the clamped cubic spline (Holladay)", 1e-12),
 }
 
 
@@ -75,5 +78,6 @@ def known_optimum(name: str) -> float:
 
 __all__ = ["GALLERY", "GalleryProblem", "known_optimum", "brachistochrone", "bryson_denham",
            "design_parameter", "goddard", "hyper_sensitive", "min_time", "moon_lander", "pinene",
-           "van_der_pol", "zermelo", "PROBLEMS", "Problem", "get", "tank", "cstr_ocp", "cstr_dynamics",
+           "van_der_pol", "waypoints", "zermelo", "PROBLEMS", "Problem", "get", "tank", "cstr_ocp",
+           "cstr_dynamics",
            "skim_ocp", "SKIM_RANGE", "SKIM_T_S"]
