@@ -19,8 +19,8 @@ stopped (``hp_reason``) and which NLP solver solved its meshes (``solvers``, fro
 Hessian; skipped without casadi) solves the final collocation mesh's NLP from the same initial
 guess the hp pipeline started from, so its objective is the collocation NLP's own optimum and
 the collocation's gap to it is the NLP solver's.  CVP runs with linear interpolation on ``--cvp-nodes``
-uniform nodes (fractions of t_f for a free final time); its gap includes the error of that
-control grid.
+uniform nodes (fractions of t_f for a free final time), the interior times added as nodes (its
+label counts them all); its gap includes the error of that control grid.
 """
 import argparse
 import json
@@ -90,7 +90,8 @@ def run(name: str, cvp_nodes: int, tol: float | None = None, inertia: str | None
     t0 = time.perf_counter()
     cvp = solve_cvp(make(), cvp_nodes, {"kind": "linear", "sqp": {"maxiter": 400}}, **guess)
     wall = time.perf_counter() - t0
-    rows.append(_row(name, f"CVP (linear, N={cvp_nodes})", cvp.objective, optimum, acc, cvp.nlp.nit, wall,
+    label = f"CVP (linear, N={cvp.transcription.nodes.size})"
+    rows.append(_row(name, label, cvp.objective, optimum, acc, cvp.nlp.nit, wall,
                      cvp.nlp.certificate is not None and cvp.verification["agrees"],
                      f"certificate {cvp.nlp.certificate}{hessian_switch_note(cvp.nlp.history)}"))
     return rows

@@ -8,7 +8,8 @@ For every gallery problem the first mesh's guess is scattered by unit-relative n
 ``restoration=False`` and with the phase; a row says how each ended, its iterations and its
 objective, and how often the phase was entered.  With ``--sugv`` it also solves the SUGV range
 problem as ``sqpglide reproduce``'s collocation run states it, but with ``nlp="ipm"``, and prints
-each mesh's solver and iterations beside the wall time; ``--ground-arc`` does the same for the
+each mesh's solver, iterations, objective and hp error beside the wall time (after a feasibility
+round, the dense check's worst violation and where it is); ``--ground-arc`` does the same for the
 problem's closure (``range_ocp(formulation="ground_arc")``).
 """
 import argparse
@@ -62,6 +63,17 @@ def gallery_rows(seeds: int) -> list:
     return rows
 
 
+def mesh_line(h: dict) -> str:
+    """One mesh of a collocation history: its solver and iterations, the objective, the hp error
+    estimate and, after a feasibility round, the worst relative dense violation and its time."""
+    line = (f"{h.get('solver')} {h['iterations']:3d} its, {h['points']} LG points, objective "
+            f"{h['objective']:.2f}, max error {h['max_error']:.3g}")
+    if h.get("violations"):
+        name, v = max(h["violations"].items(), key=lambda kv: kv[1]["relative"] or 0.0)
+        line += f"; dense: worst {name} {v['relative']:.2g} at {v['at_t']:.1f} s"
+    return line
+
+
 def sugv_rows(formulation: str = "first_crossing") -> list:
     from sqpglide.runs.config import RunConfig
     from sqpglide.runs.runners import collocation_guess, collocation_options
@@ -78,10 +90,12 @@ def sugv_rows(formulation: str = "first_crossing") -> list:
         meshes = [f"{h.get('solver')} {h['iterations']}" for h in col.history]
         rows.append({"problem": f"sugv_range ({formulation})", "nlp": nlp, "wall_s": wall,
                      "R_aleph_km": -col.objective / 1e3, "meshes": meshes, "hp_reason": col.hp_reason,
-                     "verified": bool(col.verified)})
-        print(f"SUGV ({formulation}), nlp={nlp}: {wall:.1f} s, R_aleph {-col.objective / 1e3:.5f} km, "
+                     "verified": bool(col.verified), "history": [mesh_line(h) for h in col.history]})
+        print(f"SUGV ({formulation}), nlp={nlp}: {wall:.1f} s, R_aleph {-col.objective / 1e3:.6f} km, "
               f"hp {col.hp_reason}, verified {col.verified}; meshes (solver, iterations): "
               f"{', '.join(meshes)}", flush=True)
+        for h in col.history:
+            print(f"    {mesh_line(h)}", flush=True)
     return rows
 
 

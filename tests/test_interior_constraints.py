@@ -125,7 +125,8 @@ def test_a_parameter_reaches_an_interior_constraint():
                  final_time=2.0, u_lower=[-100.0], u_upper=[100.0], objective=lambda xf, tf, p: 0.0,
                  running_cost=lambda x, u, t, p: u[..., 0] ** 2,
                  boundary=[sg.BoundaryConstraint("end", lambda x0, xf, tf, p: xf - np.array([0.2, 0.0]))],
-                 interior_times=TIMES, interior=[sg.InteriorConstraint("waypoints", lambda X, p: X[:, 0] - p)],
+                 interior_times=TIMES,
+                 interior=[sg.InteriorConstraint("waypoints", lambda X, p: X[:, 0] - p)],
                  p0=y, p_lower=y, p_upper=y)
     col = sg.solve_collocation(ocp)
     assert col.converged and col.objective == pytest.approx(waypoints_optimum("eq")["objective"], rel=1e-8)
@@ -143,6 +144,10 @@ def test_the_dense_check_reads_the_interior_conditions():
 @pytest.mark.parametrize("change, match", [
     ({"interior_times": ()}, r"^OCP.interior_times: interior_cost or interior constraints need the times"),
     ({"interior": ["x(1) = 1"]}, r"^OCP.interior: expected InteriorConstraint entries, got str"),
+    ({"interior": [sg.BoundaryConstraint("w", lambda x0, xf, tf: xf)]},
+     r"^OCP.interior: expected InteriorConstraint entries, got BoundaryConstraint"),
+    ({"boundary": [sg.InteriorConstraint("w", lambda X: X[:, 0])]},
+     r"^OCP.boundary: expected BoundaryConstraint entries, got InteriorConstraint"),
     ({"interior": [sg.InteriorConstraint("w", lambda X: X[:, 0], lower=[0.0, 1.0, 2.0])]},
      r"^InteriorConstraint 'w'.lower: 3 values for 2 conditions"),
     ({"interior": [sg.InteriorConstraint("w", lambda X: X[5, 0])]},

@@ -66,16 +66,16 @@ class PathConstraint:
 
 
 @dataclass
-class BoundaryConstraint:
-    """lower <= fun(x0, x_f, t_f) <= upper: m conditions on the initial and the final state and
-    the final time.
+class Conditions:
+    """lower <= fun(...) <= upper: m conditions at given instants, the fields that
+    :class:`BoundaryConstraint` and :class:`InteriorConstraint` share.
 
     Parameters
     ----------
     name : str
         Names the constraint in reports and errors.
     fun : callable
-        ``fun(x0, xf, tf[, p]) -> (m,)`` on one point: x0 and x_f (n_x,) vectors, t_f a float.
+        Returns the m values (what it takes: the subclass says).
     lower, upper : float or ndarray, shape (m,)
         The bounds; the default 0, 0 makes it the equality fun = 0.
     scale : float or ndarray, shape (m,), optional
@@ -89,27 +89,18 @@ class BoundaryConstraint:
 
 
 @dataclass
-class InteriorConstraint:
+class BoundaryConstraint(Conditions):
+    """lower <= fun(x0, x_f, t_f) <= upper: m conditions on the initial and the final state and
+    the final time; ``fun(x0, xf, tf[, p]) -> (m,)`` on one point: x0 and x_f (n_x,) vectors,
+    t_f a float (the other fields: :class:`Conditions`)."""
+
+
+@dataclass
+class InteriorConstraint(Conditions):
     """lower <= fun(X) <= upper: m conditions on the states at the interior times
     (``OCP.interior_times``), X (J, n_x) their rows in time order -- a waypoint, a measurement
-    matched exactly, a bound at one instant.
-
-    Parameters
-    ----------
-    name : str
-        Names the constraint in reports and errors.
-    fun : callable
-        ``fun(X[, p]) -> (m,)`` on the (J, n_x) states at the interior times.
-    lower, upper : float or ndarray, shape (m,)
-        The bounds; the default 0, 0 makes it the equality fun = 0.
-    scale : float or ndarray, shape (m,), optional
-        A typical size (None: chosen along the initial guess, :func:`sqpglide.ocp.lowering.autoscaled`).
-    """
-    name: str
-    fun: Callable
-    lower: float | np.ndarray = 0.0
-    upper: float | np.ndarray = 0.0
-    scale: float | np.ndarray | None = None
+    matched exactly, a bound at one instant; ``fun(X[, p]) -> (m,)`` (the other fields:
+    :class:`Conditions`)."""
 
 
 def _vector(value, n: int, name: str) -> np.ndarray:
