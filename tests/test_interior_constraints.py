@@ -105,6 +105,9 @@ def test_interior_rows_enter_the_cvp_jacobian(sensitivities):
     np.testing.assert_allclose(Ji[lay.interior_ineq_rows], ref[1 + tr.m_eq + lay.interior_ineq_rows],
                                atol=1e-7)
     np.testing.assert_allclose(Je, ref[1:1 + tr.m_eq], atol=1e-5)
+    Jse, Jsi = tr.sparse_jacobian(z)                       # assembled from the elements
+    np.testing.assert_allclose(Jsi.toarray(), Ji, atol=1e-12)
+    np.testing.assert_allclose(Jse.toarray(), Je, atol=1e-12)
 
 
 def test_ipopt_solves_the_identical_nlp_with_interior_rows():

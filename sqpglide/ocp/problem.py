@@ -91,16 +91,31 @@ class Conditions:
 @dataclass
 class BoundaryConstraint(Conditions):
     """lower <= fun(x0, x_f, t_f) <= upper: m conditions on the initial and the final state and
-    the final time; ``fun(x0, xf, tf[, p]) -> (m,)`` on one point: x0 and x_f (n_x,) vectors,
-    t_f a float (the other fields: :class:`Conditions`)."""
+    the final time.
+
+    Parameters
+    ----------
+    fun : callable
+        ``fun(x0, xf, tf[, p]) -> (m,)`` on one point: x0 and x_f (n_x,) vectors, t_f a float.
+    name, lower, upper, scale
+        As in :class:`Conditions`.
+    """
 
 
 @dataclass
 class InteriorConstraint(Conditions):
     """lower <= fun(X) <= upper: m conditions on the states at the interior times
-    (``OCP.interior_times``), X (J, n_x) their rows in time order -- a waypoint, a measurement
-    matched exactly, a bound at one instant; ``fun(X[, p]) -> (m,)`` (the other fields:
-    :class:`Conditions`)."""
+    (``OCP.interior_times``) -- a waypoint, a measurement matched exactly, a bound at one
+    instant.
+
+    Parameters
+    ----------
+    fun : callable
+        ``fun(X[, p]) -> (m,)`` on the states at the interior times, X (J, n_x), their rows in
+        time order.
+    name, lower, upper, scale
+        As in :class:`Conditions`.
+    """
 
 
 def _vector(value, n: int, name: str) -> np.ndarray:
