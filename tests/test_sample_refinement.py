@@ -136,6 +136,33 @@ def test_the_watch_leaves_a_run_without_a_touch_alone():
     assert watch.found is None
 
 
+class _Profile:
+    """A transcription stand-in for the watch: a stop scale and one Delta profile."""
+    def __init__(self, dip):
+        self.ocp = type("O", (), {"stop_scale": 1e4})()
+        self.t = np.linspace(0.0, 100.0, 11)
+        self.D = np.r_[5e4, 3e4, 1e4, dip, 1e4, 2e4, 1e4, 5e3, 2e3, 1e3, 500.0]
+
+    def stop_profile(self, x):
+        return self.t, self.D
+
+
+@pytest.mark.parametrize("dip, fires", [(0.05, True), (-0.05, True), (-3.3e7, False), (50.0, False)])
+def test_the_watch_counts_a_dip_near_zero_from_either_side_and_no_other(dip, fires):
+    """A touch is an interior minimum within GRAZE_DEPTH of the stop's scale of zero, on three
+    iterations in a row; a dip far below the manifold (an infeasible iterate) is none."""
+    watch = GrazeWatch(_Profile(dip))
+    stopped = False
+    for _ in range(3):
+        try:
+            watch(np.zeros(1))
+        except StopIteration:
+            stopped = True
+    assert stopped is fires and (watch.found is not None) is fires
+    if fires:
+        assert watch.found["t_touch"] == 30.0 and watch.found["depth"] == dip
+
+
 def test_the_range_problem_refuses_an_unknown_formulation():
     with pytest.raises(ValueError, match="formulation: 'closed' is not one of"):
         range_ocp("reference", "thesis", formulation="closed")

@@ -15,7 +15,7 @@ from __future__ import annotations
 
 import numpy as np
 
-#: an interior minimum of Delta below this share of the stop's scale counts as a touch
+#: an interior minimum of Delta within this share of the stop's scale of zero counts as a touch
 GRAZE_DEPTH = 1e-5
 #: consecutive accepted iterations with a touch before the watch stops the SQP
 GRAZE_ITERATIONS = 3
@@ -52,7 +52,9 @@ class GrazeWatch:
             return True
         self.seen += 1
         low = interior_minimum(*self.tr.stop_profile(x))
-        self.run = self.run + 1 if low is not None and low[1] <= self.limit else 0
+        # near zero from either side: a dip far below it is an infeasible iterate (a shooting
+        # interval started under the manifold), not a touch
+        self.run = self.run + 1 if low is not None and abs(low[1]) <= self.limit else 0
         if self.run >= self.iterations:
             self.found = {"iteration": self.seen, "t_touch": low[0], "depth": low[1]}
             raise StopIteration
