@@ -267,7 +267,6 @@ def _interior_row_triplets(tr, z, eq, ineq, h) -> None:
     lay = tr.layout
     cols = tr.interior_cols.ravel()
     m_e = tr.inner.m_eq
-
     z = np.asarray(z, dtype=float)
     D = central_differences(lambda v: np.r_[tr.inner.rows(tr.interior_states(v))], z, cols,
                             h * np.maximum(1.0, np.abs(z[cols])))
