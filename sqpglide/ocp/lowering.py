@@ -460,36 +460,24 @@ def autoscaled(ocp: OCP, t, X, U) -> OCP:
                 pc = dataclasses.replace(pc, scale=_typical(pc.fun(Xg, Ug, tg), [pc.lower, pc.upper]))
             path.append(pc)
         changes["path"] = path
-        boundary = []
-        for b in ocp.boundary:
-            if b.scale is None:
-                v = np.atleast_1d(np.asarray(b.fun(Xg[0].copy(), Xg[-1].copy(), float(tg[-1])), dtype=float))
-                lo = np.broadcast_to(np.asarray(b.lower, dtype=float), v.shape)
-                hi = np.broadcast_to(np.asarray(b.upper, dtype=float), v.shape)
-                b = dataclasses.replace(b, scale=np.array([_typical([v[i]], [lo[i], hi[i]])
-                                                           for i in range(v.size)]))
-            boundary.append(b)
-        changes["boundary"] = boundary
+        changes["boundary"] = [_scaled(b, (Xg[0].copy(), Xg[-1].copy(), float(tg[-1])))
+                               for b in ocp.boundary]
         if ocp.interior:
-            changes["interior"] = _interior_scaled(ocp, tg, Xg)
+            Xj = np.stack([np.interp(ocp.interior_times, tg, Xg[:, i]) for i in range(ocp.n_x)], axis=1)
+            changes["interior"] = [_scaled(c, (Xj.copy(),)) for c in ocp.interior]
     changes["unset_scales"] = frozenset()
     return dataclasses.replace(ocp, **changes)
 
 
-def _interior_scaled(ocp: OCP, t, X) -> list:
-    """The interior-time constraints with their unset scales chosen at the guess's states at
-    the interior times (see :func:`autoscaled`)."""
-    Xj = np.stack([np.interp(ocp.interior_times, t, X[:, i]) for i in range(ocp.n_x)], axis=1)
-    out = []
-    for c in ocp.interior:
-        if c.scale is None:
-            v = np.atleast_1d(np.asarray(c.fun(Xj.copy()), dtype=float))
-            lo = np.broadcast_to(np.asarray(c.lower, dtype=float), v.shape)
-            hi = np.broadcast_to(np.asarray(c.upper, dtype=float), v.shape)
-            c = dataclasses.replace(c, scale=np.array([_typical([v[i]], [lo[i], hi[i]])
-                                                       for i in range(v.size)]))
-        out.append(c)
-    return out
+def _scaled(c, args: tuple):
+    """A boundary or interior-time constraint with an unset scale chosen per component from its
+    value at ``args`` and its finite bounds (see :func:`autoscaled`); a set scale is kept."""
+    if c.scale is not None:
+        return c
+    v = np.atleast_1d(np.asarray(c.fun(*args), dtype=float))
+    lo = np.broadcast_to(np.asarray(c.lower, dtype=float), v.shape)
+    hi = np.broadcast_to(np.asarray(c.upper, dtype=float), v.shape)
+    return dataclasses.replace(c, scale=np.array([_typical([v[i]], [lo[i], hi[i]]) for i in range(v.size)]))
 
 
 __all__ = ["Lowering", "LoweredResult", "lower", "guess_control", "parameters_as_states", "time_scaled",
