@@ -2,7 +2,7 @@
 
     python studies/ground_arc_cvp.py [--N 20] [--chi 400] [--sample-dt S] [--maxiter 400] [--threads T]
                                      [--sensitivities fd|exact] [--kind pchip|linear] [--tol 1e-6]
-                                     [--json FILE]
+                                     [--newton] [--json FILE]
 
 Solves ``range_ocp(formulation="ground_arc")`` (h >= 0 on the whole flight, h(t_f) = 0, t_f free
 up to t_m) by CVP: PCHIP controls on N exponentially spaced nodes of the normalized horizon
@@ -21,7 +21,10 @@ of them (docs/runs.md, "Repeatable records").  ``--sensitivities exact`` takes t
 derivatives from the tangent RK4 instead of forward differences (``CVPOptions.sensitivities``);
 the final stationarity is printed with the certificate.  ``--kind linear`` makes the controls
 linear between the nodes (the smooth NLP) instead of the thesis' PCHIP; ``--tol`` is the SQP's
-stationarity tolerance.
+stationarity tolerance.  ``--newton`` gives the SQP the Hessian of the Lagrangian by coloured
+forward differences of the element gradients at every iterate, its QPs on the working set's KKT
+system with the inertia corrected (``sqp`` options ``hessian="fd"``, ``convexify="inertia"``): a
+Newton-type SQP, whose differences are accurate with ``--sensitivities exact``.
 """
 import argparse
 import json
@@ -39,6 +42,8 @@ from sqpglide.sugv.model import params as P
 from sqpglide.sugv.range_problem import range_ocp
 
 DEG = np.pi / 180
+#: the SQP options of ``--newton``
+NEWTON = {"hessian": "fd", "convexify": "inertia"}
 
 
 def main():
@@ -56,6 +61,9 @@ def main():
     ap.add_argument("--kind", choices=("pchip", "linear"), default="pchip",
                     help="control interpolation (default pchip, the thesis' Eqs. 4.52-4.57)")
     ap.add_argument("--tol", type=float, default=1e-6, help="the SQP's stationarity tolerance")
+    ap.add_argument("--newton", action="store_true",
+                    help="the Hessian of the Lagrangian by coloured differences of the element gradients, "
+                         "QPs convexified as 'inertia' (default: the partitioned SR1)")
     ap.add_argument("--json", help="write the figures to this file")
     args = ap.parse_args()
     if args.N < 2:
@@ -77,7 +85,8 @@ def main():
     nodes = make_grid("exponential", 0.0, 1.0, args.N, args.chi)
     sample_dt = sc.t_max if args.sample_dt is None else args.sample_dt
     t0 = time.perf_counter()
-    res = solve_cvp(ocp, nodes, {"sample_dt": sample_dt, "sqp": {"maxiter": args.maxiter, "tol": args.tol},
+    sqp = {"maxiter": args.maxiter, "tol": args.tol, **(NEWTON if args.newton else {})}
+    res = solve_cvp(ocp, nodes, {"sample_dt": sample_dt, "sqp": sqp,
                                  "sensitivities": args.sensitivities, "kind": args.kind},
                     u_guess=np.full(args.N, 4.0 * DEG), t_guess=t_guess,
                     progress=lambda line: print(line, flush=True))
@@ -88,6 +97,7 @@ def main():
         "N": args.N, "chi": args.chi, "sample_dt_s": sample_dt,
         "converged": bool(res.converged), "certificate": res.nlp.get("certificate"),
         "message": str(res.nlp.message), "sensitivities": args.sensitivities, "kind": args.kind,
+        "hessian": res.nlp.get("hessian"), "convexify": "inertia" if args.newton else "eigen",
         "stationarity": float((res.kkt or {}).get("stationarity", np.nan)),
         "iterations": int(res.nlp.nit), "wall_s": wall,
         "R_g_km": float(ver["X"][-1, P.ALEPH] / 1000.0),
@@ -101,7 +111,7 @@ def main():
         "sample_rounds": res.extra.get("sample_rounds", []),
     }
     print(f"closure by CVP (exponential N = {args.N}, chi = {args.chi:g}, free t_f, {args.kind} controls, "
-          f"{args.sensitivities} sensitivities): certificate {out['certificate']}, "
+          f"{args.sensitivities} sensitivities, {out['hessian']} Hessian): certificate {out['certificate']}, "
           f"stationarity {out['stationarity']:.1e}, {out['iterations']} iterations, {wall:.1f} s "
           f"({out['message']})")
     print(f"  R_g {out['R_g_km']:.5f} km (R_h {out['R_h_km']:.3f} km), t_f {out['t_f_s']:.2f} s, "

@@ -284,3 +284,24 @@ def test_reproduce_takes_the_sensitivities_and_records_them_only_when_exact():
     assert "sensitivities" not in RunConfig(sensitivities="exact").solver_inputs("collocation")
     with pytest.raises(InputError, match="--sensitivities"):
         RunConfig(sensitivities="adjoint").validate()
+
+
+def test_exact_sensitivities_make_the_differenced_hessian_a_newton_method():
+    """With exact first derivatives, the Hessian of the Lagrangian by coloured differences of
+    the element gradients, its QPs on the working set's KKT system, takes Newton steps: the
+    same optimum as the quasi-Newton run at the same tolerance, in fewer iterations, the
+    stationarity falling by at least tenfold at every step of the working-set route (the
+    quasi-Newton run's falls linearly, by about a quarter per step)."""
+    g = GALLERY["brachistochrone"]
+    base = {"sensitivities": "exact", "kind": "linear"}
+    ref = sg.solve_cvp(g.make(), 11, {**base, "sqp": {"tol": 1e-10}}, **g.guess)
+    newton_sqp = {"hessian": "fd", "convexify": "inertia", "tol": 1e-10}
+    newton = sg.solve_cvp(g.make(), 11, {**base, "sqp": newton_sqp}, **g.guess)
+    assert ref.converged and newton.converged and newton.verified
+    assert abs(newton.objective - ref.objective) <= 1e-9 * abs(ref.objective)
+    assert newton.kkt["stationarity"] <= 1e-10 and newton.nit < ref.nit
+    hist = newton.nlp.history
+    assert {h["hessian"] for h in hist} == {"fd"}
+    first = next(k for k, h in enumerate(hist) if h["convexification"] == "inertia")
+    tail = [h["stationarity"] for h in hist[first:]]
+    assert len(tail) >= 3 and all(b <= 0.1 * a for a, b in zip(tail, tail[1:])), tail

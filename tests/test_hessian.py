@@ -1,4 +1,6 @@
 """Hessian choices of the SQP: dense BFGS, block-diagonal BFGS and SR1 over given blocks."""
+from dataclasses import replace
+
 import numpy as np
 import pytest
 
@@ -143,6 +145,28 @@ def test_the_finite_difference_hessian_matches_the_analytic_one_where_it_is_conv
     B = fd.compute(x, _chained_elements(x), np.zeros(0), np.zeros(0))
     np.testing.assert_allclose(B, H, rtol=1e-3, atol=1e-2)
     assert fd.evaluations == 2                        # two colours for a band of width 2
+
+
+def test_the_finite_difference_hessian_keeps_its_last_matrix_where_a_difference_is_not_finite():
+    """A perturbed point where the functions fail (a flight that diverges) gives a NaN column;
+    the matrix of the last point stays, and the count says so."""
+    x = np.linspace(0.8, 1.1, N_CHAIN)
+
+    def failing(z):
+        els = _chained_elements(z)
+        if np.any(np.abs(z - x) > 0.0):
+            els[0] = replace(els[0], grad=np.full(2, np.nan))
+        return els
+    fd = FiniteDifferenceHessian(N_CHAIN, failing)
+    B0 = fd.compute(x, _chained_elements(x), np.zeros(0), np.zeros(0))
+    np.testing.assert_array_equal(B0, np.eye(N_CHAIN))       # the start matrix, kept
+    assert fd.nonfinite == 1
+    good = FiniteDifferenceHessian(N_CHAIN, _chained_elements)
+    B1 = good.compute(x, _chained_elements(x), np.zeros(0), np.zeros(0))
+    assert np.all(np.isfinite(B1)) and good.nonfinite == 0
+    fd.elements = _chained_elements
+    np.testing.assert_allclose(fd.compute(x, _chained_elements(x), np.zeros(0), np.zeros(0)), B1)
+    assert fd.nonfinite == 1
 
 
 def test_the_partitioned_matrix_is_positive_definite_after_indefinite_pairs():

@@ -274,17 +274,22 @@ def test_an_indefinite_hessian_is_convexified_along_the_constraints_not_clipped(
     """min -x1^2 + 3 x2^2 on x1 + x2 = 1 (optimum (1.5, -0.5)): the Hessian diag(-2, 6) is
     indefinite, the reduced one (4 along the line) is not.  B + rho A'A keeps the reduced
     Hessian, so the exact Hessian takes Newton's step; clipping the eigenvalues (diag(2, 6))
-    doubles the reduced curvature and the SQP converges linearly with rate 1/2."""
+    doubles the reduced curvature and the SQP converges linearly with rate 1/2.  On the working
+    set's KKT system ("inertia") the step is Newton's too, without any convex matrix."""
     f = lambda x: -x[0] ** 2 + 3 * x[1] ** 2
     line = {"type": "eq", "fun": lambda x: x[0] + x[1] - 1}
     runs = {c: sg.minimize(f, np.array([0.0, 1.0]), constraints=[line], qp_solver="clarabel",
-                           options={"hessian": "fd", "convexify": c}) for c in ("augmented", "eigen")}
+                           options={"hessian": "fd", "convexify": c})
+            for c in ("augmented", "eigen", "inertia")}
     for r in runs.values():
         assert r.success
         np.testing.assert_allclose(r.x, [1.5, -0.5], atol=1e-5)
     assert runs["augmented"].nit <= 2 < 10 < runs["eigen"].nit
     assert {h["convexification"] for h in runs["augmented"].history} == {"augmented"}
     assert runs["augmented"].history[0]["rho_augmented"] > 0
+    assert runs["inertia"].nit <= 2
+    assert {h["convexification"] for h in runs["inertia"].history} == {"inertia"}
+    assert runs["inertia"].history[0]["hessian_shift"] == 0.0     # the reduced Hessian is convex
     with pytest.raises(ValueError, match="convexify"):
         sg.minimize(f, np.array([0.0, 1.0]), constraints=[line], options={"convexify": "clip"})
 

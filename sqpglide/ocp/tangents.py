@@ -199,7 +199,7 @@ class Tangents:
 
     def stop(self, x, dx) -> np.ndarray:
         """(dDelta/dx) dx."""
-        x, dx = np.broadcast_arrays(np.asarray(x, dtype=float), np.asarray(dx, dtype=float))
+        x, dx = read_only(x, dx)
         return self._stop(x, dx)
 
     def flight(self, x0, t0, dt, nsteps, u, dx0, du) -> np.ndarray:
@@ -210,8 +210,16 @@ class Tangents:
         return rk4_tangent(self.ocp.dynamics, self.dynamics, x0, t0, dt, nsteps, u, dx0, du)
 
 
+def read_only(*arrays) -> tuple:
+    """The arrays as floats broadcast to their common shape, as read-only views (not
+    ``np.broadcast_arrays``' writeable ones, which compiled kernels warn about)."""
+    arrays = [np.asarray(a, dtype=float) for a in arrays]
+    shape = np.broadcast_shapes(*(a.shape for a in arrays))
+    return tuple(np.broadcast_to(a, shape) for a in arrays)
+
+
 def _broadcast(x, u, t, dx, du):
-    x, dx = np.broadcast_arrays(np.asarray(x, dtype=float), np.asarray(dx, dtype=float))
+    x, dx = read_only(x, dx)
     lead = x.shape[:-1]
     u = np.broadcast_to(np.asarray(u, dtype=float), lead + (np.shape(u)[-1],))
     du = np.broadcast_to(np.asarray(du, dtype=float), u.shape)

@@ -57,7 +57,6 @@ class LearnedApproximation:
     shift = 0.0
     start_multipliers = False
     augmentation = "gram"
-    equality_kkt = False
 
     def begin(self, point) -> None:
         return None

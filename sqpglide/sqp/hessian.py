@@ -24,7 +24,7 @@
 
 * :class:`ExactHessian` (``"exact"``): the user's Hessian of the Lagrangian (``minimize``'s
   ``hess``, dense or scipy.sparse) at every accepted point.  Its QP is first the KKT system over
-  the working set with the inertia corrected there (``equality_kkt``;
+  the working set with the inertia corrected there (``convexify`` "inertia", its default;
   :func:`sqpglide.sqp.subproblem.working_set_hessian`); ``matrix()`` is shifted by the smallest
   delta I that makes it positive definite (Waechter and Biegler's inertia correction, by
   Cholesky or LDL' attempts), for the QPs that need a convex matrix.
@@ -37,7 +37,10 @@
   whole gradient when the NLP names no elements).  Variables that share no element are
   perturbed together (a greedy colouring of the element graph, as in Curtis, Powell and Reid
   1974), so a CVP Hessian costs about a dozen Jacobians rather than one per variable; its
-  eigenvalues are clipped at a floor before it enters the QP.
+  eigenvalues are clipped at a floor before it enters the QP (``convexify`` "eigen", its
+  default), or, with ``convexify`` "inertia", the QP is first the working set's KKT system, as
+  for the exact Hessian.  From exact first derivatives (the CVP's ``sensitivities="exact"``) the
+  differences are accurate, and with "inertia" the SQP is a Newton method near a solution.
 
 Every approximation implements one protocol, :class:`HessianApproximation`: ``matrix()`` (positive
 semidefinite: the clipped eigenvalues where an update is indefinite), ``raw()`` (the approximation
@@ -114,7 +117,6 @@ class HessianApproximation(Protocol):
     shift: float                    # the shift delta of matrix() = raw() + delta I (0 for the others)
     start_multipliers: bool         # begin() takes least-squares multipliers (not zeros)
     augmentation: str               # B + rho A'A over the active rows ("gram"), or also their projector
-    equality_kkt: bool              # an equality-only QP is solved on its KKT matrix, its inertia corrected
 
     def matrix(self) -> np.ndarray: ...
 
@@ -443,7 +445,6 @@ class FiniteDifferenceHessian:
     shift = 0.0
     start_multipliers = False
     augmentation = "gram"
-    equality_kkt = False
 
     def __init__(self, n: int, elements, lb=None, ub=None, step: float = FD_HESSIAN_STEP):
         self.n, self.elements, self.step = n, elements, step
@@ -453,6 +454,7 @@ class FiniteDifferenceHessian:
         self.B_raw = self.B
         self.groups = None
         self.evaluations = 0           # element evaluations (Jacobians) spent on Hessians
+        self.nonfinite = 0             # points whose differences were not finite (B kept)
 
     def matrix(self) -> np.ndarray:
         return self.B
@@ -496,9 +498,13 @@ class FiniteDifferenceHessian:
         return [0.5 * (He + He.T) for He in H]
 
     def compute(self, x, base, y_eq, z_in) -> np.ndarray:
-        """B at x from the elements ``base`` at x and the multipliers (y_eq, z_in)."""
+        """B at x from the elements ``base`` at x and the multipliers (y_eq, z_in); where a
+        difference is not finite (a perturbed point the functions fail at), the last matrix."""
         variables = [np.asarray(e.variables, dtype=int) for e in base]
         H = self.element_hessians(x, base, y_eq, z_in)
+        if not all(np.all(np.isfinite(He)) for He in H):
+            self.nonfinite += 1
+            return self.B
         B = np.zeros((self.n, self.n))
         for v, He in zip(variables, H):
             B[np.ix_(v, v)] += He
@@ -568,7 +574,6 @@ class ExactHessian:
     convexified_as = "shift"
     start_multipliers = True
     augmentation = "projector"
-    equality_kkt = True
 
     def __init__(self, n: int, hess: Callable):
         self.n, self.hess = n, hess

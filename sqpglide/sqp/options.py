@@ -12,7 +12,7 @@ from .hessian import DAMPING, HESSIANS
 from .lbfgs import MEMORY
 
 FD_RULES = ("forward", "central")
-CONVEXIFY = ("eigen", "augmented")
+CONVEXIFY = ("eigen", "augmented", "inertia")
 HESSIAN_SEEDS = ("fd",)
 QP_ROWS = ("all", "working_set")
 
@@ -67,9 +67,12 @@ class SQPOptions(Settings):
     sparse: bool = option(False, "Jacobians and QP matrices as scipy.sparse CSC (dense-only QP backends "
                           "get them dense); on by itself when a jac is sparse", check=flag())
     convexify: str | None = option(None, "an indefinite (SR1, fd, exact) Hessian in the QP: 'eigen' (its "
-                                   "eigenvalues clipped; for exact: shifted by delta I) or 'augmented' "
-                                   "(B + rho A'A along the constraints active in the last QP); None: "
-                                   "'augmented' for the exact Hessian, 'eigen' for the others",
+                                   "eigenvalues clipped; for exact: shifted by delta I), 'augmented' "
+                                   "(B + rho A'A along the constraints active in the last QP) or "
+                                   "'inertia' (first the KKT system of the working set, B + delta I with "
+                                   "the smallest delta giving it the inertia of a minimum, else "
+                                   "'augmented'); None: 'inertia' for the exact Hessian, 'eigen' for the "
+                                   "others",
                                    check=one_of(CONVEXIFY, allow_none=True))
 
     def check(self) -> None:
@@ -89,7 +92,7 @@ def resolve(options) -> dict:
     opts = SQPOptions.of(options)
     out = opts.as_dict()
     if out["convexify"] is None:
-        out["convexify"] = "augmented" if out["hessian"] == "exact" else "eigen"
+        out["convexify"] = "inertia" if out["hessian"] == "exact" else "eigen"
     return out
 
 

@@ -164,16 +164,16 @@ def qp_hessian(hess: HessianApproximation, it: Iterate, active, lo, hi, convexif
     indefinite), or nothing is active, the clipped ``hess.matrix()`` (an identity shift was
     measured too: on the CVP NLPs it made the line search fail or crawl).
 
-    An exact Hessian (``hess.equality_kkt``) is first tried on the QP's KKT system over its
-    working set (:func:`working_set_hessian`), which needs no convex matrix at all; the
-    convexified matrix is made only when that answer fails the check."""
+    With ``convexify`` "inertia" (the exact Hessian's default) the QP is first tried on its KKT
+    system over its working set (:func:`working_set_hessian`), which needs no convex matrix at
+    all; the convexified matrix is made only when that answer fails the check."""
     if not hess.indefinite:        # BFGS: positive definite by construction
         convex = hess.matrix()
         return QPHessian(convex, convex)
     if convexify == "eigen":
         convex = hess.matrix()
         return QPHessian(convex, convex, hess.convexified_as)
-    if hess.equality_kkt:
+    if convexify == "inertia":
         return working_set_hessian(hess, it, active, lo, hi, last_delta)
     return convexified(hess, it, active)
 

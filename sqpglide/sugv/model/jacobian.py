@@ -117,7 +117,8 @@ def _flat(x, de, dx, dde):
 def state_derivative_jvp(x, de, dx, dde, p) -> np.ndarray:
     """The directional derivative (d f / d x) dx + (d f / d de) dde of the state derivative at
     stacked points x (..., 7), de (...), along dx (..., 7), dde (...)."""
-    x, dx = np.broadcast_arrays(np.asarray(x, dtype=float), np.asarray(dx, dtype=float))
+    shape = np.broadcast_shapes(np.shape(x), np.shape(dx))
+    x, dx = (np.broadcast_to(np.asarray(a, dtype=float), shape) for a in (x, dx))
     shape = x.shape[:-1]
     de = np.broadcast_to(np.asarray(de, dtype=float), shape).reshape(-1)
     dde = np.broadcast_to(np.asarray(dde, dtype=float), shape).reshape(-1)
@@ -144,7 +145,8 @@ def _lf2_kernel(x, de, dx, dde, p, out):
 def load_factor_squared_jvp(x, de, dx, dde, p) -> np.ndarray:
     """The directional derivative of LF^2 = (L^2 + D^2)/W^2 (Eq. 4.43 squared) at stacked points
     x (..., 7), de (...) along dx (..., 7), dde (...)."""
-    x, dx = np.broadcast_arrays(np.asarray(x, dtype=float), np.asarray(dx, dtype=float))
+    shape = np.broadcast_shapes(np.shape(x), np.shape(dx))
+    x, dx = (np.broadcast_to(np.asarray(a, dtype=float), shape) for a in (x, dx))
     shape = x.shape[:-1]
     de = np.broadcast_to(np.asarray(de, dtype=float), shape).reshape(-1)
     dde = np.broadcast_to(np.asarray(dde, dtype=float), shape).reshape(-1)

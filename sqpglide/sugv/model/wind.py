@@ -88,7 +88,8 @@ def wind_at(h, t, w, table, out):
 
 def wind_array(h, t, w, table) -> np.ndarray:
     """:func:`wind_at` on stacked points: h and t broadcast together -> (..., N_WIND)."""
-    h, t = np.broadcast_arrays(np.asarray(h, dtype=float), np.asarray(t, dtype=float))
+    shape = np.broadcast_shapes(np.shape(h), np.shape(t))
+    h, t = (np.broadcast_to(np.asarray(a, dtype=float), shape) for a in (h, t))
     out = np.empty((h.size, N_WIND))
     _wind_batch(np.array(h.reshape(-1)), np.array(t.reshape(-1)), w, table, out)
     return out.reshape(h.shape + (N_WIND,))
