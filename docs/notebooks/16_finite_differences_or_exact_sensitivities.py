@@ -110,3 +110,6 @@ plt.show()
 # 2. Move the start (`u0 = np.full(N, 3.0 * DEG)`): which of the two runs' paths changes more?
 # 3. Give the transcription a larger forward-difference step (`CVPTranscription(..., fd_step=1e-5)`):
 #    how does the gap to the central differences change, and why does it first shrink?
+# 4. With exact sensitivities, give the SQP the Hessian of the Lagrangian by differences of the
+#    element gradients (`"sqp": {"hessian": "fd", "convexify": "inertia"}`): how fast does the
+#    stationarity fall once the working set is right, and what does each iteration cost?
