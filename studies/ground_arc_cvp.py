@@ -97,7 +97,7 @@ def main():
         "N": args.N, "chi": args.chi, "sample_dt_s": sample_dt,
         "converged": bool(res.converged), "certificate": res.nlp.get("certificate"),
         "message": str(res.nlp.message), "sensitivities": args.sensitivities, "kind": args.kind,
-        "hessian": res.nlp.get("hessian"), "convexify": "inertia" if args.newton else "eigen",
+        "hessian": res.nlp.get("hessian"), "convexify": sqp.get("convexify", "eigen"),
         "stationarity": float((res.kkt or {}).get("stationarity", np.nan)),
         "iterations": int(res.nlp.nit), "wall_s": wall,
         "R_g_km": float(ver["X"][-1, P.ALEPH] / 1000.0),

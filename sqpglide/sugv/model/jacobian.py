@@ -7,6 +7,7 @@ Tests compare them with the CasADi twin (:mod:`.symbolic`) at random states.
 import numpy as np
 from numba import njit
 
+from ...ocp.tangents import read_only
 from . import params as P
 from .atmosphere import H_VERTEX, RHO_B, RHO_C, density
 
@@ -117,8 +118,7 @@ def _flat(x, de, dx, dde):
 def state_derivative_jvp(x, de, dx, dde, p) -> np.ndarray:
     """The directional derivative (d f / d x) dx + (d f / d de) dde of the state derivative at
     stacked points x (..., 7), de (...), along dx (..., 7), dde (...)."""
-    shape = np.broadcast_shapes(np.shape(x), np.shape(dx))
-    x, dx = (np.broadcast_to(np.asarray(a, dtype=float), shape) for a in (x, dx))
+    x, dx = read_only(x, dx)
     shape = x.shape[:-1]
     de = np.broadcast_to(np.asarray(de, dtype=float), shape).reshape(-1)
     dde = np.broadcast_to(np.asarray(dde, dtype=float), shape).reshape(-1)
@@ -145,8 +145,7 @@ def _lf2_kernel(x, de, dx, dde, p, out):
 def load_factor_squared_jvp(x, de, dx, dde, p) -> np.ndarray:
     """The directional derivative of LF^2 = (L^2 + D^2)/W^2 (Eq. 4.43 squared) at stacked points
     x (..., 7), de (...) along dx (..., 7), dde (...)."""
-    shape = np.broadcast_shapes(np.shape(x), np.shape(dx))
-    x, dx = (np.broadcast_to(np.asarray(a, dtype=float), shape) for a in (x, dx))
+    x, dx = read_only(x, dx)
     shape = x.shape[:-1]
     de = np.broadcast_to(np.asarray(de, dtype=float), shape).reshape(-1)
     dde = np.broadcast_to(np.asarray(dde, dtype=float), shape).reshape(-1)

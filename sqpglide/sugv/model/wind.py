@@ -25,6 +25,8 @@ import math
 import numpy as np
 from numba import njit
 
+from ...ocp.tangents import read_only
+
 CONSTANT, SHEAR, LOG, POWER, GUST, SERIES = range(6)
 KINDS = ("constant", "shear", "log", "power", "gust", "series")
 #: columns of a component row: its kind, then up to five numbers (a, b, c, d, e above)
@@ -88,8 +90,7 @@ def wind_at(h, t, w, table, out):
 
 def wind_array(h, t, w, table) -> np.ndarray:
     """:func:`wind_at` on stacked points: h and t broadcast together -> (..., N_WIND)."""
-    shape = np.broadcast_shapes(np.shape(h), np.shape(t))
-    h, t = (np.broadcast_to(np.asarray(a, dtype=float), shape) for a in (h, t))
+    h, t = read_only(h, t)
     out = np.empty((h.size, N_WIND))
     _wind_batch(np.array(h.reshape(-1)), np.array(t.reshape(-1)), w, table, out)
     return out.reshape(h.shape + (N_WIND,))
