@@ -168,6 +168,54 @@ def test_the_restoration_phase_recovers_where_the_line_search_fails():
         assert res.history[j]["cv"] < res.history[k]["cv"]
 
 
+def test_a_restoration_phase_entered_at_a_warm_starts_mu_returns_a_feasible_point():
+    """Bryson-Denham's first mesh with its path rows backed off (x <= 1/9 - 0.05, as a
+    feasibility round tightens them) from the optimum of the untightened rows, which violates
+    them: entered at the warm start's mu (WARM_MU) the restoration phase returns a point whose
+    largest violation is within that barrier problem's tolerance, KAPPA_EPS mu; entered at the
+    cold start's mu it returns once the violation is reduced by KAPPA_RESTO and the filter
+    accepts; both runs then end certified at the optimum a cold start from the pipeline's guess
+    finds."""
+    from sqpglide.collocation.ipm import (KAPPA_EPS, KAPPA_RESTO, RHO_RESTO, WARM_MU, InteriorPoint,
+                                          Restoration)
+    from sqpglide.collocation.mesh import hessian_start
+    from sqpglide.collocation.transcription import LGTranscription
+    tr, z0 = _first_mesh("bryson_denham")
+    loose = ipm(tr, z0)
+    tight = LGTranscription(tr.ocp, np.asarray(tr.s), list(tr.degrees),
+                            path_margins=np.full(tr.path_margins.shape, 0.05))
+    ref = ipm(tight, z0)
+    assert loose.success and ref.success and ref.fun > loose.fun + 1.0
+    warm = hessian_start(tr, loose, tight, loose.x)
+    for start in (warm, None):
+        run = InteriorPoint(tight, loose.x, IPMOptions(), warm=start)
+        assert (run.mu <= WARM_MU) == (start is not None)
+        theta0 = run.theta
+        # the phase starts on or beyond its central path: w at least mu_R / RHO_RESTO inside its
+        # bounds (the warm start leaves it WARM_PUSH from them), z_l (w - L) >= mu_R below the cap
+        resto = Restoration(run)
+        nw, fl = run.w.size, run.fl
+        gap = (resto.w[:nw] - run.L)[fl]
+        assert resto.mu >= theta0 / run.c.size and np.all(gap >= 0.99 * resto.mu / RHO_RESTO)
+        if start is not None:
+            assert np.min((run.w - run.L)[fl]) < 0.01 * resto.mu / RHO_RESTO
+        zl = resto.zl[:nw][fl]
+        below_cap = zl < RHO_RESTO
+        assert below_cap.any() and np.all(zl <= RHO_RESTO)
+        assert np.all(zl[below_cap] * gap[below_cap] >= resto.mu * (1.0 - 1e-12))
+        assert theta0 > 0.1 and not run.restore(0, 0.0)       # the phase succeeded: resume
+        worst = float(np.max(np.abs(run.c)))
+        assert run.theta <= KAPPA_RESTO * theta0
+        if start is None:         # the cold phase stopped early, not at feasibility
+            assert worst > 1e3 * KAPPA_EPS * WARM_MU
+        else:                     # within the barrier problem's own tolerance
+            assert worst <= KAPPA_EPS * WARM_MU
+        while run.nit < run.o.maxiter and not run.iteration(run.nit):
+            pass
+        res = run.result()
+        assert res.success and res.fun == pytest.approx(ref.fun, rel=1e-8)
+
+
 def test_an_infeasible_problem_ends_in_the_restoration_phase():
     """The double integrator cannot reach the origin from x = 1 in less than 2 s with |u| <= 1:
     with t_f <= 1 the restoration phase converges to a point of least violation, not zero

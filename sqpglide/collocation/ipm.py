@@ -36,11 +36,14 @@ Biegler's alpha_min, Eq. 23, or no Hessian correction gives a step), the feasibi
 restoration phase of their Sec. 3.3 takes over (:class:`Restoration`): the same interior point
 on min rho |p + n|_1 + zeta/2 |D_R (w - w_R)|^2 s.t. c(w) - p + n = 0, p, n >= 0, from the
 point where the line search failed, until a point is acceptable to the (augmented) filter of
-the original problem with its violation reduced by the factor KAPPA_RESTO; the original
-iterations then resume there.  When the restoration phase converges to a point that is not
-acceptable (a local minimizer of the violation: Status.INFEASIBLE) or itself finds no step
-(Status.NO_STEP), the method ends and the caller may fall back to the SCP
-(:func:`sqpglide.collocation.solve.solve_collocation` does).
+the original problem with its violation reduced by the factor KAPPA_RESTO (and, where the
+phase is entered at a barrier parameter mu as small as a warm start's, |c|_inf at most
+KAPPA_EPS mu: :meth:`Restoration.returns`); the original iterations then resume there.  The
+phase starts on its own central path (:meth:`Restoration.central_start`).  When the
+restoration phase converges to a point that is not acceptable (a local minimizer of the
+violation: Status.INFEASIBLE) or itself finds no step (Status.NO_STEP), the method ends and
+the caller may fall back to the SCP (:func:`sqpglide.collocation.solve.solve_collocation`
+does).
 
 Convergence is declared by the same certificate as the SCP's: the KKT residuals of the NLP at
 the current point with the method's multipliers (bound multipliers included) below ``kkt_tol``
@@ -629,11 +632,14 @@ class Restoration(InteriorPoint):
 
     zeta = sqrt(mu), ``D_R = diag(min(1, 1 / |w_R|))``, w_R the point where the outer line search
     failed; its variables are v = (w, p, n) and its barrier parameter starts at
-    ``max(mu, |c(w_R)|_inf)``, p and n at the minimizers of its barrier problem in (p, n) for w_R
-    (their Eq. 33), y = 0, the bound multipliers of w at min(RHO_RESTO, the outer ones).  ``e``
+    ``max(mu, |c(w_R)|_inf)``, w at w_R moved at least mu / RHO_RESTO inside its bounds
+    (:meth:`central_start`), p and n at the minimizers of its barrier problem in (p, n) for that w
+    (their Eq. 33), y = 0, the bound multipliers of w at min(RHO_RESTO, max(the outer ones,
+    mu / distance)): on the phase's central path where the cap allows.  ``e``
     is the original problem's evaluation at w.  It ends with Status.SUCCESS at the first point
     acceptable to the outer filter (augmented by the failed point) whose outer violation is at
-    most KAPPA_RESTO times the one it started from, with Status.INFEASIBLE when its own
+    most KAPPA_RESTO times the one it started from (and, entered at a small mu, within the
+    barrier problem's tolerance: :meth:`returns`), with Status.INFEASIBLE when its own
     barrier problems are solved without such a point, with Status.NO_STEP when its line search
     fails."""
 
@@ -643,22 +649,43 @@ class Restoration(InteriorPoint):
         self.nw, m = outer.w.size, outer.y.size
         self.w_ref, self.d_ref = outer.w.copy(), 1.0 / np.maximum(np.abs(outer.w), 1.0)
         self.theta_start = outer.theta
-        c = outer.c
-        self.mu = max(outer.mu, float(np.max(np.abs(c), initial=0.0)))
+        # entered at a warm start's mu: the point it returns must meet the barrier problem's own
+        # tolerance on |c|_inf (:meth:`returns`)
+        self.c_target = KAPPA_EPS * outer.mu if outer.mu <= WARM_MU else np.inf
+        self.mu = max(outer.mu, float(np.max(np.abs(outer.c), initial=0.0)))
+        w0, e0 = self.central_start(outer)
+        c = outer.constraints(w0, e0)
         half = (self.mu - RHO_RESTO * c) / (2.0 * RHO_RESTO)
         nn = half + np.sqrt(half ** 2 + self.mu * c / (2.0 * RHO_RESTO))
         pp = c + nn
-        self.w = np.r_[outer.w, pp, nn]
+        self.w = np.r_[w0, pp, nn]
         self.L, self.U = np.r_[outer.L, np.zeros(2 * m)], np.r_[outer.U, np.full(2 * m, np.inf)]
         self.fl, self.fu = np.r_[outer.fl, np.ones(2 * m, bool)], np.r_[outer.fu, np.zeros(2 * m, bool)]
         self.fixed = np.r_[outer.fixed, np.zeros(2 * m, bool)]
         self.free = (~self.fixed).astype(float)
         self.y = np.zeros(m)
-        self.zl = np.r_[np.minimum(RHO_RESTO, outer.zl), self.mu / pp, self.mu / nn]
-        self.zu = np.r_[np.minimum(RHO_RESTO, outer.zu), np.zeros(2 * m)]
+        dl, du = self.gaps()
+        on_path = lambda z, d, f: np.where(f, np.minimum(RHO_RESTO, np.maximum(z, self.mu / d)), 0.0)
+        self.zl = np.r_[on_path(outer.zl, dl[:self.nw], outer.fl), self.mu / pp, self.mu / nn]
+        self.zu = np.r_[on_path(outer.zu, du[:self.nw], outer.fu), np.zeros(2 * m)]
         self.start_record(outer.t_start)
-        self.evaluated_as(outer)
+        if e0 is outer.e:
+            self.evaluated_as(outer)
+        else:
+            self.evaluate_point(e0)
         self.filter = Filter(self.theta)
+
+    def central_start(self, outer: InteriorPoint):
+        """(w, its evaluation): the failed point moved at least mu / RHO_RESTO inside its bounds
+        (:func:`pushed_inside`), where the phase's bound multipliers, capped at RHO_RESTO, can be
+        on its central path.  A warm start leaves the outer w about 1e-8 from its bounds; with
+        the phase's mu of up to |c|_inf there, the first step's barrier gradient was 1e14 to 1e16
+        and its line search failed at once (the SUGV's feasibility meshes)."""
+        w0 = pushed_inside(outer.w, outer.L, outer.U, self.mu / RHO_RESTO)
+        w0[outer.fixed] = outer.w[outer.fixed]
+        if np.array_equal(w0[:self.n], outer.w[:self.n]):
+            return w0, outer.e
+        return w0, self.tr.evaluate(w0[:self.n])
 
     def split(self, v):
         """(w, p, n) of v."""
@@ -691,10 +718,7 @@ class Restoration(InteriorPoint):
 
     def finished(self, it: int) -> bool:
         """Whether the phase ends: back to the outer problem (Status.SUCCESS) or infeasible."""
-        w = self.w[:self.nw]
-        theta = float(np.sum(np.abs(self.outer.constraints(w, self.e))))
-        if theta <= KAPPA_RESTO * self.theta_start and self.outer.filter.acceptable(
-                theta, self.outer.barrier(w, self.e)):
+        if self.returns():
             self.status = Status.SUCCESS
         elif self.mu <= self.o.tol / 10.0 and self.error(self.mu) <= KAPPA_EPS * self.mu:
             self.status = Status.INFEASIBLE
@@ -702,6 +726,22 @@ class Restoration(InteriorPoint):
             return False
         self.history.append(self.row(it, np.nan, False, 0.0, stop=self.status.name.lower()))
         return True
+
+    def returns(self) -> bool:
+        """Whether the original iterations can resume at the current w: the outer violation is at
+        most KAPPA_RESTO times the one the phase started from, its largest row at most
+        ``c_target``, and the outer filter (augmented by the failed point) accepts it.
+        ``c_target`` is KAPPA_EPS mu where the phase was entered at mu <= WARM_MU (else no
+        limit): at so small a mu, the original iterations from a point that still violated its
+        rows took steps of 2 to 5 % (the fraction-to-the-boundary rule) and failed again (the
+        SUGV's feasibility meshes, docs/ocp.md); with ``c_target`` the barrier problem's error
+        is not held above its tolerance by the violation alone."""
+        w = self.w[:self.nw]
+        c = self.outer.constraints(w, self.e)
+        theta = float(np.sum(np.abs(c)))
+        return bool(theta <= KAPPA_RESTO * self.theta_start
+                    and float(np.max(np.abs(c), initial=0.0)) <= self.c_target
+                    and self.outer.filter.acceptable(theta, self.outer.barrier(w, self.e)))
 
     def restore(self, it: int, delta_w: float) -> bool:
         """No restoration of the restoration phase: it ends (Status.NO_STEP)."""
