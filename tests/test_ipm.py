@@ -216,6 +216,40 @@ def test_a_restoration_phase_entered_at_a_warm_starts_mu_returns_a_feasible_poin
         assert res.success and res.fun == pytest.approx(ref.fun, rel=1e-8)
 
 
+def test_a_soft_restoration_step_lowers_the_primal_dual_error_or_changes_nothing():
+    """Van der Pol's first mesh from a scattered start: the line search fails at a point where
+    the fraction-to-the-boundary step, though the filter refuses it, lowers the barrier
+    problem's primal-dual system error by SOFT_REDUCTION, and the soft restoration phase takes
+    it; a soft step it refuses leaves the iterate and the iteration count as they were; the
+    run ends certified at the optimum of the pipeline's own start."""
+    from sqpglide.collocation.ipm import SOFT_REDUCTION, InteriorPoint
+    tr, z0, z = _scattered_start("van_der_pol", seed=2)
+    ref = ipm(tr, z0)
+    seen = []
+
+    class Watched(InteriorPoint):
+        def soft_step(self, it, steps, alpha, delta_w):
+            before, w, nit, rows = self.system_error(self.mu), self.w.copy(), self.nit, len(self.history)
+            took = super().soft_step(it, steps, alpha, delta_w)
+            kind = self.history[-1].get("soft") if took else None
+            seen.append((took, kind, before, self.system_error(self.mu), np.array_equal(self.w, w),
+                         self.nit - nit, len(self.history) - rows))
+            return took
+
+    run = Watched(tr, z, IPMOptions())
+    with np.errstate(all="ignore"):
+        while run.nit < run.o.maxiter and not run.iteration(run.nit):
+            pass
+    res = run.result()
+    taken = [s for s in seen if s[1] == "error"]
+    assert taken, seen
+    for _, _, before, after, _, nit, rows in taken:
+        assert after <= SOFT_REDUCTION * before and nit == 1 and rows == 1
+    for _, _, before, after, same, nit, rows in (s for s in seen if not s[0]):
+        assert same and after == before and nit == 0 and rows == 0
+    assert ref.success and res.success and res.fun == pytest.approx(ref.fun, rel=1e-8)
+
+
 def test_an_infeasible_problem_ends_in_the_restoration_phase():
     """The double integrator cannot reach the origin from x = 1 in less than 2 s with |u| <= 1:
     with t_f <= 1 the restoration phase converges to a point of least violation, not zero
@@ -227,3 +261,51 @@ def test_an_infeasible_problem_ends_in_the_restoration_phase():
     res = ipm(col.transcription, col.z)
     assert res.status == Status.INFEASIBLE and not res.success
     assert "infeasible" in res.message and res.maxcv > 0.1
+
+
+def _landing(path_lower: float = 0.0):
+    """x'' = u from (x, v) = (1, 0) to x(1) = 0 (v free), minimize 1/2 int u^2, x >= path_lower:
+    u = 3 t - 3, x = 1 - 3 t^2 / 2 + t^3 / 2 > 0 before t = 1, J = 3 / 2."""
+    from sqpglide.ocp.problem import OCP, BoundaryConstraint, PathConstraint
+    return OCP(dynamics=lambda x, u, t: np.stack([x[..., 1], u[..., 0], 0.5 * u[..., 0] ** 2], axis=-1),
+               x0=[1.0, 0.0, 0.0], final_time=1.0, u_lower=[-10.0], u_upper=[10.0],
+               objective=lambda xf, tf: xf[2], quadrature=(2,),
+               path=[PathConstraint("x", lambda x, u, t: x[..., 0], lower=path_lower)],
+               boundary=[BoundaryConstraint("land", lambda x0, xf, tf: xf[:1])], name="landing")
+
+
+def test_a_path_row_at_t_f_that_repeats_a_terminal_equality_is_left_out():
+    """x >= 0 on the flight and x(1) = 0: a check row of x >= 0 at t_f would be active with the
+    terminal row, their gradients parallel.  It is left out (the other check points stay), the
+    interior point certifies the optimum J = 3/2, and its multipliers stay bounded.  With the
+    row (the transcription told that nothing repeats), the multipliers of the pair grow without
+    bound as mu falls (to 1e14 here, where the certificate's scaling by 1 + |y| then passes a
+    point 2e-5 from the optimum).  A path bound at another value (x >= -1) repeats nothing, and neither does
+    the SUGV's first-crossing problem; its closure does."""
+    import sqpglide.collocation.transcription as T
+    from sqpglide.collocation.transcription import LGTranscription, repeats_terminal_equality
+    from sqpglide.sugv.range_problem import range_ocp
+    from sqpglide.sugv.vehicle import get_airframe, get_scenario
+    ocp = _landing()
+    assert repeats_terminal_equality(ocp) and not repeats_terminal_equality(_landing(-1.0))
+    af, sc = get_airframe("reference"), get_scenario("thesis")
+    assert repeats_terminal_equality(range_ocp(af, sc, formulation="ground_arc"))
+    assert not repeats_terminal_equality(range_ocp(af, sc, formulation="first_crossing"))
+    mesh = np.linspace(0.0, 1.0, 5)
+    tr = LGTranscription(ocp, mesh, 4, path_checks=True)
+    other = LGTranscription(_landing(-1.0), mesh, 4, path_checks=True)
+    assert tr.checks[-1]["tau"].size == other.checks[-1]["tau"].size - 1 and tr.checks[-1]["tau"][-1] < 1.0
+    assert all(a["tau"].size == b["tau"].size for a, b in zip(tr.checks[:-1], other.checks[:-1]))
+    z0 = np.zeros(tr.n_var)
+    res = ipm(tr, z0)
+    assert res.success and res.fun == pytest.approx(1.5, rel=1e-9)
+    assert np.max(np.abs(res.multipliers["eq"])) < 10.0       # the terminal row's: |v(1)| * 2 = 3
+    original = T.repeats_terminal_equality
+    try:
+        T.repeats_terminal_equality = lambda ocp: False
+        kept = LGTranscription(ocp, mesh, 4, path_checks=True)
+    finally:
+        T.repeats_terminal_equality = original
+    assert kept.checks[-1]["tau"][-1] == 1.0
+    worst = ipm(kept, z0)
+    assert np.max(np.abs(worst.multipliers["eq"])) > 1e6 and np.max(np.abs(worst.multipliers["ineq"])) > 1e6

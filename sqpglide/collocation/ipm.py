@@ -32,7 +32,11 @@ where IPOPT needs 22 (docs/ocp.md).  The exact Hessian, corrected only where the
 Hessian is indefinite, does not have that problem.
 
 When the line search finds no acceptable step (the step length falls below Waechter &
-Biegler's alpha_min, Eq. 23, or no Hessian correction gives a step), the feasibility
+Biegler's alpha_min, Eq. 23), IPOPT's soft restoration phase tries first
+(:meth:`InteriorPoint.soft_step`): the primal-dual step at its fraction-to-the-boundary length,
+taken while it lowers the barrier problem's primal-dual system error, for at most SOFT_MAX
+steps in a row, until the filter accepts a point again.  When that fails too (or no Hessian
+correction gives a step), the feasibility
 restoration phase of their Sec. 3.3 takes over (:class:`Restoration`): the same interior point
 on min rho |p + n|_1 + zeta/2 |D_R (w - w_R)|^2 s.t. c(w) - p + n = 0, p, n >= 0, from the
 point where the line search failed, until a point is acceptable to the (augmented) filter of
@@ -83,6 +87,10 @@ GAMMA_ALPHA, ALPHA_MIN = 0.05, 1e-10
 #: the restoration phase (Waechter & Biegler, Sec. 3.3): the penalty on p + n, the violation
 #: reduction that ends it, the bound multipliers above which the original ones restart at one
 RHO_RESTO, KAPPA_RESTO, BOUND_MULT_RESET = 1000.0, 0.9, 1000.0
+#: the soft restoration phase (IPOPT's ``soft_resto_pderror_reduction_factor`` and
+#: ``max_soft_resto_iters``): a failed line search first tries the fraction-to-the-boundary step,
+#: accepted when it lowers the primal-dual system error by this factor, for so many iterations
+SOFT_REDUCTION, SOFT_MAX = 1.0 - 1e-4, 10
 #: the Hessian correction delta_w: the first try, the factors up (first time / after) and
 #: down, the largest (Waechter & Biegler, Algorithm IC)
 DELTA_FIRST, DELTA_UP_FIRST, DELTA_UP, DELTA_DOWN, DELTA_MAX = 1e-4, 100.0, 8.0, 1.0 / 3.0, 1e20
@@ -190,7 +198,7 @@ class InteriorPoint:
 
     def start_record(self, t_start: float) -> None:
         """No Hessian correction or factorization yet, an empty history and counts, MAXITER."""
-        self.delta_last, self.kkt_solve = 0.0, None
+        self.delta_last, self.kkt_solve, self.soft = 0.0, None, 0
         self.history, self.status, self.nit, self.kkt = [], Status.MAXITER, 0, None
         self.nfev = self.njev = 0
         self.t_start = t_start
@@ -315,6 +323,17 @@ class InteriorPoint:
                    float(np.max(np.abs(self.zu * du - mu * self.fu), initial=0.0)))
         return max(float(np.max(np.abs(self.dual_residual()), initial=0.0)) / s_d,
                    float(np.max(np.abs(self.c), initial=0.0)), comp / s_c)
+
+    def system_error(self, mu: float) -> float:
+        """The primal-dual system error of the barrier problem, IPOPT's: the 1-norms of the dual
+        residual, of c and of the complementarity products' distance to mu, each divided by its
+        number of entries (the soft restoration phase's measure, :meth:`soft_step`)."""
+        dl, du = self.gaps(0.0)
+        fl, fu = self.fl, self.fu
+        comp = float(np.sum(np.abs(self.zl * dl - mu * fl)) + np.sum(np.abs(self.zu * du - mu * fu)))
+        nb = int(self.fl.sum() + self.fu.sum())
+        return (float(np.sum(np.abs(self.dual_residual()))) / max(1, self.w.size)
+                + float(np.sum(np.abs(self.c))) / max(1, self.y.size) + comp / max(1, nb))
 
     def update_barrier(self) -> None:
         """Lower mu while the barrier problem is solved to KAPPA_EPS mu; a new mu starts a new
@@ -525,7 +544,8 @@ class InteriorPoint:
 
     # --- one iteration ------------------------------------------------------------------------
     def iteration(self, it: int) -> bool:
-        """One Newton step and its line search; True when the run ends."""
+        """One Newton step and its line search (in the soft restoration phase: its step); True
+        when the run ends."""
         self.update_barrier()
         if self.finished(it):
             return True
@@ -535,21 +555,81 @@ class InteriorPoint:
         dw, dy, delta_w = step
         dzl, dzu = self.bound_steps(dw)
         a_p, a_d = self.max_steps(dw, dzl, dzu)
-        found = self.line_search(dw, a_p)
+        found = None if self.soft else self.line_search(dw, a_p)
         if found is None:
+            if self.soft_step(it, (dw, dy, dzl, dzu), min(a_p, a_d), delta_w):
+                return False
             return self.restore(it, delta_w)
         w_t, e_t, alpha, soc = found
+        self.take(it, w_t, e_t, (alpha, a_d), (dw, dy, dzl, dzu), soc=soc, delta_w=delta_w)
+        return False
+
+    def take(self, it, w_t, e_t, alphas, steps, **row) -> None:
+        """A history row for the step, then :meth:`move`."""
+        self.record(self.step_row(it, alphas[0], steps[0], **row))
+        self.move(w_t, e_t, alphas, steps)
+
+    def step_row(self, it, alpha, dw, soc=False, delta_w=0.0, **extra) -> dict:
         step = float(np.max(np.abs(dw[:self.n]), initial=0.0))
-        self.history.append(self.row(it, alpha, soc, delta_w, step=step))
+        return self.row(it, alpha, soc, delta_w, step=step, **extra)
+
+    def record(self, row: dict) -> None:
+        self.history.append(row)
         if self.callback is not None:
-            self.callback(self.history[-1])
+            self.callback(row)
+
+    def move(self, w_t, e_t, alphas, steps) -> None:
+        """To w_t (evaluated as e_t), the multipliers' steps of ``steps`` = (dw, dy, dzl, dzu) at
+        the lengths ``alphas`` = (of y, of the bound multipliers); one more iteration."""
+        (alpha, a_d), (_, dy, dzl, dzu) = alphas, steps
         self.w = w_t
         self.y = self.y + alpha * dy
         self.zl, self.zu = self.zl + a_d * dzl, self.zu + a_d * dzu
         self.evaluate_point(e_t)
         self.keep_bound_multipliers()
         self.nit += 1
+
+    def soft_step(self, it, steps, alpha: float, delta_w: float) -> bool:
+        """The soft restoration phase (IPOPT's, before the restoration phase of Waechter &
+        Biegler's Sec. 3.3): the primal-dual step (dw, dy, dzl, dzu) of ``steps`` at the
+        fraction-to-the-boundary length ``alpha`` (one length for all), taken when the filter
+        and the current point accept it (the phase ends there) or when it lowers the
+        primal-dual system error (:meth:`system_error`) by the factor SOFT_REDUCTION (the phase
+        goes on, at most SOFT_MAX steps in a row, without a line search).  False (nothing
+        changed) otherwise, or where the restoration phase is off."""
+        if not self.o.restoration or self.soft >= SOFT_MAX:
+            self.soft = 0
+            return False
+        if not self.soft:
+            self.filter.add(self.theta, self.barrier(self.w, self.e))
+        dw = steps[0]
+        w_t = self.w + alpha * dw
+        e_t, _, theta_t, phi_t = self.trial(w_t)
+        if not np.isfinite(phi_t):
+            self.soft = 0
+            return False
+        phi0 = self.barrier(self.w, self.e)
+        if self.filter.acceptable(theta_t, phi_t) and improves((theta_t, phi_t), (self.theta, phi0)):
+            self.filter.add(self.theta, phi0)
+            self.soft = 0
+            self.take(it, w_t, e_t, (alpha, alpha), steps, delta_w=delta_w, soft="accepted")
+            return True
+        row = self.step_row(it, alpha, dw, delta_w=delta_w, soft="error")
+        before, kept = self.system_error(self.mu), self.snapshot()
+        self.move(w_t, e_t, (alpha, alpha), steps)
+        if self.system_error(self.mu) <= SOFT_REDUCTION * before:
+            self.record(row)
+            self.soft += 1
+            return True
+        self.__dict__.update(kept)
+        self.nit -= 1
+        self.soft = 0
         return False
+
+    def snapshot(self) -> dict:
+        """The iterate and its evaluation (what :meth:`take` changes), to go back to."""
+        names = ("w", "y", "zl", "zu", "e", "g", "Je", "Ji", "info", "A_full", "A", "c", "theta")
+        return {k: getattr(self, k) for k in names}
 
     def finished(self, it: int) -> bool:
         """Whether the certificate holds (Status.SUCCESS, and a last history row)."""
@@ -742,6 +822,10 @@ class Restoration(InteriorPoint):
         return bool(theta <= KAPPA_RESTO * self.theta_start
                     and float(np.max(np.abs(c), initial=0.0)) <= self.c_target
                     and self.outer.filter.acceptable(theta, self.outer.barrier(w, self.e)))
+
+    def soft_step(self, it, steps, alpha: float, delta_w: float) -> bool:
+        """No soft restoration phase in the restoration phase."""
+        return False
 
     def restore(self, it: int, delta_w: float) -> bool:
         """No restoration of the restoration phase: it ends (Status.NO_STEP)."""
