@@ -283,14 +283,15 @@ def test_a_path_row_at_t_f_that_repeats_a_terminal_equality_is_left_out():
     point 2e-5 from the optimum).  A path bound at another value (x >= -1) repeats nothing, and neither does
     the SUGV's first-crossing problem; its closure does."""
     import sqpglide.collocation.transcription as T
-    from sqpglide.collocation.transcription import LGTranscription, repeats_terminal_equality
+    from sqpglide.collocation.transcription import LGTranscription
+    from sqpglide.ocp.verify import repeated_at_final_time
     from sqpglide.sugv.range_problem import range_ocp
     from sqpglide.sugv.vehicle import get_airframe, get_scenario
     ocp = _landing()
-    assert repeats_terminal_equality(ocp) and not repeats_terminal_equality(_landing(-1.0))
+    assert repeated_at_final_time(ocp) == {"x"} and not repeated_at_final_time(_landing(-1.0))
     af, sc = get_airframe("reference"), get_scenario("thesis")
-    assert repeats_terminal_equality(range_ocp(af, sc, formulation="ground_arc"))
-    assert not repeats_terminal_equality(range_ocp(af, sc, formulation="first_crossing"))
+    assert repeated_at_final_time(range_ocp(af, sc, formulation="ground_arc")) == {"h"}
+    assert not repeated_at_final_time(range_ocp(af, sc, formulation="first_crossing"))
     mesh = np.linspace(0.0, 1.0, 5)
     tr = LGTranscription(ocp, mesh, 4, path_checks=True)
     other = LGTranscription(_landing(-1.0), mesh, 4, path_checks=True)
@@ -300,12 +301,34 @@ def test_a_path_row_at_t_f_that_repeats_a_terminal_equality_is_left_out():
     res = ipm(tr, z0)
     assert res.success and res.fun == pytest.approx(1.5, rel=1e-9)
     assert np.max(np.abs(res.multipliers["eq"])) < 10.0       # the terminal row's: |v(1)| * 2 = 3
-    original = T.repeats_terminal_equality
+    original = T.repeated_at_final_time
     try:
-        T.repeats_terminal_equality = lambda ocp: False
+        T.repeated_at_final_time = lambda ocp: frozenset()
         kept = LGTranscription(ocp, mesh, 4, path_checks=True)
     finally:
-        T.repeats_terminal_equality = original
+        T.repeated_at_final_time = original
     assert kept.checks[-1]["tau"][-1] == 1.0
     worst = ipm(kept, z0)
     assert np.max(np.abs(worst.multipliers["eq"])) > 1e6 and np.max(np.abs(worst.multipliers["ineq"])) > 1e6
+
+
+def test_the_dense_check_judges_the_final_state_of_a_repeated_path_constraint_by_the_equality():
+    """On the landing problem the final state's x is the terminal equality's: a flight that ends
+    2 mm below x = 0 violates the path constraint x >= 0 nowhere before t_f and the terminal
+    row by 2 mm (judged by its own tolerance), while the same 2 mm one sample earlier is a path
+    violation; a path bound at another value (x >= -1) is judged at every sample."""
+    from sqpglide.ocp.verify import trajectory_report
+    t = np.linspace(0.0, 1.0, 11)
+    X = np.zeros((t.size, 3))
+    X[:, 0] = 1.0 - t - 0.002 * t ** 8
+    us = np.zeros((t.size, 1))
+    rep = trajectory_report(_landing(), t, X, us, X[0])
+    assert rep["violations"]["x"]["max_violation"] == 0.0
+    assert rep["violations"]["boundary:land"]["max_violation"] == pytest.approx(0.002)
+    early = X.copy()
+    early[-2, 0] = -0.002
+    worst = trajectory_report(_landing(), t, early, us, X[0])["violations"]["x"]["max_violation"]
+    assert worst == pytest.approx(0.002)
+    X[-1, 0] = -1.002
+    assert trajectory_report(_landing(-1.0), t, X, us, X[0])["violations"]["x"]["max_violation"] == \
+        pytest.approx(0.002)

@@ -13,7 +13,7 @@ from scipy.optimize import OptimizeResult
 from ..ocp.problem import OCP, control_at_start
 from ..ocp.lowering import Lowering, autoscaled, guess_control, guess_trajectory, lower, user_guess
 from ..settings import options_table
-from ..ocp.verify import compare_with_nlp, dense_verify, piecewise_verify, worst_violation
+from ..ocp.verify import compare_with_nlp, dense_verify, judged, piecewise_verify, worst_violation
 from ..ocp.options import preferred
 from ..ocp.result import Result, as_points
 from .options import CollocationOptions
@@ -42,14 +42,16 @@ def bound_sides(pc) -> list:
 
 def violated_intervals(tr: LGTranscription, z, report: dict, rel_tol: float = 5e-4) -> np.ndarray:
     """Mesh intervals in which the dense re-simulation (``report`` of :func:`dense_verify`)
-    violates a path constraint by more than ``rel_tol`` of its bound, with their neighbours."""
+    violates a path constraint by more than ``rel_tol`` of its bound, with their neighbours (at
+    the samples the dense check judges, :func:`sqpglide.ocp.verify.judged`)."""
     ocp = tr.ocp
     t, X, U = report["t"], report["X"], report["u"]
     bad = np.zeros(t.size, dtype=bool)
+    upto = judged(ocp, t.size)
     for pc in ocp.path:
         v = pc.fun(X, U, t)
         for b, sign in bound_sides(pc):
-            bad |= sign * (v - b) > rel_tol * max(abs(b), pc.scale)
+            bad[:upto[pc.name]] |= (sign * (v - b) > rel_tol * max(abs(b), pc.scale))[:upto[pc.name]]
     k = tr.interval_of(t[bad], z)
     k = np.unique(np.r_[k, k - 1, k + 1])
     return k[(k >= 0) & (k < len(tr.degrees))]
@@ -461,11 +463,13 @@ def backed_off(tr: LGTranscription, z, report: dict, intervals) -> np.ndarray:
     k_of = tr.interval_of(t, z)
     K = margins.shape[0]
     held = np.asarray(intervals, dtype=int)
+    upto = judged(ocp, t.size)
     for q, pc in enumerate(ocp.path):
         v = pc.fun(X, U, t)
         excess = np.zeros(t.size)
         for b, sign in bound_sides(pc):
             excess = np.maximum(excess, sign * (v - b) / pc.scale)
+        excess[upto[pc.name]:] = 0.0            # the final state of one that repeats a terminal equality
         worst = np.zeros(K)                  # each interval's worst excess
         np.maximum.at(worst, k_of, excess)
         raise_by = np.zeros(K)

@@ -15,14 +15,15 @@ the interval's end, on its state and control polynomials (Eqs. 7-8).  Eq. (14) h
 the LG points; an arc that rides a bound (the load factor of the SUGV optimum) overshoots it
 between them, and these rows are what a dense re-simulation sees.  They are appended after all
 other inequality rows.  The last interval's end, t_f, is left out where a path constraint
-there repeats a terminal equality (:func:`repeats_terminal_equality`): the two rows would be
-active together with the same gradient.
+there repeats a terminal equality (:func:`sqpglide.ocp.verify.repeated_at_final_time`): the two
+rows would be active together with the same gradient.
 """
 from __future__ import annotations
 
 import numpy as np
 
 from ..ocp.lowering import boundary_rows, interior_rows
+from ..ocp.verify import repeated_at_final_time
 from ..ocp.problem import OCP
 from .layout import LGLayout, build_layout
 from .legendre_gauss import lagrange_interp_matrix, lg_collocation
@@ -39,48 +40,6 @@ def check_matrices(c: dict, end: bool = True) -> dict:
         tau = np.r_[tau, 1.0]
     Lu = lagrange_interp_matrix(c["tau"], tau) if c["tau"].size > 1 else np.ones((tau.size, 1))
     return {"tau": tau, "Lx": lagrange_interp_matrix(c["support"], tau), "Lu": Lu}
-
-
-#: random final points on which :func:`repeats_terminal_equality` compares the functions, and
-#: the cosine above which two of them count as one
-REPEAT_SAMPLES, REPEAT_COSINE = 6, 1.0 - 1e-10
-
-
-def repeats_terminal_equality(ocp: OCP) -> bool:
-    """Whether a path constraint at t_f repeats a terminal equality: some finite side of a path
-    constraint (v - lower or upper - v) proportional to an equality row of a
-    :class:`~sqpglide.ocp.problem.BoundaryConstraint` (fun - lower, lower = upper) on
-    REPEAT_SAMPLES random final points (states x0 + x_scale N(0, 1), controls u_scale N(0, 1),
-    times in [t_max / 2, t_max]; a fixed seed).  The SUGV closure's h >= 0 and h(t_f) = 0 are
-    such a pair.  A check row of the one at t_f would be active with the other, their
-    gradients parallel: no multipliers are bounded there (the constraint qualification fails),
-    and the interior point's grew to 1e16 on that problem's last mesh."""
-    eqs = [b for b in ocp.boundary if np.all(np.asarray(b.lower) == np.asarray(b.upper))]
-    if not ocp.path or not eqs:
-        return False
-    rng = np.random.default_rng(0)
-    n = REPEAT_SAMPLES
-    X = ocp.x0[None, :] + np.asarray(ocp.x_scale) * rng.normal(size=(n, ocp.n_x))
-    U = np.asarray(ocp.u_scale) * rng.normal(size=(n, ocp.n_u)) if ocp.n_u else np.zeros((n, 0))
-    t = ocp.t_max * rng.uniform(0.5, 1.0, n)
-    with np.errstate(all="ignore"):
-        sides = []
-        for pc in ocp.path:
-            v = np.asarray(pc.fun(X, U, t), dtype=float).reshape(n)
-            sides += [v - b for b in (pc.lower, pc.upper) if np.isfinite(b)]
-        rows = []
-        for b in eqs:
-            g = np.array([np.atleast_1d(b.fun(ocp.x0, X[i], t[i])) for i in range(n)], dtype=float)
-            rows += list((g - np.asarray(b.lower, dtype=float)).T)
-    return any(parallel(a, g) for a in sides for g in rows)
-
-
-def parallel(a, b) -> bool:
-    """Whether two finite, nonzero vectors are parallel to REPEAT_COSINE."""
-    if not (np.all(np.isfinite(a)) and np.all(np.isfinite(b))):
-        return False
-    na, nb = float(np.linalg.norm(a)), float(np.linalg.norm(b))
-    return na > 0 and nb > 0 and abs(float(a @ b)) >= REPEAT_COSINE * na * nb
 
 
 def path_rows(ocp: OCP, X, U, t, margins=None) -> list:
@@ -156,7 +115,7 @@ class LGTranscription:
         checks = np.broadcast_to(checks.ravel(), (s.size - 1,))
         self.path_checks = [bool(c) for c in checks] if ocp.path else [False] * (s.size - 1)
         last = s.size - 2
-        end = not (self.path_checks[last] and repeats_terminal_equality(ocp))
+        end = not (self.path_checks[last] and repeated_at_final_time(ocp))
         self.checks = [check_matrices(c, end=end or k < last) if on else None
                        for k, (c, on) in enumerate(zip(self.colloc, self.path_checks))]
         self.path_margins = _margins(path_margins, s.size - 1, len(ocp.path))

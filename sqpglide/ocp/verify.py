@@ -4,7 +4,8 @@ Every optimum the project reports goes through :func:`dense_verify`: the
 optimal control is integrated again from x0 with a fine fixed step (default
 0.02 s), the stop is located on that trajectory (first crossing of the
 stopping manifold, Eq. 4.33), and each path constraint is checked at every
-step point up to the stop.
+step point up to the stop (at the last one only where it does not repeat a terminal equality,
+:func:`repeated_at_final_time`: there the equality's own check judges the final state).
 """
 from __future__ import annotations
 
@@ -125,8 +126,10 @@ def trajectory_report(ocp: OCP, t, X, us, x0) -> dict:
             t = np.r_[t[:k + 1], t[k] + tau * h]
             stopped = True
     viol = {}
+    upto = judged(ocp, t.size)
     for pc in ocp.path:
-        rep, over, lo, hi, size = _path_excess(pc, X, us, t)
+        k = upto[pc.name]
+        rep, over, lo, hi, size = _path_excess(pc, X[:k], us[:k], t[:k])
         worst = float(max(np.max(over, initial=0.0), 0.0))
         i = int(np.argmax(over))
         viol[pc.name] = {"max_violation": worst, "relative": worst / max(size, 1e-300), "unit": pc.unit,
@@ -156,6 +159,57 @@ def _path_excess(pc, X, u, t):
 #: relative violation of a path bound on the dense grid up to which an optimum is dense-feasible
 DENSE_TOL = 1e-3
 
+#: random final points on which :func:`repeated_at_final_time` compares the functions, and the
+#: cosine above which two of them count as one
+REPEAT_SAMPLES, REPEAT_COSINE = 6, 1.0 - 1e-10
+
+
+def repeated_at_final_time(ocp: OCP) -> frozenset:
+    """The names of the path constraints that repeat a terminal equality at t_f: a finite side
+    (v - lower or upper - v) proportional to an equality row of a
+    :class:`~sqpglide.ocp.problem.BoundaryConstraint` (fun - lower, lower = upper) on
+    REPEAT_SAMPLES random final points (states x0 + x_scale N(0, 1), controls u_scale N(0, 1),
+    times in [t_max / 2, t_max]; a fixed seed).  The SUGV closure's h >= 0 and h(t_f) = 0 are
+    such a pair.  At t_f such a constraint is the equality, judged by the equality's tolerance
+    (the dense check) and not imposed twice (the collocation's check rows: two active rows with
+    parallel gradients have no bounded multipliers, and the interior point's grew to 1e16 on
+    that problem's last mesh)."""
+    eqs = [b for b in ocp.boundary if np.all(np.asarray(b.lower) == np.asarray(b.upper))]
+    if not ocp.path or not eqs:
+        return frozenset()
+    rng = np.random.default_rng(0)
+    n = REPEAT_SAMPLES
+    X = ocp.x0[None, :] + np.asarray(ocp.x_scale) * rng.normal(size=(n, ocp.n_x))
+    U = np.asarray(ocp.u_scale) * rng.normal(size=(n, ocp.n_u)) if ocp.n_u else np.zeros((n, 0))
+    t = ocp.t_max * rng.uniform(0.5, 1.0, n)
+    with np.errstate(all="ignore"):
+        rows = []
+        for b in eqs:
+            g = np.array([np.atleast_1d(b.fun(ocp.x0, X[i], t[i])) for i in range(n)], dtype=float)
+            rows += list((g - np.asarray(b.lower, dtype=float)).T)
+        names = set()
+        for pc in ocp.path:
+            v = np.asarray(pc.fun(X, U, t), dtype=float).reshape(n)
+            sides = [v - bound for bound in (pc.lower, pc.upper) if np.isfinite(bound)]
+            if any(parallel(a, g) for a in sides for g in rows):
+                names.add(pc.name)
+    return frozenset(names)
+
+
+def parallel(a, b) -> bool:
+    """Whether two finite, nonzero vectors are parallel to REPEAT_COSINE."""
+    if not (np.all(np.isfinite(a)) and np.all(np.isfinite(b))):
+        return False
+    na, nb = float(np.linalg.norm(a)), float(np.linalg.norm(b))
+    return na > 0 and nb > 0 and abs(float(a @ b)) >= REPEAT_COSINE * na * nb
+
+
+def judged(ocp: OCP, n: int) -> dict:
+    """Per path constraint, how many of a trajectory's n samples its dense check judges: all, or
+    all but the last where it repeats a terminal equality (:func:`repeated_at_final_time`)."""
+    final = repeated_at_final_time(ocp) if n > 1 else frozenset()
+    return {pc.name: n - 1 if pc.name in final else n for pc in ocp.path}
+
 
 def violation_peaks(ocp: OCP, report: dict, threshold: float, t=None, names=None) -> dict:
     """Per path constraint (those in ``names``, default all), the times of the local maxima of
@@ -165,15 +219,16 @@ def violation_peaks(ocp: OCP, report: dict, threshold: float, t=None, names=None
     problem's)."""
     X, u = report["X"], report["u"]
     t = report["t"] if t is None else np.asarray(t, dtype=float)
-    peaks = {}
+    peaks, upto = {}, judged(ocp, t.size)
     for pc in ocp.path:
         if names is not None and pc.name not in names:
             continue
-        _, over, _, _, size = _path_excess(pc, X, u, t)
+        k = upto[pc.name]
+        _, over, _, _, size = _path_excess(pc, X[:k], u[:k], t[:k])
         r = over / max(size, 1e-300)
         left = np.r_[-np.inf, r[:-1]]
         right = np.r_[r[1:], -np.inf]
-        peaks[pc.name] = np.unique(t[(r > threshold) & (r >= left) & (r > right)])
+        peaks[pc.name] = np.unique(t[:k][(r > threshold) & (r >= left) & (r > right)])
     return peaks
 
 
