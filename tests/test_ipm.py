@@ -332,3 +332,20 @@ def test_the_dense_check_judges_the_final_state_of_a_repeated_path_constraint_by
     X[-1, 0] = -1.002
     assert trajectory_report(_landing(-1.0), t, X, us, X[0])["violations"]["x"]["max_violation"] == \
         pytest.approx(0.002)
+
+
+def test_the_cvp_samples_no_path_row_at_t_f_that_repeats_a_terminal_equality():
+    """The landing problem by CVP: every shooting interval samples its end, except the last where
+    x >= 0 repeats x(1) = 0 (with x >= -1 it samples it too); the SQP certifies J = 3/2, the
+    optimum of the problem."""
+    from sqpglide.cvp.solve import solve_cvp
+    from sqpglide.cvp.transcription import CVPTranscription
+    nodes = np.linspace(0.0, 1.0, 11)
+    opts = {"kind": "linear"}
+    tr, other = CVPTranscription(_landing(), nodes, opts), CVPTranscription(_landing(-1.0), nodes, opts)
+    last, ref = tr.intervals[-1], other.intervals[-1]
+    assert not tr.end_sampled and other.end_sampled
+    assert ref.samples[-1] == ref.n and ref.n not in last.samples
+    assert all(np.array_equal(a.samples, b.samples) for a, b in zip(tr.intervals[:-1], other.intervals[:-1]))
+    res = solve_cvp(_landing(), nodes, opts)
+    assert res.converged and res.objective == pytest.approx(1.5, rel=1e-6)

@@ -38,6 +38,7 @@ from ..ocp.hermite import step_quadratic
 from .interpolation import (branch_rows, interpolate, interpolation_matrices, nodal_slopes, pchip_branch,
                             slope_jacobian)
 from ..ocp.lowering import boundary_rows, interior_rows
+from ..ocp.verify import repeated_at_final_time
 from ..ocp.options import preferred
 from ..ocp.problem import OCP
 from ..ocp.tangents import Tangents
@@ -186,6 +187,9 @@ class CVPTranscription:
             if np.isfinite(pc.lower if lohi == "lo" else pc.upper)
         ]
         self.extra_samples = extra_sample_rows(ocp, extra_samples)
+        #: no path sample at t_f where a path constraint there repeats a terminal equality
+        #: (:func:`sqpglide.ocp.verify.repeated_at_final_time`): two active rows, one gradient
+        self.end_sampled = not repeated_at_final_time(ocp)
         spans = cvp_settings(ocp, N, opts)
         self.intervals: list[_Interval] = [
             self._interval(j, spans["dt_max"], spans["sample_dt"], spans["dense_window"], samples)
@@ -214,8 +218,9 @@ class CVPTranscription:
     def _interval(self, j: int, dt_max: float, sample_dt: float, dense_window: float,
                   samples: str) -> _Interval:
         """Shooting interval j: its RK4 steps (at most ``dt_max``), its path samples (every step
-        in the dense window, every ``sample_dt`` after, and its end; or the CVP nodes inside it)
-        and the control nodes its interpolant depends on."""
+        in the dense window, every ``sample_dt`` after, and its end, but not t_f where
+        ``end_sampled`` is False; or the CVP nodes inside it) and the control nodes its
+        interpolant depends on."""
         bidx, N = self.bidx, self.nodes.size
         T0, T1 = self.nodes[bidx[j]], self.nodes[bidx[j + 1]]
         n = max(1, int(math.ceil((T1 - T0) / dt_max - 1e-9)))
@@ -230,6 +235,8 @@ class CVPTranscription:
             ks = np.unique(np.clip(np.round((inner - T0) / dt).astype(int), 1, n))
         if j == 0:
             ks = np.r_[0, ks]
+        if j == self.bidx.size - 2 and not self.end_sampled:
+            ks = ks[ks != n]
         bk, btau, brows = self._between(T0, T1, n, dt, ks)
         deps = np.arange(max(0, bidx[j] - 1), min(N, bidx[j + 1] + 2))
         return _Interval(j, T0, T1, n, dt, deps, ks, T0 + 0.5 * dt * np.arange(2 * n + 1), bk, btau, brows)
