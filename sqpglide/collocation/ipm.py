@@ -600,17 +600,18 @@ class InteriorPoint:
         if not self.o.restoration or self.soft >= SOFT_MAX:
             self.soft = 0
             return False
-        if not self.soft:
-            self.filter.add(self.theta, self.barrier(self.w, self.e))
+        phi0 = self.barrier(self.w, self.e)
+        if not self.soft:                   # the phase starts: the current point joins the filter
+            self.filter.add(self.theta, phi0)
         dw = steps[0]
         w_t = self.w + alpha * dw
         e_t, _, theta_t, phi_t = self.trial(w_t)
         if not np.isfinite(phi_t):
             self.soft = 0
             return False
-        phi0 = self.barrier(self.w, self.e)
         if self.filter.acceptable(theta_t, phi_t) and improves((theta_t, phi_t), (self.theta, phi0)):
-            self.filter.add(self.theta, phi0)
+            if self.soft:                   # (at the phase's first step it is there already)
+                self.filter.add(self.theta, phi0)
             self.soft = 0
             self.take(it, w_t, e_t, (alpha, alpha), steps, delta_w=delta_w, soft="accepted")
             return True

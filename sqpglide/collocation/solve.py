@@ -51,7 +51,9 @@ def violated_intervals(tr: LGTranscription, z, report: dict, rel_tol: float = 5e
     for pc in ocp.path:
         v = pc.fun(X, U, t)
         for b, sign in bound_sides(pc):
-            bad[:upto[pc.name]] |= (sign * (v - b) > rel_tol * max(abs(b), pc.scale))[:upto[pc.name]]
+            hit = sign * (v - b) > rel_tol * max(abs(b), pc.scale)
+            hit[upto[pc.name]:] = False         # the final state of one that repeats a terminal equality
+            bad |= hit
     k = tr.interval_of(t[bad], z)
     k = np.unique(np.r_[k, k - 1, k + 1])
     return k[(k >= 0) & (k < len(tr.degrees))]

@@ -172,7 +172,7 @@ def repeated_at_final_time(ocp: OCP) -> frozenset:
     times in [t_max / 2, t_max]; a fixed seed).  The SUGV closure's h >= 0 and h(t_f) = 0 are
     such a pair.  At t_f such a constraint is the equality, judged by the equality's tolerance
     (the dense check) and not imposed twice (the collocation's check rows: two active rows with
-    parallel gradients have no bounded multipliers, and the interior point's grew to 1e16 on
+    parallel gradients have no bounded multipliers, and the interior point's grew to 1e18 on
     that problem's last mesh)."""
     eqs = [b for b in ocp.boundary if np.all(np.asarray(b.lower) == np.asarray(b.upper))]
     if not ocp.path or not eqs:
