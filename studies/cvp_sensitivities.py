@@ -8,18 +8,20 @@
    problem (the brachistochrone by complex step), best of ``--repeat`` calls at perturbed points,
    and the gap of each to central differences (relative to each row's largest entry).
 2. The seven thesis CVP runs of ``sqpglide reproduce`` (their settings, ``--runs`` to choose) and
-   the closure (``studies/ground_arc_cvp.py``'s default setup) solved with each: iterations,
-   certificate, final stationarity, R_g, wall time; and each finite-difference optimum handed to
-   the exact run as its start (``exact@fd``: does the certificate stand with exact derivatives,
-   and does the SQP move?).
+   the closure (``studies/ground_arc_cvp.py``'s default setup, its tolerance for each) solved
+   with each: iterations, certificate, final stationarity, R_g, wall time; and each optimum
+   handed to the other as its start (``exact@fd``, ``fd@exact``: does the certificate stand with
+   the other derivatives, and does the SQP move?).
 3. ``--figure``: the stationarity histories of each run with both side by side (PNG).
 
 ``--json`` writes every figure printed.
 """
 import argparse
 import json
+import sys
 import tempfile
 import time
+from pathlib import Path
 
 import numpy as np
 
@@ -32,6 +34,9 @@ from sqpglide.problems import GALLERY
 from sqpglide.runs.config import RUN_NAMES, RunConfig
 from sqpglide.runs.runners import run
 from sqpglide.sugv.range_problem import SUGV_CVP, range_ocp
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from ground_arc_cvp import DEFAULT_TOL  # noqa: E402
 
 DEG = np.pi / 180
 CVP_RUNS = tuple(n for n in RUN_NAMES if n.startswith(("uniform", "nonuniform")))
@@ -87,26 +92,32 @@ def jacobian_table(repeat: int) -> list:
     return rows
 
 
+#: the four solves of each thesis run: (sensitivities, label, whose optimum it starts from)
+CROSSED = (("fd", "fd", None), ("exact", "exact", None),
+           ("exact", "exact@fd", "fd"), ("fd", "fd@exact", "exact"))
+
+
 def thesis_runs(names) -> tuple[list, dict]:
-    """Each run with fd, with exact sensitivities, and with exact ones from the fd optimum."""
+    """Each run with fd and with exact sensitivities from the run's start, and each from the
+    other's optimum (``exact@fd``, ``fd@exact``: does the certificate stand with the other
+    derivatives, and does the SQP move?)."""
     af, sc = sg.get_airframe("reference"), sg.get_scenario("thesis")
     rows, histories = [], {}
     with tempfile.TemporaryDirectory() as tmp:
         for name in names:
-            start = f"{tmp}/{name}.json"
-            for kind, label in (("fd", "fd"), ("exact", "exact"), ("exact", "exact@fd")):
+            for kind, label, origin in CROSSED:
                 cfg = RunConfig(sensitivities=kind, names=(name,), figures=False, quiet=True,
-                                start=start if label == "exact@fd" else "default")
+                                start="default" if origin is None else f"{tmp}/{name}_{origin}.json")
                 out = run(name, af, sc, cfg)
                 s = out.results
-                if label == "fd":        # the start of exact@fd: the fd optimum's nodal controls
-                    with open(start, "w") as f:
+                if origin is None:       # a crossed start: this optimum's nodal controls
+                    with open(f"{tmp}/{name}_{label}.json", "w") as f:
                         json.dump({"de_nodes_deg": s["de_nodes_deg"]}, f)
                 rows.append({"run": name, "sensitivities": label, "iterations": s["iterations"],
                              "certificate": s["certificate"],
                              "stationarity": (s["kkt"] or {}).get("stationarity"),
                              "R_g_km": s["R_g_km"], "wall_s": s["wall_time_s"]})
-                if label != "exact@fd":
+                if origin is None:
                     histories[(name, label)] = [r.get("stationarity") for r in out.extra["sqp_history"]]
                 print(_line(rows[-1]), flush=True)
     return rows, histories
@@ -118,7 +129,8 @@ def closure(kind: str) -> tuple[dict, list]:
     ocp = range_ocp(af, sc, formulation="ground_arc")
     nodes = make_grid("exponential", 0.0, 1.0, 20, 400.0)
     t0 = time.perf_counter()
-    res = solve_cvp(ocp, nodes, {"sample_dt": sc.t_max, "sqp": {"maxiter": 400}, "sensitivities": kind},
+    res = solve_cvp(ocp, nodes, {"sample_dt": sc.t_max, "sqp": {"maxiter": 400, "tol": DEFAULT_TOL[kind]},
+                                "sensitivities": kind},
                     u_guess=np.full(20, 4.0 * DEG), t_guess=float(guess.t_s))
     row = {"run": "closure (ground_arc, N = 20, chi = 400)", "sensitivities": kind, "iterations": res.nit,
            "certificate": res.certificate, "stationarity": (res.kkt or {}).get("stationarity"),

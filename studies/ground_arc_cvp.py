@@ -1,7 +1,7 @@
 """The closure of the range problem by CVP with a free final time.
 
     python studies/ground_arc_cvp.py [--N 20] [--chi 400] [--sample-dt S] [--maxiter 400] [--threads T]
-                                     [--sensitivities fd|exact] [--kind pchip|linear] [--tol 1e-6]
+                                     [--sensitivities fd|exact] [--kind pchip|linear] [--tol T]
                                      [--newton] [--json FILE]
 
 Solves ``range_ocp(formulation="ground_arc")`` (h >= 0 on the whole flight, h(t_f) = 0, t_f free
@@ -21,7 +21,10 @@ of them (docs/runs.md, "Repeatable records").  ``--sensitivities exact`` takes t
 derivatives from the tangent RK4 instead of forward differences (``CVPOptions.sensitivities``);
 the final stationarity is printed with the certificate.  ``--kind linear`` makes the controls
 linear between the nodes (the smooth NLP) instead of the thesis' PCHIP; ``--tol`` is the SQP's
-stationarity tolerance.  ``--newton`` gives the SQP the Hessian of the Lagrangian by coloured
+stationarity tolerance, by default what each derivative supports (DEFAULT_TOL): 1e-6 with
+forward differences, whose truncation and rounding errors put a floor of a few 1e-7 under the
+stationarity (docs/reproduction.md, "Finite differences or exact sensitivities"), and 1e-8 with
+exact sensitivities.  ``--newton`` gives the SQP the Hessian of the Lagrangian by coloured
 forward differences of the element gradients at every iterate, its QPs on the working set's KKT
 system with the inertia corrected (``sqp`` options ``hessian="fd"``, ``convexify="inertia"``): a
 Newton-type SQP, whose differences are accurate with ``--sensitivities exact``.
@@ -42,6 +45,8 @@ from sqpglide.sugv.model import params as P
 from sqpglide.sugv.range_problem import range_ocp
 
 DEG = np.pi / 180
+#: the SQP's default stationarity tolerance by sensitivities: what each one's precision supports
+DEFAULT_TOL = {"fd": 1e-6, "exact": 1e-8}
 #: the SQP options of ``--newton``
 NEWTON = {"hessian": "fd", "convexify": "inertia"}
 
@@ -60,7 +65,8 @@ def main():
                     help="the NLP's first derivatives (default fd: forward differences)")
     ap.add_argument("--kind", choices=("pchip", "linear"), default="pchip",
                     help="control interpolation (default pchip, the thesis' Eqs. 4.52-4.57)")
-    ap.add_argument("--tol", type=float, default=1e-6, help="the SQP's stationarity tolerance")
+    ap.add_argument("--tol", type=float, default=None,
+                    help="the SQP's stationarity tolerance (default 1e-6 with fd, 1e-8 with exact)")
     ap.add_argument("--newton", action="store_true",
                     help="the Hessian of the Lagrangian by coloured differences of the element gradients, "
                          "QPs convexified as 'inertia' (default: the partitioned SR1)")
@@ -71,6 +77,7 @@ def main():
     if args.threads is not None and args.threads < 1:
         ap.error(f"--threads: at least 1, got {args.threads}")
     numba.set_num_threads(min(args.threads or numba.config.NUMBA_NUM_THREADS, numba.config.NUMBA_NUM_THREADS))
+    args.tol = DEFAULT_TOL[args.sensitivities] if args.tol is None else args.tol
     if not args.tol > 0.0:
         ap.error(f"--tol: must be positive, got {args.tol}")
     if args.sample_dt is not None and not args.sample_dt > 0.0:

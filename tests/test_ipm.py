@@ -349,3 +349,27 @@ def test_the_cvp_samples_no_path_row_at_t_f_that_repeats_a_terminal_equality():
     assert all(np.array_equal(a.samples, b.samples) for a, b in zip(tr.intervals[:-1], other.intervals[:-1]))
     res = solve_cvp(_landing(), nodes, opts)
     assert res.converged and res.objective == pytest.approx(1.5, rel=1e-6)
+
+
+def test_on_the_sugvs_first_mesh_the_interior_points_optimum_is_the_one_both_solvers_accept():
+    """The range problem's first mesh (the run's settings): the SCP, started at the interior
+    point's optimum, accepts it without a step; started at the SCP's own stop, the interior point
+    returns to that optimum, which is at least as far as the SCP's (docs/ocp.md: the SCP stops
+    within its KKT tolerance on a flat valley whose floor carries the elevator's oscillation)."""
+    from sqpglide.runs.config import RunConfig
+    from sqpglide.runs.runners import collocation_guess, collocation_options
+    from sqpglide.sugv.range_problem import SUGV_PREFERRED, range_ocp
+    from sqpglide.sugv.vehicle import get_airframe, get_scenario
+    af, sc = get_airframe("reference"), get_scenario("thesis")
+    opts = {**collocation_options(RunConfig()), "max_refinements": 0, "feasibility_refinements": 0}
+    col = solve_collocation(range_ocp(af, sc), opts, solve=lambda tr, z: _Stub(z),
+                            **collocation_guess(af, sc))
+    tr, z0 = col.transcription, col.z
+    scp = SUGV_PREFERRED[1].scp
+    ours, theirs = ipm(tr, z0), scp_sparse(tr, z0, scp)
+    assert ours.success and theirs.success
+    assert ours.fun <= theirs.fun + 1e-12 * abs(theirs.fun)
+    accepted = scp_sparse(tr, ours.x, scp)
+    assert accepted.success and accepted.nit == 0 and accepted.fun == ours.fun
+    back = ipm(tr, theirs.x)
+    assert back.success and abs(back.fun - ours.fun) <= 1e-9 * abs(ours.fun)

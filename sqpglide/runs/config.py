@@ -83,8 +83,9 @@ class RunConfig:
                                     "from", minimum=1, type=int)
     colloc_refinements: int = setting(1, "error-driven hp refinements of the collocation run", minimum=0,
                                       type=int)
-    colloc_splits: int = setting(4, "rounds of check points and splits where the dense re-simulation "
-                                 "violates a bound", minimum=0, type=int)
+    colloc_splits: int = setting(8, "rounds of check points and splits where the dense re-simulation "
+                                 "violates a bound, at most (the run stops at the first that passes; the "
+                                 "interior point's result needs five, docs/ocp.md)", minimum=0, type=int)
     colloc_qp: str = setting("piqp", "QP backend of the collocation run's SCP: a qpsolvers backend "
                              "(piqp takes the trust box natively; clarabel is about three times slower, "
                              "see docs/measurements.md), cvxpy or cvxpy:SOLVER (the subproblems stated "
