@@ -170,7 +170,8 @@ def update_block(H, scaled: bool, s, y, kind: str, damping: float):
     rule |s'r| >= SR1_SKIP ||s|| ||r||, r = y - Hs (and no SR1 update from a step below
     SR1_MIN_STEP).  An update that would leave the block non-finite (a gradient difference
     of overflowing size, at a point where the flight blew up) is skipped."""
-    H_new, scaled_new, theta = _updated_block(H, scaled, s, y, kind, damping)
+    with np.errstate(invalid="ignore", over="ignore"):      # a non-finite block is skipped below
+        H_new, scaled_new, theta = _updated_block(H, scaled, s, y, kind, damping)
     if not np.all(np.isfinite(H_new)):
         return H, scaled, 1.0
     return H_new, scaled_new, theta
