@@ -356,16 +356,18 @@ def test_on_the_sugvs_first_mesh_the_interior_points_optimum_is_the_one_both_sol
     point's optimum, accepts it without a step; started at the SCP's own stop, the interior point
     returns to that optimum, which is at least as far as the SCP's (docs/ocp.md: the SCP stops
     within its KKT tolerance on a flat valley whose floor carries the elevator's oscillation)."""
+    from sqpglide.collocation.options import CollocationOptions
+    from sqpglide.ocp.options import preferred
     from sqpglide.runs.config import RunConfig
     from sqpglide.runs.runners import collocation_guess, collocation_options
-    from sqpglide.sugv.range_problem import SUGV_PREFERRED, range_ocp
+    from sqpglide.sugv.range_problem import range_ocp
     from sqpglide.sugv.vehicle import get_airframe, get_scenario
     af, sc = get_airframe("reference"), get_scenario("thesis")
+    ocp = range_ocp(af, sc)
     opts = {**collocation_options(RunConfig()), "max_refinements": 0, "feasibility_refinements": 0}
-    col = solve_collocation(range_ocp(af, sc), opts, solve=lambda tr, z: _Stub(z),
-                            **collocation_guess(af, sc))
+    col = solve_collocation(ocp, opts, solve=lambda tr, z: _Stub(z), **collocation_guess(af, sc))
     tr, z0 = col.transcription, col.z
-    scp = SUGV_PREFERRED[1].scp
+    scp = preferred(ocp, CollocationOptions, opts).scp          # the SCP settings the run's meshes get
     ours, theirs = ipm(tr, z0), scp_sparse(tr, z0, scp)
     assert ours.success and theirs.success
     assert ours.fun <= theirs.fun + 1e-12 * abs(theirs.fun)
